@@ -1,0 +1,112 @@
+use std::{
+    process::ExitCode,
+    time::{Duration, Instant},
+};
+
+use zenoh::{sample::Sample, Wait};
+
+/// Look at the messages on a key: `flow/operator/output`, or any key expression (`hitl/flow/**`).
+#[derive(Debug, clap::Subcommand)]
+pub enum Command {
+    /// Print each message as one line of JSON, decoded by its type.
+    Echo {
+        key: String,
+        /// Exit after this many messages.
+        #[arg(long)]
+        count: Option<u64>,
+        #[command(flatten)]
+        port: super::PortArg,
+    },
+    /// Print the message rate once a second.
+    Hz {
+        key: String,
+        /// Exit after this many reports.
+        #[arg(long)]
+        count: Option<u64>,
+        #[command(flatten)]
+        port: super::PortArg,
+    },
+}
+
+pub fn run(command: Command) -> anyhow::Result<ExitCode> {
+    match command {
+        Command::Echo { key, count, port } => echo(&super::full_key(&key), count, port),
+        Command::Hz { key, count, port } => hz(&super::full_key(&key), count, port),
+    }
+}
+
+/// The message as JSON: `{"key": ..., "type": ..., "message": {...}}`.
+fn to_json(sample: &Sample) -> serde_json::Value {
+    let bytes = sample.payload().to_bytes();
+    let type_name = sample
+        .encoding()
+        .to_string()
+        .split_once(';')
+        .map(|(_, schema)| schema.to_owned());
+    let entry = type_name
+        .as_deref()
+        .and_then(hitl_schemas::registry::lookup);
+    let message = match entry.map(|e| e.decode_json(&bytes)) {
+        Some(Ok(json)) => json,
+        Some(Err(error)) => serde_json::json!({ "error": error.to_string() }),
+        None => {
+            serde_json::json!({ "bytes": bytes.len(), "encoding": sample.encoding().to_string() })
+        }
+    };
+    serde_json::json!({ "key": sample.key_expr().as_str(), "type": type_name, "message": message })
+}
+
+fn echo(key: &str, count: Option<u64>, port: super::PortArg) -> anyhow::Result<ExitCode> {
+    let session = super::tool_session(port)?;
+    let subscriber = session
+        .declare_subscriber(key)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut seen = 0;
+    while count.is_none_or(|c| seen < c) {
+        let Ok(sample) = subscriber.recv() else { break };
+        println!("{}", to_json(&sample));
+        seen += 1;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn hz(key: &str, count: Option<u64>, port: super::PortArg) -> anyhow::Result<ExitCode> {
+    let session = super::tool_session(port)?;
+    let subscriber = session
+        .declare_subscriber(key)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut reports = 0;
+    let mut window_start = Instant::now();
+    let mut arrivals: Vec<Instant> = Vec::new();
+    while count.is_none_or(|c| reports < c) {
+        let deadline = window_start + Duration::from_secs(1);
+        if let Ok(Some(_)) = subscriber.recv_deadline(deadline) {
+            arrivals.push(Instant::now());
+            if Instant::now() < deadline {
+                continue;
+            }
+        }
+        let elapsed = window_start.elapsed().as_secs_f64();
+        let periods: Vec<f64> = arrivals
+            .windows(2)
+            .map(|w| (w[1] - w[0]).as_secs_f64() * 1e3)
+            .collect();
+        let (min, max) = periods
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        if periods.is_empty() {
+            println!("{key}: {:.1} Hz", arrivals.len() as f64 / elapsed);
+        } else {
+            println!(
+                "{key}: {:.1} Hz (period min {min:.2} ms, max {max:.2} ms)",
+                arrivals.len() as f64 / elapsed
+            );
+        }
+        arrivals.clear();
+        window_start = Instant::now();
+        reports += 1;
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,133 @@
+use std::{path::PathBuf, process::ExitCode, time::Duration};
+
+use anyhow::Context;
+use hitl_runtime::{
+    launch::{self, FlowEnd, Logs, UpOptions},
+    spec, zenoh_config,
+};
+
+/// Run a dataflow: validate it, start every operator as its own process, supervise them.
+///
+/// Operator output is prefixed with the operator's name. Ctrl-C (or SIGTERM) stops the flow in
+/// order: producers first, each given --grace to exit before it is killed. No operator outlives
+/// `up`, even when `up` is killed with SIGKILL.
+///
+/// Exit codes: 0 the flow ran and stopped cleanly (Ctrl-C, --timeout, --until, or every operator
+/// finished); 1 the dataflow is invalid; 3 an operator failed for good or a critical one ended.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The dataflow YAML.
+    file: PathBuf,
+    /// Stop the flow after this many seconds (headless runs).
+    #[arg(long, value_name = "SECONDS")]
+    timeout: Option<f64>,
+    /// Stop the flow once this operator finishes; its success is the flow's.
+    #[arg(long, value_name = "OPERATOR")]
+    until: Option<String>,
+    /// Seconds an operator has to exit after SIGTERM before it is killed.
+    #[arg(long, value_name = "SECONDS", default_value_t = 5.0)]
+    grace: f64,
+    /// A whole Zenoh configuration (JSON5) for the operators, replacing the default peer setup.
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+    /// Print each operator's command and environment instead of running the flow.
+    #[arg(long)]
+    print_env: bool,
+    #[command(flatten)]
+    port: super::PortArg,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let Some(dataflow) = super::load(&args.file) else {
+        return Ok(ExitCode::from(super::EXIT_INVALID));
+    };
+    if let Some(until) = &args.until {
+        anyhow::ensure!(
+            dataflow.operator(until).is_some(),
+            "--until {until}: the flow has no operator '{until}'"
+        );
+    }
+    let zenoh = match &args.zenoh_config {
+        Some(file) => {
+            let text = std::fs::read_to_string(file)
+                .with_context(|| format!("cannot read {}", file.display()))?;
+            zenoh::Config::from_json5(&text).map_err(|e| {
+                anyhow::anyhow!("{}: not a valid Zenoh configuration: {e}", file.display())
+            })?;
+            serde_json::Value::String(text)
+        }
+        None => {
+            let mut config = zenoh_config::peer(args.port.port);
+            if let Some(overlay) = &dataflow.zenoh {
+                zenoh_config::merge(&mut config, overlay);
+            }
+            config
+        }
+    };
+    let exe = std::env::current_exe()
+        .context("cannot find the hitl-flow executable to start built-in operators")?;
+    let operators = spec::plan(&dataflow, &crate::builtins::all(), &exe, &zenoh);
+    if args.print_env {
+        for op in &operators {
+            println!(
+                "# {}\n{}='{}' {}\n",
+                op.id,
+                hitl_runtime::wiring::ENV_VAR,
+                op.wiring.to_json(),
+                op.command.join(" ")
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let logs = Logs::new(&operators.iter().map(|op| op.id.clone()).collect::<Vec<_>>());
+    let router = launch::host_router(args.port.port)
+        .map_err(|e| anyhow::anyhow!("cannot start the discovery router: {e}"))?;
+    match &router {
+        Some(_) => logs.launcher(&format!(
+            "flow '{}': {} operators, router on 127.0.0.1:{}",
+            dataflow.name,
+            operators.len(),
+            args.port.port
+        )),
+        None => logs.launcher(&format!(
+            "flow '{}': {} operators, joining the router already on 127.0.0.1:{}",
+            dataflow.name,
+            operators.len(),
+            args.port.port
+        )),
+    }
+    let options = UpOptions {
+        timeout: args
+            .timeout
+            .map(Duration::try_from_secs_f64)
+            .transpose()
+            .context("--timeout must be a positive number of seconds")?,
+        grace: Duration::try_from_secs_f64(args.grace)
+            .context("--grace must be a positive number of seconds")?,
+        until: args.until,
+    };
+    // Current-thread: children's parent-death signal is tied to the thread that spawned them.
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let end = runtime.block_on(launch::run(operators, &options, &logs));
+    drop(router);
+    Ok(match end {
+        FlowEnd::Failed(reason) => {
+            logs.launcher(&format!("flow '{}' failed: {reason}", dataflow.name));
+            ExitCode::from(super::EXIT_FLOW_FAILED)
+        }
+        other => {
+            logs.launcher(&format!(
+                "flow '{}' stopped cleanly ({})",
+                dataflow.name,
+                match other {
+                    FlowEnd::Interrupted => "interrupted",
+                    FlowEnd::TimedOut => "timeout",
+                    _ => "completed",
+                }
+            ));
+            ExitCode::SUCCESS
+        }
+    })
+}

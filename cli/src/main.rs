@@ -1,0 +1,62 @@
+//! `hitl-flow`: check, draw and run dataflows; run built-in operators; look into a live flow.
+//! Thin by design: parsing and reporting here, the work in `hitl-runtime` and the operators.
+
+mod builtins;
+mod cmd;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Human-in-the-loop learning on vehicles: a dataflow of operator processes over Zenoh.
+///
+/// Start with `hitl-flow up dataflows/example.yaml`, then look at it from another terminal with
+/// `hitl-flow ps` and `hitl-flow topic echo example/relay/tick`.
+#[derive(Debug, Parser)]
+#[command(
+    name = "hitl-flow",
+    version,
+    propagate_version = true,
+    max_term_width = 100
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    Up(cmd::up::Args),
+    Check(cmd::check::Args),
+    Graph(cmd::graph::Args),
+    Ps(cmd::ps::Args),
+    #[command(subcommand)]
+    Topic(cmd::topic::Command),
+    Op(cmd::op::Args),
+    Schema(cmd::schema::Args),
+    Bench(cmd::bench::Args),
+    #[command(hide = true)]
+    BenchPeer(cmd::bench::PeerArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Up(args) => cmd::up::run(args),
+        Command::Check(args) => cmd::check::run(args),
+        Command::Graph(args) => cmd::graph::run(args),
+        Command::Ps(args) => cmd::ps::run(args),
+        Command::Topic(command) => cmd::topic::run(command),
+        Command::Op(args) => return cmd::op::run(args),
+        Command::Schema(args) => cmd::schema::run(args),
+        Command::Bench(args) => cmd::bench::run(args),
+        Command::BenchPeer(args) => cmd::bench::peer::run(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::from(1)
+        }
+    }
+}

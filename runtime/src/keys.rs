@@ -1,0 +1,88 @@
+//! Key expressions (DESIGN §3). Every key a flow uses is built here and nowhere else.
+//!
+//! Chunks that start with `@` are verbatim in Zenoh 1.x — `**` does not match them — so
+//! liveliness and control keys never reach a recorder subscribed to `hitl/<flow>/**`.
+
+/// Prefix of everything hitl-flow publishes.
+pub const ROOT: &str = "hitl";
+
+/// `hitl/<flow>/<operator>/<output>`: where an output's data is published.
+pub fn data(flow: &str, operator: &str, output: &str) -> String {
+    format!("{ROOT}/{flow}/{operator}/{output}")
+}
+
+/// `hitl/<flow>/@alive/<operator>`: the operator's liveliness token.
+pub fn alive(flow: &str, operator: &str) -> String {
+    format!("{ROOT}/{flow}/@alive/{operator}")
+}
+
+/// Liveliness of every operator of every flow.
+pub const ALL_ALIVE: &str = "hitl/*/@alive/*";
+
+/// `hitl/<flow>/@ctl/<operator>/<verb>`: an operator's control queryable.
+pub fn control(flow: &str, operator: &str, verb: &str) -> String {
+    format!("{ROOT}/{flow}/@ctl/{operator}/{verb}")
+}
+
+/// Splits a liveliness key back into `(flow, operator)`.
+pub fn parse_alive(key: &str) -> Option<(&str, &str)> {
+    let mut parts = key.split('/');
+    match (
+        parts.next(),
+        parts.next(),
+        parts.next(),
+        parts.next(),
+        parts.next(),
+    ) {
+        (Some(ROOT), Some(flow), Some("@alive"), Some(operator), None) => Some((flow, operator)),
+        _ => None,
+    }
+}
+
+/// Splits a data key back into `(flow, operator, output)`.
+pub fn parse_data(key: &str) -> Option<(&str, &str, &str)> {
+    let mut parts = key.split('/');
+    match (
+        parts.next(),
+        parts.next(),
+        parts.next(),
+        parts.next(),
+        parts.next(),
+    ) {
+        (Some(ROOT), Some(flow), Some(operator), Some(output), None)
+            if !operator.starts_with('@') =>
+        {
+            Some((flow, operator, output))
+        }
+        _ => None,
+    }
+}
+
+/// True if `name` can be a flow, operator or output name: it becomes one key chunk, so no
+/// `/`, no wildcard characters, no leading `@`.
+pub fn is_valid_name(name: &str) -> bool {
+    !name.is_empty()
+        && !name.starts_with('@')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_parse_back() {
+        assert_eq!(parse_alive(&alive("f", "op")), Some(("f", "op")));
+        assert_eq!(
+            parse_data(&data("f", "op", "out")),
+            Some(("f", "op", "out"))
+        );
+        assert_eq!(parse_data(&alive("f", "op")), None);
+        assert!(is_valid_name("camera_1"));
+        assert!(!is_valid_name("a/b"));
+        assert!(!is_valid_name("@ctl"));
+        assert!(!is_valid_name("*"));
+    }
+}

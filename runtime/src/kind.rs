@@ -1,0 +1,112 @@
+//! Built-in operator kinds: one crate per operator implements [`Operator`]; the CLI lists them
+//! (behind cargo features) as [`BuiltinKind`]s, which `check` validates against and
+//! `hitl-flow op KIND` runs.
+
+use std::process::ExitCode;
+
+use hitl_schemas::Message;
+use serde::de::DeserializeOwned;
+
+use crate::sdk::{parse_params, InputMode, Node, NodeError, ParamsError};
+
+/// One input or output of a built-in kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PortSpec {
+    pub name: &'static str,
+    pub type_name: &'static str,
+    /// Default buffering for an input (ignored for outputs).
+    pub mode: InputMode,
+    /// An input the operator cannot run without (ignored for outputs).
+    pub required: bool,
+}
+
+impl PortSpec {
+    /// An output, or a required input that keeps only the newest message.
+    pub fn of<M: Message>(name: &'static str) -> Self {
+        PortSpec {
+            name,
+            type_name: M::TYPE_NAME,
+            mode: InputMode::Latest,
+            required: true,
+        }
+    }
+
+    /// Keep every message (queued) instead of the newest only.
+    pub fn every(self) -> Self {
+        PortSpec {
+            mode: InputMode::Every,
+            ..self
+        }
+    }
+
+    /// The operator runs without this input.
+    pub fn optional(self) -> Self {
+        PortSpec {
+            required: false,
+            ..self
+        }
+    }
+}
+
+/// A built-in operator: a kind name, its ports, its params type and its main loop.
+///
+/// Lifecycle: the launcher starts `hitl-flow op KIND` with the wiring in its environment; the SDK
+/// opens the [`Node`], parses [`Operator::Params`] strictly and calls [`Operator::run`], which
+/// returns when `node.is_running()` turns false (or the work is done). An `Err` exits non-zero,
+/// which the launcher's restart policy sees.
+pub trait Operator {
+    /// The `op:` value in the YAML.
+    const KIND: &'static str;
+    /// One line for `hitl-flow op --list` and the docs.
+    const SUMMARY: &'static str;
+    type Params: DeserializeOwned + schemars::JsonSchema;
+
+    fn inputs() -> Vec<PortSpec>;
+    fn outputs() -> Vec<PortSpec>;
+    fn run(node: Node, params: Self::Params) -> Result<(), NodeError>;
+}
+
+/// A type-erased [`Operator`], as the CLI's registry holds it.
+#[derive(Debug, Clone, Copy)]
+pub struct BuiltinKind {
+    pub kind: &'static str,
+    pub summary: &'static str,
+    pub inputs: fn() -> Vec<PortSpec>,
+    pub outputs: fn() -> Vec<PortSpec>,
+    /// Validates `params:` exactly as the operator will parse them.
+    pub check_params: fn(&serde_json::Value) -> Result<(), ParamsError>,
+    /// JSON Schema of the params, for docs and editor completion.
+    pub params_schema: fn() -> serde_json::Value,
+    /// Runs the operator in this process (the `hitl-flow op KIND` entry point).
+    pub main: fn() -> ExitCode,
+}
+
+/// Type-erases an [`Operator`].
+pub fn builtin<O: Operator>() -> BuiltinKind {
+    BuiltinKind {
+        kind: O::KIND,
+        summary: O::SUMMARY,
+        inputs: O::inputs,
+        outputs: O::outputs,
+        check_params: |value| parse_params::<O::Params>(value).map(|_| ()),
+        params_schema: || {
+            serde_json::to_value(schemars::schema_for!(O::Params)).unwrap_or_default()
+        },
+        main: run_main::<O>,
+    }
+}
+
+fn run_main<O: Operator>() -> ExitCode {
+    let result = Node::from_env().and_then(|node| {
+        let params = node.params::<O::Params>()?;
+        tracing::debug!("{} starting", O::KIND);
+        O::run(node, params)
+    });
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            tracing::error!("{error}");
+            ExitCode::FAILURE
+        }
+    }
+}

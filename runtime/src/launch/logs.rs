@@ -1,0 +1,60 @@
+//! One line per event, prefixed with the operator's name in its own colour.
+
+use std::io::Write;
+
+use anstyle::{AnsiColor, Style};
+
+const PALETTE: [AnsiColor; 6] = [
+    AnsiColor::Cyan,
+    AnsiColor::Green,
+    AnsiColor::Yellow,
+    AnsiColor::Blue,
+    AnsiColor::Magenta,
+    AnsiColor::BrightCyan,
+];
+
+/// Where operator output and launcher events go (stdout, colours only on a terminal).
+#[derive(Debug, Clone)]
+pub struct Logs {
+    width: usize,
+    names: Vec<String>,
+}
+
+/// The prefix of the launcher's own lines.
+const LAUNCHER: &str = "hitl-flow";
+
+impl Logs {
+    pub fn new(names: &[String]) -> Self {
+        let width = names
+            .iter()
+            .map(String::len)
+            .chain([LAUNCHER.len()])
+            .max()
+            .unwrap_or(0);
+        Logs {
+            width,
+            names: names.to_vec(),
+        }
+    }
+
+    /// A line an operator printed.
+    pub fn operator(&self, id: &str, line: &str) {
+        let index = self.names.iter().position(|n| n == id).unwrap_or(0);
+        let style = Style::new().fg_color(Some(PALETTE[index % PALETTE.len()].into()));
+        self.print(style, id, line);
+    }
+
+    /// An event of the launcher itself.
+    pub fn launcher(&self, line: &str) {
+        self.print(Style::new().bold(), LAUNCHER, line);
+    }
+
+    fn print(&self, style: Style, name: &str, line: &str) {
+        let mut out = anstream::stdout().lock();
+        let _ = writeln!(
+            out,
+            "{style}{name:>width$} |{style:#} {line}",
+            width = self.width
+        );
+    }
+}

@@ -1,0 +1,75 @@
+//! Starting one operator process so that it can never outlive the launcher.
+
+#![expect(
+    unsafe_code,
+    reason = "pre_exec is the only way to set the parent-death signal and process group"
+)]
+
+use std::process::Stdio;
+
+use tokio::{
+    io::{AsyncBufReadExt, AsyncRead, BufReader},
+    process::{Child, Command},
+};
+
+use crate::{launch::Logs, spec::PlannedOperator, wiring};
+
+/// Spawns `op` with its wiring in the environment, in its own process group, with SIGTERM as
+/// its parent-death signal (so a SIGKILLed launcher leaves no orphan), output piped to `logs`.
+pub(crate) fn spawn(op: &PlannedOperator, logs: &Logs) -> std::io::Result<Child> {
+    let (program, args) = op
+        .command
+        .split_first()
+        .ok_or_else(|| std::io::Error::other("empty command"))?;
+    let mut command = Command::new(program);
+    command
+        .args(args)
+        .current_dir(&op.cwd)
+        .envs(&op.env)
+        .env(wiring::ENV_VAR, op.wiring.to_json())
+        .env("HITL_FLOW", &op.wiring.flow)
+        .env("HITL_OPERATOR", &op.id)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .kill_on_drop(true);
+    let launcher = std::process::id();
+    // SAFETY: between fork and exec only async-signal-safe calls are made (setpgid, prctl,
+    // getppid, _exit), and no memory is allocated.
+    unsafe {
+        command.pre_exec(move || {
+            libc::setpgid(0, 0);
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            // The launcher may have died before prctl took effect.
+            if u32::try_from(libc::getppid()).ok() != Some(launcher) {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+    let mut child = command.spawn()?;
+    if let Some(stdout) = child.stdout.take() {
+        tokio::spawn(pump(stdout, op.id.clone(), logs.clone()));
+    }
+    if let Some(stderr) = child.stderr.take() {
+        tokio::spawn(pump(stderr, op.id.clone(), logs.clone()));
+    }
+    Ok(child)
+}
+
+async fn pump(stream: impl AsyncRead + Unpin, id: String, logs: Logs) {
+    let mut lines = BufReader::new(stream).lines();
+    while let Ok(Some(line)) = lines.next_line().await {
+        logs.operator(&id, &line);
+    }
+}
+
+/// Sends `signal` to the operator's whole process group.
+pub(crate) fn signal_group(pid: u32, signal: libc::c_int) {
+    if let Ok(pid) = libc::pid_t::try_from(pid) {
+        // SAFETY: kill has no memory-safety preconditions; a stale pid only yields ESRCH.
+        unsafe {
+            libc::kill(-pid, signal);
+        }
+    }
+}

@@ -1,0 +1,13 @@
+use zenoh::{Session, Wait};
+
+use crate::zenoh_config;
+
+/// Opens the discovery router on `127.0.0.1:port`. `Ok(None)` when the port is taken — another
+/// `hitl-flow up` on this machine hosts it already, and this flow's operators join that one.
+pub fn host_router(port: u16) -> Result<Option<Session>, zenoh::Error> {
+    if std::net::TcpListener::bind(("127.0.0.1", port)).is_err() {
+        return Ok(None);
+    }
+    let config = zenoh_config::to_config(&zenoh_config::router(port))?;
+    Ok(Some(zenoh::open(config).wait()?))
+}

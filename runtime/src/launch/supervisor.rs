@@ -1,0 +1,129 @@
+//! One task per operator: start it, watch it, restart it per its policy, stop it on request.
+
+use std::{process::ExitStatus, time::Duration};
+
+use tokio::sync::{mpsc, watch};
+
+use super::{
+    process::{signal_group, spawn},
+    restart::{decide, Decision},
+    Logs,
+};
+use crate::spec::PlannedOperator;
+
+/// How an operator ended for good.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) enum Ended {
+    /// Exited successfully and is not restarted.
+    Finished,
+    /// Stopped by the launcher.
+    Stopped,
+    /// Failed and may not be restarted: why.
+    Failed(String),
+}
+
+#[derive(Debug)]
+pub(crate) struct Event {
+    pub id: String,
+    pub ended: Ended,
+    pub critical: bool,
+}
+
+pub(crate) async fn supervise(
+    op: PlannedOperator,
+    logs: Logs,
+    grace: Duration,
+    mut stop: watch::Receiver<bool>,
+    events: mpsc::Sender<Event>,
+) {
+    let report = |ended| Event {
+        id: op.id.clone(),
+        ended,
+        critical: op.critical,
+    };
+    let mut restarts = 0u32;
+    loop {
+        let mut child = match spawn(&op, &logs) {
+            Ok(child) => child,
+            Err(error) => {
+                let _ = events
+                    .send(report(Ended::Failed(format!(
+                        "could not start `{}`: {error}",
+                        op.command.join(" ")
+                    ))))
+                    .await;
+                return;
+            }
+        };
+        let pid = child.id().unwrap_or(0);
+        logs.launcher(&format!("started '{}' (pid {pid})", op.id));
+        let status = tokio::select! {
+            status = child.wait() => status,
+            _ = stop.changed() => {
+                signal_group(pid, libc::SIGTERM);
+                let status = match tokio::time::timeout(grace, child.wait()).await {
+                    Ok(status) => status,
+                    Err(_) => {
+                        logs.launcher(&format!("'{}' did not exit within {grace:?} of SIGTERM; killing it", op.id));
+                        signal_group(pid, libc::SIGKILL);
+                        child.wait().await
+                    }
+                };
+                logs.launcher(&format!("'{}' stopped ({})", op.id, describe_result(&status)));
+                let _ = events.send(report(Ended::Stopped)).await;
+                return;
+            }
+        };
+        let success = status.as_ref().is_ok_and(ExitStatus::success);
+        let what = describe_result(&status);
+        match decide(&op.restart, success, restarts) {
+            Decision::Finished => {
+                logs.launcher(&format!("'{}' finished ({what})", op.id));
+                let _ = events.send(report(Ended::Finished)).await;
+                return;
+            }
+            Decision::GiveUp => {
+                let reason = if restarts == 0 {
+                    format!("{what}")
+                } else {
+                    format!(
+                        "{what} after {restarts} restart{} (max_restarts: {})",
+                        if restarts == 1 { "" } else { "s" },
+                        op.restart.max_restarts
+                    )
+                };
+                logs.launcher(&format!("'{}' failed: {reason}", op.id));
+                let _ = events.send(report(Ended::Failed(reason))).await;
+                return;
+            }
+            Decision::Restart(wait) => {
+                restarts += 1;
+                logs.launcher(&format!(
+                    "'{}' {what}; restarting in {} ms (restart {restarts} of {})",
+                    op.id,
+                    wait.as_millis(),
+                    op.restart.max_restarts
+                ));
+                tokio::select! {
+                    () = tokio::time::sleep(wait) => {}
+                    _ = stop.changed() => {
+                        let _ = events.send(report(Ended::Stopped)).await;
+                        return;
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn describe_result(status: &std::io::Result<ExitStatus>) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match status {
+        Ok(status) => match (status.code(), status.signal()) {
+            (Some(code), _) => format!("exited with code {code}"),
+            (None, Some(signal)) => format!("killed by signal {signal}"),
+            (None, None) => "exited".into(),
+        },
+        Err(error) => format!("could not be waited for: {error}"),
+    }
+}

@@ -1,0 +1,12 @@
+#![doc = include_str!("../README.md")]
+
+pub mod keys;
+pub mod kind;
+pub mod launch;
+pub mod sdk;
+pub mod spec;
+pub mod wiring;
+pub mod zenoh_config;
+
+pub use kind::{builtin, BuiltinKind, Operator, PortSpec};
+pub use sdk::{InputMode, Node, NodeError};

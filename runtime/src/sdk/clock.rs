@@ -1,0 +1,47 @@
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// Wall-clock time in nanoseconds since the Unix epoch (CLOCK_REALTIME): the unit of every
+/// `stamp_ns`, comparable across machines whose clocks are synchronised.
+pub fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+/// A fixed-rate loop timer on the monotonic clock that does not drift: each tick is scheduled
+/// from the previous deadline, not from when the caller woke up. A late caller skips missed
+/// ticks rather than bursting to catch up.
+#[derive(Debug)]
+pub struct Rate {
+    period: Duration,
+    next: Instant,
+}
+
+impl Rate {
+    /// A rate of `hz` ticks per second; `hz` must be positive and finite.
+    pub fn new(hz: f64) -> Option<Self> {
+        let period = Duration::try_from_secs_f64(1.0 / hz).ok()?;
+        (!period.is_zero()).then(|| Rate {
+            period,
+            next: Instant::now(),
+        })
+    }
+
+    pub fn period(&self) -> Duration {
+        self.period
+    }
+
+    /// Sleeps until the next tick. Returns the number of ticks that were missed (0 when on time).
+    pub fn sleep(&mut self) -> u64 {
+        self.next += self.period;
+        let now = Instant::now();
+        if self.next > now {
+            std::thread::sleep(self.next - now);
+            return 0;
+        }
+        let behind = now - self.next;
+        let missed = (behind.as_nanos() / self.period.as_nanos().max(1)) as u64;
+        self.next += self.period * u32::try_from(missed).unwrap_or(u32::MAX);
+        missed
+    }
+}

@@ -1,0 +1,33 @@
+//! The operator SDK: what an operator author sees. Open a [`Node`], ask it for typed inputs,
+//! outputs and params, loop until [`Node::is_running`] turns false.
+//!
+//! ```no_run
+//! use hitl_runtime::{Node, NodeError};
+//! use hitl_schemas::Tick;
+//!
+//! fn main() -> Result<(), NodeError> {
+//!     let node = Node::from_env()?;
+//!     let mut input = node.input::<Tick>("tick")?;
+//!     let mut output = node.output::<Tick>("tick")?;
+//!     while let Some(tick) = input.recv()? {
+//!         output.send(Tick { count: tick.count * 2, ..Tick::default() })?;
+//!     }
+//!     Ok(())
+//! }
+//! ```
+
+mod clock;
+mod error;
+mod input;
+mod logging;
+mod node;
+mod output;
+mod params;
+
+pub use clock::{now_ns, Rate};
+pub use error::NodeError;
+pub use input::{Input, InputMode};
+pub use logging::init_logging;
+pub use node::Node;
+pub use output::Output;
+pub use params::{parse_params, ParamsError};

@@ -1,0 +1,141 @@
+use std::sync::{
+    atomic::{AtomicBool, Ordering},
+    Arc,
+};
+
+use hitl_schemas::Message;
+use serde::de::DeserializeOwned;
+use zenoh::{liveliness::LivelinessToken, Session, Wait};
+
+use crate::{
+    keys,
+    sdk::{parse_params, Input, NodeError, Output},
+    wiring::Wiring,
+    zenoh_config,
+};
+
+/// One operator's membership of a flow: its Zenoh session, wiring, liveliness and shutdown flag.
+///
+/// Dropping the node closes the session, which withdraws the liveliness token: `hitl-flow ps`
+/// and the launcher see the operator leave.
+pub struct Node {
+    wiring: Wiring,
+    session: Session,
+    shutdown: Arc<AtomicBool>,
+    _alive: LivelinessToken,
+}
+
+impl Node {
+    /// Joins the flow described by the environment the launcher set (see [`crate::wiring`]).
+    /// Also starts logging and turns SIGINT/SIGTERM into a shutdown request.
+    pub fn from_env() -> Result<Self, NodeError> {
+        super::init_logging();
+        Self::from_wiring(Wiring::from_env()?)
+    }
+
+    /// Joins a flow with an explicit wiring (tests, embedding).
+    pub fn from_wiring(wiring: Wiring) -> Result<Self, NodeError> {
+        let shutdown = Arc::new(AtomicBool::new(false));
+        for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(signal, Arc::clone(&shutdown))
+                .map_err(|e| NodeError::Failed(format!("cannot install signal handler: {e}")))?;
+        }
+        let config = zenoh_config::to_config(&wiring.zenoh)?;
+        let session = zenoh::open(config).wait()?;
+        let alive = session
+            .liveliness()
+            .declare_token(keys::alive(&wiring.flow, &wiring.operator))
+            .wait()?;
+        Ok(Node {
+            wiring,
+            session,
+            shutdown,
+            _alive: alive,
+        })
+    }
+
+    /// The operator's id in the dataflow.
+    pub fn name(&self) -> &str {
+        &self.wiring.operator
+    }
+
+    pub fn flow(&self) -> &str {
+        &self.wiring.flow
+    }
+
+    /// The operator's `params:`, strictly: unknown keys are errors.
+    pub fn params<P: DeserializeOwned + schemars::JsonSchema>(&self) -> Result<P, NodeError> {
+        Ok(parse_params(&self.wiring.params)?)
+    }
+
+    /// The input wired under `name`, typed. Errors if it is not wired or carries another type.
+    pub fn input<M: Message>(&self, name: &str) -> Result<Input<M>, NodeError> {
+        let wiring = self
+            .wiring
+            .inputs
+            .get(name)
+            .ok_or_else(|| NodeError::UnknownInput {
+                operator: self.name().into(),
+                name: name.into(),
+                wired: list(self.wiring.inputs.keys()),
+            })?;
+        self.check_type::<M>(name, wiring.r#type.as_deref())?;
+        Input::declare(&self.session, name, wiring, Arc::clone(&self.shutdown))
+    }
+
+    /// True if the dataflow wires an input called `name` (for optional inputs).
+    pub fn has_input(&self, name: &str) -> bool {
+        self.wiring.inputs.contains_key(name)
+    }
+
+    /// The output `name`, typed. Errors if the operator does not declare it or it has another type.
+    pub fn output<M: Message>(&self, name: &str) -> Result<Output<M>, NodeError> {
+        let wiring = self
+            .wiring
+            .outputs
+            .get(name)
+            .ok_or_else(|| NodeError::UnknownOutput {
+                operator: self.name().into(),
+                name: name.into(),
+                declared: list(self.wiring.outputs.keys()),
+            })?;
+        self.check_type::<M>(name, wiring.r#type.as_deref())?;
+        Output::declare(&self.session, &wiring.key, Arc::clone(&self.shutdown))
+    }
+
+    /// False once shutdown was requested (SIGINT, SIGTERM from the launcher, or [`Self::stop`]).
+    pub fn is_running(&self) -> bool {
+        !self.shutdown.load(Ordering::Relaxed)
+    }
+
+    /// Requests shutdown from inside the operator (e.g. a finite source that is done).
+    pub fn stop(&self) {
+        self.shutdown.store(true, Ordering::Relaxed);
+    }
+
+    /// The Zenoh session, for what the SDK does not cover (queryables, raw keys).
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    fn check_type<M: Message>(&self, port: &str, wired: Option<&str>) -> Result<(), NodeError> {
+        match wired {
+            Some(wired) if wired != M::TYPE_NAME => Err(NodeError::TypeMismatch {
+                operator: self.name().into(),
+                port: port.into(),
+                wired: wired.into(),
+                used: M::TYPE_NAME,
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
+fn list<'a>(names: impl Iterator<Item = &'a String>) -> String {
+    let names: Vec<&str> = names.map(String::as_str).collect();
+    if names.is_empty() {
+        "none".into()
+    } else {
+        names.join(", ")
+    }
+}

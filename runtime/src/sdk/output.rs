@@ -1,0 +1,89 @@
+use std::{
+    marker::PhantomData,
+    sync::{
+        atomic::{AtomicBool, Ordering},
+        Arc,
+    },
+    time::{Duration, Instant},
+};
+
+use hitl_schemas::{Delivery, Message};
+use zenoh::{
+    bytes::Encoding,
+    pubsub::Publisher,
+    qos::{CongestionControl, Priority},
+    Session, Wait,
+};
+
+use crate::sdk::{now_ns, NodeError};
+
+/// A typed output. [`Output::send`] numbers messages (`header.seq` from 0) and stamps them with
+/// the current time when the operator left `stamp_ns` at 0.
+pub struct Output<M> {
+    publisher: Publisher<'static>,
+    next_seq: u64,
+    shutdown: Arc<AtomicBool>,
+    _type: PhantomData<fn(M)>,
+}
+
+impl<M: Message> Output<M> {
+    pub(crate) fn declare(
+        session: &Session,
+        key: &str,
+        shutdown: Arc<AtomicBool>,
+    ) -> Result<Self, NodeError> {
+        let builder = session
+            .declare_publisher(key.to_owned())
+            .encoding(Encoding::APPLICATION_CBOR.with_schema(M::TYPE_NAME));
+        let builder = match M::DELIVERY {
+            Delivery::Control => builder
+                .priority(Priority::InteractiveHigh)
+                .congestion_control(CongestionControl::Block)
+                .express(true),
+            Delivery::Droppable => builder
+                .priority(Priority::DataHigh)
+                .congestion_control(CongestionControl::Drop),
+            Delivery::Reliable => builder.congestion_control(CongestionControl::Block),
+        };
+        Ok(Output {
+            publisher: builder.wait()?,
+            next_seq: 0,
+            shutdown,
+            _type: PhantomData,
+        })
+    }
+
+    /// Publishes `message`, setting its `seq` (and `stamp_ns` if it is 0). Returns the seq used.
+    pub fn send(&mut self, mut message: M) -> Result<u64, NodeError> {
+        let seq = self.next_seq;
+        let header = message.header_mut();
+        header.seq = seq;
+        if header.stamp_ns == 0 {
+            header.stamp_ns = now_ns();
+        }
+        let bytes = hitl_schemas::encode(&message)?;
+        self.publisher.put(bytes).wait()?;
+        self.next_seq += 1;
+        Ok(seq)
+    }
+
+    /// The seq the next [`Self::send`] will use (= messages sent so far).
+    pub fn next_seq(&self) -> u64 {
+        self.next_seq
+    }
+
+    /// Waits until at least one subscriber matches this output, at most `timeout`, returning
+    /// whether one did. A finite source calls this before its first message so none is lost.
+    pub fn wait_for_subscribers(&self, timeout: Duration) -> Result<bool, NodeError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if self.publisher.matching_status().wait()?.matching() {
+                return Ok(true);
+            }
+            if Instant::now() >= deadline || self.shutdown.load(Ordering::Relaxed) {
+                return Ok(false);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}

@@ -1,0 +1,112 @@
+use serde::de::DeserializeOwned;
+
+/// An operator's `params:` do not fit its params type.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ParamsError {
+    #[error("unknown param '{path}' (known: {known})")]
+    Unknown { path: String, known: String },
+    #[error("param '{path}': {message}")]
+    Invalid { path: String, message: String },
+}
+
+impl ParamsError {
+    /// Dotted path of the offending param (`""` for the params map itself).
+    pub fn path(&self) -> &str {
+        match self {
+            ParamsError::Unknown { path, .. } | ParamsError::Invalid { path, .. } => path,
+        }
+    }
+}
+
+/// Deserialises params strictly: unknown keys are errors whatever the type's serde attributes,
+/// and every error names the path of the param at fault. `check` and the operator itself both go
+/// through here, so what passes `check` is what the operator accepts.
+pub fn parse_params<P: DeserializeOwned + schemars::JsonSchema>(
+    value: &serde_json::Value,
+) -> Result<P, ParamsError> {
+    let mut unknown = Vec::new();
+    let value = if value.is_null() {
+        serde_json::Value::Object(Default::default())
+    } else {
+        value.clone()
+    };
+    let mut record = |path: serde_ignored::Path<'_>| unknown.push(path.to_string());
+    let ignoring = serde_ignored::Deserializer::new(&value, &mut record);
+    let parsed: Result<P, _> = serde_path_to_error::deserialize(ignoring);
+    let parsed = parsed.map_err(|e| {
+        let path = e.path().to_string();
+        ParamsError::Invalid {
+            path: if path == "." { String::new() } else { path },
+            message: e.into_inner().to_string(),
+        }
+    })?;
+    if let Some(path) = unknown.into_iter().next() {
+        return Err(ParamsError::Unknown {
+            path,
+            known: known_params::<P>(),
+        });
+    }
+    Ok(parsed)
+}
+
+fn known_params<P: schemars::JsonSchema>() -> String {
+    let schema = serde_json::to_value(schemars::schema_for!(P)).unwrap_or_default();
+    let names: Vec<String> = schema["properties"]
+        .as_object()
+        .map(|properties| properties.keys().cloned().collect())
+        .unwrap_or_default();
+    if names.is_empty() {
+        "none".into()
+    } else {
+        names.join(", ")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+    use serde_json::json;
+
+    #[derive(Debug, Deserialize, schemars::JsonSchema, PartialEq)]
+    #[serde(default)]
+    struct Params {
+        rate_hz: f64,
+        count: Option<u64>,
+    }
+    impl Default for Params {
+        fn default() -> Self {
+            Params {
+                rate_hz: 10.0,
+                count: None,
+            }
+        }
+    }
+
+    #[test]
+    fn defaults_fill_missing_params() {
+        let params: Params = parse_params(&json!({ "count": 3 })).unwrap();
+        assert_eq!(
+            params,
+            Params {
+                rate_hz: 10.0,
+                count: Some(3)
+            }
+        );
+        let params: Params = parse_params(&serde_json::Value::Null).unwrap();
+        assert_eq!(params, Params::default());
+    }
+
+    #[test]
+    fn unknown_param_is_named_with_the_known_ones() {
+        let err = parse_params::<Params>(&json!({ "rate": 3 })).unwrap_err();
+        assert_eq!(err.path(), "rate");
+        assert!(err.to_string().contains("known: count, rate_hz"), "{err}");
+    }
+
+    #[test]
+    fn wrong_type_names_the_path() {
+        let err = parse_params::<Params>(&json!({ "rate_hz": "fast" })).unwrap_err();
+        assert_eq!(err.path(), "rate_hz");
+    }
+}

@@ -1,0 +1,570 @@
+//! YAML text → [`Dataflow`]: the shape of the file (fields, value kinds). Whether the parts fit
+//! together (kinds, wiring, types) is `validate`'s job.
+
+use std::{collections::BTreeMap, path::Path};
+
+use marked_yaml::{types::MarkedMappingNode, LoadError, LoaderOptions, Node};
+
+use super::{
+    diagnostic::did_you_mean,
+    model::*,
+    yaml::{describe, loc, node_loc, scalar_to_json, to_json},
+    Code, Diagnostic, Loc,
+};
+use crate::{keys::is_valid_name, sdk::InputMode};
+
+/// Fields allowed at the top of a dataflow file.
+pub const TOP_KEYS: &[&str] = &["name", "machines", "operators", "zenoh"];
+/// Fields allowed in an operator.
+pub const OPERATOR_KEYS: &[&str] = &[
+    "op", "run", "inputs", "outputs", "params", "restart", "critical", "machine", "env",
+];
+pub(crate) const INPUT_KEYS: &[&str] = &["from", "mode", "queue", "type"];
+pub(crate) const RESTART_KEYS: &[&str] = &["policy", "max_restarts", "backoff_ms"];
+pub(crate) const MACHINE_KEYS: &[&str] = &["agent"];
+
+pub(crate) fn parse(path: &Path, text: &str) -> (Option<Dataflow>, Vec<Diagnostic>) {
+    let options = LoaderOptions::default().error_on_duplicate_keys(true);
+    let root = match marked_yaml::parse_yaml_with_options(0, text, options) {
+        Ok(root) => root,
+        Err(error) => return (None, vec![load_error(error)]),
+    };
+    let mut parser = Parser { errors: Vec::new() };
+    let dataflow = parser.dataflow(path, &root);
+    (dataflow, parser.errors)
+}
+
+fn load_error(error: LoadError) -> Diagnostic {
+    let at = |m: &marked_yaml::Marker| Loc {
+        line: m.line(),
+        column: m.column(),
+    };
+    match error {
+        LoadError::DuplicateKey(inner) => {
+            let first = loc(inner.prev_key.span());
+            Diagnostic::new(
+                Code::DuplicateKey,
+                loc(inner.key.span()),
+                format!("'{}' is defined twice", inner.key.as_str()),
+            )
+            .hint(format!(
+                "the first definition is at line {}; operator ids and fields must be unique",
+                first.line
+            ))
+        }
+        LoadError::ScanError(marker, scan) => Diagnostic::new(
+            Code::YamlSyntax,
+            at(&marker),
+            format!("invalid YAML: {scan}"),
+        ),
+        LoadError::TopLevelMustBeMapping(marker) | LoadError::TopLevelMustBeSequence(marker) => {
+            Diagnostic::new(
+                Code::InvalidValue,
+                at(&marker),
+                "a dataflow file must be a mapping with `name:` and `operators:`",
+            )
+        }
+        LoadError::UnexpectedAnchor(marker) => Diagnostic::new(
+            Code::YamlSyntax,
+            at(&marker),
+            "YAML anchors are not supported",
+        ),
+        LoadError::MappingKeyMustBeScalar(marker) => Diagnostic::new(
+            Code::YamlSyntax,
+            at(&marker),
+            "mapping keys must be plain values",
+        ),
+        LoadError::UnexpectedTag(marker) => Diagnostic::new(
+            Code::YamlSyntax,
+            at(&marker),
+            "YAML tags (`!tag`) are not supported",
+        ),
+    }
+}
+
+struct Parser {
+    errors: Vec<Diagnostic>,
+}
+
+impl Parser {
+    fn error(&mut self, diagnostic: Diagnostic) {
+        self.errors.push(diagnostic);
+    }
+
+    fn dataflow(&mut self, path: &Path, root: &Node) -> Option<Dataflow> {
+        let Some(top) = self.mapping(root, "the dataflow file") else {
+            return None;
+        };
+        self.check_keys(top, TOP_KEYS, "the dataflow file");
+        let name = match top.get_node("name") {
+            Some(node) => self.name(node, "the flow name").unwrap_or_default(),
+            None => {
+                self.error(
+                    Diagnostic::new(
+                        Code::InvalidValue,
+                        Loc { line: 1, column: 1 },
+                        "missing required field 'name'",
+                    )
+                    .hint(
+                        "add `name: my-flow`; the name isolates this flow's keys from other flows",
+                    ),
+                );
+                String::new()
+            }
+        };
+        let machines = top
+            .get_node("machines")
+            .map(|n| self.machines(n))
+            .unwrap_or_default();
+        let operators = match top.get_node("operators") {
+            Some(node) => self.operators(node),
+            None => {
+                self.error(Diagnostic::new(
+                    Code::InvalidValue,
+                    node_loc(root),
+                    "missing required field 'operators'",
+                ));
+                Vec::new()
+            }
+        };
+        let zenoh = top.get_node("zenoh").and_then(|node| {
+            self.mapping(node, "`zenoh:`")?;
+            Some(to_json(node, "", &mut BTreeMap::new()))
+        });
+        Some(Dataflow {
+            name,
+            path: path.to_path_buf(),
+            machines,
+            operators,
+            zenoh,
+        })
+    }
+
+    fn machines(&mut self, node: &Node) -> Vec<MachineSpec> {
+        let Some(map) = self.mapping(node, "`machines:`") else {
+            return Vec::new();
+        };
+        let mut machines = Vec::new();
+        for (key, value) in map.iter() {
+            let name = key.as_str().to_owned();
+            self.check_name(&name, loc(key.span()), "machine name");
+            let mut agent = None;
+            if !is_null(value) {
+                if let Some(fields) = self.mapping(value, &format!("machine '{name}'")) {
+                    self.check_keys(fields, MACHINE_KEYS, &format!("machine '{name}'"));
+                    agent = fields
+                        .get_node("agent")
+                        .and_then(|n| self.string(n, "`agent:`"));
+                }
+            }
+            machines.push(MachineSpec {
+                name,
+                agent,
+                loc: loc(key.span()),
+            });
+        }
+        machines
+    }
+
+    fn operators(&mut self, node: &Node) -> Vec<OperatorSpec> {
+        let Some(map) = self.mapping(node, "`operators:`") else {
+            return Vec::new();
+        };
+        if map.is_empty() {
+            self.error(Diagnostic::new(
+                Code::InvalidValue,
+                node_loc(node),
+                "`operators:` is empty",
+            ));
+        }
+        map.iter()
+            .filter_map(|(key, value)| {
+                let id = key.as_str().to_owned();
+                self.check_name(&id, loc(key.span()), "operator id");
+                self.operator(id, loc(key.span()), value)
+            })
+            .collect()
+    }
+
+    fn operator(&mut self, id: String, id_loc: Loc, node: &Node) -> Option<OperatorSpec> {
+        let what = format!("operator '{id}'");
+        let map = self.mapping(node, &what)?;
+        self.check_keys(map, OPERATOR_KEYS, &what);
+        let (exec, exec_loc) = match (map.get_node("op"), map.get_node("run")) {
+            (Some(op), None) => (
+                Exec::Builtin(self.string(op, "`op:`").unwrap_or_default()),
+                node_loc(op),
+            ),
+            (None, Some(run)) => (Exec::Run(self.command(run)), node_loc(run)),
+            (Some(op), Some(_)) => {
+                self.error(
+                    Diagnostic::new(
+                        Code::InvalidValue,
+                        node_loc(op),
+                        format!("{what} has both `op:` and `run:`"),
+                    )
+                    .hint("use `op:` for a built-in kind or `run:` for an executable, not both"),
+                );
+                return None;
+            }
+            (None, None) => {
+                self.error(
+                    Diagnostic::new(
+                        Code::InvalidValue,
+                        id_loc,
+                        format!("{what} has neither `op:` nor `run:`"),
+                    )
+                    .hint("add `op: KIND` (see `hitl-flow op --list`) or `run: ./program`"),
+                );
+                return None;
+            }
+        };
+        let inputs = map
+            .get_node("inputs")
+            .map(|n| self.inputs(n, &what))
+            .unwrap_or_default();
+        let outputs = map
+            .get_node("outputs")
+            .map(|n| self.outputs(n, &what))
+            .unwrap_or_default();
+        let mut param_locs = BTreeMap::new();
+        let (params, params_loc) = match map.get_node("params") {
+            Some(node) if !is_null(node) => {
+                self.mapping(node, "`params:`");
+                (to_json(node, "", &mut param_locs), node_loc(node))
+            }
+            _ => (serde_json::Value::Object(Default::default()), id_loc),
+        };
+        let restart = map
+            .get_node("restart")
+            .map(|n| self.restart(n))
+            .unwrap_or_default();
+        let critical = map
+            .get_node("critical")
+            .is_some_and(|n| self.boolean(n, "`critical:`"));
+        let machine = map
+            .get_node("machine")
+            .and_then(|n| Some((self.string(n, "`machine:`")?, node_loc(n))));
+        let env = map.get_node("env").map(|n| self.env(n)).unwrap_or_default();
+        Some(OperatorSpec {
+            id,
+            loc: id_loc,
+            exec,
+            exec_loc,
+            inputs,
+            outputs,
+            params,
+            params_loc,
+            param_locs,
+            restart,
+            critical,
+            machine,
+            env,
+        })
+    }
+
+    fn command(&mut self, node: &Node) -> Vec<String> {
+        let words: Vec<String> = match node {
+            Node::Scalar(s) => vec![s.as_str().to_owned()],
+            Node::Sequence(items) => items
+                .iter()
+                .filter_map(|item| self.string(item, "`run:` item"))
+                .collect(),
+            Node::Mapping(_) => {
+                self.error(Diagnostic::new(
+                    Code::InvalidValue,
+                    node_loc(node),
+                    "`run:` must be a program or a list [program, args...]",
+                ));
+                Vec::new()
+            }
+        };
+        if words.first().is_none_or(String::is_empty) && !matches!(node, Node::Mapping(_)) {
+            self.error(Diagnostic::new(
+                Code::InvalidValue,
+                node_loc(node),
+                "`run:` names no program",
+            ));
+        }
+        words
+    }
+
+    fn inputs(&mut self, node: &Node, what: &str) -> Vec<InputSpec> {
+        let Some(map) = self.mapping(node, &format!("`inputs:` of {what}")) else {
+            return Vec::new();
+        };
+        let mut inputs = Vec::new();
+        for (key, value) in map.iter() {
+            let name = key.as_str().to_owned();
+            self.check_name(&name, loc(key.span()), "input name");
+            let mut input = InputSpec {
+                name,
+                loc: node_loc(value),
+                from_operator: String::new(),
+                from_output: String::new(),
+                mode: None,
+                queue: None,
+                r#type: None,
+            };
+            let source = match value {
+                Node::Mapping(fields) => {
+                    self.check_keys(fields, INPUT_KEYS, &format!("input '{}'", input.name));
+                    input.mode = fields.get_node("mode").and_then(|n| self.mode(n));
+                    input.queue = fields
+                        .get_node("queue")
+                        .and_then(|n| self.unsigned(n, "`queue:`"))
+                        .and_then(|q| usize::try_from(q).ok());
+                    input.r#type = fields
+                        .get_node("type")
+                        .and_then(|n| self.string(n, "`type:`"));
+                    match fields.get_node("from") {
+                        Some(from) => {
+                            input.loc = node_loc(from);
+                            self.string(from, "`from:`")
+                        }
+                        None => {
+                            self.error(Diagnostic::new(
+                                Code::InvalidValue,
+                                node_loc(value),
+                                format!("input '{}' has no `from:`", input.name),
+                            ));
+                            None
+                        }
+                    }
+                }
+                other => self.string(other, &format!("input '{}'", input.name)),
+            };
+            let Some(source) = source else { continue };
+            match source.split_once('/') {
+                Some((op, out)) if is_valid_name(op) && is_valid_name(out) => {
+                    input.from_operator = op.into();
+                    input.from_output = out.into();
+                    inputs.push(input);
+                }
+                _ => self.error(
+                    Diagnostic::new(
+                        Code::InvalidValue,
+                        input.loc,
+                        format!(
+                            "input '{}' must name `operator/output`, not '{source}'",
+                            input.name
+                        ),
+                    )
+                    .hint("for example `image: camera/image`"),
+                ),
+            }
+        }
+        inputs
+    }
+
+    fn outputs(&mut self, node: &Node, what: &str) -> Vec<OutputDecl> {
+        let declare = |parser: &mut Self, name: &str, at: Loc, ty: Option<String>| {
+            parser.check_name(name, at, "output name");
+            OutputDecl {
+                name: name.into(),
+                r#type: ty,
+                loc: at,
+            }
+        };
+        match node {
+            Node::Sequence(items) => items
+                .iter()
+                .filter_map(|item| Some(declare(self, &self_string(item)?, node_loc(item), None)))
+                .collect(),
+            Node::Mapping(map) => map
+                .iter()
+                .map(|(key, value)| {
+                    let ty = if is_null(value) {
+                        None
+                    } else {
+                        self.string(value, "output type")
+                    };
+                    declare(self, key.as_str(), loc(key.span()), ty)
+                })
+                .collect(),
+            Node::Scalar(_) => {
+                self.error(Diagnostic::new(
+                    Code::InvalidValue,
+                    node_loc(node),
+                    format!("`outputs:` of {what} must be a list of names or a mapping name: Type"),
+                ));
+                Vec::new()
+            }
+        }
+    }
+
+    fn restart(&mut self, node: &Node) -> Restart {
+        let mut restart = Restart::default();
+        match node {
+            Node::Mapping(fields) => {
+                self.check_keys(fields, RESTART_KEYS, "`restart:`");
+                if let Some(policy) = fields.get_node("policy").and_then(|n| self.policy(n)) {
+                    restart.policy = policy;
+                }
+                if let Some(max) = fields
+                    .get_node("max_restarts")
+                    .and_then(|n| self.unsigned(n, "`max_restarts:`"))
+                {
+                    restart.max_restarts = u32::try_from(max).unwrap_or(u32::MAX);
+                }
+                if let Some(backoff) = fields
+                    .get_node("backoff_ms")
+                    .and_then(|n| self.unsigned(n, "`backoff_ms:`"))
+                {
+                    restart.backoff_ms = backoff;
+                }
+            }
+            other => {
+                if let Some(policy) = self.policy(other) {
+                    restart.policy = policy;
+                }
+            }
+        }
+        restart
+    }
+
+    fn policy(&mut self, node: &Node) -> Option<RestartPolicy> {
+        match self.string(node, "restart policy")?.as_str() {
+            "never" => Some(RestartPolicy::Never),
+            "on-failure" => Some(RestartPolicy::OnFailure),
+            "always" => Some(RestartPolicy::Always),
+            other => {
+                self.error(
+                    Diagnostic::new(
+                        Code::InvalidValue,
+                        node_loc(node),
+                        format!("unknown restart policy '{other}'"),
+                    )
+                    .hint(
+                        did_you_mean(other, ["never", "on-failure", "always"])
+                            .unwrap_or_else(|| "use never, on-failure or always".into()),
+                    ),
+                );
+                None
+            }
+        }
+    }
+
+    fn mode(&mut self, node: &Node) -> Option<InputMode> {
+        match self.string(node, "`mode:`")?.as_str() {
+            "latest" => Some(InputMode::Latest),
+            "every" => Some(InputMode::Every),
+            other => {
+                self.error(
+                    Diagnostic::new(
+                        Code::InvalidValue,
+                        node_loc(node),
+                        format!("unknown input mode '{other}'"),
+                    )
+                    .hint("use `latest` (newest message only) or `every` (queue every message)"),
+                );
+                None
+            }
+        }
+    }
+
+    fn env(&mut self, node: &Node) -> BTreeMap<String, String> {
+        let Some(map) = self.mapping(node, "`env:`") else {
+            return BTreeMap::new();
+        };
+        map.iter()
+            .filter_map(|(k, v)| {
+                Some((k.as_str().to_owned(), self.string(v, "environment value")?))
+            })
+            .collect()
+    }
+
+    // ---- value helpers: each reports a DF010 and returns None on a mismatch ----
+
+    fn mapping<'n>(&mut self, node: &'n Node, what: &str) -> Option<&'n MarkedMappingNode> {
+        let map = node.as_mapping();
+        if map.is_none() {
+            self.error(Diagnostic::new(
+                Code::InvalidValue,
+                node_loc(node),
+                format!("{what} must be a mapping, found {}", describe(node)),
+            ));
+        }
+        map
+    }
+
+    fn string(&mut self, node: &Node, what: &str) -> Option<String> {
+        let value = self_string(node);
+        if value.is_none() {
+            self.error(Diagnostic::new(
+                Code::InvalidValue,
+                node_loc(node),
+                format!("{what} must be a single value, found {}", describe(node)),
+            ));
+        }
+        value
+    }
+
+    fn boolean(&mut self, node: &Node, what: &str) -> bool {
+        match node.as_scalar().and_then(|s| s.as_bool()) {
+            Some(b) => b,
+            None => {
+                self.error(Diagnostic::new(
+                    Code::InvalidValue,
+                    node_loc(node),
+                    format!("{what} must be true or false"),
+                ));
+                false
+            }
+        }
+    }
+
+    fn unsigned(&mut self, node: &Node, what: &str) -> Option<u64> {
+        let value = node
+            .as_scalar()
+            .map(scalar_to_json)
+            .and_then(|v| v.as_u64());
+        if value.is_none() {
+            self.error(Diagnostic::new(
+                Code::InvalidValue,
+                node_loc(node),
+                format!("{what} must be a whole number ≥ 0"),
+            ));
+        }
+        value
+    }
+
+    fn name(&mut self, node: &Node, what: &str) -> Option<String> {
+        let name = self.string(node, what)?;
+        self.check_name(&name, node_loc(node), what);
+        Some(name)
+    }
+
+    fn check_name(&mut self, name: &str, at: Loc, what: &str) {
+        if !is_valid_name(name) {
+            self.error(Diagnostic::new(Code::InvalidValue, at, format!("{what} '{name}' is not a valid name"))
+                .hint("use letters, digits, '_', '-' and '.'; no '/', '*', '$' or leading '@' (it becomes part of a Zenoh key)"));
+        }
+    }
+
+    fn check_keys(&mut self, map: &MarkedMappingNode, allowed: &[&str], what: &str) {
+        for (key, _) in map.iter() {
+            if !allowed.contains(&key.as_str()) {
+                let hint = did_you_mean(key.as_str(), allowed.iter().copied())
+                    .unwrap_or_else(|| format!("allowed here: {}", allowed.join(", ")));
+                self.error(
+                    Diagnostic::new(
+                        Code::UnknownField,
+                        loc(key.span()),
+                        format!("unknown field '{}' in {what}", key.as_str()),
+                    )
+                    .hint(hint),
+                );
+            }
+        }
+    }
+}
+
+fn self_string(node: &Node) -> Option<String> {
+    node.as_scalar().map(|s| s.as_str().to_owned())
+}
+
+fn is_null(node: &Node) -> bool {
+    node.as_scalar()
+        .is_some_and(|s| scalar_to_json(s).is_null())
+}

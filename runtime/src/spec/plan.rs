@@ -1,0 +1,146 @@
+//! A validated [`Dataflow`] → what the launcher starts: per operator, its command line and the
+//! [`Wiring`] it finds in its environment.
+
+use std::{
+    collections::BTreeMap,
+    path::{Path, PathBuf},
+};
+
+use super::model::*;
+use crate::{
+    keys,
+    sdk::InputMode,
+    wiring::{InputWiring, OutputWiring, Wiring},
+    BuiltinKind,
+};
+
+/// Queue length of `every` inputs unless the YAML sets `queue:`.
+pub const DEFAULT_QUEUE: usize = 1024;
+
+#[derive(Debug, Clone)]
+pub struct PlannedOperator {
+    pub id: String,
+    /// Program and arguments.
+    pub command: Vec<String>,
+    /// Working directory: the dataflow's directory, so relative paths in params work.
+    pub cwd: PathBuf,
+    pub env: BTreeMap<String, String>,
+    pub wiring: Wiring,
+    pub restart: Restart,
+    pub critical: bool,
+}
+
+/// Resolves every operator; the result is in dependency order (producers before consumers,
+/// file order where a cycle leaves no choice). `self_exe` is the `hitl-flow` that runs built-ins.
+pub fn plan(
+    dataflow: &Dataflow,
+    kinds: &[BuiltinKind],
+    self_exe: &Path,
+    zenoh: &serde_json::Value,
+) -> Vec<PlannedOperator> {
+    let kind_of = |op: &OperatorSpec| super::validate::kind_of(kinds, op);
+    let outputs_of = |op: &OperatorSpec| -> BTreeMap<String, OutputWiring> {
+        let typed: Vec<(String, Option<String>)> = match kind_of(op) {
+            Some(kind) => (kind.outputs)()
+                .iter()
+                .map(|p| (p.name.into(), Some(p.type_name.into())))
+                .collect(),
+            None => op
+                .outputs
+                .iter()
+                .map(|d| (d.name.clone(), d.r#type.clone()))
+                .collect(),
+        };
+        typed
+            .into_iter()
+            .map(|(name, ty)| {
+                (
+                    name.clone(),
+                    OutputWiring {
+                        key: keys::data(&dataflow.name, &op.id, &name),
+                        r#type: ty,
+                    },
+                )
+            })
+            .collect()
+    };
+    let base = dataflow.base_dir();
+    let planned = dataflow.operators.iter().map(|op| {
+        let kind = kind_of(op);
+        let inputs = op
+            .inputs
+            .iter()
+            .map(|input| {
+                let port =
+                    kind.and_then(|k| (k.inputs)().into_iter().find(|p| p.name == input.name));
+                let produced = dataflow
+                    .operator(&input.from_operator)
+                    .and_then(|p| outputs_of(p).remove(&input.from_output))
+                    .and_then(|o| o.r#type);
+                let wiring = InputWiring {
+                    key: keys::data(&dataflow.name, &input.from_operator, &input.from_output),
+                    r#type: produced.or_else(|| input.r#type.clone()),
+                    mode: input
+                        .mode
+                        .or(port.map(|p| p.mode))
+                        .unwrap_or(InputMode::Every),
+                    queue: input.queue.unwrap_or(DEFAULT_QUEUE),
+                };
+                (input.name.clone(), wiring)
+            })
+            .collect();
+        let command = match &op.exec {
+            Exec::Builtin(kind) => vec![self_exe.display().to_string(), "op".into(), kind.clone()],
+            Exec::Run(words) => {
+                let mut words = words.clone();
+                if let Some(program) = words.first_mut() {
+                    if let Some(path) = super::validate::resolve_program(&base, program) {
+                        *program = path.display().to_string();
+                    }
+                }
+                words
+            }
+        };
+        PlannedOperator {
+            id: op.id.clone(),
+            command,
+            cwd: base.clone(),
+            env: op.env.clone(),
+            wiring: Wiring {
+                flow: dataflow.name.clone(),
+                operator: op.id.clone(),
+                inputs,
+                outputs: outputs_of(op),
+                params: op.params.clone(),
+                zenoh: zenoh.clone(),
+            },
+            restart: op.restart,
+            critical: op.critical,
+        }
+    });
+    dependency_order(dataflow, planned.collect())
+}
+
+fn dependency_order(
+    dataflow: &Dataflow,
+    mut planned: Vec<PlannedOperator>,
+) -> Vec<PlannedOperator> {
+    let mut ordered = Vec::with_capacity(planned.len());
+    let mut placed: Vec<String> = Vec::new();
+    while !planned.is_empty() {
+        let ready = planned.iter().position(|p| {
+            dataflow.operator(&p.id).is_none_or(|op| {
+                op.inputs.iter().all(|i| {
+                    i.from_operator == op.id
+                        || placed.contains(&i.from_operator)
+                        || !planned.iter().any(|q| q.id == i.from_operator)
+                })
+            })
+        });
+        // A cycle: take the first remaining operator in file order.
+        let next = planned.remove(ready.unwrap_or(0));
+        placed.push(next.id.clone());
+        ordered.push(next);
+    }
+    ordered
+}

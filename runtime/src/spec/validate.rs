@@ -1,0 +1,320 @@
+//! Whether the parts of a parsed [`Dataflow`] fit together: kinds exist, machines exist, every
+//! input names an existing output of a matching type, params fit their kind, programs exist.
+
+use std::path::{Path, PathBuf};
+
+use super::{diagnostic::did_you_mean, model::*, Code, Diagnostic};
+use crate::{BuiltinKind, PortSpec};
+
+pub(crate) fn validate(dataflow: &Dataflow, kinds: &[BuiltinKind]) -> Vec<Diagnostic> {
+    let mut errors = Vec::new();
+    let kind_of = |op: &OperatorSpec| kind_of(kinds, op);
+    for op in &dataflow.operators {
+        match &op.exec {
+            Exec::Builtin(kind) => match kind_of(op) {
+                Some(builtin) => check_builtin(op, builtin, &mut errors),
+                None => errors.push(
+                    Diagnostic::new(
+                        Code::UnknownKind,
+                        op.exec_loc,
+                        format!("operator '{}' has unknown kind '{kind}'", op.id),
+                    )
+                    .hint(
+                        did_you_mean(kind, kinds.iter().map(|k| k.kind)).unwrap_or_else(|| {
+                            format!(
+                                "built-in kinds: {} (or use `run:` for your own program)",
+                                kinds.iter().map(|k| k.kind).collect::<Vec<_>>().join(", ")
+                            )
+                        }),
+                    ),
+                ),
+            },
+            Exec::Run(command) => check_program(dataflow, op, command, &mut errors),
+        }
+        for decl in &op.outputs {
+            check_type_name(decl.r#type.as_deref(), decl.loc, &mut errors);
+        }
+        if let Some((machine, at)) = &op.machine {
+            if !dataflow.machines.iter().any(|m| &m.name == machine) {
+                let known: Vec<&str> = dataflow.machines.iter().map(|m| m.name.as_str()).collect();
+                errors.push(
+                    Diagnostic::new(
+                        Code::UnknownMachine,
+                        *at,
+                        format!(
+                            "operator '{}' is placed on unknown machine '{machine}'",
+                            op.id
+                        ),
+                    )
+                    .hint(
+                        did_you_mean(machine, known.iter().copied()).unwrap_or_else(|| {
+                            if known.is_empty() {
+                                "declare it under a top-level `machines:`".into()
+                            } else {
+                                format!("machines: {}", known.join(", "))
+                            }
+                        }),
+                    ),
+                );
+            }
+        }
+        for input in &op.inputs {
+            check_type_name(input.r#type.as_deref(), input.loc, &mut errors);
+            check_source(dataflow, op, input, kinds, &mut errors);
+        }
+    }
+    errors
+}
+
+/// The built-in kind an operator runs, if it names a known one.
+pub(crate) fn kind_of<'k>(kinds: &'k [BuiltinKind], op: &OperatorSpec) -> Option<&'k BuiltinKind> {
+    match &op.exec {
+        Exec::Builtin(kind) => kinds.iter().find(|k| k.kind == kind),
+        Exec::Run(_) => None,
+    }
+}
+
+fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, errors: &mut Vec<Diagnostic>) {
+    if let Some(decl) = op.outputs.first() {
+        errors.push(
+            Diagnostic::new(
+                Code::UnknownField,
+                decl.loc,
+                format!("operator '{}': `outputs:` is for `run:` operators", op.id),
+            )
+            .hint(format!(
+                "kind '{}' has fixed outputs: {}",
+                kind.kind,
+                port_list(&(kind.outputs)())
+            )),
+        );
+    }
+    let ports = (kind.inputs)();
+    for input in &op.inputs {
+        if !ports.iter().any(|p| p.name == input.name) {
+            errors.push(
+                Diagnostic::new(
+                    Code::UnknownInput,
+                    input.loc,
+                    format!(
+                        "kind '{}' has no input '{}' (operator '{}')",
+                        kind.kind, input.name, op.id
+                    ),
+                )
+                .hint(
+                    did_you_mean(&input.name, ports.iter().map(|p| p.name))
+                        .unwrap_or_else(|| format!("its inputs: {}", port_list(&ports))),
+                ),
+            );
+        }
+    }
+    for port in ports.iter().filter(|p| p.required) {
+        if !op.inputs.iter().any(|i| i.name == port.name) {
+            errors.push(
+                Diagnostic::new(
+                    Code::MissingInput,
+                    op.loc,
+                    format!(
+                        "operator '{}' (kind '{}') needs input '{}' ({})",
+                        op.id, kind.kind, port.name, port.type_name
+                    ),
+                )
+                .hint(format!(
+                    "add `inputs: {{ {}: OPERATOR/OUTPUT }}`",
+                    port.name
+                )),
+            );
+        }
+    }
+    if let Err(error) = (kind.check_params)(&op.params) {
+        let path = error.path();
+        let at = op
+            .param_locs
+            .get(&format!("{path}#key"))
+            .or_else(|| op.param_locs.get(path))
+            .copied()
+            .unwrap_or(op.params_loc);
+        errors.push(
+            Diagnostic::new(
+                Code::InvalidParams,
+                at,
+                format!("operator '{}' (kind '{}'): {error}", op.id, kind.kind),
+            )
+            .hint(format!(
+                "`hitl-flow op --list` shows the params of every kind; see docs/operators.md#{}",
+                kind.kind
+            )),
+        );
+    }
+}
+
+fn check_source(
+    dataflow: &Dataflow,
+    op: &OperatorSpec,
+    input: &InputSpec,
+    kinds: &[BuiltinKind],
+    errors: &mut Vec<Diagnostic>,
+) {
+    let own_kind = kind_of(kinds, op);
+    let source = format!("{}/{}", input.from_operator, input.from_output);
+    let Some(producer) = dataflow.operator(&input.from_operator) else {
+        let hint = did_you_mean(
+            &input.from_operator,
+            dataflow.operators.iter().map(|o| o.id.as_str()),
+        );
+        errors.push(
+            Diagnostic::new(
+                Code::UnknownSource,
+                input.loc,
+                format!(
+                    "input '{}' of operator '{}' names no operator '{}'",
+                    input.name, op.id, input.from_operator
+                ),
+            )
+            .hint_opt(hint),
+        );
+        return;
+    };
+    let outputs: Vec<(String, Option<String>)> = match kind_of(kinds, producer) {
+        Some(kind) => (kind.outputs)()
+            .iter()
+            .map(|p| (p.name.to_owned(), Some(p.type_name.to_owned())))
+            .collect(),
+        None if matches!(producer.exec, Exec::Builtin(_)) => return, // unknown kind: reported already
+        None => producer
+            .outputs
+            .iter()
+            .map(|d| (d.name.clone(), d.r#type.clone()))
+            .collect(),
+    };
+    let Some((_, produced)) = outputs.iter().find(|(name, _)| name == &input.from_output) else {
+        let candidates: Vec<String> = outputs
+            .iter()
+            .map(|(name, _)| format!("{}/{name}", producer.id))
+            .collect();
+        let hint =
+            did_you_mean(&source, candidates.iter().map(String::as_str)).unwrap_or_else(|| {
+                if candidates.is_empty() {
+                    format!(
+                        "'{}' declares no outputs; add `outputs: [{}]` to it",
+                        producer.id, input.from_output
+                    )
+                } else {
+                    format!("outputs of '{}': {}", producer.id, candidates.join(", "))
+                }
+            });
+        errors.push(
+            Diagnostic::new(
+                Code::UnknownSource,
+                input.loc,
+                format!(
+                    "input '{}' of operator '{}' names no output '{source}'",
+                    input.name, op.id
+                ),
+            )
+            .hint(hint),
+        );
+        return;
+    };
+    let expected = own_kind
+        .and_then(|kind| {
+            (kind.inputs)()
+                .into_iter()
+                .find(|p| p.name == input.name)
+                .map(|p| p.type_name.to_owned())
+        })
+        .or_else(|| input.r#type.clone());
+    if let (Some(produced), Some(expected)) = (produced, expected) {
+        if produced != &expected {
+            errors.push(Diagnostic::new(Code::TypeMismatch, input.loc, format!("input '{}' of operator '{}' expects {expected}, but '{source}' produces {produced}", input.name, op.id))
+                .hint(format!("wire '{}' from an output of type {expected}", input.name)));
+        }
+    }
+}
+
+fn check_type_name(name: Option<&str>, at: super::Loc, errors: &mut Vec<Diagnostic>) {
+    if let Some(name) = name {
+        if hitl_schemas::registry::lookup(name).is_none() {
+            let names = hitl_schemas::registry::names();
+            errors.push(
+                Diagnostic::new(
+                    Code::UnknownType,
+                    at,
+                    format!("unknown message type '{name}'"),
+                )
+                .hint(
+                    did_you_mean(name, names.iter().copied())
+                        .unwrap_or_else(|| format!("types: {}", names.join(", "))),
+                ),
+            );
+        }
+    }
+}
+
+fn check_program(
+    dataflow: &Dataflow,
+    op: &OperatorSpec,
+    command: &[String],
+    errors: &mut Vec<Diagnostic>,
+) {
+    let Some(program) = command.first().filter(|p| !p.is_empty()) else {
+        return;
+    };
+    let base = dataflow.base_dir();
+    if resolve_program(&base, program).is_none() {
+        errors.push(Diagnostic::new(Code::ExecutableNotFound, op.exec_loc, format!("operator '{}': program '{program}' not found", op.id))
+            .hint(if program.contains('/') { format!("paths are relative to the dataflow's directory ({}); is it there and executable?", base.display()) } else { "it is not on PATH; give a path such as ./my_op".into() }));
+    }
+    // `run: [python3, script.py]`: a missing script is as fatal as a missing program.
+    for arg in command.iter().skip(1).filter(|a| is_script(a)) {
+        if !base.join(arg).is_file() {
+            errors.push(
+                Diagnostic::new(
+                    Code::ExecutableNotFound,
+                    op.exec_loc,
+                    format!("operator '{}': script '{arg}' not found", op.id),
+                )
+                .hint(format!(
+                    "paths are relative to the dataflow's directory ({})",
+                    base.display()
+                )),
+            );
+        }
+    }
+}
+
+fn is_script(arg: &str) -> bool {
+    [".py", ".sh", ".js", ".rb"]
+        .iter()
+        .any(|ext| arg.ends_with(ext))
+        && !arg.starts_with('-')
+}
+
+/// Where `program` would be found: relative to `base` if it has a `/`, else on PATH.
+pub(crate) fn resolve_program(base: &Path, program: &str) -> Option<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let executable = |p: &Path| {
+        p.metadata()
+            .is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+    };
+    if program.contains('/') {
+        let path = base.join(program);
+        return executable(&path).then_some(path);
+    }
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|dir| dir.join(program))
+            .find(|p| executable(p))
+    })
+}
+
+fn port_list(ports: &[PortSpec]) -> String {
+    if ports.is_empty() {
+        return "none".into();
+    }
+    ports
+        .iter()
+        .map(|p| format!("{} ({})", p.name, p.type_name))
+        .collect::<Vec<_>>()
+        .join(", ")
+}

@@ -1,0 +1,12 @@
+#![doc = include_str!("../README.md")]
+
+mod codec;
+mod header;
+mod message;
+mod msg;
+pub mod registry;
+
+pub use codec::{decode, encode, DecodeError, EncodeError};
+pub use header::Header;
+pub use message::{Delivery, Message};
+pub use msg::*;

@@ -1,0 +1,19 @@
+//! The message catalogue (DESIGN §5). One file per topic area.
+
+mod control;
+mod example;
+mod human;
+mod perception;
+mod policy;
+mod sensors;
+mod task;
+mod vehicle;
+
+pub use control::{ControlTick, InterventionCause};
+pub use example::Tick;
+pub use human::HumanInput;
+pub use perception::{Features, TagDetection, TagDetections};
+pub use policy::{PolicyAction, PolicyInfo};
+pub use sensors::{Gaze, Image, ImageEncoding, Imu, Pose};
+pub use task::{EpisodeEvent, EpisodeEventKind, TaskOutcome, TaskStatus};
+pub use vehicle::{ControlSource, FlightMode, VehicleCommand, VehicleState, Velocity};

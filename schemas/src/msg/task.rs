@@ -1,0 +1,45 @@
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::{message::message, Delivery, Header};
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskOutcome {
+    #[default]
+    Running,
+    Success,
+    Collision,
+    Timeout,
+    TargetLost,
+    Aborted,
+}
+
+/// The task's view of the current episode.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TaskStatus {
+    pub header: Header,
+    pub episode_id: u64,
+    pub outcome: TaskOutcome,
+    pub elapsed_s: f64,
+    pub detail: String,
+}
+message!(TaskStatus);
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum EpisodeEventKind {
+    #[default]
+    Started,
+    Ended,
+    Discarded,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct EpisodeEvent {
+    pub header: Header,
+    pub episode_id: u64,
+    pub kind: EpisodeEventKind,
+    pub outcome: TaskOutcome,
+}
+message!(EpisodeEvent, Delivery::Control);

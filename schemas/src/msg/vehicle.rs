@@ -1,0 +1,63 @@
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::{message::message, Delivery, Header};
+
+/// Who produced a command (DESIGN §6, invariant 5).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlSource {
+    #[default]
+    None,
+    Human,
+    Policy,
+    Failsafe,
+    Estop,
+    Script,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FlightMode {
+    #[default]
+    Landed,
+    TakingOff,
+    Hover,
+    Velocity,
+    Landing,
+    Kill,
+}
+
+/// Body-frame velocity setpoint (FLU): forward, left, up, and yaw rate (counter-clockwise).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Velocity {
+    pub vx_m_s: f64,
+    pub vy_m_s: f64,
+    pub vz_m_s: f64,
+    pub yaw_rate_rad_s: f64,
+}
+
+/// What the vehicle driver executes.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct VehicleCommand {
+    pub header: Header,
+    pub mode: FlightMode,
+    pub velocity: Velocity,
+    pub source: ControlSource,
+}
+message!(VehicleCommand, Delivery::Control);
+
+/// What the vehicle reports about itself.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct VehicleState {
+    pub header: Header,
+    pub mode: FlightMode,
+    pub velocity_body_m_s: [f64; 3],
+    pub altitude_m: f64,
+    pub battery_fraction: f32,
+    /// The source of the last command the driver executed.
+    pub last_command_source: ControlSource,
+    /// True while the driver's own command watchdog holds the vehicle (no fresh command).
+    pub watchdog_active: bool,
+}
+message!(VehicleState);
