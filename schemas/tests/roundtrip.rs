@@ -1,6 +1,12 @@
 //! Every message type survives CBOR encode → decode unchanged, and its JSON form fits its schema's
 //! top-level shape; garbage never panics the decoder.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests: a panic is a failure"
+)]
+
 use hitl_schemas::*;
 use proptest::prelude::*;
 

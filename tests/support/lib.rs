@@ -1,1 +1,236 @@
+//! Helpers for end-to-end tests: start the real `hitl-flow` binary on a private router port,
+//! read its output line by line, and wait for events (a line, an exit) with timeouts — never sleeps.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test helpers: a failure is a test failure"
+)]
+
+use std::{
+    io::{BufRead, BufReader},
+    path::{Path, PathBuf},
+    process::{Child, Command, ExitStatus, Stdio},
+    sync::mpsc::{self, Receiver, RecvTimeoutError},
+    time::{Duration, Instant},
+};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+/// The `hitl-flow` binary built beside this test (`cargo build -p hitl-flow` first; the test
+/// script does).
+pub fn bin() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap();
+    let bin = dir.join("hitl-flow");
+    assert!(
+        bin.is_file(),
+        "{} not found: run `cargo build -p hitl-flow` first (scripts/test does)",
+        bin.display()
+    );
+    bin
+}
+
+/// A TCP port nothing listens on right now.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A fresh directory for one test's files.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hitl-e2e-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Writes `text` to `dir/name` and returns the path.
+pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A running `hitl-flow` command whose output is collected line by line.
+pub struct Running {
+    pub child: Child,
+    pub port: u16,
+    lines: Receiver<String>,
+    pub seen: Vec<String>,
+}
+
+impl Running {
+    /// Starts `hitl-flow ARGS...` with its own router port.
+    pub fn start(args: &[&str]) -> Self {
+        Self::start_on(free_port(), args)
+    }
+
+    pub fn start_on(port: u16, args: &[&str]) -> Self {
+        let mut child = Command::new(bin())
+            .args(args)
+            .env("HITL_ROUTER_PORT", port.to_string())
+            .env("NO_COLOR", "1")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let (tx, lines) = mpsc::channel();
+        for stream in [
+            Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
+            Box::new(child.stderr.take().unwrap()),
+        ] {
+            let tx = tx.clone();
+            std::thread::Builder::new()
+                .name("e2e-output".into())
+                .spawn(move || {
+                    for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                        eprintln!("  | {line}");
+                        let _ = tx.send(line);
+                    }
+                })
+                .unwrap();
+        }
+        Running {
+            child,
+            port,
+            lines,
+            seen: Vec::new(),
+        }
+    }
+
+    /// Waits for a line containing `needle`; panics with everything seen so far on timeout.
+    pub fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        if let Some(line) = self.seen.iter().find(|l| l.contains(needle)) {
+            return line.clone();
+        }
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => {
+                    self.seen.push(line.clone());
+                    if line.contains(needle) {
+                        return line;
+                    }
+                }
+                Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
+                    panic!(
+                        "no line containing {needle:?} within {timeout:?}; output:\n{}",
+                        self.seen.join("\n")
+                    )
+                }
+            }
+        }
+    }
+
+    /// Waits for the process to exit, collecting the rest of its output.
+    pub fn wait_exit(&mut self, timeout: Duration) -> ExitStatus {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                // Drain what the reader threads still hold.
+                while let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
+                    self.seen.push(line);
+                }
+                return status;
+            }
+            match self.lines.recv_timeout(Duration::from_millis(20)) {
+                Ok(line) => self.seen.push(line),
+                Err(_) if Instant::now() > deadline => {
+                    let _ = self.child.kill();
+                    panic!(
+                        "did not exit within {timeout:?}; output:\n{}",
+                        self.seen.join("\n")
+                    );
+                }
+                Err(_) => {}
+            }
+        }
+    }
+
+    /// All output so far as one string.
+    pub fn output(&self) -> String {
+        self.seen.join("\n")
+    }
+
+    /// Sends `signal` to the `hitl-flow` process.
+    pub fn signal(&self, signal: libc::c_int) {
+        send_signal(self.child.id(), signal);
+    }
+
+    /// The pid the launcher reported for `operator` ("started 'x' (pid N)").
+    pub fn pid_of(&mut self, operator: &str, timeout: Duration) -> u32 {
+        let line = self.wait_for(&format!("started '{operator}' (pid "), timeout);
+        line.rsplit("(pid ")
+            .next()
+            .unwrap()
+            .trim_end_matches(')')
+            .parse()
+            .unwrap()
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+pub fn send_signal(pid: u32, signal: libc::c_int) {
+    #[expect(unsafe_code, reason = "kill(2) has no memory-safety preconditions")]
+    // SAFETY: see reason above.
+    unsafe {
+        libc::kill(libc::pid_t::try_from(pid).unwrap(), signal);
+    }
+}
+
+/// True while a process with this pid exists (and is not a zombie).
+pub fn is_alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat
+            .rsplit(')')
+            .next()
+            .unwrap_or("")
+            .trim_start()
+            .starts_with('Z'),
+        Err(_) => false,
+    }
+}
+
+/// Waits until none of `pids` is alive; panics naming the survivors on timeout.
+pub fn wait_all_gone(pids: &[u32], timeout: Duration) {
+    let deadline = Instant::now() + timeout;
+    while pids.iter().any(|p| is_alive(*p)) {
+        assert!(
+            Instant::now() < deadline,
+            "still alive after {timeout:?}: {:?}",
+            pids.iter().filter(|p| is_alive(**p)).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The project's Python (the venv `scripts/setup` makes), or a clear failure.
+pub fn python() -> PathBuf {
+    if let Some(python) = std::env::var_os("HITL_PYTHON") {
+        return PathBuf::from(python);
+    }
+    let python = repo().join(".venv/bin/python");
+    assert!(
+        python.is_file(),
+        "{} not found: run `scripts/setup` (it creates the Python environment)",
+        python.display()
+    );
+    python
+}

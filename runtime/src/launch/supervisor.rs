@@ -84,7 +84,7 @@ pub(crate) async fn supervise(
             }
             Decision::GiveUp => {
                 let reason = if restarts == 0 {
-                    format!("{what}")
+                    what.clone()
                 } else {
                     format!(
                         "{what} after {restarts} restart{} (max_restarts: {})",

@@ -92,9 +92,7 @@ impl Parser {
     }
 
     fn dataflow(&mut self, path: &Path, root: &Node) -> Option<Dataflow> {
-        let Some(top) = self.mapping(root, "the dataflow file") else {
-            return None;
-        };
+        let top = self.mapping(root, "the dataflow file")?;
         self.check_keys(top, TOP_KEYS, "the dataflow file");
         let name = match top.get_node("name") {
             Some(node) => self.name(node, "the flow name").unwrap_or_default(),

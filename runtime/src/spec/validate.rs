@@ -31,6 +31,10 @@ pub(crate) fn validate(dataflow: &Dataflow, kinds: &[BuiltinKind]) -> Vec<Diagno
             },
             Exec::Run(command) => check_program(dataflow, op, command, &mut errors),
         }
+        if op.critical && op.restart.policy != RestartPolicy::Never {
+            errors.push(Diagnostic::new(Code::InvalidValue, op.loc, format!("operator '{}' is critical and has a restart policy", op.id))
+                .hint("a critical operator is never restarted — its end stops the flow safely; drop `restart:` or `critical:`"));
+        }
         for decl in &op.outputs {
             check_type_name(decl.r#type.as_deref(), decl.loc, &mut errors);
         }

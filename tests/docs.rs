@@ -1,0 +1,76 @@
+//! The docs show code that CI builds and runs: the operator example in docs/operators.md is the
+//! file runtime/examples/doubler.rs, and the `hitl-flow` commands in the docs exist.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests: a panic is a failure"
+)]
+
+use std::process::Command;
+
+use hitl_flow_e2e::*;
+
+#[test]
+fn operator_guide_shows_the_example_that_ci_builds() {
+    let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
+    let example = std::fs::read_to_string(repo().join("runtime/examples/doubler.rs")).unwrap();
+    assert!(
+        guide.contains(example.trim()),
+        "docs/operators.md must contain runtime/examples/doubler.rs verbatim"
+    );
+    let code_lines = example
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with("//"))
+        .count();
+    assert!(
+        code_lines <= 22,
+        "the example operator should stay about 20 lines, is {code_lines}"
+    );
+}
+
+#[test]
+fn every_subcommand_in_the_docs_has_help() {
+    for sub in [
+        "up", "check", "graph", "ps", "topic", "op", "schema", "bench",
+    ] {
+        let output = Command::new(bin()).args([sub, "--help"]).output().unwrap();
+        assert!(output.status.success(), "hitl-flow {sub} --help failed");
+    }
+}
+
+#[test]
+fn published_dataflow_schema_is_current() {
+    let output = Command::new(bin())
+        .args(["schema", "dataflow"])
+        .output()
+        .unwrap();
+    let published = std::fs::read_to_string(repo().join("docs/dataflow.schema.json")).unwrap();
+    assert_eq!(
+        String::from_utf8_lossy(&output.stdout).trim(),
+        published.trim(),
+        "docs/dataflow.schema.json is stale: run `hitl-flow schema dataflow > docs/dataflow.schema.json`"
+    );
+}
+
+#[test]
+fn graph_draws_every_edge() {
+    let example = repo().join("dataflows/example.yaml");
+    let mermaid = Command::new(bin())
+        .arg("graph")
+        .arg(&example)
+        .output()
+        .unwrap();
+    let mermaid = String::from_utf8_lossy(&mermaid.stdout);
+    assert!(
+        mermaid.contains("ticker -- \"tick → tick\" --> relay"),
+        "{mermaid}"
+    );
+    let dot = Command::new(bin())
+        .arg("graph")
+        .arg(&example)
+        .args(["--format", "dot"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&dot.stdout).contains("\"relay\" -> \"sink\""));
+}

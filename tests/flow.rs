@@ -1,0 +1,94 @@
+//! The example flow over real Zenoh: every seq arrives in order at 1 kHz; Ctrl-C and --timeout
+//! stop it in order; a SIGKILLed launcher leaves no operator behind.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests: a panic is a failure"
+)]
+
+use std::time::Duration;
+
+use hitl_flow_e2e::*;
+
+const KHZ_FLOW: &str = "\
+name: khz
+operators:
+  ticker: { op: ticker, params: { rate_hz: 1000, count: 10000 } }
+  relay: { op: relay, inputs: { tick: ticker/tick } }
+  sink: { op: sink, inputs: { tick: relay/tick }, params: { expect: 10000 } }
+";
+
+#[test]
+fn every_tick_arrives_in_order_at_1khz_for_10s() {
+    let dir = temp_dir("khz");
+    let file = write(&dir, "khz.yaml", KHZ_FLOW);
+    let mut up = Running::start(&[
+        "up",
+        file.to_str().unwrap(),
+        "--until",
+        "sink",
+        "--timeout",
+        "60",
+    ]);
+    let status = up.wait_exit(Duration::from_secs(90));
+    let output = up.output();
+    assert!(
+        output.contains("done: received 10000 ticks in order, 0 gaps, 0 undecodable"),
+        "{output}"
+    );
+    assert!(output.contains("sent 10000 ticks"), "{output}");
+    assert!(status.success(), "{status}\n{output}");
+}
+
+fn example() -> String {
+    repo().join("dataflows/example.yaml").display().to_string()
+}
+
+#[test]
+fn ctrl_c_stops_producers_first_and_exits_zero() {
+    let mut up = Running::start(&["up", &example()]);
+    let pids: Vec<u32> = ["sink", "relay", "ticker"]
+        .iter()
+        .map(|op| up.pid_of(op, Duration::from_secs(10)))
+        .collect();
+    up.wait_for("sink | ", Duration::from_secs(15));
+    up.wait_for("received", Duration::from_secs(15));
+    up.signal(libc::SIGINT);
+    let status = up.wait_exit(Duration::from_secs(30));
+    let output = up.output();
+    assert!(status.success(), "{status}\n{output}");
+    let at = |needle: &str| {
+        output
+            .find(needle)
+            .unwrap_or_else(|| panic!("{needle:?} missing:\n{output}"))
+    };
+    assert!(at("'ticker' stopped") < at("'relay' stopped"), "{output}");
+    assert!(at("'relay' stopped") < at("'sink' stopped"), "{output}");
+    assert!(output.contains("stopped cleanly (interrupted)"), "{output}");
+    wait_all_gone(&pids, Duration::from_secs(5));
+}
+
+#[test]
+fn timeout_stops_the_flow_cleanly() {
+    let mut up = Running::start(&["up", &example(), "--timeout", "2"]);
+    let status = up.wait_exit(Duration::from_secs(30));
+    let output = up.output();
+    assert!(status.success(), "{status}\n{output}");
+    assert!(output.contains("stopped cleanly (timeout)"), "{output}");
+    assert!(output.contains("in order, 0 gaps"), "{output}");
+}
+
+#[test]
+fn sigkilled_launcher_leaves_no_operator_process() {
+    let mut up = Running::start(&["up", &example()]);
+    let pids: Vec<u32> = ["sink", "relay", "ticker"]
+        .iter()
+        .map(|op| up.pid_of(op, Duration::from_secs(10)))
+        .collect();
+    up.wait_for("ticking at", Duration::from_secs(15));
+    assert!(pids.iter().all(|p| is_alive(*p)));
+    up.signal(libc::SIGKILL);
+    up.wait_exit(Duration::from_secs(10));
+    wait_all_gone(&pids, Duration::from_secs(10));
+}
