@@ -1,0 +1,89 @@
+//! `ps`, `topic echo` and `topic hz` against a live flow over real Zenoh.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests: a panic is a failure"
+)]
+
+use std::{process::Command, time::Duration};
+
+use hitl_flow_e2e::*;
+
+fn tool(port: u16, args: &[&str]) -> String {
+    let output = Command::new(bin())
+        .args(args)
+        .env("HITL_ROUTER_PORT", port.to_string())
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+#[test]
+fn tools_see_the_live_flow() {
+    let example = repo().join("dataflows/example.yaml");
+    let mut up = Running::start(&["up", example.to_str().unwrap()]);
+    up.wait_for("ticking at", Duration::from_secs(15));
+    let port = up.port;
+
+    let echo = tool(
+        port,
+        &["topic", "echo", "example/relay/tick", "--count", "3"],
+    );
+    let messages: Vec<serde_json::Value> = echo
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(messages.len(), 3, "{echo}");
+    for pair in messages.windows(2) {
+        assert_eq!(pair[0]["type"], "Tick");
+        assert_eq!(pair[0]["key"], "hitl/example/relay/tick");
+        let (a, b) = (
+            pair[0]["message"]["count"].as_u64().unwrap(),
+            pair[1]["message"]["count"].as_u64().unwrap(),
+        );
+        assert_eq!(b, a + 1, "{echo}");
+    }
+
+    let ps = tool(port, &["ps", "--seconds", "1"]);
+    for line in ["ticker", "relay", "sink"] {
+        assert!(
+            ps.lines()
+                .any(|l| l.starts_with("example") && l.contains(line)),
+            "{ps}"
+        );
+    }
+    let rate_of = |op: &str| -> f64 {
+        let line = ps
+            .lines()
+            .find(|l| l.contains(op) && l.contains("tick"))
+            .unwrap();
+        line.split_whitespace().last().unwrap().parse().unwrap()
+    };
+    // The example ticks at 100 Hz; a one-second window sees roughly that.
+    assert!((50.0..150.0).contains(&rate_of("ticker")), "{ps}");
+
+    let hz = tool(
+        port,
+        &["topic", "hz", "example/ticker/tick", "--count", "2"],
+    );
+    let last = hz.lines().last().unwrap();
+    let rate: f64 = last
+        .split(": ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((50.0..150.0).contains(&rate), "{hz}");
+
+    up.signal(libc::SIGINT);
+    assert!(up.wait_exit(Duration::from_secs(30)).success());
+}
