@@ -41,7 +41,13 @@ fn entry<M: Message>() -> TypeEntry {
 }
 
 /// Every message type, in catalogue order.
-pub fn all() -> Vec<TypeEntry> {
+pub fn all() -> &'static [TypeEntry] {
+    // Built once: `topic echo` and the recorder look a type up for every message.
+    static ALL: std::sync::OnceLock<Vec<TypeEntry>> = std::sync::OnceLock::new();
+    ALL.get_or_init(catalogue)
+}
+
+fn catalogue() -> Vec<TypeEntry> {
     vec![
         entry::<Tick>(),
         entry::<Image>(),
@@ -63,7 +69,7 @@ pub fn all() -> Vec<TypeEntry> {
 
 /// The entry for `name`, if it is a known type.
 pub fn lookup(name: &str) -> Option<TypeEntry> {
-    all().into_iter().find(|entry| entry.name == name)
+    all().iter().find(|entry| entry.name == name).copied()
 }
 
 /// All type names, for error hints.
