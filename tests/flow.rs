@@ -23,16 +23,7 @@ operators:
 fn every_tick_arrives_in_order_at_1khz_for_10s() {
     let dir = temp_dir("khz");
     let file = write(&dir, "khz.yaml", KHZ_FLOW);
-    let mut up = Running::start(&[
-        "up",
-        file.to_str().unwrap(),
-        "--until",
-        "sink",
-        "--timeout",
-        "60",
-    ]);
-    let status = up.wait_exit(Duration::from_secs(90));
-    let output = up.output();
+    let (status, output) = run_until(&file, "sink");
     assert!(
         output.contains("done: received 10000 ticks in order, 0 gaps, 0 undecodable"),
         "{output}"

@@ -7,8 +7,6 @@
     reason = "tests: a panic is a failure"
 )]
 
-use std::time::Duration;
-
 use hitl_flow_e2e::*;
 
 #[test]
@@ -36,16 +34,7 @@ operators:
             script = script.display()
         ),
     );
-    let mut up = Running::start(&[
-        "up",
-        file.to_str().unwrap(),
-        "--until",
-        "sink",
-        "--timeout",
-        "60",
-    ]);
-    let status = up.wait_exit(Duration::from_secs(90));
-    let output = up.output();
+    let (status, output) = run_until(&file, "sink");
     assert!(
         output.contains("done: received 400 ticks in order, 0 gaps, 0 undecodable"),
         "{output}"
@@ -93,16 +82,7 @@ operators:
             script = script.display()
         ),
     );
-    let mut up = Running::start(&[
-        "up",
-        file.to_str().unwrap(),
-        "--until",
-        "sink",
-        "--timeout",
-        "60",
-    ]);
-    let status = up.wait_exit(Duration::from_secs(90));
-    let output = up.output();
+    let (status, output) = run_until(&file, "sink");
     assert!(output.contains("dropped undecodable message"), "{output}");
     let done = output
         .lines()

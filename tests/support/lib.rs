@@ -234,3 +234,18 @@ pub fn python() -> PathBuf {
     );
     python
 }
+
+/// Runs `hitl-flow up FILE --until OPERATOR` to the end (at most 60 s of flow) and returns its
+/// exit status and whole output.
+pub fn run_until(file: &Path, operator: &str) -> (ExitStatus, String) {
+    let mut up = Running::start(&[
+        "up",
+        file.to_str().unwrap(),
+        "--until",
+        operator,
+        "--timeout",
+        "60",
+    ]);
+    let status = up.wait_exit(Duration::from_secs(90));
+    (status, up.output())
+}
