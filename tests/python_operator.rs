@@ -57,13 +57,11 @@ from hitl_flow import Node
 with Node.from_env() as node:
     out = node.output('tick')
     out.wait_for_subscribers(10.0)
-    count = 0
-    while node.running:  # a wrong-typed message, then five good ticks, until the flow stops
-        out.send({'not': 'a tick'})
-        for _ in range(5):
-            out.send({'count': count, 'payload': b''})
-            count += 1
-        time.sleep(0.02)
+    out.send({'not': 'a tick'})
+    for count in range(5):
+        out.send({'count': count, 'payload': b''})
+    while node.running:  # stay until the flow stops (--until sink), as operators do
+        time.sleep(0.01)
 ",
     );
     let file = write(
@@ -76,7 +74,7 @@ operators:
   source:
     run: [{python}, {script}]
     outputs: {{ tick: Tick }}
-  sink: {{ op: sink, inputs: {{ tick: source/tick }}, params: {{ expect: 20, fail_on_gap: false }} }}
+  sink: {{ op: sink, inputs: {{ tick: source/tick }}, params: {{ expect: 5, fail_on_gap: false }} }}
 ",
             python = python.display(),
             script = script.display()
@@ -84,17 +82,9 @@ operators:
     );
     let (status, output) = run_until(&file, "sink");
     assert!(output.contains("dropped undecodable message"), "{output}");
-    let done = output
-        .lines()
-        .find(|l| l.contains("done: received 20 ticks"))
-        .unwrap_or_default();
-    let undecodable: u64 = done
-        .rsplit(", ")
-        .next()
-        .unwrap_or("")
-        .trim_end_matches(" undecodable")
-        .parse()
-        .unwrap_or(0);
-    assert!(undecodable >= 3, "{output}");
+    assert!(
+        output.contains("done: received 5 ticks in order, 0 gaps, 1 undecodable"),
+        "the wrong-typed message is counted, every tick arrives:\n{output}"
+    );
     assert!(status.success(), "{status}\n{output}");
 }

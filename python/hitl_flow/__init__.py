@@ -113,7 +113,7 @@ class Output:
     def wait_for_subscribers(self, timeout: float) -> bool:
         """Waits until a subscriber matches, at most ``timeout`` seconds."""
         deadline = time.monotonic() + timeout
-        while not self._publisher.matching_status:
+        while not self._publisher.matching_status.matching:
             if time.monotonic() >= deadline:
                 return False
             time.sleep(0.005)
