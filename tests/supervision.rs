@@ -109,3 +109,28 @@ operators:
         "{output}"
     );
 }
+
+#[test]
+fn an_operator_failing_while_the_flow_stops_fails_the_flow() {
+    // The sink expects more ticks than the ticker sends before --timeout: when stopped it exits
+    // with an error, and a headless run must not report success.
+    let dir = temp_dir("failed-stop");
+    let file = write(
+        &dir,
+        "failed-stop.yaml",
+        "\
+name: failed-stop
+operators:
+  ticker: { op: ticker, params: { rate_hz: 20 } }
+  sink: { op: sink, inputs: { tick: ticker/tick }, params: { expect: 100000 } }
+",
+    );
+    let mut up = Running::start(&["up", file.to_str().unwrap(), "--timeout", "1"]);
+    let status = up.wait_exit(Duration::from_secs(30));
+    let output = up.output();
+    assert_eq!(status.code(), Some(3), "{output}");
+    assert!(
+        output.contains("failed: operator 'sink' exited with code 1 while stopping"),
+        "{output}"
+    );
+}

@@ -80,7 +80,7 @@ pub async fn run(operators: Vec<PlannedOperator>, options: &UpOptions, logs: &Lo
     tokio::pin!(timeout);
     let mut sigterm =
         tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
-    let end = loop {
+    let mut end = loop {
         tokio::select! {
             _ = tokio::signal::ctrl_c() => break FlowEnd::Interrupted,
             _ = async { match sigterm.as_mut() { Some(s) => { s.recv().await; } None => std::future::pending().await } } => break FlowEnd::Interrupted,
@@ -123,6 +123,9 @@ pub async fn run(operators: Vec<PlannedOperator>, options: &UpOptions, logs: &Lo
         // Wait for this operator before stopping the next: shutdown is ordered.
         while let Some(event) = events.recv().await {
             running.retain(|r| r != &event.id);
+            if let (Ended::Failed(reason), true) = (&event.ended, end.is_success()) {
+                end = FlowEnd::Failed(format!("operator '{}' {reason}", event.id));
+            }
             if &event.id == id {
                 break;
             }

@@ -69,8 +69,13 @@ pub(crate) async fn supervise(
                         child.wait().await
                     }
                 };
-                logs.launcher(&format!("'{}' stopped ({})", op.id, describe_result(&status)));
-                let _ = events.send(report(Ended::Stopped)).await;
+                let what = describe_result(&status);
+                logs.launcher(&format!("'{}' stopped ({what})", op.id));
+                // Death by our own signal is a stop; an error exit code is the operator's verdict
+                // (a checker that did not get what it expected) and must not read as success.
+                let failed = status.as_ref().is_ok_and(|s| s.code().is_some_and(|code| code != 0));
+                let ended = if failed { Ended::Failed(format!("{what} while stopping")) } else { Ended::Stopped };
+                let _ = events.send(report(ended)).await;
                 return;
             }
         };
