@@ -20,7 +20,13 @@ pub struct DecodeError {
 }
 
 pub fn encode<M: Message>(message: &M) -> Result<Vec<u8>, EncodeError> {
-    cbor4ii::serde::to_vec(Vec::new(), message).map_err(|e| EncodeError {
+    encode_into(Vec::new(), message)
+}
+
+/// Encodes `message` appended to `buffer`. Give it a buffer with the capacity the message needs
+/// and large messages are written without a single reallocation.
+pub fn encode_into<M: Message>(buffer: Vec<u8>, message: &M) -> Result<Vec<u8>, EncodeError> {
+    cbor4ii::serde::to_vec(buffer, message).map_err(|e| EncodeError {
         type_name: M::TYPE_NAME,
         reason: e.to_string(),
     })
@@ -28,6 +34,20 @@ pub fn encode<M: Message>(message: &M) -> Result<Vec<u8>, EncodeError> {
 
 pub fn decode<M: Message>(bytes: &[u8]) -> Result<M, DecodeError> {
     decode_as(M::TYPE_NAME, bytes)
+}
+
+/// Decodes a message spread over several buffers (a fragmented network payload) without first
+/// joining them: byte strings are copied once, straight into the message. `len` is the total
+/// size, for the error message.
+pub fn decode_from_reader<M: Message>(
+    reader: impl std::io::BufRead,
+    len: usize,
+) -> Result<M, DecodeError> {
+    cbor4ii::serde::from_reader(reader).map_err(|e| DecodeError {
+        type_name: M::TYPE_NAME,
+        len,
+        reason: e.to_string(),
+    })
 }
 
 pub(crate) fn decode_as<T: serde::de::DeserializeOwned>(

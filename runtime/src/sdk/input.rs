@@ -119,8 +119,7 @@ impl<M: Message> Input<M> {
     }
 
     fn decode(&mut self, sample: &Sample) -> Option<M> {
-        let bytes = sample.payload().to_bytes();
-        match hitl_schemas::decode::<M>(&bytes) {
+        match super::payload::decode::<M>(sample.payload()) {
             Ok(message) => Some(message),
             Err(error) => {
                 self.decode_errors += 1;

@@ -20,9 +20,11 @@ mod clock;
 mod error;
 mod input;
 mod logging;
+mod memory;
 mod node;
 mod output;
 mod params;
+mod payload;
 
 pub use clock::{now_ns, Rate};
 pub use error::NodeError;

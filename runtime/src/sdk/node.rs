@@ -35,6 +35,7 @@ impl Node {
 
     /// Joins a flow with an explicit wiring (tests, embedding).
     pub fn from_wiring(wiring: Wiring) -> Result<Self, NodeError> {
+        super::memory::tune_allocator();
         let shutdown = Arc::new(AtomicBool::new(false));
         for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
             signal_hook::flag::register(signal, Arc::clone(&shutdown))

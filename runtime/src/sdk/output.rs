@@ -22,6 +22,8 @@ use crate::sdk::{now_ns, NodeError};
 pub struct Output<M> {
     publisher: Publisher<'static>,
     next_seq: u64,
+    /// Encoded size of the previous message.
+    last_len: usize,
     shutdown: Arc<AtomicBool>,
     _type: PhantomData<fn(M)>,
 }
@@ -48,6 +50,7 @@ impl<M: Message> Output<M> {
         Ok(Output {
             publisher: builder.wait()?,
             next_seq: 0,
+            last_len: 64,
             shutdown,
             _type: PhantomData,
         })
@@ -61,7 +64,9 @@ impl<M: Message> Output<M> {
         if header.stamp_ns == 0 {
             header.stamp_ns = now_ns();
         }
-        let bytes = hitl_schemas::encode(&message)?;
+        // Size the buffer like the last message: an image stream then encodes without regrowing.
+        let bytes = hitl_schemas::encode_into(Vec::with_capacity(self.last_len), &message)?;
+        self.last_len = bytes.len();
         self.publisher.put(bytes).wait()?;
         self.next_seq += 1;
         Ok(seq)

@@ -29,6 +29,10 @@ pub struct Args {
     /// Seconds of flat-out sending per throughput measurement.
     #[arg(long, default_value_t = 3.0)]
     throughput_seconds: f64,
+    /// Throughput rounds per size (raw and SDK alternate); the median of each is reported, since
+    /// a flat-out run on a shared 2-core machine varies by tens of percent from run to run.
+    #[arg(long, default_value_t = 3)]
+    rounds: usize,
     /// Router port for the benchmark's own processes.
     #[arg(long, default_value_t = 7460)]
     port: u16,
@@ -82,8 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             sdk.p99_us,
             sdk.p99_us / raw.p99_us
         );
-        let raw = measure(&args, Api::Raw, Measure::Throughput, size)?;
-        let sdk = measure(&args, Api::Sdk, Measure::Throughput, size)?;
+        let (raw, sdk) = median_throughput(&args, size)?;
         println!(
             "| {} | throughput (msg/s) | {:.0} | {:.0} | {:.2} |",
             human(size),
@@ -100,6 +103,21 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Alternating raw and SDK throughput rounds; the round with the median messages/s of each.
+fn median_throughput(args: &Args, size: usize) -> anyhow::Result<(Report, Report)> {
+    let mut raw = Vec::new();
+    let mut sdk = Vec::new();
+    for _ in 0..args.rounds.max(1) {
+        raw.push(measure(args, Api::Raw, Measure::Throughput, size)?);
+        sdk.push(measure(args, Api::Sdk, Measure::Throughput, size)?);
+    }
+    let median = |mut reports: Vec<Report>| {
+        reports.sort_by(|a, b| a.messages_per_s.total_cmp(&b.messages_per_s));
+        reports.swap_remove(reports.len() / 2)
+    };
+    Ok((median(raw), median(sdk)))
 }
 
 fn human(size: usize) -> String {
