@@ -20,13 +20,7 @@ pub struct DecodeError {
 }
 
 pub fn encode<M: Message>(message: &M) -> Result<Vec<u8>, EncodeError> {
-    encode_into(Vec::new(), message)
-}
-
-/// Encodes `message` appended to `buffer`. Give it a buffer with the capacity the message needs
-/// and large messages are written without a single reallocation.
-pub fn encode_into<M: Message>(buffer: Vec<u8>, message: &M) -> Result<Vec<u8>, EncodeError> {
-    cbor4ii::serde::to_vec(buffer, message).map_err(|e| EncodeError {
+    cbor4ii::serde::to_vec(Vec::new(), message).map_err(|e| EncodeError {
         type_name: M::TYPE_NAME,
         reason: e.to_string(),
     })
@@ -36,14 +30,31 @@ pub fn decode<M: Message>(bytes: &[u8]) -> Result<M, DecodeError> {
     decode_as(M::TYPE_NAME, bytes)
 }
 
-/// Decodes a message spread over several buffers (a fragmented network payload) without first
-/// joining them: byte strings are copied once, straight into the message. `len` is the total
-/// size, for the error message.
-pub fn decode_from_reader<M: Message>(
-    reader: impl std::io::BufRead,
-    len: usize,
-) -> Result<M, DecodeError> {
-    cbor4ii::serde::from_reader(reader).map_err(|e| DecodeError {
+/// Encodes `message` as segments: large [`Blob`](crate::Blob)s are not copied into the encoding
+/// but returned as their own [`Segment::Shared`](crate::Segment); concatenated, the segments
+/// are exactly what [`encode`] produces.
+pub fn encode_segments<M: Message>(message: &M) -> Result<Vec<crate::Segment>, EncodeError> {
+    crate::blob::with_segments(|writer| {
+        let mut serializer = cbor4ii::serde::Serializer::new(writer);
+        message.serialize(&mut serializer).map(|_| ())
+    })
+    .map_err(|e| EncodeError {
+        type_name: M::TYPE_NAME,
+        reason: e.to_string(),
+    })
+}
+
+/// Decodes a message received as one or more buffers (a payload's slices, in order) without
+/// joining them: a large [`Blob`](crate::Blob) that lies within one buffer shares it instead of
+/// being copied; one that spans buffers is copied once.
+pub fn decode_parts<M: Message>(parts: &[bytes::Bytes]) -> Result<M, DecodeError> {
+    let len = parts.iter().map(bytes::Bytes::len).sum();
+    crate::blob::with_owners(parts, || {
+        let mut deserializer =
+            cbor4ii::serde::Deserializer::new(crate::blob::PartsReader::new(parts));
+        M::deserialize(&mut deserializer)
+    })
+    .map_err(|e| DecodeError {
         type_name: M::TYPE_NAME,
         len,
         reason: e.to_string(),

@@ -51,14 +51,14 @@ fn every_type_roundtrips() {
     roundtrip(Tick {
         header: header(),
         count: 7,
-        payload: vec![1, 2, 3],
+        payload: vec![1, 2, 3].into(),
     });
     roundtrip(Image {
         header: header(),
         width: 2,
         height: 1,
         encoding: ImageEncoding::Rgb8,
-        data: vec![0, 1, 2, 3, 4, 5],
+        data: vec![0, 1, 2, 3, 4, 5].into(),
     });
     roundtrip(Imu {
         header: header(),

@@ -125,7 +125,7 @@ mod tests {
         Tick {
             header: hitl_schemas::Header { seq, stamp_ns: 1 },
             count,
-            payload: Vec::new(),
+            payload: Default::default(),
         }
     }
 

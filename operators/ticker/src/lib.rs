@@ -56,7 +56,7 @@ impl Operator for Ticker {
         if !output.wait_for_subscribers(wait)? && node.is_running() {
             tracing::warn!("no subscriber after {wait:?}; ticking anyway");
         }
-        let payload = vec![0u8; params.payload_bytes];
+        let payload = hitl_schemas::Blob::from(vec![0u8; params.payload_bytes]);
         let mut late = 0u64;
         tracing::info!(
             "ticking at {} Hz{}",

@@ -7,9 +7,9 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_schemas::{Delivery, Message};
+use hitl_schemas::{Delivery, Message, Segment};
 use zenoh::{
-    bytes::Encoding,
+    bytes::{Encoding, ZBytes},
     pubsub::Publisher,
     qos::{CongestionControl, Priority},
     Session, Wait,
@@ -22,8 +22,6 @@ use crate::sdk::{now_ns, NodeError};
 pub struct Output<M> {
     publisher: Publisher<'static>,
     next_seq: u64,
-    /// Encoded size of the previous message.
-    last_len: usize,
     shutdown: Arc<AtomicBool>,
     _type: PhantomData<fn(M)>,
 }
@@ -50,7 +48,6 @@ impl<M: Message> Output<M> {
         Ok(Output {
             publisher: builder.wait()?,
             next_seq: 0,
-            last_len: 64,
             shutdown,
             _type: PhantomData,
         })
@@ -64,10 +61,23 @@ impl<M: Message> Output<M> {
         if header.stamp_ns == 0 {
             header.stamp_ns = now_ns();
         }
-        // Size the buffer like the last message: an image stream then encodes without regrowing.
-        let bytes = hitl_schemas::encode_into(Vec::with_capacity(self.last_len), &message)?;
-        self.last_len = bytes.len();
-        self.publisher.put(bytes).wait()?;
+        // Large blobs (image pixels) go to Zenoh as their own buffers, not copied into the CBOR.
+        let segments = hitl_schemas::encode_segments(&message)?;
+        let payload = match <[Segment; 1]>::try_from(segments) {
+            Ok([Segment::Encoded(bytes)]) => ZBytes::from(bytes),
+            Ok([Segment::Shared(bytes)]) => ZBytes::from(bytes),
+            Err(segments) => {
+                let mut writer = ZBytes::writer();
+                for segment in segments {
+                    writer.append(match segment {
+                        Segment::Encoded(bytes) => ZBytes::from(bytes),
+                        Segment::Shared(bytes) => ZBytes::from(bytes),
+                    });
+                }
+                writer.finish()
+            }
+        };
+        self.publisher.put(payload).wait()?;
         self.next_seq += 1;
         Ok(seq)
     }

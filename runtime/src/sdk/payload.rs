@@ -1,65 +1,42 @@
-//! Decoding a Zenoh payload without joining its fragments first.
+//! Decoding a Zenoh payload with as few copies as possible.
 //!
-//! A large message arrives as several slices; `ZBytes::to_bytes` would copy them into one buffer
-//! only for the decoder to copy the bytes again into the message. Reading the slices in place
-//! copies each byte once.
-
-use std::io::{BufRead, Read};
+//! A payload is one or more slices: one for a small local message, several when the network
+//! fragmented it or when Zenoh moved a large part into shared memory. Each slice becomes a
+//! `bytes::Bytes` that merely holds a reference to the payload, and the decoder reads them in
+//! place: a large blob (image pixels) inside one slice is not copied at all, one that spans
+//! slices is copied once.
 
 use hitl_schemas::{DecodeError, Message};
 use zenoh::bytes::ZBytes;
 
-/// Decodes `payload` as `M`: in place when it is one slice, through [`Slices`] when it is many.
 pub(crate) fn decode<M: Message>(payload: &ZBytes) -> Result<M, DecodeError> {
     let mut slices = payload.slices();
-    match (slices.next(), slices.next()) {
-        (Some(only), None) => hitl_schemas::decode(only),
-        (None, _) => hitl_schemas::decode(&[]),
-        _ => hitl_schemas::decode_from_reader(Slices::new(payload), payload.len()),
+    if let (Some(only), None) = (slices.next(), slices.next()) {
+        if only.len() < hitl_schemas::SHARE_THRESHOLD_BYTES {
+            // Too small to hold a shareable blob: skip the bookkeeping.
+            return hitl_schemas::decode(only);
+        }
     }
+    let parts: Vec<bytes::Bytes> = (0..payload.slices().count())
+        .map(|index| {
+            bytes::Bytes::from_owner(Slice {
+                payload: payload.clone(),
+                index,
+            })
+        })
+        .collect();
+    hitl_schemas::decode_parts(&parts)
 }
 
-/// A [`BufRead`] over the slices of a payload, in order, without copying them.
-struct Slices<'a> {
-    slices: Vec<&'a [u8]>,
+/// Slice `index` of a payload, kept alive by a clone of the payload (a reference count).
+struct Slice {
+    payload: ZBytes,
     index: usize,
-    offset: usize,
 }
 
-impl<'a> Slices<'a> {
-    fn new(payload: &'a ZBytes) -> Self {
-        Slices {
-            slices: payload.slices().collect(),
-            index: 0,
-            offset: 0,
-        }
-    }
-}
-
-impl Read for Slices<'_> {
-    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
-        let available = self.fill_buf()?;
-        let n = available.len().min(out.len());
-        out[..n].copy_from_slice(&available[..n]);
-        self.consume(n);
-        Ok(n)
-    }
-}
-
-impl BufRead for Slices<'_> {
-    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
-        while let Some(slice) = self.slices.get(self.index) {
-            if self.offset < slice.len() {
-                return Ok(&slice[self.offset..]);
-            }
-            self.index += 1;
-            self.offset = 0;
-        }
-        Ok(&[])
-    }
-
-    fn consume(&mut self, amount: usize) {
-        self.offset += amount;
+impl AsRef<[u8]> for Slice {
+    fn as_ref(&self) -> &[u8] {
+        self.payload.slices().nth(self.index).unwrap_or_default()
     }
 }
 
@@ -69,28 +46,62 @@ mod tests {
     use hitl_schemas::Tick;
     use zenoh::bytes::ZBytesWriter;
 
+    fn split(bytes: &[u8], cuts: &[usize]) -> ZBytes {
+        let mut writer = ZBytes::writer();
+        let mut start = 0;
+        for &cut in cuts.iter().chain([&bytes.len()]) {
+            ZBytesWriter::append(&mut writer, ZBytes::from(bytes[start..cut].to_vec()));
+            start = cut;
+        }
+        writer.finish()
+    }
+
     #[test]
-    fn a_message_split_at_every_byte_decodes_like_the_whole() {
+    fn a_message_split_anywhere_decodes_like_the_whole() {
         let tick = Tick {
             count: 9,
-            payload: (0..=255).collect(),
+            payload: (0..=255).collect::<Vec<u8>>().into(),
             ..Tick::default()
         };
         let bytes = hitl_schemas::encode(&tick).unwrap();
-        for cut in [1, 7, 100, bytes.len() - 1] {
-            let mut writer = ZBytes::writer();
-            for chunk in bytes.chunks(cut) {
-                ZBytesWriter::append(&mut writer, ZBytes::from(chunk.to_vec()));
-            }
-            let payload = writer.finish();
-            assert!(payload.slices().count() > 1 || cut >= bytes.len());
+        for step in [1, 7, 100, bytes.len() - 1] {
+            let cuts: Vec<usize> = (step..bytes.len()).step_by(step).collect();
+            let payload = split(&bytes, &cuts);
             assert_eq!(
                 decode::<Tick>(&payload).unwrap(),
                 tick,
-                "split every {cut} bytes"
+                "split every {step} bytes"
             );
         }
         let truncated = ZBytes::from(bytes[..bytes.len() / 2].to_vec());
         assert!(decode::<Tick>(&truncated).is_err());
+    }
+
+    #[test]
+    fn a_large_blob_within_one_slice_is_not_copied() {
+        let tick = Tick {
+            count: 1,
+            payload: vec![7u8; 1 << 16].into(),
+            ..Tick::default()
+        };
+        let bytes = hitl_schemas::encode(&tick).unwrap();
+        // As Zenoh delivers it with the blob moved to shared memory: header | blob | rest.
+        let blob_start = bytes.len() - (1 << 16);
+        for payload in [
+            ZBytes::from(bytes.clone()),
+            split(&bytes, &[blob_start, bytes.len()]),
+        ] {
+            let decoded = decode::<Tick>(&payload).unwrap();
+            assert_eq!(decoded, tick);
+            let inside = payload.slices().any(|slice| {
+                (decoded.payload.as_ptr() as usize).wrapping_sub(slice.as_ptr() as usize)
+                    < slice.len()
+            });
+            assert!(
+                inside,
+                "the blob was copied out of the payload ({} slices)",
+                payload.slices().count()
+            );
+        }
     }
 }

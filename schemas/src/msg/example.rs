@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Header};
+use crate::{message::message, Blob, Header};
 
 /// A counter: the example flow's payload (ticker → relay → sink), also used by benchmarks.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -10,8 +10,7 @@ pub struct Tick {
     /// The ticker's count, carried unchanged through relays so the sink can check end to end.
     pub count: u64,
     /// Opaque padding (benchmarks vary it); empty in the example flow.
-    #[serde(with = "serde_bytes", default)]
-    #[schemars(with = "Vec<u8>")]
-    pub payload: Vec<u8>,
+    #[serde(default)]
+    pub payload: Blob,
 }
 message!(Tick);

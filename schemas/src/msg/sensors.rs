@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Delivery, Header};
+use crate::{message::message, Blob, Delivery, Header};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -19,9 +19,7 @@ pub struct Image {
     pub width: u32,
     pub height: u32,
     pub encoding: ImageEncoding,
-    #[serde(with = "serde_bytes")]
-    #[schemars(with = "Vec<u8>")]
-    pub data: Vec<u8>,
+    pub data: Blob,
 }
 message!(Image, Delivery::Droppable);
 

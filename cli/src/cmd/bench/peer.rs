@@ -130,7 +130,7 @@ fn send_sdk(args: &PeerArgs, config: &serde_json::Value) -> anyhow::Result<()> {
     send_loop(args.measure, || {
         output.send(Tick {
             count: 0,
-            payload: payload(args.size),
+            payload: payload(args.size).into(),
             ..Tick::default()
         })?;
         Ok(())
