@@ -83,3 +83,27 @@ fn sigkilled_launcher_leaves_no_operator_process() {
     up.wait_exit(Duration::from_secs(10));
     wait_all_gone(&pids, Duration::from_secs(10));
 }
+
+#[test]
+fn megabyte_payloads_arrive_whole_and_in_order_through_a_relay() {
+    // Large payloads take the zero-copy path (own segment, shared memory between local peers,
+    // decoded in place); the sink checks every payload still starts with its tick's count.
+    let dir = temp_dir("megabyte");
+    let file = write(
+        &dir,
+        "megabyte.yaml",
+        "\
+name: megabyte
+operators:
+  ticker: { op: ticker, params: { rate_hz: 100, count: 300, payload_bytes: 1048576 } }
+  relay: { op: relay, inputs: { tick: ticker/tick } }
+  sink: { op: sink, inputs: { tick: relay/tick }, params: { expect: 300 } }
+",
+    );
+    let (status, output) = run_until(&file, "sink");
+    assert!(
+        output.contains("done: received 300 ticks in order, 0 gaps, 0 undecodable, 0 corrupt, 314572800 payload bytes"),
+        "{output}"
+    );
+    assert!(status.success(), "{status}\n{output}");
+}

@@ -87,3 +87,40 @@ fn tools_see_the_live_flow() {
     up.signal(libc::SIGINT);
     assert!(up.wait_exit(Duration::from_secs(30)).success());
 }
+
+#[test]
+fn topic_echo_elides_large_byte_fields_unless_asked() {
+    let dir = temp_dir("echo-bytes");
+    let file = write(
+        &dir,
+        "bytes.yaml",
+        "\
+name: bytes
+operators:
+  ticker: { op: ticker, params: { rate_hz: 50, payload_bytes: 100 } }
+",
+    );
+    let mut up = Running::start(&["up", file.to_str().unwrap()]);
+    up.wait_for("ticking at", Duration::from_secs(15));
+    let short = tool(
+        up.port,
+        &["topic", "echo", "bytes/ticker/tick", "--count", "1"],
+    );
+    let short: serde_json::Value = serde_json::from_str(short.trim()).unwrap();
+    assert_eq!(short["message"]["payload"], "<100 bytes>");
+    let full = tool(
+        up.port,
+        &[
+            "topic",
+            "echo",
+            "bytes/ticker/tick",
+            "--count",
+            "1",
+            "--full",
+        ],
+    );
+    let full: serde_json::Value = serde_json::from_str(full.trim()).unwrap();
+    assert_eq!(full["message"]["payload"].as_array().unwrap().len(), 100);
+    up.signal(libc::SIGINT);
+    assert!(up.wait_exit(Duration::from_secs(30)).success());
+}

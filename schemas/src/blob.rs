@@ -145,12 +145,13 @@ pub enum Segment {
 
 /// Runs `encode` with large blobs collected, and splits its output at each of them.
 pub(crate) fn with_segments<E>(
+    capacity: usize,
     encode: impl FnOnce(&mut SegmentWriter) -> Result<(), E>,
 ) -> Result<Vec<Segment>, E> {
     SENDING.with_borrow_mut(|sending| *sending = Some(Vec::new()));
     let mut writer = SegmentWriter {
-        segments: Vec::new(),
-        current: Vec::new(),
+        segments: Vec::with_capacity(1),
+        current: Vec::with_capacity(capacity),
     };
     let result = encode(&mut writer);
     SENDING.with_borrow_mut(|sending| *sending = None);

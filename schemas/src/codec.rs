@@ -32,9 +32,13 @@ pub fn decode<M: Message>(bytes: &[u8]) -> Result<M, DecodeError> {
 
 /// Encodes `message` as segments: large [`Blob`](crate::Blob)s are not copied into the encoding
 /// but returned as their own [`Segment::Shared`](crate::Segment); concatenated, the segments
-/// are exactly what [`encode`] produces.
-pub fn encode_segments<M: Message>(message: &M) -> Result<Vec<crate::Segment>, EncodeError> {
-    crate::blob::with_segments(|writer| {
+/// are exactly what [`encode`] produces. `capacity` sizes the encoding buffer (the encoded
+/// length of the previous message of a stream is a good guess) so it does not regrow.
+pub fn encode_segments<M: Message>(
+    message: &M,
+    capacity: usize,
+) -> Result<Vec<crate::Segment>, EncodeError> {
+    crate::blob::with_segments(capacity, |writer| {
         let mut serializer = cbor4ii::serde::Serializer::new(writer);
         message.serialize(&mut serializer).map(|_| ())
     })

@@ -36,7 +36,7 @@ fn segments_concatenate_to_the_plain_encoding() {
         1 << 20,
     ] {
         let message = tick(len);
-        let segments = encode_segments(&message).unwrap();
+        let segments = encode_segments(&message, 0).unwrap();
         assert_eq!(
             concat(&segments),
             encode(&message).unwrap(),
@@ -57,7 +57,7 @@ fn segments_concatenate_to_the_plain_encoding() {
 #[test]
 fn a_large_shared_blob_is_the_very_bytes_given_to_send() {
     let message = tick(1 << 16);
-    let segments = encode_segments(&message).unwrap();
+    let segments = encode_segments(&message, 0).unwrap();
     let Some(Segment::Shared(blob)) = segments.iter().find(|s| matches!(s, Segment::Shared(_)))
     else {
         panic!("no shared segment")

@@ -14,6 +14,9 @@ pub enum Command {
         /// Exit after this many messages.
         #[arg(long)]
         count: Option<u64>,
+        /// Print byte fields (image pixels) in full instead of as "<N bytes>".
+        #[arg(long)]
+        full: bool,
         #[command(flatten)]
         port: super::PortArg,
     },
@@ -30,13 +33,18 @@ pub enum Command {
 
 pub fn run(command: Command) -> anyhow::Result<ExitCode> {
     match command {
-        Command::Echo { key, count, port } => echo(&super::full_key(&key), count, port),
+        Command::Echo {
+            key,
+            count,
+            full,
+            port,
+        } => echo(&super::full_key(&key), count, full, port),
         Command::Hz { key, count, port } => hz(&super::full_key(&key), count, port),
     }
 }
 
 /// The message as JSON: `{"key": ..., "type": ..., "message": {...}}`.
-fn to_json(sample: &Sample) -> serde_json::Value {
+fn to_json(sample: &Sample, full: bool) -> serde_json::Value {
     let bytes = sample.payload().to_bytes();
     let type_name = sample
         .encoding()
@@ -47,7 +55,11 @@ fn to_json(sample: &Sample) -> serde_json::Value {
         .as_deref()
         .and_then(hitl_schemas::registry::lookup);
     let message = match entry.map(|e| e.decode_json(&bytes)) {
-        Some(Ok(json)) => json,
+        Some(Ok(json)) if full => json,
+        Some(Ok(mut json)) => {
+            elide_byte_arrays(&mut json);
+            json
+        }
         Some(Err(error)) => serde_json::json!({ "error": error.to_string() }),
         None => {
             serde_json::json!({ "bytes": bytes.len(), "encoding": sample.encoding().to_string() })
@@ -56,7 +68,29 @@ fn to_json(sample: &Sample) -> serde_json::Value {
     serde_json::json!({ "key": sample.key_expr().as_str(), "type": type_name, "message": message })
 }
 
-fn echo(key: &str, count: Option<u64>, port: super::PortArg) -> anyhow::Result<ExitCode> {
+/// Byte arrays longer than this print as `"<N bytes>"`: a camera frame is 300k numbers.
+const ELIDE_BYTES_OVER: usize = 32;
+
+fn elide_byte_arrays(value: &mut serde_json::Value) {
+    match value {
+        serde_json::Value::Array(items)
+            if items.len() > ELIDE_BYTES_OVER
+                && items.iter().all(|v| v.as_u64().is_some_and(|n| n <= 255)) =>
+        {
+            *value = serde_json::Value::String(format!("<{} bytes>", items.len()));
+        }
+        serde_json::Value::Array(items) => items.iter_mut().for_each(elide_byte_arrays),
+        serde_json::Value::Object(fields) => fields.values_mut().for_each(elide_byte_arrays),
+        _ => {}
+    }
+}
+
+fn echo(
+    key: &str,
+    count: Option<u64>,
+    full: bool,
+    port: super::PortArg,
+) -> anyhow::Result<ExitCode> {
     let session = super::tool_session(port)?;
     let subscriber = session
         .declare_subscriber(key)
@@ -65,7 +99,7 @@ fn echo(key: &str, count: Option<u64>, port: super::PortArg) -> anyhow::Result<E
     let mut seen = 0;
     while count.is_none_or(|c| seen < c) {
         let Ok(sample) = subscriber.recv() else { break };
-        println!("{}", to_json(&sample));
+        println!("{}", to_json(&sample, full));
         seen += 1;
     }
     Ok(ExitCode::SUCCESS)

@@ -36,6 +36,9 @@ pub struct Sink;
 pub struct Tally {
     pub received: u64,
     pub gaps: u64,
+    /// Ticks whose payload does not start with their count (see the ticker).
+    pub corrupt: u64,
+    pub payload_bytes: u64,
     next_count: u64,
     next_seq: Option<u64>,
 }
@@ -44,6 +47,14 @@ impl Tally {
     /// Records `tick`; returns a description of the discontinuity, if any.
     pub fn record(&mut self, tick: &Tick) -> Option<String> {
         self.received += 1;
+        self.payload_bytes += tick.payload.len() as u64;
+        if tick
+            .payload
+            .get(..8)
+            .is_some_and(|head| head != tick.count.to_le_bytes())
+        {
+            self.corrupt += 1;
+        }
         let mut problem = None;
         if tick.count != self.next_count {
             problem = Some(format!(
@@ -100,11 +111,19 @@ impl Operator for Sink {
             }
         }
         tracing::info!(
-            "done: received {} ticks in order, {} gaps, {} undecodable",
+            "done: received {} ticks in order, {} gaps, {} undecodable, {} corrupt, {} payload bytes",
             tally.received,
             tally.gaps,
-            input.decode_errors()
+            input.decode_errors(),
+            tally.corrupt,
+            tally.payload_bytes
         );
+        if tally.corrupt > 0 {
+            return Err(NodeError::Failed(format!(
+                "{} ticks arrived with a corrupt payload",
+                tally.corrupt
+            )));
+        }
         match params.expect {
             Some(expect) if tally.received < expect && !node.is_running() => {
                 Err(NodeError::Failed(format!(
@@ -143,6 +162,15 @@ mod tests {
             .unwrap()
             .contains("expected seq 8"));
         assert_eq!(tally.gaps, 2);
+
         assert_eq!(tally.received, 4);
+        assert_eq!(tally.corrupt, 0);
+        let mut payload = 4u64.to_le_bytes().to_vec();
+        payload.extend([0; 100]);
+        tally.record(&Tick {
+            payload: payload.into(),
+            ..tick(5, 10)
+        });
+        assert_eq!(tally.corrupt, 1, "count 5 with a payload stamped 4");
     }
 }

@@ -15,7 +15,7 @@ pub struct Params {
     pub rate_hz: f64,
     /// Stop (successfully) after this many ticks; absent = run until stopped.
     pub count: Option<u64>,
-    /// Bytes of padding in each tick.
+    /// Bytes of payload in each tick (the count in its first 8 bytes).
     pub payload_bytes: usize,
     /// Wait at most this long for a subscriber before the first tick, so none is lost.
     pub wait_for_subscribers_s: f64,
@@ -33,6 +33,16 @@ impl Default for Params {
 }
 
 pub struct Ticker;
+
+/// A fresh payload per tick, as a camera makes a fresh frame: zeros, with the count in the first
+/// 8 bytes (little endian) when there is room, so a sink can tell a corrupted payload.
+fn stamped_payload(count: u64, len: usize) -> hitl_schemas::Blob {
+    let mut bytes = vec![0u8; len];
+    if let Some(head) = bytes.get_mut(..8) {
+        head.copy_from_slice(&count.to_le_bytes());
+    }
+    bytes.into()
+}
 
 impl Operator for Ticker {
     const KIND: &'static str = "ticker";
@@ -56,7 +66,6 @@ impl Operator for Ticker {
         if !output.wait_for_subscribers(wait)? && node.is_running() {
             tracing::warn!("no subscriber after {wait:?}; ticking anyway");
         }
-        let payload = hitl_schemas::Blob::from(vec![0u8; params.payload_bytes]);
         let mut late = 0u64;
         tracing::info!(
             "ticking at {} Hz{}",
@@ -69,7 +78,7 @@ impl Operator for Ticker {
             let count = output.next_seq();
             output.send(Tick {
                 count,
-                payload: payload.clone(),
+                payload: stamped_payload(count, params.payload_bytes),
                 ..Tick::default()
             })?;
             late += rate.sleep();

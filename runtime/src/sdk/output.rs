@@ -22,6 +22,8 @@ use crate::sdk::{now_ns, NodeError};
 pub struct Output<M> {
     publisher: Publisher<'static>,
     next_seq: u64,
+    /// Encoded (non-blob) size of the previous message, to size the next encoding buffer.
+    encoded_len: usize,
     shutdown: Arc<AtomicBool>,
     _type: PhantomData<fn(M)>,
 }
@@ -48,6 +50,7 @@ impl<M: Message> Output<M> {
         Ok(Output {
             publisher: builder.wait()?,
             next_seq: 0,
+            encoded_len: 64,
             shutdown,
             _type: PhantomData,
         })
@@ -62,7 +65,17 @@ impl<M: Message> Output<M> {
             header.stamp_ns = now_ns();
         }
         // Large blobs (image pixels) go to Zenoh as their own buffers, not copied into the CBOR.
-        let segments = hitl_schemas::encode_segments(&message)?;
+        let segments = hitl_schemas::encode_segments(&message, self.encoded_len)?;
+        self.encoded_len = segments
+            .iter()
+            .map(|s| {
+                if let Segment::Encoded(b) = s {
+                    b.len()
+                } else {
+                    0
+                }
+            })
+            .sum();
         let payload = match <[Segment; 1]>::try_from(segments) {
             Ok([Segment::Encoded(bytes)]) => ZBytes::from(bytes),
             Ok([Segment::Shared(bytes)]) => ZBytes::from(bytes),
