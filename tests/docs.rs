@@ -74,3 +74,26 @@ fn graph_draws_every_edge() {
         .unwrap();
     assert!(String::from_utf8_lossy(&dot.stdout).contains("\"relay\" -> \"sink\""));
 }
+
+#[test]
+fn printing_tools_end_quietly_when_the_reader_goes_away() {
+    // `hitl-flow op --list | head -0`: the reader is gone before the tool writes a byte (the pipe
+    // is closed right after spawning, long before the process is up); no panic about it.
+    for args in [
+        &["op", "--list"][..],
+        &["schema", "dataflow"][..],
+        &["check", "dataflows/example.yaml"][..],
+    ] {
+        let mut child = Command::new(bin())
+            .args(args)
+            .current_dir(repo())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let output = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}

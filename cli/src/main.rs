@@ -41,6 +41,11 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Tools that print (`check`, `topic echo | head`, ...) should end quietly when the reader
+    // goes away, as Unix tools do. `up` and operators keep Rust's default and handle write errors.
+    if !matches!(cli.command, Command::Up(_) | Command::Op(_)) {
+        restore_default_sigpipe();
+    }
     let result = match cli.command {
         Command::Up(args) => cmd::up::run(args),
         Command::Check(args) => cmd::check::run(args),
@@ -58,5 +63,16 @@ fn main() -> ExitCode {
             eprintln!("error: {error:#}");
             ExitCode::from(1)
         }
+    }
+}
+
+pub(crate) fn restore_default_sigpipe() {
+    #[expect(
+        unsafe_code,
+        reason = "signal(2) is the only way to restore SIGPIPE's default action"
+    )]
+    // SAFETY: called once at start-up, before any thread exists; SIG_DFL is always valid.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

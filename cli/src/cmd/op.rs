@@ -17,36 +17,9 @@ pub struct Args {
 pub fn run(args: Args) -> ExitCode {
     let kinds = crate::builtins::all();
     if args.list {
+        crate::restore_default_sigpipe();
         for kind in &kinds {
-            println!("{} — {}", kind.kind, kind.summary);
-            let ports = |ports: Vec<hitl_runtime::PortSpec>| {
-                ports
-                    .iter()
-                    .map(|p| format!("{}: {}", p.name, p.type_name))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            };
-            println!("    inputs:  {}", ports((kind.inputs)()));
-            println!("    outputs: {}", ports((kind.outputs)()));
-            let schema = (kind.params_schema)();
-            let params: Vec<String> = schema["properties"]
-                .as_object()
-                .map(|p| {
-                    p.iter()
-                        .map(|(name, s)| {
-                            format!("{name} ({})", s["description"].as_str().unwrap_or("-"))
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
-            println!(
-                "    params:  {}",
-                if params.is_empty() {
-                    "none".into()
-                } else {
-                    params.join("; ")
-                }
-            );
+            print_kind(kind);
         }
         return ExitCode::SUCCESS;
     }
@@ -58,4 +31,39 @@ pub fn run(args: Args) -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// One kind for `--list`: summary, ports with their types, one param per line.
+fn print_kind(kind: &hitl_runtime::BuiltinKind) {
+    println!("{} — {}", kind.kind, kind.summary);
+    let ports = |ports: Vec<hitl_runtime::PortSpec>| {
+        if ports.is_empty() {
+            return "none".to_owned();
+        }
+        ports
+            .iter()
+            .map(|p| format!("{} ({})", p.name, p.type_name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    println!("    inputs:  {}", ports((kind.inputs)()));
+    println!("    outputs: {}", ports((kind.outputs)()));
+    let schema = (kind.params_schema)();
+    let params = schema["properties"]
+        .as_object()
+        .cloned()
+        .unwrap_or_default();
+    if params.is_empty() {
+        println!("    params:  none");
+    } else {
+        println!("    params:");
+        let width = params.keys().map(String::len).max().unwrap_or(0);
+        for (name, param) in &params {
+            println!(
+                "      {name:<width$}  {}",
+                param["description"].as_str().unwrap_or("")
+            );
+        }
+    }
+    println!();
 }
