@@ -10,6 +10,8 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_runtime::builtin::<hitl_op_relay::Relay>(),
         #[cfg(feature = "sink")]
         hitl_runtime::builtin::<hitl_op_sink::Sink>(),
+        #[cfg(feature = "apriltag")]
+        hitl_runtime::builtin::<hitl_op_apriltag::AprilTag>(),
     ]
     .into()
 }
