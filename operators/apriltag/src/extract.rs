@@ -80,16 +80,9 @@ impl Extractor {
     pub fn extract(&mut self, image: &Image) -> Result<(TagDetections, Features), String> {
         let (width, height) = (image.width as usize, image.height as usize);
         let pixels = width * height;
-        let gray: Vec<u8> = match image.encoding {
-            ImageEncoding::Mono8 if image.data.len() == pixels => image.data.to_vec(),
-            ImageEncoding::Rgb8 if image.data.len() == pixels * 3 => image
-                .data
-                .chunks_exact(3)
-                .map(|p| {
-                    ((u32::from(p[0]) * 77 + u32::from(p[1]) * 150 + u32::from(p[2]) * 29) >> 8)
-                        as u8
-                })
-                .collect(),
+        match image.encoding {
+            ImageEncoding::Mono8 if image.data.len() == pixels => {}
+            ImageEncoding::Rgb8 if image.data.len() == pixels * 3 => {}
             ImageEncoding::Jpeg => {
                 return Err(
                     "jpeg images are not decoded by the apriltag operator; send mono8 or rgb8"
@@ -103,12 +96,24 @@ impl Extractor {
                     image.data.len()
                 ))
             }
-        };
+        }
         let buffer = buffer_for(&mut self.buffer, width, height)?;
         let stride = buffer.stride();
-        let slice = buffer.as_slice_mut();
-        for (row, line) in gray.chunks_exact(width).enumerate() {
-            slice[row * stride..row * stride + width].copy_from_slice(line);
+        let rows = buffer.as_slice_mut().chunks_mut(stride);
+        if image.encoding == ImageEncoding::Rgb8 {
+            for (row, pixels) in rows.zip(image.data.chunks_exact(width * 3)) {
+                for (gray, rgb) in row.iter_mut().zip(pixels.chunks_exact(3)) {
+                    // ITU-R BT.601 luma in fixed point.
+                    *gray = ((u32::from(rgb[0]) * 77
+                        + u32::from(rgb[1]) * 150
+                        + u32::from(rgb[2]) * 29)
+                        >> 8) as u8;
+                }
+            }
+        } else {
+            for (row, pixels) in rows.zip(image.data.chunks_exact(width)) {
+                row[..width].copy_from_slice(pixels);
+            }
         }
         let found = self.detector.detect(buffer);
         let detections: Vec<TagDetection> = found

@@ -4,6 +4,7 @@
 //! visible the features say so (`valid: false`, zeros) rather than going silent.
 
 mod extract;
+pub mod render;
 
 use hitl_runtime::{Node, NodeError, Operator, PortSpec};
 use hitl_schemas::{Features, Image, TagDetections};

@@ -4,55 +4,21 @@
 
 #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
 
-use apriltag::families::ApriltagFamily;
-use hitl_op_apriltag::{Extractor, Params, TagFamily};
+use hitl_op_apriltag::{render, Extractor, Params, TagFamily};
 use hitl_schemas::{Header, Image, ImageEncoding};
 
 const WIDTH: usize = 640;
 const HEIGHT: usize = 480;
 const SCALE: usize = 24;
 
-/// tag36h11 `id` as the C library renders it (white border included), scaled by SCALE, on a
-/// white 640×480 canvas with its top-left at (left, top).
+/// tag36h11 `id` as the C library renders it, on a white 640×480 canvas at (left, top).
 fn rendered_tag(id: i32, left: usize, top: usize) -> (Image, usize) {
-    let family = apriltag::Family::tag_36h11().into_raw();
-    #[expect(
-        unsafe_code,
-        reason = "the C library's own tag renderer, for ground truth"
-    )]
-    // SAFETY: `family` is a valid family; the returned image is read within its bounds and
-    // destroyed once.
-    let (pattern, size) = unsafe {
-        let image = apriltag_sys::apriltag_to_image(family, id);
-        let (w, h, stride) = (
-            (*image).width as usize,
-            (*image).height as usize,
-            (*image).stride as usize,
-        );
-        let pixels: Vec<u8> = (0..h)
-            .flat_map(|y| (0..w).map(move |x| (y, x)))
-            .map(|(y, x)| *(*image).buf.add(y * stride + x))
-            .collect();
-        apriltag_sys::image_u8_destroy(image);
-        (pixels, w)
+    let (mut image, cells) = render::tag36h11_on_canvas(id, SCALE, left, top, WIDTH, HEIGHT);
+    image.header = Header {
+        seq: 7,
+        stamp_ns: 42,
     };
-    let mut canvas = vec![255u8; WIDTH * HEIGHT];
-    for y in 0..size * SCALE {
-        for x in 0..size * SCALE {
-            canvas[(top + y) * WIDTH + left + x] = pattern[(y / SCALE) * size + x / SCALE];
-        }
-    }
-    let image = Image {
-        header: Header {
-            seq: 7,
-            stamp_ns: 42,
-        },
-        width: WIDTH as u32,
-        height: HEIGHT as u32,
-        encoding: ImageEncoding::Mono8,
-        data: canvas.into(),
-    };
-    (image, size)
+    (image, cells)
 }
 
 fn extractor() -> Extractor {
@@ -136,4 +102,32 @@ fn malformed_images_are_errors_not_panics() {
     image.encoding = ImageEncoding::Jpeg;
     assert!(extractor().extract(&image).unwrap_err().contains("jpeg"));
     let _ = TagFamily::Tag36h11.name();
+}
+
+#[test]
+fn rgb8_images_are_detected_like_mono8() {
+    let (mono, _) = rendered_tag(3, 170, 90);
+    let rgb = Image {
+        encoding: ImageEncoding::Rgb8,
+        data: mono
+            .data
+            .iter()
+            .flat_map(|&v| [v, v, v])
+            .collect::<Vec<u8>>()
+            .into(),
+        ..mono.clone()
+    };
+    let (from_mono, _) = extractor().extract(&mono).unwrap();
+    let (from_rgb, _) = extractor().extract(&rgb).unwrap();
+    assert_eq!(from_rgb.detections.len(), 1);
+    for (a, b) in from_mono.detections[0]
+        .corners_px
+        .iter()
+        .zip(from_rgb.detections[0].corners_px)
+    {
+        assert!(
+            (a[0] - b[0]).abs() < 0.05 && (a[1] - b[1]).abs() < 0.05,
+            "{a:?} vs {b:?}"
+        );
+    }
 }
