@@ -76,17 +76,16 @@ impl<M: Message> Output<M> {
                 }
             })
             .sum();
-        let payload = match <[Segment; 1]>::try_from(segments) {
-            Ok([Segment::Encoded(bytes)]) => ZBytes::from(bytes),
-            Ok([Segment::Shared(bytes)]) => ZBytes::from(bytes),
-            Err(segments) => {
+        let mut segments = segments.into_iter().map(to_zbytes);
+        let payload = match (segments.next(), segments.next()) {
+            (Some(only), None) => only,
+            (first, second) => {
                 let mut writer = ZBytes::writer();
-                for segment in segments {
-                    writer.append(match segment {
-                        Segment::Encoded(bytes) => ZBytes::from(bytes),
-                        Segment::Shared(bytes) => ZBytes::from(bytes),
-                    });
-                }
+                first
+                    .into_iter()
+                    .chain(second)
+                    .chain(segments)
+                    .for_each(|segment| writer.append(segment));
                 writer.finish()
             }
         };
@@ -113,5 +112,13 @@ impl<M: Message> Output<M> {
             }
             std::thread::sleep(Duration::from_millis(5));
         }
+    }
+}
+
+/// A segment as a Zenoh buffer; neither kind is copied.
+fn to_zbytes(segment: Segment) -> ZBytes {
+    match segment {
+        Segment::Encoded(bytes) => ZBytes::from(bytes),
+        Segment::Shared(bytes) => ZBytes::from(bytes),
     }
 }
