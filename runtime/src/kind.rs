@@ -46,6 +46,18 @@ impl PortSpec {
             ..self
         }
     }
+
+    /// `image (Image), tick (Tick)`, or `none`: ports as `check` hints and `op --list` show them.
+    pub fn describe(ports: &[PortSpec]) -> String {
+        if ports.is_empty() {
+            return "none".into();
+        }
+        ports
+            .iter()
+            .map(|p| format!("{} ({})", p.name, p.type_name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
 }
 
 /// A built-in operator: a kind name, its ports, its params type and its main loop.

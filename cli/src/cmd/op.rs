@@ -36,18 +36,14 @@ pub fn run(args: Args) -> ExitCode {
 /// One kind for `--list`: summary, ports with their types, one param per line.
 fn print_kind(kind: &hitl_runtime::BuiltinKind) {
     println!("{} — {}", kind.kind, kind.summary);
-    let ports = |ports: Vec<hitl_runtime::PortSpec>| {
-        if ports.is_empty() {
-            return "none".to_owned();
-        }
-        ports
-            .iter()
-            .map(|p| format!("{} ({})", p.name, p.type_name))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    println!("    inputs:  {}", ports((kind.inputs)()));
-    println!("    outputs: {}", ports((kind.outputs)()));
+    println!(
+        "    inputs:  {}",
+        hitl_runtime::PortSpec::describe(&(kind.inputs)())
+    );
+    println!(
+        "    outputs: {}",
+        hitl_runtime::PortSpec::describe(&(kind.outputs)())
+    );
     let schema = (kind.params_schema)();
     let params = schema["properties"]
         .as_object()

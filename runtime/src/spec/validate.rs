@@ -89,7 +89,7 @@ fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, errors: &mut Vec<Diagnos
             .hint(format!(
                 "kind '{}' has fixed outputs: {}",
                 kind.kind,
-                port_list(&(kind.outputs)())
+                PortSpec::describe(&(kind.outputs)())
             )),
         );
     }
@@ -107,7 +107,7 @@ fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, errors: &mut Vec<Diagnos
                 )
                 .hint(
                     did_you_mean(&input.name, ports.iter().map(|p| p.name))
-                        .unwrap_or_else(|| format!("its inputs: {}", port_list(&ports))),
+                        .unwrap_or_else(|| format!("its inputs: {}", PortSpec::describe(&ports))),
                 ),
             );
         }
@@ -310,15 +310,4 @@ pub(crate) fn resolve_program(base: &Path, program: &str) -> Option<PathBuf> {
             .map(|dir| dir.join(program))
             .find(|p| executable(p))
     })
-}
-
-fn port_list(ports: &[PortSpec]) -> String {
-    if ports.is_empty() {
-        return "none".into();
-    }
-    ports
-        .iter()
-        .map(|p| format!("{} ({})", p.name, p.type_name))
-        .collect::<Vec<_>>()
-        .join(", ")
 }
