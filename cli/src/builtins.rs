@@ -12,6 +12,8 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_runtime::builtin::<hitl_op_sink::Sink>(),
         #[cfg(feature = "apriltag")]
         hitl_runtime::builtin::<hitl_op_apriltag::AprilTag>(),
+        #[cfg(feature = "sim")]
+        hitl_runtime::builtin::<hitl_op_sim::Sim>(),
     ]
     .into()
 }

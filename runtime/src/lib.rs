@@ -9,4 +9,4 @@ pub mod wiring;
 pub mod zenoh_config;
 
 pub use kind::{builtin, BuiltinKind, Operator, PortSpec};
-pub use sdk::{InputMode, Node, NodeError};
+pub use sdk::{now_ns, Input, InputMode, Node, NodeError, Output, Rate, RunningFlag};

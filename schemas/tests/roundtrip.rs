@@ -85,6 +85,8 @@ fn every_type_roundtrips() {
         battery_fraction: 0.8,
         last_command_source: ControlSource::Policy,
         watchdog_active: false,
+        episode_id: 4,
+        collided: true,
     });
     roundtrip(VehicleCommand {
         header: header(),

@@ -30,6 +30,6 @@ pub use clock::{now_ns, Rate};
 pub use error::NodeError;
 pub use input::{Input, InputMode};
 pub use logging::init_logging;
-pub use node::Node;
+pub use node::{Node, RunningFlag};
 pub use output::Output;
 pub use params::{parse_params, ParamsError};

@@ -109,6 +109,11 @@ impl Node {
         !self.shutdown.load(Ordering::Relaxed)
     }
 
+    /// A handle other threads of the operator can poll (and trip) instead of borrowing the node.
+    pub fn running_flag(&self) -> RunningFlag {
+        RunningFlag(Arc::clone(&self.shutdown))
+    }
+
     /// Requests shutdown from inside the operator (e.g. a finite source that is done).
     pub fn stop(&self) {
         self.shutdown.store(true, Ordering::Relaxed);
@@ -129,6 +134,21 @@ impl Node {
             }),
             _ => Ok(()),
         }
+    }
+}
+
+/// Whether the operator is still running, shareable across threads (see [`Node::running_flag`]).
+#[derive(Debug, Clone)]
+pub struct RunningFlag(Arc<AtomicBool>);
+
+impl RunningFlag {
+    pub fn is_running(&self) -> bool {
+        !self.0.load(Ordering::Relaxed)
+    }
+
+    /// Requests shutdown of the whole operator.
+    pub fn stop(&self) {
+        self.0.store(true, Ordering::Relaxed);
     }
 }
 

@@ -7,7 +7,8 @@ use crate::{message::message, Delivery, Header};
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct HumanInput {
     pub header: Header,
-    /// Stick axes in -1..1.
+    /// Stick axes in -1..1, as fractions of the vehicle's maximum rates, in the order of
+    /// [`HumanInput::AXES`]: forward, left, up, yaw (counter-clockwise).
     pub axes: Vec<f32>,
     pub buttons: Vec<bool>,
     /// True while the deadman trigger is held.
@@ -15,3 +16,21 @@ pub struct HumanInput {
     pub estop: bool,
 }
 message!(HumanInput, Delivery::Control);
+
+impl HumanInput {
+    /// What each entry of `axes` commands, in order (body frame, FLU).
+    pub const AXES: [&'static str; 4] = ["forward", "left", "up", "yaw"];
+    pub const FORWARD: usize = 0;
+    pub const LEFT: usize = 1;
+    pub const UP: usize = 2;
+    pub const YAW: usize = 3;
+
+    /// The axis at `index`, 0 when the controller does not have it.
+    pub fn axis(&self, index: usize) -> f32 {
+        self.axes
+            .get(index)
+            .copied()
+            .filter(|a| a.is_finite())
+            .unwrap_or(0.0)
+    }
+}

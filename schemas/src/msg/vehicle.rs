@@ -59,5 +59,11 @@ pub struct VehicleState {
     pub last_command_source: ControlSource,
     /// True while the driver's own command watchdog holds the vehicle (no fresh command).
     pub watchdog_active: bool,
+    /// The episode the vehicle was last reset for (0 before the first reset).
+    #[serde(default)]
+    pub episode_id: u64,
+    /// True once the vehicle touched an obstacle, a wall or the arena's edge this episode.
+    #[serde(default)]
+    pub collided: bool,
 }
 message!(VehicleState);

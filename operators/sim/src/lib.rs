@@ -1,0 +1,124 @@
+//! `sim`: a simulated quadrotor in a world with an AprilTag target (thesis §5.2.3's Go-To-Target
+//! room). It takes velocity commands, renders what its forward camera sees, and reports IMU,
+//! vehicle state and the ground-truth pose. Episodes reset on request to start poses drawn from
+//! disjoint training and evaluation sets; a command watchdog hovers, then lands, a vehicle whose
+//! commands stop.
+
+pub mod camera;
+pub mod collision;
+mod frames;
+pub mod render;
+pub mod spawn;
+mod tag_pattern;
+pub mod vehicle;
+pub mod watchdog;
+pub mod world;
+
+mod run;
+
+use std::path::PathBuf;
+
+use hitl_runtime::{Node, NodeError, Operator, PortSpec};
+use hitl_schemas::{EpisodeEvent, Image, Imu, Pose, VehicleCommand, VehicleState};
+use schemars::JsonSchema;
+use serde::Deserialize;
+
+pub use camera::{Camera, CameraParams};
+pub use render::{ImageParams, Lighting, Scene};
+pub use spawn::SpawnSet;
+pub use tag_pattern::TagPattern;
+pub use world::World;
+
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// The world file (relative paths are relative to the dataflow file).
+    pub world: PathBuf,
+    /// Which start poses episodes use: `train` or `eval` (never overlapping).
+    #[serde(default = "default_spawn_set")]
+    pub spawn_set: SpawnSet,
+    /// Seeds start poses, lighting and noise: the same seed replays the same episodes.
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub camera: CameraParams,
+    #[serde(default)]
+    pub image: ImageParams,
+    /// Physics steps per second.
+    #[serde(default = "default_physics_hz")]
+    pub physics_hz: f64,
+    #[serde(default = "default_imu_hz")]
+    pub imu_hz: f64,
+    /// Vehicle state and ground-truth pose per second.
+    #[serde(default = "default_state_hz")]
+    pub state_hz: f64,
+    /// No command for this long: hover.
+    #[serde(default = "default_command_timeout")]
+    pub command_timeout_s: f64,
+    /// No command for this long: land.
+    #[serde(default = "default_land_timeout")]
+    pub land_timeout_s: f64,
+    /// Velocity random walk (m/s per √s), like gusts.
+    #[serde(default = "default_process_noise")]
+    pub process_noise_m_s: f64,
+    /// Write every `write_every`-th frame here as PGM, with its pose and the tag's projected
+    /// corners as JSON beside it (for offline checks).
+    #[serde(default)]
+    pub write_frames: Option<PathBuf>,
+    #[serde(default = "default_write_every")]
+    pub write_every: u32,
+}
+
+fn default_spawn_set() -> SpawnSet {
+    SpawnSet::Eval
+}
+fn default_physics_hz() -> f64 {
+    200.0
+}
+fn default_imu_hz() -> f64 {
+    100.0
+}
+fn default_state_hz() -> f64 {
+    50.0
+}
+fn default_command_timeout() -> f64 {
+    0.3
+}
+fn default_land_timeout() -> f64 {
+    5.0
+}
+fn default_process_noise() -> f64 {
+    0.05
+}
+fn default_write_every() -> u32 {
+    30
+}
+
+pub struct Sim;
+
+impl Operator for Sim {
+    const KIND: &'static str = "sim";
+    const SUMMARY: &'static str =
+        "simulated quadrotor: velocity commands in; camera, IMU, state and ground truth out";
+    type Params = Params;
+
+    fn inputs() -> Vec<PortSpec> {
+        vec![
+            PortSpec::of::<VehicleCommand>("command").optional(),
+            PortSpec::of::<EpisodeEvent>("episode").every().optional(),
+        ]
+    }
+
+    fn outputs() -> Vec<PortSpec> {
+        vec![
+            PortSpec::of::<Image>("image"),
+            PortSpec::of::<Imu>("imu"),
+            PortSpec::of::<VehicleState>("state"),
+            PortSpec::of::<Pose>("pose"),
+        ]
+    }
+
+    fn run(node: Node, params: Params) -> Result<(), NodeError> {
+        run::run(node, params)
+    }
+}

@@ -1,0 +1,321 @@
+//! The sim's loops: physics (with commands, episodes, watchdog, IMU, state and pose) on the
+//! operator's thread, and the camera on its own thread so rendering never delays physics.
+
+use std::{
+    sync::{Arc, Mutex},
+    time::{Duration, Instant},
+};
+
+use hitl_runtime::{now_ns, Node, NodeError, Rate};
+use hitl_schemas::{
+    ControlSource, EpisodeEventKind, FlightMode, Header, Image, ImageEncoding, Imu, Pose,
+    VehicleCommand, VehicleState,
+};
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use crate::{
+    camera::Camera,
+    collision::collision,
+    frames,
+    render::{Lighting, Scene},
+    spawn,
+    vehicle::{Setpoint, Vehicle},
+    watchdog::{Hold, Watchdog},
+    Params, World,
+};
+
+/// What the camera thread needs of the physics state.
+#[derive(Debug, Clone, Copy)]
+struct View {
+    position: Vector3<f64>,
+    yaw: f64,
+    lighting: Lighting,
+    stamp_ns: u64,
+}
+
+pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
+    check(&params)?;
+    let world = World::load(&params.world).map_err(|e| NodeError::Failed(e.to_string()))?;
+    let watchdog = Watchdog {
+        command_timeout: Duration::from_secs_f64(params.command_timeout_s),
+        land_timeout: Duration::from_secs_f64(params.land_timeout_s),
+    };
+    let mut commands = node
+        .has_input("command")
+        .then(|| node.input::<VehicleCommand>("command"))
+        .transpose()?;
+    let mut episodes = node
+        .has_input("episode")
+        .then(|| node.input::<hitl_schemas::EpisodeEvent>("episode"))
+        .transpose()?;
+    let mut imu_out = node.output::<Imu>("imu")?;
+    let mut state_out = node.output::<VehicleState>("state")?;
+    let mut pose_out = node.output::<Pose>("pose")?;
+    let image_out = node.output::<Image>("image")?;
+
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    let mut episode = Episode::begin(&world, &params, 0, &mut rng);
+    let view = Arc::new(Mutex::new(episode.view(now_ns())));
+    let camera = spawn_camera(&node, &params, &world, image_out, Arc::clone(&view))?;
+
+    let mut rate = Rate::new(params.physics_hz).ok_or_else(|| bad("physics_hz"))?;
+    let imu_period = Duration::from_secs_f64(1.0 / params.imu_hz);
+    let state_period = Duration::from_secs_f64(1.0 / params.state_hz);
+    let (mut next_imu, mut next_state) = (Instant::now(), Instant::now());
+    let mut last_step = Instant::now();
+    let mut last_command: Option<VehicleCommand> = None;
+    let mut last_command_at = Instant::now();
+    let mut last_hold = Hold::None;
+    let imu_noise = Normal::new(0.0, 0.05).map_err(|e| NodeError::Failed(e.to_string()))?;
+
+    while node.is_running() {
+        rate.sleep();
+        let now = Instant::now();
+        let dt = (now - last_step).as_secs_f64().min(0.05);
+        last_step = now;
+        if let Some(events) = episodes.as_mut() {
+            while let Some(event) = events.try_recv()? {
+                match event.kind {
+                    EpisodeEventKind::Started => {
+                        episode = Episode::begin(&world, &params, event.episode_id, &mut rng);
+                        last_command_at = now;
+                        last_command = None;
+                    }
+                    EpisodeEventKind::Ended | EpisodeEventKind::Discarded => episode.over = true,
+                }
+            }
+        }
+        if let Some(input) = commands.as_mut() {
+            while let Some(command) = input.try_recv()? {
+                last_command = Some(command);
+                last_command_at = now;
+            }
+        }
+        let hold = watchdog.hold(now - last_command_at);
+        if hold != last_hold && !episode.over {
+            match hold {
+                Hold::None => tracing::info!("commands resumed"),
+                Hold::Hover => {
+                    tracing::warn!("no command for {:.1} s: hovering", params.command_timeout_s)
+                }
+                Hold::Land => {
+                    tracing::warn!("no command for {:.1} s: landing", params.land_timeout_s)
+                }
+            }
+        }
+        last_hold = hold;
+        let setpoint = match (&last_command, hold) {
+            // An ended episode, or a crashed vehicle, idles until the next reset (§5.2.3).
+            _ if episode.over || episode.collided => Setpoint::HOVER,
+            (_, Hold::Land) => Setpoint {
+                mode: FlightMode::Landing,
+                ..Setpoint::HOVER
+            },
+            (None, _) | (_, Hold::Hover) => Setpoint::HOVER,
+            (Some(command), Hold::None) => setpoint_of(command),
+        };
+        episode.vehicle.step(
+            &setpoint,
+            &world.vehicle,
+            dt,
+            params.process_noise_m_s,
+            &mut rng,
+        );
+        if !episode.collided {
+            let landing = matches!(
+                episode.vehicle.mode,
+                FlightMode::Landing | FlightMode::Landed
+            );
+            if let Some(what) = collision(&world, &episode.vehicle.position, landing) {
+                episode.collided = true;
+                episode.vehicle.velocity_body = Vector3::zeros();
+                tracing::warn!("episode {}: collided with {what}", episode.id);
+            }
+        }
+        let stamp_ns = now_ns();
+        if let Ok(mut shared) = view.lock() {
+            *shared = episode.view(stamp_ns);
+        }
+        if now >= next_imu {
+            next_imu += imu_period;
+            let v = &episode.vehicle;
+            let specific_force = v.accel_body + Vector3::new(0.0, 0.0, 9.81);
+            imu_out.send(Imu {
+                header: stamped(stamp_ns),
+                accel_m_s2: (specific_force + noise3(&imu_noise, &mut rng)).into(),
+                gyro_rad_s: [
+                    imu_noise.sample(&mut rng) * 0.1,
+                    imu_noise.sample(&mut rng) * 0.1,
+                    v.yaw_rate + imu_noise.sample(&mut rng) * 0.1,
+                ],
+            })?;
+        }
+        if now >= next_state {
+            next_state += state_period;
+            let v = &episode.vehicle;
+            state_out.send(VehicleState {
+                header: stamped(stamp_ns),
+                mode: v.mode,
+                velocity_body_m_s: v.velocity_body.into(),
+                altitude_m: v.position.z,
+                battery_fraction: 1.0,
+                last_command_source: last_command
+                    .as_ref()
+                    .map_or(ControlSource::None, |c| c.source),
+                watchdog_active: hold != Hold::None,
+                episode_id: episode.id,
+                collided: episode.collided,
+            })?;
+            let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), v.yaw);
+            pose_out.send(Pose {
+                header: stamped(stamp_ns),
+                position_m: v.position.into(),
+                orientation: [q.w, q.i, q.j, q.k],
+            })?;
+        }
+    }
+    node.stop();
+    camera
+        .join()
+        .map_err(|_| NodeError::Failed("the camera thread panicked".into()))?
+}
+
+/// One episode's vehicle and conditions.
+struct Episode {
+    id: u64,
+    vehicle: Vehicle,
+    lighting: Lighting,
+    collided: bool,
+    /// Ended by the task: hold still until the next start.
+    over: bool,
+}
+
+impl Episode {
+    fn begin(world: &World, params: &Params, id: u64, rng: &mut ChaCha8Rng) -> Episode {
+        let start = spawn::start(world, params.spawn_set, params.seed, id);
+        tracing::info!(
+            "episode {id}: start at ({:.2}, {:.2}) m, yaw {:.0}° ({:?} set)",
+            start.position.x,
+            start.position.y,
+            start.yaw.to_degrees(),
+            params.spawn_set
+        );
+        Episode {
+            id,
+            vehicle: Vehicle::hovering(start.position, start.yaw),
+            lighting: Lighting::random(params.image.light_variation, rng),
+            collided: false,
+            over: false,
+        }
+    }
+
+    fn view(&self, stamp_ns: u64) -> View {
+        View {
+            position: self.vehicle.position,
+            yaw: self.vehicle.yaw,
+            lighting: self.lighting,
+            stamp_ns,
+        }
+    }
+}
+
+fn spawn_camera(
+    node: &Node,
+    params: &Params,
+    world: &World,
+    mut image_out: hitl_runtime::Output<Image>,
+    view: Arc<Mutex<View>>,
+) -> Result<std::thread::JoinHandle<Result<(), NodeError>>, NodeError> {
+    let scene = Scene::new(world);
+    let corners = world.tag_corners();
+    let camera_params = params.camera.clone();
+    let image_params = params.image.clone();
+    let frames_dir = params.write_frames.clone();
+    let write_every = u64::from(params.write_every.max(1));
+    let mut rate = Rate::new(camera_params.rate_hz).ok_or_else(|| bad("camera.rate_hz"))?;
+    let running = node.running_flag();
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
+    Ok(std::thread::spawn(move || {
+        let mut pixels = Vec::new();
+        let mut frames_failed = false;
+        while running.is_running() {
+            rate.sleep();
+            let Ok(v) = view.lock().map(|v| *v) else {
+                break;
+            };
+            let camera = Camera::posed(&camera_params, v.position, v.yaw);
+            scene.render(&camera, v.lighting, &image_params, &mut rng, &mut pixels);
+            let seq = image_out.next_seq();
+            if let Some(dir) = frames_dir.as_deref().filter(|_| seq.is_multiple_of(write_every)) {
+                if let Err(e) =
+                    frames::write(dir, seq, &camera, &pixels, &v.position, v.yaw, &corners)
+                {
+                    if !frames_failed {
+                        tracing::warn!("cannot write frames to {}: {e}", dir.display());
+                        frames_failed = true;
+                    }
+                }
+            }
+            image_out.send(Image {
+                header: stamped(v.stamp_ns),
+                width: camera.width,
+                height: camera.height,
+                encoding: ImageEncoding::Mono8,
+                data: std::mem::take(&mut pixels).into(),
+            })?;
+        }
+        Ok(())
+    }))
+}
+
+fn setpoint_of(command: &VehicleCommand) -> Setpoint {
+    let v = &command.velocity;
+    Setpoint {
+        velocity_body: Vector3::new(v.vx_m_s, v.vy_m_s, v.vz_m_s),
+        yaw_rate: v.yaw_rate_rad_s,
+        mode: command.mode,
+    }
+}
+
+fn stamped(stamp_ns: u64) -> Header {
+    Header { seq: 0, stamp_ns }
+}
+
+fn noise3(normal: &Normal<f64>, rng: &mut ChaCha8Rng) -> Vector3<f64> {
+    Vector3::new(normal.sample(rng), normal.sample(rng), normal.sample(rng))
+}
+
+fn bad(field: &str) -> NodeError {
+    NodeError::Failed(format!("params.{field}: must be a positive number"))
+}
+
+fn check(params: &Params) -> Result<(), NodeError> {
+    let c = &params.camera;
+    let positive = [
+        ("physics_hz", params.physics_hz),
+        ("imu_hz", params.imu_hz),
+        ("state_hz", params.state_hz),
+        ("command_timeout_s", params.command_timeout_s),
+        ("land_timeout_s", params.land_timeout_s),
+        ("camera.rate_hz", c.rate_hz),
+        ("camera.fx", c.fx),
+        ("camera.fy", c.fy),
+        ("camera.width", f64::from(c.width)),
+        ("camera.height", f64::from(c.height)),
+    ];
+    for (field, value) in positive {
+        if !(value > 0.0 && value.is_finite()) {
+            return Err(bad(field));
+        }
+    }
+    if params.land_timeout_s <= params.command_timeout_s {
+        return Err(NodeError::Failed(
+            "params.land_timeout_s must be longer than command_timeout_s (hover first, then land)"
+                .into(),
+        ));
+    }
+    Ok(())
+}

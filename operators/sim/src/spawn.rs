@@ -1,0 +1,152 @@
+//! Episode start poses: drawn from the training or the evaluation set, which never overlap
+//! (thesis §5.2.3), and reproducible: the same seed, set and episode give the same start.
+//!
+//! The spawn rectangle is cut into square cells coloured like a checkerboard; training starts
+//! lie in the "even" cells, evaluation starts in the "odd" ones. Yaw faces the tag, give or take
+//! the world's jitter, so the tag starts in view.
+
+use nalgebra::{Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use schemars::JsonSchema;
+use serde::Deserialize;
+
+use crate::{vehicle::wrap_angle, world::World};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SpawnSet {
+    /// Starts for collecting demonstrations and training.
+    Train,
+    /// Starts for measuring a policy; disjoint from `train`.
+    Eval,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Start {
+    pub position: Vector3<f64>,
+    pub yaw: f64,
+}
+
+/// The cell `(i, j)` a horizontal position falls in, if inside the spawn rectangle.
+pub fn cell_of(world: &World, position: Vector2<f64>) -> Option<(usize, usize)> {
+    let s = &world.spawn;
+    let (i, j) = (
+        (position.x - s.x_m[0]) / s.cell_m,
+        (position.y - s.y_m[0]) / s.cell_m,
+    );
+    let (nx, ny) = grid(world);
+    (i >= 0.0 && j >= 0.0 && (i as usize) < nx && (j as usize) < ny)
+        .then_some((i as usize, j as usize))
+}
+
+/// Which set a cell belongs to.
+pub fn set_of_cell((i, j): (usize, usize)) -> SpawnSet {
+    if (i + j) % 2 == 0 {
+        SpawnSet::Train
+    } else {
+        SpawnSet::Eval
+    }
+}
+
+fn grid(world: &World) -> (usize, usize) {
+    let s = &world.spawn;
+    (
+        ((s.x_m[1] - s.x_m[0]) / s.cell_m).floor().max(1.0) as usize,
+        ((s.y_m[1] - s.y_m[0]) / s.cell_m).floor().max(1.0) as usize,
+    )
+}
+
+/// The cells of one set.
+pub fn cells(world: &World, set: SpawnSet) -> Vec<(usize, usize)> {
+    let (nx, ny) = grid(world);
+    (0..nx)
+        .flat_map(|i| (0..ny).map(move |j| (i, j)))
+        .filter(|&c| set_of_cell(c) == set)
+        .collect()
+}
+
+/// The start of episode `episode` in `set`, for `seed`.
+pub fn start(world: &World, set: SpawnSet, seed: u64, episode: u64) -> Start {
+    let stream = match set {
+        SpawnSet::Train => 0x7261_696e,
+        SpawnSet::Eval => 0x6576_616c,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ stream);
+    rng.set_stream(episode);
+    let options = cells(world, set);
+    let s = &world.spawn;
+    let (i, j) = options
+        .get(rng.random_range(0..options.len().max(1)))
+        .copied()
+        .unwrap_or((0, 0));
+    // Keep a small margin inside the cell so rounding never moves a start across a border.
+    let margin = s.cell_m * 0.05;
+    let x = s.x_m[0] + (i as f64) * s.cell_m + rng.random_range(margin..s.cell_m - margin);
+    let y = s.y_m[0] + (j as f64) * s.cell_m + rng.random_range(margin..s.cell_m - margin);
+    let jitter = s.yaw_jitter_deg.to_radians();
+    let offset = if jitter > 0.0 {
+        rng.random_range(-jitter..=jitter)
+    } else {
+        0.0
+    };
+    let yaw = wrap_angle(world.bearing_to_tag(Vector2::new(x, y)) + offset);
+    Start {
+        position: Vector3::new(x, y, s.z_m),
+        yaw,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use proptest::prelude::*;
+
+    use super::*;
+
+    fn world() -> World {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../configs/worlds/goto-tag.yaml"
+        );
+        World::load(Path::new(path)).unwrap()
+    }
+
+    #[test]
+    fn both_sets_have_cells_and_share_none() {
+        let w = world();
+        let (train, eval) = (cells(&w, SpawnSet::Train), cells(&w, SpawnSet::Eval));
+        assert!(train.len() >= 4 && eval.len() >= 4);
+        assert!(train.iter().all(|c| !eval.contains(c)));
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_starts() {
+        let w = world();
+        for episode in 0..20 {
+            assert_eq!(
+                start(&w, SpawnSet::Eval, 7, episode),
+                start(&w, SpawnSet::Eval, 7, episode)
+            );
+        }
+        assert_ne!(
+            start(&w, SpawnSet::Eval, 7, 1),
+            start(&w, SpawnSet::Eval, 8, 1)
+        );
+    }
+
+    proptest! {
+        #[test]
+        fn starts_stay_in_their_set_and_face_the_tag(seed in any::<u64>(), episode in 0u64..10_000) {
+            let w = world();
+            for set in [SpawnSet::Train, SpawnSet::Eval] {
+                let s = start(&w, set, seed, episode);
+                let cell = cell_of(&w, s.position.xy());
+                prop_assert!(cell.is_some_and(|c| set_of_cell(c) == set), "{set:?} start {s:?} in {cell:?}");
+                let off = wrap_angle(s.yaw - w.bearing_to_tag(s.position.xy()));
+                prop_assert!(off.abs() <= w.spawn.yaw_jitter_deg.to_radians() + 1e-9);
+            }
+        }
+    }
+}
