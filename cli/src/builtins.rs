@@ -14,6 +14,12 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_runtime::builtin::<hitl_op_apriltag::AprilTag>(),
         #[cfg(feature = "sim")]
         hitl_runtime::builtin::<hitl_op_sim::Sim>(),
+        #[cfg(feature = "task")]
+        hitl_runtime::builtin::<hitl_op_task::Task>(),
+        #[cfg(feature = "expert")]
+        hitl_runtime::builtin::<hitl_op_expert::Expert>(),
+        #[cfg(feature = "policy")]
+        hitl_runtime::builtin::<hitl_op_policy::Policy>(),
     ]
     .into()
 }

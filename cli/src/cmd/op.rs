@@ -57,7 +57,12 @@ fn print_kind(kind: &hitl_runtime::BuiltinKind) {
         for (name, param) in &params {
             println!(
                 "      {name:<width$}  {}",
-                param["description"].as_str().unwrap_or("")
+                param["description"]
+                    .as_str()
+                    .unwrap_or("")
+                    .split_whitespace()
+                    .collect::<Vec<_>>()
+                    .join(" ")
             );
         }
     }

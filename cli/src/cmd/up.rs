@@ -1,3 +1,5 @@
+mod episodes;
+
 use std::{path::PathBuf, process::ExitCode, time::Duration};
 
 use anyhow::Context;
@@ -24,6 +26,10 @@ pub struct Args {
     /// Stop the flow once this operator finishes; its success is the flow's.
     #[arg(long, value_name = "OPERATOR")]
     until: Option<String>,
+    /// Stop the flow after this many episodes have ended (needs an operator that publishes
+    /// TaskStatus, like `task`); prints each outcome and a summary.
+    #[arg(long, value_name = "N")]
+    episodes: Option<u64>,
     /// Seconds an operator has to exit after SIGTERM before it is killed.
     #[arg(long, value_name = "SECONDS", default_value_t = 5.0)]
     grace: f64,
@@ -110,7 +116,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
-    let end = runtime.block_on(launch::run(operators, &options, &logs));
+    let episodes = match args.episodes {
+        Some(n) => {
+            let keys = task_status_keys(&operators);
+            anyhow::ensure!(
+                !keys.is_empty(),
+                "--episodes: no operator of flow '{}' publishes TaskStatus (add a `task` operator)",
+                dataflow.name
+            );
+            Some(episodes::watch(keys, n, args.port, logs.clone())?)
+        }
+        None => None,
+    };
+    let stop_when = async {
+        match episodes {
+            Some(summary) => summary
+                .await
+                .unwrap_or_else(|_| "episode watcher ended".into()),
+            None => std::future::pending().await,
+        }
+    };
+    let end = runtime.block_on(launch::run(operators, &options, &logs, stop_when));
     drop(router);
     Ok(match end {
         FlowEnd::Failed(reason) => {
@@ -121,13 +147,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             logs.launcher(&format!(
                 "flow '{}' stopped cleanly ({})",
                 dataflow.name,
-                match other {
-                    FlowEnd::Interrupted => "interrupted",
-                    FlowEnd::TimedOut => "timeout",
-                    _ => "completed",
+                match &other {
+                    FlowEnd::Interrupted => "interrupted".to_owned(),
+                    FlowEnd::TimedOut => "timeout".to_owned(),
+                    FlowEnd::Reached(summary) => summary.clone(),
+                    _ => "completed".to_owned(),
                 }
             ));
             ExitCode::SUCCESS
         }
     })
+}
+
+/// Data keys of every output that carries TaskStatus.
+fn task_status_keys(operators: &[hitl_runtime::spec::PlannedOperator]) -> Vec<String> {
+    use hitl_schemas::Message;
+    operators
+        .iter()
+        .flat_map(|op| op.wiring.outputs.values())
+        .filter(|o| o.r#type.as_deref() == Some(hitl_schemas::TaskStatus::TYPE_NAME))
+        .map(|o| o.key.clone())
+        .collect()
 }

@@ -2,7 +2,8 @@
 //! room). It takes velocity commands, renders what its forward camera sees, and reports IMU,
 //! vehicle state and the ground-truth pose. Episodes reset on request to start poses drawn from
 //! disjoint training and evaluation sets; a command watchdog hovers, then lands, a vehicle whose
-//! commands stop.
+//! commands stop. Ground truth (`pose`, and the tag's own pose as `target`) is for metrics and the
+//! scripted human, never a policy input by default.
 
 pub mod camera;
 pub mod collision;
@@ -115,6 +116,7 @@ impl Operator for Sim {
             PortSpec::of::<Imu>("imu"),
             PortSpec::of::<VehicleState>("state"),
             PortSpec::of::<Pose>("pose"),
+            PortSpec::of::<Pose>("target"),
         ]
     }
 

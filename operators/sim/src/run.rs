@@ -54,6 +54,18 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     let mut imu_out = node.output::<Imu>("imu")?;
     let mut state_out = node.output::<VehicleState>("state")?;
     let mut pose_out = node.output::<Pose>("pose")?;
+    let mut target_out = node.output::<Pose>("target")?;
+    let target_pose = {
+        let q = UnitQuaternion::from_axis_angle(
+            &Vector3::z_axis(),
+            world.target.facing_deg.to_radians(),
+        );
+        Pose {
+            header: Header::default(),
+            position_m: world.target.position_m,
+            orientation: [q.w, q.i, q.j, q.k],
+        }
+    };
     let image_out = node.output::<Image>("image")?;
 
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
@@ -175,6 +187,10 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
                 position_m: v.position.into(),
                 orientation: [q.w, q.i, q.j, q.k],
             })?;
+            target_out.send(Pose {
+                header: stamped(stamp_ns),
+                ..target_pose.clone()
+            })?;
         }
     }
     node.stop();
@@ -249,7 +265,10 @@ fn spawn_camera(
             let camera = Camera::posed(&camera_params, v.position, v.yaw);
             scene.render(&camera, v.lighting, &image_params, &mut rng, &mut pixels);
             let seq = image_out.next_seq();
-            if let Some(dir) = frames_dir.as_deref().filter(|_| seq.is_multiple_of(write_every)) {
+            if let Some(dir) = frames_dir
+                .as_deref()
+                .filter(|_| seq.is_multiple_of(write_every))
+            {
                 if let Err(e) =
                     frames::write(dir, seq, &camera, &pixels, &v.position, v.yaw, &corners)
                 {

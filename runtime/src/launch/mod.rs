@@ -40,6 +40,8 @@ pub enum FlowEnd {
     TimedOut,
     /// Every operator (or the `until` operator) exited on its own, successfully.
     Completed,
+    /// The caller's stop condition was met (`up --episodes`); says which.
+    Reached(String),
     /// An operator failed for good or a critical operator ended.
     Failed(String),
 }
@@ -50,10 +52,16 @@ impl FlowEnd {
     }
 }
 
-/// Runs the operators until the flow ends, then stops what is still running, in order.
-/// Must run on a current-thread runtime: children get a parent-death signal tied to the thread
-/// that started them, and that thread must live as long as the flow.
-pub async fn run(operators: Vec<PlannedOperator>, options: &UpOptions, logs: &Logs) -> FlowEnd {
+/// Runs the operators until the flow ends — or `stop_when` resolves, with the reason — then
+/// stops what is still running, in order. Must run on a current-thread runtime: children get a
+/// parent-death signal tied to the thread that started them, and that thread must live as long
+/// as the flow.
+pub async fn run(
+    operators: Vec<PlannedOperator>,
+    options: &UpOptions,
+    logs: &Logs,
+    stop_when: impl std::future::Future<Output = String>,
+) -> FlowEnd {
     let (events_tx, mut events) = mpsc::channel::<Event>(64);
     let mut stops = Vec::new();
     for op in operators.iter().rev() {
@@ -78,6 +86,7 @@ pub async fn run(operators: Vec<PlannedOperator>, options: &UpOptions, logs: &Lo
         }
     };
     tokio::pin!(timeout);
+    tokio::pin!(stop_when);
     let mut sigterm =
         tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
     let mut end = loop {
@@ -85,6 +94,7 @@ pub async fn run(operators: Vec<PlannedOperator>, options: &UpOptions, logs: &Lo
             _ = tokio::signal::ctrl_c() => break FlowEnd::Interrupted,
             _ = async { match sigterm.as_mut() { Some(s) => { s.recv().await; } None => std::future::pending().await } } => break FlowEnd::Interrupted,
             () = &mut timeout => break FlowEnd::TimedOut,
+            reason = &mut stop_when => break FlowEnd::Reached(reason),
             event = events.recv() => {
                 let Some(Event { id, ended, critical }) = event else { break FlowEnd::Completed };
                 running.retain(|r| r != &id);
@@ -107,7 +117,7 @@ pub async fn run(operators: Vec<PlannedOperator>, options: &UpOptions, logs: &Lo
             Some(until) => format!("'{until}' finished"),
             None => "all operators finished".to_owned(),
         },
-        FlowEnd::Failed(reason) => reason.clone(),
+        FlowEnd::Failed(reason) | FlowEnd::Reached(reason) => reason.clone(),
     };
     if !running.is_empty() {
         logs.launcher(&format!(

@@ -1,0 +1,92 @@
+//! `up --episodes N`: follow the flow's task outcomes, print each episode's, and stop the flow
+//! once N episodes have ended, with a summary.
+
+use std::collections::BTreeMap;
+
+use hitl_runtime::launch::Logs;
+use hitl_schemas::{TaskOutcome, TaskStatus};
+use zenoh::Wait;
+
+use super::super::PortArg;
+
+/// Watches `keys` (the flow's TaskStatus outputs) from a thread of its own; the returned channel
+/// yields the summary once `count` episodes have ended.
+pub fn watch(
+    keys: Vec<String>,
+    count: u64,
+    port: PortArg,
+    logs: Logs,
+) -> anyhow::Result<tokio::sync::oneshot::Receiver<String>> {
+    let session = super::super::tool_session(port)?;
+    let subscribers = keys
+        .iter()
+        .map(|key| session.declare_subscriber(key.as_str()).wait())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| anyhow::anyhow!("cannot follow the task's status: {e}"))?;
+    let (done, summary) = tokio::sync::oneshot::channel();
+    std::thread::spawn(move || {
+        let _session = session;
+        let mut outcomes: Vec<TaskOutcome> = Vec::new();
+        while (outcomes.len() as u64) < count {
+            let mut got = false;
+            for subscriber in &subscribers {
+                let Ok(Some(sample)) =
+                    subscriber.recv_timeout(std::time::Duration::from_millis(20))
+                else {
+                    continue;
+                };
+                got = true;
+                let bytes = sample.payload().to_bytes();
+                let Ok(status) = hitl_schemas::decode::<TaskStatus>(&bytes) else {
+                    continue;
+                };
+                if status.outcome == TaskOutcome::Running {
+                    continue;
+                }
+                outcomes.push(status.outcome);
+                logs.launcher(&format!(
+                    "episode {} ({}/{count}): {} after {:.1} s — {}",
+                    status.episode_id,
+                    outcomes.len(),
+                    hitl_op_name(status.outcome),
+                    status.elapsed_s,
+                    status.detail
+                ));
+            }
+            if !got && subscribers.is_empty() {
+                return;
+            }
+        }
+        let _ = done.send(summary_of(&outcomes));
+    });
+    Ok(summary)
+}
+
+/// `20 episodes: 17 success (85 %), 2 timeout, 1 collision`.
+pub fn summary_of(outcomes: &[TaskOutcome]) -> String {
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for o in outcomes {
+        *counts.entry(hitl_op_name(*o)).or_default() += 1;
+    }
+    let successes = counts.remove("success").unwrap_or(0);
+    let rate = 100.0 * successes as f64 / outcomes.len().max(1) as f64;
+    let mut text = format!(
+        "{} episodes: {successes} success ({rate:.0} %)",
+        outcomes.len()
+    );
+    for (name, n) in counts {
+        text.push_str(&format!(", {n} {name}"));
+    }
+    text
+}
+
+fn hitl_op_name(outcome: TaskOutcome) -> &'static str {
+    match outcome {
+        TaskOutcome::Running => "running",
+        TaskOutcome::Success => "success",
+        TaskOutcome::Collision => "collision",
+        TaskOutcome::Timeout => "timeout",
+        TaskOutcome::TargetLost => "target lost",
+        TaskOutcome::Aborted => "aborted",
+    }
+}

@@ -1,0 +1,122 @@
+//! How the scripted human decides, from ground truth, which way to push each stick. Pure.
+//!
+//! Like a person flying to a target: turn to face it, slide sideways to come at it square, fly
+//! forward while it is roughly ahead. Each stick is pushed all-or-nothing and the result is
+//! quantised as the thesis post-processes human data, `sgn(a) · GV` (§5.2.6).
+
+use nalgebra::{Vector2, Vector3};
+
+/// Thresholds of the scripted pilot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Style {
+    /// Stick deflection when pushed (the thesis's gain value GV).
+    pub gain: f32,
+    /// Turn when the tag is more than this far off the nose (radians).
+    pub yaw_deadband: f64,
+    /// Fly forward only while the tag is within this angle of the nose (radians).
+    pub forward_cone: f64,
+    /// Slide sideways when more than this far off the tag's axis (metres).
+    pub lateral_deadband: f64,
+}
+
+/// What the pilot sees: where it is, where it faces, and where the tag is and faces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Situation {
+    pub position: Vector3<f64>,
+    pub yaw: f64,
+    pub tag_position: Vector3<f64>,
+    /// The tag's outward normal, horizontal.
+    pub tag_normal: Vector2<f64>,
+}
+
+/// Stick positions: forward, left, yaw (counter-clockwise), each in {-gain, 0, gain}.
+pub type Sticks = [f32; 3];
+
+/// The sticks a person would hold in `situation`. `noise` is added to the perceived bearing
+/// (radians) and lateral offset (metres) before deciding, so choices near a threshold waver.
+pub fn decide(style: &Style, situation: &Situation, noise: (f64, f64)) -> Sticks {
+    let to_tag = situation.tag_position.xy() - situation.position.xy();
+    let bearing = wrap(to_tag.y.atan2(to_tag.x) - situation.yaw) + noise.0;
+    // Offset from the line through the tag along its normal, in the vehicle's body frame.
+    let along = to_tag.dot(&situation.tag_normal);
+    let foot = situation.tag_position.xy() - situation.tag_normal * along;
+    let off_axis = foot - situation.position.xy();
+    let (s, c) = situation.yaw.sin_cos();
+    let lateral_body = -s * off_axis.x + c * off_axis.y + noise.1;
+
+    let push = |condition: bool, sign: f64| {
+        if condition {
+            style.gain * sign.signum() as f32
+        } else {
+            0.0
+        }
+    };
+    [
+        push(bearing.abs() < style.forward_cone, 1.0),
+        push(lateral_body.abs() > style.lateral_deadband, lateral_body),
+        push(bearing.abs() > style.yaw_deadband, bearing),
+    ]
+}
+
+fn wrap(angle: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    (angle + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn style() -> Style {
+        Style {
+            gain: 0.5,
+            yaw_deadband: 4f64.to_radians(),
+            forward_cone: 20f64.to_radians(),
+            lateral_deadband: 0.25,
+        }
+    }
+
+    fn at(x: f64, y: f64, yaw_deg: f64) -> Situation {
+        Situation {
+            position: Vector3::new(x, y, 1.2),
+            yaw: yaw_deg.to_radians(),
+            tag_position: Vector3::new(6.0, 0.0, 1.2),
+            tag_normal: Vector2::new(-1.0, 0.0),
+        }
+    }
+
+    #[test]
+    fn straight_at_the_tag_means_forward_only() {
+        assert_eq!(
+            decide(&style(), &at(1.0, 0.0, 0.0), (0.0, 0.0)),
+            [0.5, 0.0, 0.0]
+        );
+    }
+
+    #[test]
+    fn a_tag_to_the_left_turns_left_and_slides_onto_its_axis() {
+        // Right of the tag's axis (y < 0), nose pointing right of it.
+        let sticks = decide(&style(), &at(1.0, -1.0, -10.0), (0.0, 0.0));
+        assert_eq!(sticks[2], 0.5, "turn counter-clockwise towards the tag");
+        assert_eq!(sticks[1], 0.5, "slide left onto the axis");
+        let sticks = decide(&style(), &at(1.0, 1.0, 60.0), (0.0, 0.0));
+        assert_eq!(
+            sticks,
+            [0.0, -0.5, -0.5],
+            "far off the nose: turn first, no forward"
+        );
+    }
+
+    #[test]
+    fn sticks_are_quantised() {
+        for x in [0.0, 1.0, 2.5] {
+            for y in [-1.5, -0.2, 0.3, 1.4] {
+                for yaw in [-30.0, -3.0, 0.0, 12.0] {
+                    for stick in decide(&style(), &at(x, y, yaw), (0.01, -0.02)) {
+                        assert!([-0.5, 0.0, 0.5].contains(&stick));
+                    }
+                }
+            }
+        }
+    }
+}
