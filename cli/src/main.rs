@@ -33,6 +33,8 @@ enum Command {
     #[command(subcommand)]
     Topic(cmd::topic::Command),
     Op(cmd::op::Args),
+    #[command(subcommand)]
+    Policy(cmd::policy::Command),
     Schema(cmd::schema::Args),
     Bench(cmd::bench::Args),
     #[command(hide = true)]
@@ -53,6 +55,7 @@ fn main() -> ExitCode {
         Command::Ps(args) => cmd::ps::run(args),
         Command::Topic(command) => cmd::topic::run(command),
         Command::Op(args) => return cmd::op::run(args),
+        Command::Policy(command) => cmd::policy::run(command),
         Command::Schema(args) => cmd::schema::run(args),
         Command::Bench(args) => cmd::bench::run(args),
         Command::BenchPeer(args) => cmd::bench::peer::run(args),

@@ -2,6 +2,7 @@ pub mod bench;
 pub mod check;
 pub mod graph;
 pub mod op;
+pub mod policy;
 pub mod ps;
 pub mod schema;
 pub mod topic;

@@ -213,11 +213,11 @@ impl Episode {
     fn begin(world: &World, params: &Params, id: u64, rng: &mut ChaCha8Rng) -> Episode {
         let start = spawn::start(world, params.spawn_set, params.seed, id);
         tracing::info!(
-            "episode {id}: start at ({:.2}, {:.2}) m, yaw {:.0}° ({:?} set)",
+            "episode {id}: start at ({:.2}, {:.2}) m, yaw {:.0}° ({} set)",
             start.position.x,
             start.position.y,
             start.yaw.to_degrees(),
-            params.spawn_set
+            params.spawn_set.name()
         );
         Episode {
             id,

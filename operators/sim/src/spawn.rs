@@ -22,6 +22,15 @@ pub enum SpawnSet {
     Eval,
 }
 
+impl SpawnSet {
+    pub fn name(self) -> &'static str {
+        match self {
+            SpawnSet::Train => "train",
+            SpawnSet::Eval => "eval",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Start {
     pub position: Vector3<f64>,

@@ -64,7 +64,9 @@ pub fn plan(
             })
             .collect()
     };
-    let base = dataflow.base_dir();
+    // Absolute: operators run with the dataflow's directory as their working directory, so a
+    // relative program path must not be resolved against it twice.
+    let base = std::path::absolute(dataflow.base_dir()).unwrap_or_else(|_| dataflow.base_dir());
     let planned = dataflow.operators.iter().map(|op| {
         let kind = kind_of(op);
         let inputs = op

@@ -1,0 +1,154 @@
+//! The sim's camera: frames rendered per second, and — on those same frames — the apriltag
+//! operator's time per frame against the C library's `apriltag_detector_detect` called directly.
+//!
+//! `cargo bench -p hitl-op-sim --bench frames` (docs/benchmarks.md).
+
+#![expect(unsafe_code, reason = "the anchor is the C library called directly")]
+#![allow(
+    clippy::unwrap_used,
+    reason = "a benchmark: a failure is a crash with its message"
+)]
+
+use std::{
+    path::Path,
+    time::{Duration, Instant},
+};
+
+use hitl_op_apriltag::{Extractor, Params};
+use hitl_op_sim::{spawn, Camera, CameraParams, ImageParams, Lighting, Scene, SpawnSet, World};
+use hitl_schemas::{Header, Image, ImageEncoding};
+use rand::SeedableRng;
+
+const ROUNDS: usize = 9;
+
+fn main() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/worlds/goto-tag.yaml"
+    );
+    let world = World::load(Path::new(path)).unwrap();
+    let scene = Scene::new(&world);
+    let camera_params = CameraParams::default();
+    // Evaluation starts and points on the way in: the frames an episode sees.
+    let mut cameras = Vec::new();
+    for episode in 0..8 {
+        let start = spawn::start(&world, SpawnSet::Eval, 1, episode);
+        for fraction in [0.0, 0.35, 0.6] {
+            let mut p = start.position + (world.tag_center() - start.position) * fraction;
+            p.z = start.position.z;
+            cameras.push(Camera::posed(&camera_params, p, start.yaw));
+        }
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let image_params = ImageParams::default();
+
+    // Rendering.
+    let mut frames: Vec<Vec<u8>> = Vec::new();
+    let mut render_times = Vec::new();
+    for round in 0..ROUNDS {
+        let start = Instant::now();
+        for camera in &cameras {
+            let mut pixels = Vec::new();
+            scene.render(
+                camera,
+                Lighting::NEUTRAL,
+                &image_params,
+                &mut rng,
+                &mut pixels,
+            );
+            if round == 0 {
+                frames.push(pixels);
+            }
+        }
+        render_times.push(start.elapsed());
+    }
+    render_times.sort();
+    let per_frame = render_times[ROUNDS / 2].as_secs_f64() / cameras.len() as f64;
+    println!("| sim camera | frames | ms/frame (median of {ROUNDS}) | frames/s |");
+    println!("|---|---|---|---|");
+    println!(
+        "| 640×480 mono8, blur {} px, noise {} | {} | {:.2} | {:.0} |",
+        image_params.blur_px,
+        image_params.noise,
+        cameras.len(),
+        per_frame * 1e3,
+        1.0 / per_frame
+    );
+
+    // Detection on the same frames: operator vs C.
+    let params = Params::default();
+    let mut ours = Extractor::new(&params).unwrap();
+    let images: Vec<Image> = frames
+        .iter()
+        .map(|f| Image {
+            header: Header::default(),
+            width: 640,
+            height: 480,
+            encoding: ImageEncoding::Mono8,
+            data: f.clone().into(),
+        })
+        .collect();
+    // SAFETY: plain C constructors; the detector owns the family until the process ends.
+    let td = unsafe {
+        let td = apriltag_sys::apriltag_detector_create();
+        apriltag_sys::apriltag_detector_add_family_bits(td, apriltag_sys::tag36h11_create(), 1);
+        (*td).quad_decimate = params.decimate;
+        (*td).quad_sigma = params.sigma;
+        (*td).nthreads = i32::from(params.threads);
+        (*td).refine_edges = i32::from(params.refine);
+        td
+    };
+    let mut buffers = frames.clone();
+    let mut c_images: Vec<apriltag_sys::image_u8_t> = buffers
+        .iter_mut()
+        .map(|b| apriltag_sys::image_u8_t {
+            width: 640,
+            height: 480,
+            stride: 640,
+            buf: b.as_mut_ptr(),
+        })
+        .collect();
+    let (mut c_times, mut our_times) = (
+        vec![Vec::new(); images.len()],
+        vec![Vec::new(); images.len()],
+    );
+    for _ in 0..ROUNDS {
+        for (i, image) in images.iter().enumerate() {
+            // SAFETY: a valid image_u8 over a live buffer; detections are destroyed.
+            let elapsed = unsafe {
+                let start = Instant::now();
+                let detections = apriltag_sys::apriltag_detector_detect(td, &mut c_images[i]);
+                let elapsed = start.elapsed();
+                assert_eq!((*detections).size, 1, "the C detector missed frame {i}");
+                apriltag_sys::apriltag_detections_destroy(detections);
+                elapsed
+            };
+            c_times[i].push(elapsed);
+            let start = Instant::now();
+            let (_, features) = ours.extract(image).unwrap();
+            our_times[i].push(start.elapsed());
+            assert!(features.valid, "the operator missed frame {i}");
+        }
+    }
+    let median_sum = |times: Vec<Vec<Duration>>| -> Duration {
+        times
+            .into_iter()
+            .map(|mut t| {
+                t.sort();
+                t[t.len() / 2]
+            })
+            .sum()
+    };
+    let (c, o) = (median_sum(c_times), median_sum(our_times));
+    let ms = |d: Duration| d.as_secs_f64() * 1e3 / images.len() as f64;
+    println!();
+    println!("| detector on sim frames | C apriltag_detector_detect (ms/frame) | apriltag operator (ms/frame) | ratio |");
+    println!("|---|---|---|---|");
+    println!(
+        "| {} frames, median of {ROUNDS} | {:.3} | {:.3} | {:.3} |",
+        images.len(),
+        ms(c),
+        ms(o),
+        o.as_secs_f64() / c.as_secs_f64()
+    );
+}

@@ -1,0 +1,63 @@
+//! The embedded default flies: `up dataflows/sim-goto-tag.yaml --episodes N` over real Zenoh,
+//! the real AprilTag detector and the real ONNX Runtime, from the evaluation start poses the
+//! shipped policy never trained on.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests: a panic is a failure"
+)]
+
+use std::time::Duration;
+
+use hitl_flow_e2e::*;
+
+/// Success rate floor on the evaluation set. Measured: see docs/benchmarks.md ("goto-tag").
+const SUCCESS_FLOOR: f64 = 0.7;
+const EPISODES: u64 = 10;
+
+#[test]
+fn the_shipped_policy_reaches_the_tag_from_evaluation_starts() {
+    let flow = repo().join("dataflows/sim-goto-tag.yaml");
+    let episodes = EPISODES.to_string();
+    let mut up = Running::start(&[
+        "up",
+        flow.to_str().unwrap(),
+        "--episodes",
+        &episodes,
+        "--timeout",
+        "300",
+    ]);
+    let status = up.wait_exit(Duration::from_secs(330));
+    let output = up.output();
+    assert!(status.success(), "{output}");
+    let summary = output
+        .lines()
+        .find(|l| l.contains("stopped cleanly (") && l.contains(" episodes: "))
+        .unwrap_or_else(|| panic!("no episode summary:\n{output}"));
+    // "... stopped cleanly (10 episodes: 9 success (90 %), 1 timeout)"
+    let after = summary.split("stopped cleanly (").nth(1).unwrap();
+    let total: f64 = after.split(' ').next().unwrap().parse().unwrap();
+    let successes: f64 = after
+        .split("episodes: ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(total, EPISODES as f64, "{summary}");
+    let rate = successes / total;
+    eprintln!("success rate {rate:.2} on the evaluation set ({summary})");
+    assert!(
+        rate >= SUCCESS_FLOOR,
+        "success rate {rate:.2} below {SUCCESS_FLOOR}: {summary}"
+    );
+    // Every episode's outcome was printed.
+    let printed = output
+        .lines()
+        .filter(|l| l.contains(&format!("/{EPISODES}): ")))
+        .count();
+    assert_eq!(printed as u64, EPISODES, "{output}");
+}
