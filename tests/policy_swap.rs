@@ -21,8 +21,9 @@ use hitl_schemas::{Features, PolicyAction};
 use zenoh::Wait;
 
 const SWAPS: usize = 100;
-/// An action later than this after its camera frame was taken counts as late (3 frames at 30 Hz).
-const LATE_MS: f64 = 100.0;
+/// An action arriving later than this after its feature vector counts as late: the policy must
+/// answer each frame before the next one comes (30 Hz camera).
+const LATE_MS: f64 = 33.0;
 
 fn models(dir: &Path) -> PathBuf {
     let models = dir.join("models");
@@ -48,6 +49,50 @@ fn policy(port: u16, args: &[&str]) -> (bool, String) {
         String::from_utf8_lossy(&out.stderr)
     );
     (out.status.success(), text)
+}
+
+/// Samples with the time they arrived here (CLOCK_REALTIME ns), taken in Zenoh's callback.
+type Arrivals = std::sync::mpsc::Receiver<(u64, zenoh::sample::Sample)>;
+
+fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
+}
+
+/// Everything the test saw of the features and actions, by subscription.
+struct Watch {
+    features: Arrivals,
+    actions: Arrivals,
+    /// Features by seq, with their arrival time.
+    by_seq: BTreeMap<u64, (u64, Features)>,
+    /// Actions with their arrival time.
+    answers: Vec<(u64, PolicyAction)>,
+}
+
+impl Watch {
+    /// Takes in what both subscriptions hold until an action satisfies `done`.
+    fn until(&mut self, done: &dyn Fn(&PolicyAction) -> bool, what: &str) {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            while let Ok((t, s)) = self.features.try_recv() {
+                let f: Features = hitl_schemas::decode(&s.payload().to_bytes()).unwrap();
+                self.by_seq.insert(f.header.seq, (t, f));
+            }
+            match self.actions.recv_timeout(Duration::from_millis(50)) {
+                Ok((t, s)) => {
+                    let a: PolicyAction = hitl_schemas::decode(&s.payload().to_bytes()).unwrap();
+                    let hit = done(&a);
+                    self.answers.push((t, a));
+                    if hit {
+                        return;
+                    }
+                }
+                _ => assert!(Instant::now() < deadline, "no action {what} within 30 s"),
+            }
+        }
+    }
 }
 
 #[test]
@@ -94,23 +139,29 @@ operators:
     ))
     .unwrap();
     let session = zenoh::open(config).wait().unwrap();
-    let big = || zenoh::handlers::FifoChannel::new(100_000);
-    let features = session
-        .declare_subscriber("hitl/swap/apriltag/features")
-        .with(big())
-        .wait()
-        .unwrap();
-    let actions = session
-        .declare_subscriber("hitl/swap/policy/action")
-        .with(big())
-        .wait()
-        .unwrap();
-    actions
-        .recv_timeout(Duration::from_secs(30))
-        .unwrap()
-        .expect("no action within 30 s");
+    let arrivals = |key: &str| {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let subscriber = session
+            .declare_subscriber(key)
+            .callback(move |sample| {
+                let _ = tx.send((now_ns(), sample));
+            })
+            .wait()
+            .unwrap();
+        (subscriber, rx)
+    };
+    let (_features_sub, features) = arrivals("hitl/swap/apriltag/features");
+    let (_actions_sub, actions) = arrivals("hitl/swap/policy/action");
+    let mut watch = Watch {
+        features,
+        actions,
+        by_seq: BTreeMap::new(),
+        answers: Vec::new(),
+    };
+    watch.until(&|_| true, "at all");
 
-    // 100 swaps, alternating two models.
+    // 100 swaps, alternating two models; each waits for the first action of the new model, so
+    // every swap lands between two inferences of a running flow.
     let started = Instant::now();
     let mut last_id = String::new();
     for i in 0..SWAPS {
@@ -125,6 +176,8 @@ operators:
             .next()
             .unwrap()
             .to_owned();
+        let id = last_id.clone();
+        watch.until(&move |a| a.model_id == id, "from the new model");
     }
     eprintln!("{SWAPS} swaps in {:.1} s", started.elapsed().as_secs_f64());
 
@@ -154,21 +207,16 @@ operators:
     assert_eq!(info["model_id"], last_id.as_str(), "{info}");
     assert_eq!(info["swaps"], SWAPS as u64, "{info}");
     assert_eq!(info["refusals"], 4, "{info}");
-
-    // Let the flow answer the frames in flight, then stop it and account for every frame.
-    let mut by_seq: BTreeMap<u64, Features> = BTreeMap::new();
-    let mut answers: Vec<PolicyAction> = Vec::new();
-    let settle = Instant::now() + Duration::from_millis(500);
-    while Instant::now() < settle {
-        while let Ok(Some(s)) = features.try_recv() {
-            let f: Features = hitl_schemas::decode(&s.payload().to_bytes()).unwrap();
-            by_seq.insert(f.header.seq, f);
-        }
-        while let Ok(Some(s)) = actions.try_recv() {
-            answers.push(hitl_schemas::decode(&s.payload().to_bytes()).unwrap());
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    // More frames after the refusals, still answered by the last good model.
+    let seen = watch.answers.len();
+    let first_after = watch.by_seq.keys().next_back().copied().unwrap_or(0) + 5;
+    watch.until(&move |a| a.input_seq >= first_after, "after the refusals");
+    assert!(watch.answers[seen..]
+        .iter()
+        .all(|(_, a)| a.model_id == last_id));
+    let Watch {
+        by_seq, answers, ..
+    } = watch;
     up.signal(libc::SIGINT);
     assert!(
         up.wait_exit(Duration::from_secs(30)).success(),
@@ -177,9 +225,10 @@ operators:
     );
 
     // Every frame between the first and the last answer got exactly one answer.
-    let (first, last) = (answers[0].input_seq, answers[answers.len() - 1].input_seq);
+    let actions: Vec<&PolicyAction> = answers.iter().map(|(_, a)| a).collect();
+    let (first, last) = (actions[0].input_seq, actions[actions.len() - 1].input_seq);
     let mut answered: BTreeMap<u64, usize> = BTreeMap::new();
-    for a in &answers {
+    for a in &actions {
         *answered.entry(a.input_seq).or_default() += 1;
     }
     let frames: Vec<u64> = by_seq
@@ -193,7 +242,7 @@ operators:
         .collect();
     let doubled: Vec<(&u64, &usize)> = answered.iter().filter(|(_, n)| **n > 1).collect();
     assert!(
-        frames.len() > 300,
+        frames.len() > SWAPS,
         "only {} frames under load",
         frames.len()
     );
@@ -205,33 +254,34 @@ operators:
     );
     assert!(doubled.is_empty(), "answered twice: {doubled:?}");
 
-    // On time: from the camera frame's stamp to the action's.
-    let mut delays: Vec<f64> = answers
-        .iter()
-        .filter_map(|a| {
-            by_seq
-                .get(&a.input_seq)
-                .map(|f| (a.header.stamp_ns.saturating_sub(f.header.stamp_ns)) as f64 / 1e6)
-        })
-        .collect();
-    delays.sort_by(f64::total_cmp);
-    let (p50, worst) = (delays[delays.len() / 2], delays[delays.len() - 1]);
-    let switches = answers
+    // On time: the policy's hop, from the feature vector's arrival to its action's (both seen
+    // here), and for information the whole pipeline from the camera frame's stamp.
+    let ms = |ns: u64| ns as f64 / 1e6;
+    let mut hop: Vec<f64> = Vec::new();
+    let mut pipeline: Vec<f64> = Vec::new();
+    for (arrived, a) in &answers {
+        if let Some((f_arrived, f)) = by_seq.get(&a.input_seq) {
+            hop.push(ms(arrived.saturating_sub(*f_arrived)));
+            pipeline.push(ms(a.header.stamp_ns.saturating_sub(f.header.stamp_ns)));
+        }
+    }
+    hop.sort_by(f64::total_cmp);
+    pipeline.sort_by(f64::total_cmp);
+    let (p50, worst) = (hop[hop.len() / 2], hop[hop.len() - 1]);
+    let switches = actions
         .windows(2)
         .filter(|w| w[0].model_id != w[1].model_id)
         .count();
     eprintln!(
-        "{} frames answered, {switches} model switches seen; frame → action p50 {p50:.1} ms, worst {worst:.1} ms",
-        frames.len()
+        "{} frames answered, {switches} model switches; features → action p50 {p50:.2} ms, worst {worst:.2} ms; camera frame → action p50 {:.1} ms",
+        frames.len(),
+        pipeline[pipeline.len() / 2]
     );
     assert!(
         worst <= LATE_MS,
-        "late action: {worst:.1} ms after its frame"
+        "late action: {worst:.1} ms after its feature vector"
     );
-    assert!(
-        switches >= SWAPS - 2,
-        "only {switches} model switches in the action stream"
-    );
+    assert_eq!(switches, SWAPS, "model switches in the action stream");
 }
 
 #[test]

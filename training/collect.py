@@ -21,7 +21,9 @@ with Node.from_env() as node:
     episode_in = node.input("episode")
     features, actions, episodes = [], [], []
     human = None
-    episode = None
+    # Samples are recorded while an episode runs; -1 marks those of an episode whose start this
+    # operator did not see (it joined late), relabelled when that episode ends.
+    episode = -1
 
     def save():
         os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
@@ -40,6 +42,7 @@ with Node.from_env() as node:
             if event["kind"] == "started":
                 episode = event["episode_id"]
             else:
+                episodes[:] = [event["episode_id"] if e == -1 else e for e in episodes]
                 episode = None
                 save()
                 log(node.name, f"{len(features)} samples after episode {event['episode_id']}")

@@ -117,7 +117,8 @@ impl Operator for Expert {
 
         let mut seen: VecDeque<Pose> = VecDeque::new();
         let mut target: Option<Pose> = None;
-        let mut flying = episodes.is_none();
+        // Fly from the start; hands off only between an episode's end and the next start.
+        let mut flying = true;
         while node.is_running() {
             rate.sleep();
             if let Some(events) = episodes.as_mut() {

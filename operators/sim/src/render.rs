@@ -3,7 +3,7 @@
 //! fraction of a pixel), then lighting, blur and sensor noise.
 
 use nalgebra::Vector3;
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -62,8 +62,10 @@ const OBSTACLE: f64 = 0.3;
 const FLOOR_TILES: [f64; 2] = [0.35, 0.45];
 const TAG_BLACK: f64 = 0.06;
 const TAG_WHITE: f64 = 0.95;
-/// Samples per pixel side where the tag is (4×4 = 16 samples).
+/// Samples per pixel side where an edge crosses the pixel (4×4 = 16 samples).
 const SUPERSAMPLE: usize = 4;
+/// Precomputed noise samples (a prime, so strided reads cycle through all of them).
+const NOISE_TABLE: usize = 65_521;
 
 /// The world's geometry, prepared once for rendering many frames.
 #[derive(Debug, Clone)]
@@ -75,8 +77,8 @@ pub struct Scene {
     cell_m: f64,
     ceiling_z: f64,
     obstacles: Vec<(Vector3<f64>, Vector3<f64>)>,
-    /// Outer corners of the white border, for the supersampled region.
-    tag_outline: [Vector3<f64>; 4],
+    /// Standard normal samples for sensor noise.
+    noise: Vec<f32>,
 }
 
 impl Scene {
@@ -84,12 +86,10 @@ impl Scene {
         let pattern = TagPattern::tag36h11(world.target.id);
         // The black square is `cells - 2` cells wide.
         let cell_m = world.target.size_m / (pattern.cells as f64 - 2.0);
-        let (c, r, u) = (world.tag_center(), world.tag_right(), Vector3::z());
-        let h = cell_m * pattern.cells as f64 / 2.0;
         Scene {
-            tag_center: c,
+            tag_center: world.tag_center(),
             tag_normal: world.tag_normal(),
-            tag_right: r,
+            tag_right: world.tag_right(),
             cell_m,
             ceiling_z: world.arena.z_m[1],
             obstacles: world
@@ -97,12 +97,12 @@ impl Scene {
                 .iter()
                 .map(|o| (Vector3::from(o.min_m), Vector3::from(o.max_m)))
                 .collect(),
-            tag_outline: [
-                c - r * h - u * h,
-                c + r * h - u * h,
-                c + r * h + u * h,
-                c - r * h + u * h,
-            ],
+            noise: {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x006e_6f69_7365);
+                (0..NOISE_TABLE)
+                    .map(|_| standard_normal(&mut rng))
+                    .collect()
+            },
             pattern,
         }
     }
@@ -117,15 +117,24 @@ impl Scene {
         out: &mut Vec<u8>,
     ) {
         let (w, h) = (camera.width as usize, camera.height as usize);
-        let mut radiance = vec![0f32; w * h];
-        let fine = self.tag_region(camera);
         let origin = *camera.position();
+        // Shade every pixel corner once (shared by four pixels). A pixel whose corners agree is
+        // uniform; only pixels an edge crosses are supersampled.
+        let mut corners = vec![0f64; (w + 1) * (h + 1)];
+        for y in 0..=h {
+            for x in 0..=w {
+                corners[y * (w + 1) + x] = self.shade(&origin, &camera.ray(x as f64, y as f64));
+            }
+        }
+        let mut radiance = vec![0f32; w * h];
         let step = 1.0 / SUPERSAMPLE as f64;
         for y in 0..h {
             for x in 0..w {
-                let inside =
-                    fine.is_some_and(|(x0, y0, x1, y1)| x >= x0 && x <= x1 && y >= y0 && y <= y1);
-                let value = if inside {
+                let at = |dx: usize, dy: usize| corners[(y + dy) * (w + 1) + x + dx];
+                let c = at(0, 0);
+                let value = if at(1, 0) == c && at(0, 1) == c && at(1, 1) == c {
+                    c
+                } else {
                     let mut sum = 0.0;
                     for sy in 0..SUPERSAMPLE {
                         for sx in 0..SUPERSAMPLE {
@@ -135,8 +144,6 @@ impl Scene {
                         }
                     }
                     sum / (SUPERSAMPLE * SUPERSAMPLE) as f64
-                } else {
-                    self.shade(&origin, &camera.ray(x as f64 + 0.5, y as f64 + 0.5))
                 };
                 let across = x as f64 / w as f64 - 0.5;
                 let light = lighting.level * (1.0 + lighting.gradient * across);
@@ -149,14 +156,19 @@ impl Scene {
         out.clear();
         out.reserve(w * h);
         let noise = params.noise as f32;
-        out.extend(radiance.iter().map(|&r| {
-            let n = if noise > 0.0 {
-                noise * standard_normal(rng)
-            } else {
-                0.0
-            };
-            (r + n).round().clamp(0.0, 255.0) as u8
-        }));
+        if noise > 0.0 {
+            // Gaussian noise from the scene's table, read from a random place with a random
+            // stride each frame: far cheaper than a fresh sample per pixel, and uncorrelated
+            // enough for a detector.
+            let n = self.noise.len();
+            let (mut i, stride) = (rng.random_range(0..n), rng.random_range(1..n));
+            out.extend(radiance.iter().map(|&r| {
+                i = (i + stride) % n;
+                (r + noise * self.noise[i]).round().clamp(0.0, 255.0) as u8
+            }));
+        } else {
+            out.extend(radiance.iter().map(|&r| r.round().clamp(0.0, 255.0) as u8));
+        }
     }
 
     /// Brightness (0..1) of what the ray from `origin` along `ray` hits first.
@@ -177,9 +189,10 @@ impl Scene {
             let t = -origin.z / ray.z;
             if t > 0.0 && t < nearest {
                 nearest = t;
-                let hit = origin + ray * t;
-                let tile = (hit.x.floor() as i64 + hit.y.floor() as i64).rem_euclid(2) as usize;
-                value = FLOOR_TILES[tile];
+                let (x, y) = (origin.x + ray.x * t, origin.y + ray.y * t);
+                // Offset so truncation is floor for any floor inside ±1 km.
+                let tile = ((x + 1024.0) as i64 + (y + 1024.0) as i64) & 1;
+                value = FLOOR_TILES[tile as usize];
             }
         } else if ray.z > 1e-12 {
             let t = (self.ceiling_z - origin.z) / ray.z;
@@ -188,11 +201,14 @@ impl Scene {
                 value = CEILING;
             }
         }
-        for (lo, hi) in &self.obstacles {
-            if let Some(t) = slab_hit(origin, ray, lo, hi) {
-                if t < nearest {
-                    nearest = t;
-                    value = OBSTACLE;
+        if !self.obstacles.is_empty() {
+            let inverse = Vector3::new(1.0 / ray.x, 1.0 / ray.y, 1.0 / ray.z);
+            for (lo, hi) in &self.obstacles {
+                if let Some(t) = slab_hit(origin, &inverse, lo, hi) {
+                    if t < nearest {
+                        nearest = t;
+                        value = OBSTACLE;
+                    }
                 }
             }
         }
@@ -202,10 +218,12 @@ impl Scene {
     /// The wall at (`right`, `up`) metres from the tag centre: the tag's cells, or bare wall.
     fn wall_at(&self, right: f64, up: f64) -> f64 {
         let half = self.cell_m * self.pattern.cells as f64 / 2.0;
-        let col = ((right + half) / self.cell_m).floor();
-        let row = ((half - up) / self.cell_m).floor();
+        let per_cell = 1.0 / self.cell_m;
+        let col = (right + half) * per_cell;
+        let row = (half - up) * per_cell;
         let n = self.pattern.cells as f64;
-        if col < 0.0 || row < 0.0 || col >= n || row >= n {
+        // In range, truncation is floor.
+        if !(col >= 0.0 && row >= 0.0 && col < n && row < n) {
             return WALL;
         }
         if self.pattern.is_white(col as usize, row as usize) {
@@ -214,59 +232,29 @@ impl Scene {
             TAG_BLACK
         }
     }
-
-    /// The pixel box (inclusive) the tag with its white border covers, with a margin; `None`
-    /// when any corner is behind the camera (then the whole tag is not in front, or barely).
-    fn tag_region(&self, camera: &Camera) -> Option<(usize, usize, usize, usize)> {
-        let corners: Option<Vec<_>> = self.tag_outline.iter().map(|c| camera.project(c)).collect();
-        let corners = corners?;
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for c in &corners {
-            x0 = x0.min(c.x);
-            y0 = y0.min(c.y);
-            x1 = x1.max(c.x);
-            y1 = y1.max(c.y);
-        }
-        let (w, h) = (f64::from(camera.width), f64::from(camera.height));
-        if x1 < 0.0 || y1 < 0.0 || x0 >= w || y0 >= h {
-            return None;
-        }
-        let clamp = |v: f64, max: f64| (v.clamp(0.0, max - 1.0)) as usize;
-        Some((
-            clamp(x0 - 2.0, w),
-            clamp(y0 - 2.0, h),
-            clamp(x1 + 2.0, w),
-            clamp(y1 + 2.0, h),
-        ))
-    }
 }
 
-/// Distance along `ray` to an axis-aligned box, if the ray enters it ahead of `origin`.
+/// Distance along a ray (given by its component-wise inverse) to an axis-aligned box, if the
+/// ray enters it ahead of `origin`. Infinite inverses (axis-parallel rays) work as IEEE intends.
 fn slab_hit(
     origin: &Vector3<f64>,
-    ray: &Vector3<f64>,
+    inverse: &Vector3<f64>,
     lo: &Vector3<f64>,
     hi: &Vector3<f64>,
 ) -> Option<f64> {
     let (mut near, mut far) = (0.0f64, f64::INFINITY);
     for k in 0..3 {
-        if ray[k].abs() < 1e-12 {
-            if origin[k] < lo[k] || origin[k] > hi[k] {
-                return None;
-            }
-            continue;
-        }
-        let (a, b) = ((lo[k] - origin[k]) / ray[k], (hi[k] - origin[k]) / ray[k]);
+        let (a, b) = (
+            (lo[k] - origin[k]) * inverse[k],
+            (hi[k] - origin[k]) * inverse[k],
+        );
         near = near.max(a.min(b));
         far = far.min(a.max(b));
-        if near > far {
-            return None;
-        }
     }
-    (near > 0.0).then_some(near)
+    (near <= far && near > 0.0).then_some(near)
 }
 
-/// Separable Gaussian blur in place.
+/// Separable Gaussian blur in place (edges clamp).
 fn gaussian_blur(image: &mut [f32], w: usize, h: usize, sigma: f64) {
     let radius = (sigma * 2.5).ceil() as usize;
     let kernel: Vec<f32> = (0..=2 * radius)
@@ -278,25 +266,46 @@ fn gaussian_blur(image: &mut [f32], w: usize, h: usize, sigma: f64) {
     let total: f32 = kernel.iter().sum();
     let kernel: Vec<f32> = kernel.iter().map(|k| k / total).collect();
     let mut scratch = vec![0f32; image.len()];
-    let tap = |i: usize, d: usize, len: usize| (i + d).saturating_sub(radius).min(len - 1);
+    let mut padded = vec![0f32; w.max(h) + 2 * radius];
+    // Rows: copy into a clamped, padded line, then a straight convolution.
     for y in 0..h {
         let row = &image[y * w..(y + 1) * w];
-        for x in 0..w {
-            scratch[y * w + x] = kernel
-                .iter()
-                .enumerate()
-                .map(|(d, k)| k * row[tap(x, d, w)])
-                .sum();
+        pad(row, radius, &mut padded);
+        convolve(
+            &padded[..w + 2 * radius],
+            &kernel,
+            &mut scratch[y * w..(y + 1) * w],
+        );
+    }
+    // Columns: the same through a gathered column.
+    let mut column = vec![0f32; h];
+    let mut out = vec![0f32; h];
+    for x in 0..w {
+        for y in 0..h {
+            column[y] = scratch[y * w + x];
+        }
+        pad(&column, radius, &mut padded);
+        convolve(&padded[..h + 2 * radius], &kernel, &mut out);
+        for y in 0..h {
+            image[y * w + x] = out[y];
         }
     }
-    for y in 0..h {
-        for x in 0..w {
-            image[y * w + x] = kernel
-                .iter()
-                .enumerate()
-                .map(|(d, k)| k * scratch[tap(y, d, h) * w + x])
-                .sum();
-        }
+}
+
+fn pad(line: &[f32], radius: usize, padded: &mut [f32]) {
+    let (first, last) = (line[0], line[line.len() - 1]);
+    padded[..radius].fill(first);
+    padded[radius..radius + line.len()].copy_from_slice(line);
+    padded[radius + line.len()..radius * 2 + line.len()].fill(last);
+}
+
+fn convolve(padded: &[f32], kernel: &[f32], out: &mut [f32]) {
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = padded[i..i + kernel.len()]
+            .iter()
+            .zip(kernel)
+            .map(|(p, k)| p * k)
+            .sum();
     }
 }
 

@@ -91,6 +91,9 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
         if let Some(events) = episodes.as_mut() {
             while let Some(event) = events.try_recv()? {
                 match event.kind {
+                    // A repeated start of the running episode changes nothing.
+                    EpisodeEventKind::Started
+                        if event.episode_id == episode.id && !episode.over => {}
                     EpisodeEventKind::Started => {
                         episode = Episode::begin(&world, &params, event.episode_id, &mut rng);
                         last_command_at = now;

@@ -82,6 +82,8 @@ impl Operator for Task {
         if !episode_out.wait_for_subscribers(Duration::from_secs(10))? {
             tracing::warn!("nobody subscribes to the episode events yet; starting anyway");
         }
+        // The vehicle publishing its state means it is up and listening: start then.
+        while node.is_running() && states.recv_timeout(Duration::from_millis(100))?.is_none() {}
         let status_period = (1e9 / params.status_hz.max(0.1)) as u64;
         let mut judge = Judge::new(rules, params.first_episode, now_ns());
         let mut next_status = 0u64;
