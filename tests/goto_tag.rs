@@ -13,7 +13,7 @@ use std::time::Duration;
 use hitl_flow_e2e::*;
 
 /// Success rate floor on the evaluation set. Measured: see docs/benchmarks.md ("goto-tag").
-const SUCCESS_FLOOR: f64 = 0.7;
+const SUCCESS_FLOOR: f64 = 0.9;
 const EPISODES: u64 = 10;
 
 #[test]
