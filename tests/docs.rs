@@ -32,10 +32,30 @@ fn operator_guide_shows_the_example_that_ci_builds() {
 #[test]
 fn every_subcommand_in_the_docs_has_help() {
     for sub in [
-        "up", "check", "graph", "ps", "topic", "op", "schema", "bench",
+        "up", "check", "graph", "ps", "topic", "op", "schema", "bench", "policy",
     ] {
         let output = Command::new(bin()).args([sub, "--help"]).output().unwrap();
         assert!(output.status.success(), "hitl-flow {sub} --help failed");
+    }
+}
+
+#[test]
+fn every_shipped_dataflow_checks() {
+    for entry in std::fs::read_dir(repo().join("dataflows")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "yaml") {
+            let output = Command::new(bin())
+                .arg("check")
+                .arg(&path)
+                .output()
+                .unwrap();
+            assert!(
+                output.status.success(),
+                "{}: {}",
+                path.display(),
+                String::from_utf8_lossy(&output.stderr)
+            );
+        }
     }
 }
 

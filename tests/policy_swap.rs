@@ -321,3 +321,83 @@ operators:
         "{output}"
     );
 }
+
+#[test]
+fn a_watched_directory_runs_the_newest_valid_model() {
+    let dir = temp_dir("policy-watch");
+    let models = models(&dir);
+    let incoming = dir.join("incoming");
+    std::fs::create_dir_all(&incoming).unwrap();
+    let world = repo().join("configs/worlds/goto-tag.yaml");
+    let flow = write(
+        &dir,
+        "watch.yaml",
+        &format!(
+            r#"
+name: watch
+operators:
+  sim:
+    op: sim
+    params: {{ world: {world} }}
+  apriltag:
+    op: apriltag
+    inputs: {{ image: sim/image }}
+  policy:
+    op: policy
+    inputs: {{ features: apriltag/features }}
+    params: {{ watch: {incoming} }}
+"#,
+            world = world.display(),
+            incoming = incoming.display()
+        ),
+    );
+    let mut up = Running::start(&["up", flow.to_str().unwrap()]);
+    up.wait_for("started 'policy'", Duration::from_secs(30));
+    // Drops a model in as a finished file (written elsewhere, then renamed), as docs advise.
+    let drop_in = |name: &str| {
+        let staged = dir.join(format!("{name}.staged"));
+        std::fs::copy(models.join(name), &staged).unwrap();
+        std::fs::rename(&staged, incoming.join(name)).unwrap();
+    };
+    let info_until = |want: &dyn Fn(&serde_json::Value) -> bool| -> serde_json::Value {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            let (ok, text) = policy(up.port, &["info", "watch/policy"]);
+            if ok {
+                let info: serde_json::Value = serde_json::from_str(&text).unwrap();
+                if want(&info) {
+                    return info;
+                }
+                assert!(
+                    Instant::now() < deadline,
+                    "policy info never showed it: {info}"
+                );
+            }
+            assert!(Instant::now() < deadline, "no policy info: {text}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    };
+    drop_in("a.onnx");
+    info_until(&|i| i["source"].as_str().is_some_and(|s| s.ends_with("a.onnx")));
+    drop_in("wrong-shape.onnx");
+    let info = info_until(&|i| i["refusals"] == 1);
+    assert!(
+        info["source"].as_str().unwrap().ends_with("a.onnx"),
+        "{info}"
+    );
+    assert!(
+        info["last_refusal"]
+            .as_str()
+            .unwrap()
+            .contains("shape [1, 9]"),
+        "{info}"
+    );
+    drop_in("b.onnx");
+    info_until(&|i| i["source"].as_str().is_some_and(|s| s.ends_with("b.onnx")));
+    up.signal(libc::SIGINT);
+    assert!(
+        up.wait_exit(Duration::from_secs(30)).success(),
+        "{}",
+        up.output()
+    );
+}
