@@ -133,14 +133,14 @@ impl Operator for Policy {
         };
         let loader = std::thread::spawn(move || loader.run());
         if let Some(model) = &current {
-            publish_info(&mut info_out, &info, model, false)?;
+            publish_info(&mut info_out, &info, model, &params.contract, false)?;
         }
 
         let input_len = params.contract.input_len();
         while node.is_running() {
             // Swap between two inferences, never during one.
             while let Ok(swap::Swap { model, done }) = swaps.try_recv() {
-                publish_info(&mut info_out, &info, &model, true)?;
+                publish_info(&mut info_out, &info, &model, &params.contract, true)?;
                 current = Some(model);
                 let _ = done.send(());
             }
@@ -204,6 +204,7 @@ fn publish_info(
     out: &mut hitl_runtime::Output<PolicyInfo>,
     info: &Mutex<Info>,
     model: &Model,
+    contract: &Contract,
     swapped: bool,
 ) -> Result<(), NodeError> {
     if let Ok(mut i) = info.lock() {
@@ -217,8 +218,8 @@ fn publish_info(
         header: Header::default(),
         model_id: model.id.clone(),
         model_name: model.name.clone(),
-        input_names: vec![],
-        output_names: vec![],
+        input_names: vec![contract.input.name.clone()],
+        output_names: vec![contract.output.name.clone()],
         loaded_at_ns: model.loaded_at_ns,
         shadow_model_id: None,
     })?;
