@@ -15,30 +15,16 @@ use hitl_flow_e2e::*;
 fn opencv_aruco_finds_the_rendered_tag() {
     let dir = temp_dir("aruco");
     let frames = dir.join("frames");
-    let world = repo().join("configs/worlds/goto-tag.yaml");
     let flow = write(
         &dir,
         "frames.yaml",
-        &format!(
-            r#"
-name: frames
-operators:
-  sim:
-    op: sim
-    inputs: {{ command: expert/command, episode: task/episode }}
-    params: {{ world: {world}, spawn_set: eval, seed: 11, write_frames: {frames}, write_every: 5 }}
-  apriltag:
-    op: apriltag
-    inputs: {{ image: sim/image }}
-  expert:
-    op: expert
-    inputs: {{ pose: sim/pose, target: sim/target, episode: task/episode }}
-  task:
-    op: task
-    inputs: {{ features: apriltag/features, state: sim/state }}
-"#,
-            world = world.display(),
-            frames = frames.display()
+        &expert_flight(
+            "frames",
+            &format!(
+                "seed: 11, write_frames: {}, write_every: 5",
+                frames.display()
+            ),
+            "",
         ),
     );
     let mut up = Running::start(&[

@@ -16,39 +16,24 @@ use zenoh::Wait;
 #[test]
 fn killing_the_policy_hovers_then_lands_the_vehicle() {
     let dir = temp_dir("failsafe");
+    // The policy comes back only after the vehicle has landed.
+    let policy_lines = format!(
+        "    params: {{ model: {} }}\n    restart: {{ policy: on-failure, max_restarts: 1, backoff_ms: 5000 }}",
+        repo().join("policies/goto-tag.onnx").display()
+    );
     let flow = write(
         &dir,
         "failsafe.yaml",
-        &format!(
-            r#"
-name: failsafe
-operators:
-  sim:
-    op: sim
-    inputs: {{ command: policy/command }}
-    params: {{ world: {world}, command_timeout_s: 0.3, land_timeout_s: 1.5 }}
-  apriltag:
-    op: apriltag
-    inputs: {{ image: sim/image }}
-  policy:
-    op: policy
-    inputs: {{ features: apriltag/features }}
-    params: {{ model: {model} }}
-    # Comes back only after the vehicle has landed.
-    restart: {{ policy: on-failure, max_restarts: 1, backoff_ms: 5000 }}
-"#,
-            world = repo().join("configs/worlds/goto-tag.yaml").display(),
-            model = repo().join("policies/goto-tag.onnx").display()
+        &policy_flight(
+            "failsafe",
+            "{ command: policy/command }",
+            "command_timeout_s: 0.3, land_timeout_s: 1.5",
+            &policy_lines,
         ),
     );
     let mut up = Running::start(&["up", flow.to_str().unwrap()]);
     let policy = up.pid_of("policy", Duration::from_secs(30));
-    let config = zenoh::Config::from_json5(&format!(
-        r#"{{ mode: "client", connect: {{ endpoints: ["tcp/127.0.0.1:{}"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"#,
-        up.port
-    ))
-    .unwrap();
-    let session = zenoh::open(config).wait().unwrap();
+    let session = client(up.port);
     let states = session
         .declare_subscriber("hitl/failsafe/sim/state")
         .wait()

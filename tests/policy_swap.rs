@@ -11,7 +11,6 @@
 
 use std::{
     collections::BTreeMap,
-    path::{Path, PathBuf},
     process::Command,
     time::{Duration, Instant},
 };
@@ -24,17 +23,6 @@ const SWAPS: usize = 100;
 /// An action arriving later than this after its feature vector counts as late: the policy must
 /// answer each frame before the next one comes (30 Hz camera).
 const LATE_MS: f64 = 33.0;
-
-fn models(dir: &Path) -> PathBuf {
-    let models = dir.join("models");
-    let status = Command::new(python())
-        .arg(repo().join("tests/fixtures/models/make_models.py"))
-        .arg(&models)
-        .status()
-        .unwrap();
-    assert!(status.success());
-    models
-}
 
 fn policy(port: u16, args: &[&str]) -> (bool, String) {
     let out = Command::new(bin())
@@ -98,47 +86,21 @@ impl Watch {
 #[test]
 fn a_hundred_swaps_under_load_miss_nothing_and_bad_models_are_refused() {
     let dir = temp_dir("policy-swap");
-    let models = models(&dir);
-    let world = repo().join("configs/worlds/goto-tag.yaml");
+    let models = fixture_models(&dir);
+    let policy_op = format!(
+        "  policy:\n    op: policy\n    inputs: {{ features: apriltag/features }}\n    params: {{ model: {} }}\n",
+        models.join("a.onnx").display()
+    );
     let flow = write(
         &dir,
         "swap.yaml",
-        &format!(
-            r#"
-name: swap
-operators:
-  sim:
-    op: sim
-    inputs: {{ command: expert/command, episode: task/episode }}
-    params: {{ world: {world}, spawn_set: eval, seed: 3 }}
-  apriltag:
-    op: apriltag
-    inputs: {{ image: sim/image }}
-  expert:
-    op: expert
-    inputs: {{ pose: sim/pose, target: sim/target, episode: task/episode }}
-  task:
-    op: task
-    inputs: {{ features: apriltag/features, state: sim/state }}
-  policy:
-    op: policy
-    inputs: {{ features: apriltag/features }}
-    params: {{ model: {model} }}
-"#,
-            world = world.display(),
-            model = models.join("a.onnx").display()
-        ),
+        &expert_flight("swap", "seed: 3", &policy_op),
     );
     let mut up = Running::start(&["up", flow.to_str().unwrap()]);
     up.wait_for("policy |", Duration::from_secs(30));
     up.wait_for("model ", Duration::from_secs(30));
 
-    let config = zenoh::Config::from_json5(&format!(
-        r#"{{ mode: "client", connect: {{ endpoints: ["tcp/127.0.0.1:{}"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"#,
-        up.port
-    ))
-    .unwrap();
-    let session = zenoh::open(config).wait().unwrap();
+    let session = client(up.port);
     let arrivals = |key: &str| {
         let (tx, rx) = std::sync::mpsc::channel();
         let subscriber = session
@@ -287,29 +249,14 @@ operators:
 #[test]
 fn a_missing_onnx_runtime_is_reported_with_the_fix() {
     let dir = temp_dir("no-ort");
-    let world = repo().join("configs/worlds/goto-tag.yaml");
+    let policy_lines = format!(
+        "    params: {{ model: {} }}\n    env: {{ ORT_DYLIB_PATH: /nonexistent/libonnxruntime.so }}",
+        repo().join("policies/goto-tag.onnx").display()
+    );
     let flow = write(
         &dir,
         "no-ort.yaml",
-        &format!(
-            r#"
-name: no-ort
-operators:
-  sim:
-    op: sim
-    params: {{ world: {world} }}
-  apriltag:
-    op: apriltag
-    inputs: {{ image: sim/image }}
-  policy:
-    op: policy
-    inputs: {{ features: apriltag/features }}
-    params: {{ model: {model} }}
-    env: {{ ORT_DYLIB_PATH: /nonexistent/libonnxruntime.so }}
-"#,
-            world = world.display(),
-            model = repo().join("policies/goto-tag.onnx").display()
-        ),
+        &policy_flight("no-ort", "{}", "", &policy_lines),
     );
     let mut up = Running::start(&["up", flow.to_str().unwrap(), "--timeout", "60"]);
     let status = up.wait_exit(Duration::from_secs(90));
@@ -325,31 +272,14 @@ operators:
 #[test]
 fn a_watched_directory_runs_the_newest_valid_model() {
     let dir = temp_dir("policy-watch");
-    let models = models(&dir);
+    let models = fixture_models(&dir);
     let incoming = dir.join("incoming");
     std::fs::create_dir_all(&incoming).unwrap();
-    let world = repo().join("configs/worlds/goto-tag.yaml");
+    let policy_lines = format!("    params: {{ watch: {} }}", incoming.display());
     let flow = write(
         &dir,
         "watch.yaml",
-        &format!(
-            r#"
-name: watch
-operators:
-  sim:
-    op: sim
-    params: {{ world: {world} }}
-  apriltag:
-    op: apriltag
-    inputs: {{ image: sim/image }}
-  policy:
-    op: policy
-    inputs: {{ features: apriltag/features }}
-    params: {{ watch: {incoming} }}
-"#,
-            world = world.display(),
-            incoming = incoming.display()
-        ),
+        &policy_flight("watch", "{}", "", &policy_lines),
     );
     let mut up = Running::start(&["up", flow.to_str().unwrap()]);
     up.wait_for("started 'policy'", Duration::from_secs(30));

@@ -249,3 +249,80 @@ pub fn run_until(file: &Path, operator: &str) -> (ExitStatus, String) {
     let status = up.wait_exit(Duration::from_secs(90));
     (status, up.output())
 }
+
+/// The world file the repository ships.
+pub fn world() -> PathBuf {
+    repo().join("configs/worlds/goto-tag.yaml")
+}
+
+/// A flow in which the scripted human flies the simulated vehicle: sim, apriltag, expert and
+/// task. `sim_params` are extra entries for the sim's params (`seed: 3, write_every: 5`), `more`
+/// is YAML for further operators, indented as operators.
+pub fn expert_flight(name: &str, sim_params: &str, more: &str) -> String {
+    format!(
+        r#"
+name: {name}
+operators:
+  sim:
+    op: sim
+    inputs: {{ command: expert/command, episode: task/episode }}
+    params: {{ world: {world}, spawn_set: eval, {sim_params} }}
+  apriltag:
+    op: apriltag
+    inputs: {{ image: sim/image }}
+  expert:
+    op: expert
+    inputs: {{ pose: sim/pose, target: sim/target, episode: task/episode }}
+  task:
+    op: task
+    inputs: {{ features: apriltag/features, state: sim/state }}
+{more}"#,
+        world = world().display()
+    )
+}
+
+/// A flow of the simulated camera, the detector and a policy operator with `policy` YAML lines
+/// (params, env, restart) under it; `sim_inputs` wires the sim (`{ command: policy/command }`
+/// or `{}`).
+pub fn policy_flight(name: &str, sim_inputs: &str, sim_params: &str, policy: &str) -> String {
+    format!(
+        r#"
+name: {name}
+operators:
+  sim:
+    op: sim
+    inputs: {sim_inputs}
+    params: {{ world: {world}, {sim_params} }}
+  apriltag:
+    op: apriltag
+    inputs: {{ image: sim/image }}
+  policy:
+    op: policy
+    inputs: {{ features: apriltag/features }}
+{policy}
+"#,
+        world = world().display()
+    )
+}
+
+/// A Zenoh client of the flow's router on `port`, for tests that watch data keys themselves.
+pub fn client(port: u16) -> zenoh::Session {
+    use zenoh::Wait;
+    let config = zenoh::Config::from_json5(&format!(
+        r#"{{ mode: "client", connect: {{ endpoints: ["tcp/127.0.0.1:{port}"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"#
+    ))
+    .unwrap();
+    zenoh::open(config).wait().unwrap()
+}
+
+/// The test models (tests/fixtures/models/make_models.py), written into `dir/models`.
+pub fn fixture_models(dir: &Path) -> PathBuf {
+    let models = dir.join("models");
+    let status = Command::new(python())
+        .arg(repo().join("tests/fixtures/models/make_models.py"))
+        .arg(&models)
+        .status()
+        .unwrap();
+    assert!(status.success(), "make_models.py failed");
+    models
+}

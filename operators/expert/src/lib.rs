@@ -34,8 +34,11 @@ pub struct Params {
     pub bearing_noise_deg: f64,
     /// Misjudged sideways offset, standard deviation in metres.
     pub lateral_noise_m: f64,
+    /// Turn when the tag is more than this far off the nose.
     pub yaw_deadband_deg: f64,
+    /// Fly forward only while the tag is within this angle of the nose.
     pub forward_cone_deg: f64,
+    /// Slide sideways when more than this far off the tag's axis.
     pub lateral_deadband_m: f64,
     /// Full stick in m/s (forward, left, up) for `command`: the vehicle's limits.
     pub max_velocity_m_s: [f64; 3],
@@ -43,6 +46,7 @@ pub struct Params {
     pub max_yaw_rate_deg_s: f64,
     /// Holds the deadman (lets a policy fly when an arbiter is listening).
     pub deadman: bool,
+    /// Seeds the misjudgement noise.
     pub seed: u64,
 }
 

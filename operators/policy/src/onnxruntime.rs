@@ -44,7 +44,10 @@ pub fn environment() -> Result<&'static Environment, RuntimeError> {
 }
 
 /// Where libonnxruntime.so is: `ORT_DYLIB_PATH`, the active virtualenv, or a `.venv` in the
-/// current directory, the executable's directory, or any directory above them.
+/// current directory, the executable's directory, or any directory above them — and last the
+/// `.venv` of the source checkout this binary was built from, so a binary built elsewhere
+/// (a shared `CARGO_TARGET_DIR`, `cargo install --path cli`) still finds what `scripts/setup`
+/// installed, whatever directory a flow runs in.
 pub fn locate() -> Result<PathBuf, RuntimeError> {
     if let Some(path) = std::env::var_os("ORT_DYLIB_PATH") {
         return Ok(PathBuf::from(path));
@@ -62,6 +65,7 @@ pub fn locate() -> Result<PathBuf, RuntimeError> {
     for start in starts.into_iter().flatten() {
         venvs.extend(start.ancestors().map(|dir| dir.join(".venv")));
     }
+    venvs.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv"));
     for venv in &venvs {
         if let Some(found) = in_venv(venv) {
             return Ok(found);
@@ -73,7 +77,10 @@ pub fn locate() -> Result<PathBuf, RuntimeError> {
         .map(|v| v.display().to_string())
         .collect();
     looked.insert(0, "ORT_DYLIB_PATH (unset)".into());
-    looked.push("every .venv above the current and the executable's directory".into());
+    looked.push(
+        "every .venv above the current and the executable's directory, and in the checkout it was built from"
+            .into(),
+    );
     Err(RuntimeError::NotFound {
         looked: looked.join(", "),
     })

@@ -38,16 +38,10 @@ pub fn collision(world: &World, position: &Vector3<f64>, landing: bool) -> Optio
 
 #[cfg(test)]
 mod tests {
-    use std::path::Path;
-
     use super::*;
 
     fn world() -> World {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../configs/worlds/goto-tag.yaml"
-        );
-        World::load(Path::new(path)).unwrap()
+        crate::world::shipped_world()
     }
 
     #[test]

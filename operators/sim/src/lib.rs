@@ -41,13 +41,16 @@ pub struct Params {
     /// Seeds start poses, lighting and noise: the same seed replays the same episodes.
     #[serde(default)]
     pub seed: u64,
+    /// Pinhole intrinsics, resolution, frame rate and tilt (default 640×480, fx = fy = 500, 30 Hz).
     #[serde(default)]
     pub camera: CameraParams,
+    /// Image degradations: blur_px, noise (grey levels), light_variation between episodes.
     #[serde(default)]
     pub image: ImageParams,
     /// Physics steps per second.
     #[serde(default = "default_physics_hz")]
     pub physics_hz: f64,
+    /// IMU samples per second.
     #[serde(default = "default_imu_hz")]
     pub imu_hz: f64,
     /// Vehicle state and ground-truth pose per second.
@@ -66,6 +69,7 @@ pub struct Params {
     /// corners as JSON beside it (for offline checks).
     #[serde(default)]
     pub write_frames: Option<PathBuf>,
+    /// With `write_frames`: write one frame in this many.
     #[serde(default = "default_write_every")]
     pub write_every: u32,
 }

@@ -108,18 +108,12 @@ pub fn start(world: &World, set: SpawnSet, seed: u64, episode: u64) -> Start {
 
 #[cfg(test)]
 mod tests {
-    use std::path::Path;
-
     use proptest::prelude::*;
 
     use super::*;
 
     fn world() -> World {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../configs/worlds/goto-tag.yaml"
-        );
-        World::load(Path::new(path)).unwrap()
+        crate::world::shipped_world()
     }
 
     #[test]

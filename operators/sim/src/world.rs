@@ -213,16 +213,24 @@ fn describe(error: &marked_yaml::FromYamlError) -> (String, String) {
     }
 }
 
+/// The world the repository ships (`configs/worlds/goto-tag.yaml`), for unit tests.
+#[cfg(test)]
+pub(crate) const SHIPPED: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../configs/worlds/goto-tag.yaml"
+);
+
+#[cfg(test)]
+pub(crate) fn shipped_world() -> World {
+    World::load(Path::new(SHIPPED)).unwrap_or_else(|e| panic!("{e}"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn shipped() -> String {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../configs/worlds/goto-tag.yaml"
-        );
-        std::fs::read_to_string(path).unwrap()
+        std::fs::read_to_string(SHIPPED).unwrap()
     }
 
     #[test]

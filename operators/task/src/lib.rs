@@ -121,7 +121,7 @@ impl Operator for Task {
                         successes += u64::from(outcome == TaskOutcome::Success);
                         tracing::info!(
                             "episode {id}: {} after {elapsed_s:.1} s: {detail}",
-                            name(outcome)
+                            outcome.name()
                         );
                         status_out.send(TaskStatus {
                             header: Header::default(),
@@ -155,18 +155,6 @@ fn event(episode_id: u64, kind: EpisodeEventKind, outcome: TaskOutcome) -> Episo
         episode_id,
         kind,
         outcome,
-    }
-}
-
-/// How outcomes read in logs and summaries.
-pub fn name(outcome: TaskOutcome) -> &'static str {
-    match outcome {
-        TaskOutcome::Running => "running",
-        TaskOutcome::Success => "success",
-        TaskOutcome::Collision => "collision",
-        TaskOutcome::Timeout => "timeout",
-        TaskOutcome::TargetLost => "target lost",
-        TaskOutcome::Aborted => "aborted",
     }
 }
 

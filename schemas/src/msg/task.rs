@@ -15,6 +15,20 @@ pub enum TaskOutcome {
     Aborted,
 }
 
+impl TaskOutcome {
+    /// How the outcome reads in logs and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskOutcome::Running => "running",
+            TaskOutcome::Success => "success",
+            TaskOutcome::Collision => "collision",
+            TaskOutcome::Timeout => "timeout",
+            TaskOutcome::TargetLost => "target lost",
+            TaskOutcome::Aborted => "aborted",
+        }
+    }
+}
+
 /// The task's view of the current episode.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TaskStatus {

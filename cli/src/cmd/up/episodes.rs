@@ -48,7 +48,7 @@ pub fn watch(
                     "episode {} ({}/{count}): {} after {:.1} s — {}",
                     status.episode_id,
                     outcomes.len(),
-                    hitl_op_name(status.outcome),
+                    status.outcome.name(),
                     status.elapsed_s,
                     status.detail
                 ));
@@ -66,7 +66,7 @@ pub fn watch(
 pub fn summary_of(outcomes: &[TaskOutcome]) -> String {
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
     for o in outcomes {
-        *counts.entry(hitl_op_name(*o)).or_default() += 1;
+        *counts.entry(o.name()).or_default() += 1;
     }
     let successes = counts.remove("success").unwrap_or(0);
     let rate = 100.0 * successes as f64 / outcomes.len().max(1) as f64;
@@ -78,15 +78,4 @@ pub fn summary_of(outcomes: &[TaskOutcome]) -> String {
         text.push_str(&format!(", {n} {name}"));
     }
     text
-}
-
-fn hitl_op_name(outcome: TaskOutcome) -> &'static str {
-    match outcome {
-        TaskOutcome::Running => "running",
-        TaskOutcome::Success => "success",
-        TaskOutcome::Collision => "collision",
-        TaskOutcome::Timeout => "timeout",
-        TaskOutcome::TargetLost => "target lost",
-        TaskOutcome::Aborted => "aborted",
-    }
 }
