@@ -6,6 +6,7 @@
 //! scripted human, never a policy input by default.
 
 pub mod camera;
+mod camera_loop;
 pub mod collision;
 mod frames;
 pub mod render;

@@ -1,5 +1,5 @@
-//! The sim's loops: physics (with commands, episodes, watchdog, IMU, state and pose) on the
-//! operator's thread, and the camera on its own thread so rendering never delays physics.
+//! The sim's physics loop (commands, episodes, watchdog, IMU, state and pose) on the operator's
+//! thread; the camera runs on its own (`camera_loop`) so rendering never delays physics.
 
 use std::{
     sync::{Arc, Mutex},
@@ -8,8 +8,8 @@ use std::{
 
 use hitl_runtime::{now_ns, Node, NodeError, Rate};
 use hitl_schemas::{
-    ControlSource, EpisodeEventKind, FlightMode, Header, Image, ImageEncoding, Imu, Pose,
-    VehicleCommand, VehicleState,
+    ControlSource, EpisodeEventKind, FlightMode, Header, Image, Imu, Pose, VehicleCommand,
+    VehicleState,
 };
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
@@ -17,24 +17,14 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::{
-    camera::Camera,
+    camera_loop::{self, View},
     collision::collision,
-    frames,
-    render::{Lighting, Scene},
+    render::Lighting,
     spawn,
     vehicle::{Setpoint, Vehicle},
     watchdog::{Hold, Watchdog},
     Params, World,
 };
-
-/// What the camera thread needs of the physics state.
-#[derive(Debug, Clone, Copy)]
-struct View {
-    position: Vector3<f64>,
-    yaw: f64,
-    lighting: Lighting,
-    stamp_ns: u64,
-}
 
 pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     check(&params)?;
@@ -71,7 +61,7 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let mut episode = Episode::begin(&world, &params, 0, &mut rng);
     let view = Arc::new(Mutex::new(episode.view(now_ns())));
-    let camera = spawn_camera(&node, &params, &world, image_out, Arc::clone(&view))?;
+    let camera = camera_loop::spawn(&node, &params, &world, image_out, Arc::clone(&view))?;
 
     let mut rate = Rate::new(params.physics_hz).ok_or_else(|| bad("physics_hz"))?;
     let imu_period = Duration::from_secs_f64(1.0 / params.imu_hz);
@@ -241,58 +231,6 @@ impl Episode {
     }
 }
 
-fn spawn_camera(
-    node: &Node,
-    params: &Params,
-    world: &World,
-    mut image_out: hitl_runtime::Output<Image>,
-    view: Arc<Mutex<View>>,
-) -> Result<std::thread::JoinHandle<Result<(), NodeError>>, NodeError> {
-    let scene = Scene::new(world);
-    let corners = world.tag_corners();
-    let camera_params = params.camera.clone();
-    let image_params = params.image.clone();
-    let frames_dir = params.write_frames.clone();
-    let write_every = u64::from(params.write_every.max(1));
-    let mut rate = Rate::new(camera_params.rate_hz).ok_or_else(|| bad("camera.rate_hz"))?;
-    let running = node.running_flag();
-    let mut rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
-    Ok(std::thread::spawn(move || {
-        let mut pixels = Vec::new();
-        let mut frames_failed = false;
-        while running.is_running() {
-            rate.sleep();
-            let Ok(v) = view.lock().map(|v| *v) else {
-                break;
-            };
-            let camera = Camera::posed(&camera_params, v.position, v.yaw);
-            scene.render(&camera, v.lighting, &image_params, &mut rng, &mut pixels);
-            let seq = image_out.next_seq();
-            if let Some(dir) = frames_dir
-                .as_deref()
-                .filter(|_| seq.is_multiple_of(write_every))
-            {
-                if let Err(e) =
-                    frames::write(dir, seq, &camera, &pixels, &v.position, v.yaw, &corners)
-                {
-                    if !frames_failed {
-                        tracing::warn!("cannot write frames to {}: {e}", dir.display());
-                        frames_failed = true;
-                    }
-                }
-            }
-            image_out.send(Image {
-                header: stamped(v.stamp_ns),
-                width: camera.width,
-                height: camera.height,
-                encoding: ImageEncoding::Mono8,
-                data: std::mem::take(&mut pixels).into(),
-            })?;
-        }
-        Ok(())
-    }))
-}
-
 fn setpoint_of(command: &VehicleCommand) -> Setpoint {
     let v = &command.velocity;
     Setpoint {
@@ -302,7 +240,7 @@ fn setpoint_of(command: &VehicleCommand) -> Setpoint {
     }
 }
 
-fn stamped(stamp_ns: u64) -> Header {
+pub(crate) fn stamped(stamp_ns: u64) -> Header {
     Header { seq: 0, stamp_ns }
 }
 
@@ -310,7 +248,7 @@ fn noise3(normal: &Normal<f64>, rng: &mut ChaCha8Rng) -> Vector3<f64> {
     Vector3::new(normal.sample(rng), normal.sample(rng), normal.sample(rng))
 }
 
-fn bad(field: &str) -> NodeError {
+pub(crate) fn bad(field: &str) -> NodeError {
     NodeError::Failed(format!("params.{field}: must be a positive number"))
 }
 

@@ -1,0 +1,79 @@
+//! The camera loop: on its own thread at the camera's rate, it takes the vehicle's latest pose,
+//! renders the frame, publishes it, and writes sample frames to disk when asked.
+
+use std::sync::{Arc, Mutex};
+
+use hitl_runtime::{Node, NodeError, Rate};
+use hitl_schemas::{Image, ImageEncoding};
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::{
+    camera::Camera,
+    frames,
+    render::{Lighting, Scene},
+    run::{bad, stamped},
+    Params, World,
+};
+
+/// What the camera thread needs of the physics state.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct View {
+    pub position: Vector3<f64>,
+    pub yaw: f64,
+    pub lighting: Lighting,
+    pub stamp_ns: u64,
+}
+
+pub(crate) fn spawn(
+    node: &Node,
+    params: &Params,
+    world: &World,
+    mut image_out: hitl_runtime::Output<Image>,
+    view: Arc<Mutex<View>>,
+) -> Result<std::thread::JoinHandle<Result<(), NodeError>>, NodeError> {
+    let scene = Scene::new(world);
+    let corners = world.tag_corners();
+    let camera_params = params.camera.clone();
+    let image_params = params.image.clone();
+    let frames_dir = params.write_frames.clone();
+    let write_every = u64::from(params.write_every.max(1));
+    let mut rate = Rate::new(camera_params.rate_hz).ok_or_else(|| bad("camera.rate_hz"))?;
+    let running = node.running_flag();
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
+    Ok(std::thread::spawn(move || {
+        let mut pixels = Vec::new();
+        let mut frames_failed = false;
+        while running.is_running() {
+            rate.sleep();
+            let Ok(v) = view.lock().map(|v| *v) else {
+                break;
+            };
+            let camera = Camera::posed(&camera_params, v.position, v.yaw);
+            scene.render(&camera, v.lighting, &image_params, &mut rng, &mut pixels);
+            let seq = image_out.next_seq();
+            if let Some(dir) = frames_dir
+                .as_deref()
+                .filter(|_| seq.is_multiple_of(write_every))
+            {
+                if let Err(e) =
+                    frames::write(dir, seq, &camera, &pixels, &v.position, v.yaw, &corners)
+                {
+                    if !frames_failed {
+                        tracing::warn!("cannot write frames to {}: {e}", dir.display());
+                        frames_failed = true;
+                    }
+                }
+            }
+            image_out.send(Image {
+                header: stamped(v.stamp_ns),
+                width: camera.width,
+                height: camera.height,
+                encoding: ImageEncoding::Mono8,
+                data: std::mem::take(&mut pixels).into(),
+            })?;
+        }
+        Ok(())
+    }))
+}
