@@ -7,11 +7,10 @@ use anyhow::Context;
 use zenoh::Wait;
 
 /// Swap or inspect the model of a running `policy` operator.
-///
-/// Examples:
-///   hitl-flow policy load sim-goto-tag/policy policies/goto-tag.onnx
-///   hitl-flow policy info sim-goto-tag/policy
 #[derive(Debug, clap::Subcommand)]
+#[command(after_help = "Examples:\n  \
+    hitl-flow policy load sim-goto-tag/policy policies/goto-tag.onnx\n  \
+    hitl-flow policy info sim-goto-tag/policy")]
 pub enum Command {
     /// Send a model to the operator: it loads, checks and warms it off the inference path, then
     /// swaps it in between two inferences. A refused model (wrong shapes, not ONNX, NaN on a probe
