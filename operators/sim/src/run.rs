@@ -28,7 +28,9 @@ use crate::{
 
 pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     check(&params)?;
-    let world = World::load(&params.world).map_err(|e| NodeError::Failed(e.to_string()))?;
+    // Absolute, so an error names the file wherever the flow was started from.
+    let world_path = std::path::absolute(&params.world).unwrap_or_else(|_| params.world.clone());
+    let world = World::load(&world_path).map_err(|e| NodeError::Failed(e.to_string()))?;
     let watchdog = Watchdog {
         command_timeout: Duration::from_secs_f64(params.command_timeout_s),
         land_timeout: Duration::from_secs_f64(params.land_timeout_s),
