@@ -94,7 +94,7 @@ fn a_hundred_swaps_under_load_miss_nothing_and_bad_models_are_refused() {
     let flow = write(
         &dir,
         "swap.yaml",
-        &expert_flight("swap", "seed: 3", &policy_op),
+        &expert_flight("swap", "spawn_set: eval, seed: 3", &policy_op),
     );
     let mut up = Running::start(&["up", flow.to_str().unwrap()]);
     up.wait_for("policy |", Duration::from_secs(30));

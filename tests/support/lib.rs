@@ -256,7 +256,7 @@ pub fn world() -> PathBuf {
 }
 
 /// A flow in which the scripted human flies the simulated vehicle: sim, apriltag, expert and
-/// task. `sim_params` are extra entries for the sim's params (`seed: 3, write_every: 5`), `more`
+/// task. `sim_params` are extra entries for the sim's params (`spawn_set: eval, seed: 3`), `more`
 /// is YAML for further operators, indented as operators.
 pub fn expert_flight(name: &str, sim_params: &str, more: &str) -> String {
     format!(
@@ -266,7 +266,7 @@ operators:
   sim:
     op: sim
     inputs: {{ command: expert/command, episode: task/episode }}
-    params: {{ world: {world}, spawn_set: eval, {sim_params} }}
+    params: {{ world: {world}, {sim_params} }}
   apriltag:
     op: apriltag
     inputs: {{ image: sim/image }}
