@@ -21,7 +21,7 @@ fn opencv_aruco_finds_the_rendered_tag() {
         &expert_flight(
             "frames",
             &format!(
-                "seed: 11, write_frames: {}, write_every: 5",
+                "spawn_set: eval, seed: 11, write_frames: {}, write_every: 5",
                 frames.display()
             ),
             "",
