@@ -92,10 +92,11 @@ impl Operator for Policy {
         }
         // Fail early and clearly when ONNX Runtime is missing.
         onnxruntime::environment().map_err(|e| failed(e.to_string()))?;
-        let model_path = params
-            .model
-            .as_ref()
-            .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()));
+        let model_path = params.model.as_ref().map(|p| {
+            std::fs::canonicalize(p)
+                .or_else(|_| std::path::absolute(p))
+                .unwrap_or_else(|_| p.clone())
+        });
         let mut current = match &model_path {
             Some(path) => {
                 let bytes = std::fs::read(path).map_err(|e| {

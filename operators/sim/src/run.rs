@@ -29,7 +29,9 @@ use crate::{
 pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     check(&params)?;
     // Absolute, so an error names the file wherever the flow was started from.
-    let world_path = std::path::absolute(&params.world).unwrap_or_else(|_| params.world.clone());
+    let world_path = std::fs::canonicalize(&params.world)
+        .or_else(|_| std::path::absolute(&params.world))
+        .unwrap_or_else(|_| params.world.clone());
     let world = World::load(&world_path).map_err(|e| NodeError::Failed(e.to_string()))?;
     let watchdog = Watchdog {
         command_timeout: Duration::from_secs_f64(params.command_timeout_s),

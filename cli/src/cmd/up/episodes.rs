@@ -18,44 +18,45 @@ pub fn watch(
     logs: Logs,
 ) -> anyhow::Result<tokio::sync::oneshot::Receiver<String>> {
     let session = super::super::tool_session(port)?;
+    // Every status output feeds one channel, in arrival order.
+    let (statuses, arrived) = std::sync::mpsc::channel();
     let subscribers = keys
         .iter()
-        .map(|key| session.declare_subscriber(key.as_str()).wait())
+        .map(|key| {
+            let statuses = statuses.clone();
+            session
+                .declare_subscriber(key.as_str())
+                .callback(move |sample| {
+                    if let Ok(status) =
+                        hitl_schemas::decode::<TaskStatus>(&sample.payload().to_bytes())
+                    {
+                        let _ = statuses.send(status);
+                    }
+                })
+                .wait()
+        })
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| anyhow::anyhow!("cannot follow the task's status: {e}"))?;
     let (done, summary) = tokio::sync::oneshot::channel();
     std::thread::spawn(move || {
-        let _session = session;
+        let _keep = (session, subscribers);
         let mut outcomes: Vec<TaskOutcome> = Vec::new();
         while (outcomes.len() as u64) < count {
-            let mut got = false;
-            for subscriber in &subscribers {
-                let Ok(Some(sample)) =
-                    subscriber.recv_timeout(std::time::Duration::from_millis(20))
-                else {
-                    continue;
-                };
-                got = true;
-                let bytes = sample.payload().to_bytes();
-                let Ok(status) = hitl_schemas::decode::<TaskStatus>(&bytes) else {
-                    continue;
-                };
-                if status.outcome == TaskOutcome::Running {
-                    continue;
-                }
-                outcomes.push(status.outcome);
-                logs.launcher(&format!(
-                    "episode {} ({}/{count}): {} after {:.1} s — {}",
-                    status.episode_id,
-                    outcomes.len(),
-                    status.outcome.name(),
-                    status.elapsed_s,
-                    status.detail
-                ));
-            }
-            if !got && subscribers.is_empty() {
+            let Ok(status) = arrived.recv() else {
                 return;
+            };
+            if status.outcome == TaskOutcome::Running {
+                continue;
             }
+            outcomes.push(status.outcome);
+            logs.launcher(&format!(
+                "episode {} ({}/{count}): {} after {:.1} s — {}",
+                status.episode_id,
+                outcomes.len(),
+                status.outcome.name(),
+                status.elapsed_s,
+                status.detail
+            ));
         }
         let _ = done.send(summary_of(&outcomes));
     });
