@@ -46,11 +46,7 @@ fn opencv_aruco_finds_the_rendered_tag() {
         .arg("0")
         .output()
         .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = output_text(&out);
     eprintln!("{text}");
     assert!(out.status.success(), "{text}");
 }

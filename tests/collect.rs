@@ -61,11 +61,7 @@ print(f"{len(f)} samples, episodes {sorted(set(e.tolist()))}")
         .arg(&out)
         .output()
         .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&result.stdout),
-        String::from_utf8_lossy(&result.stderr)
-    );
+    let text = output_text(&result);
     eprintln!("{text}");
     assert!(result.status.success(), "{text}");
 }

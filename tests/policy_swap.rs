@@ -31,11 +31,7 @@ fn policy(port: u16, args: &[&str]) -> (bool, String) {
         .env("HITL_ROUTER_PORT", port.to_string())
         .output()
         .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = output_text(&out);
     (out.status.success(), text)
 }
 

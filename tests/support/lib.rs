@@ -326,3 +326,12 @@ pub fn fixture_models(dir: &Path) -> PathBuf {
     assert!(status.success(), "make_models.py failed");
     models
 }
+
+/// A finished command's stdout then stderr, as text (for assertions and failure messages).
+pub fn output_text(output: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    )
+}
