@@ -2,7 +2,7 @@
 //! (behind cargo features) as [`BuiltinKind`]s, which `check` validates against and
 //! `hitl-flow op KIND` runs.
 
-use std::process::ExitCode;
+use std::{path::Path, process::ExitCode};
 
 use hitl_schemas::Message;
 use serde::de::DeserializeOwned;
@@ -76,6 +76,13 @@ pub trait Operator {
     fn inputs() -> Vec<PortSpec>;
     fn outputs() -> Vec<PortSpec>;
     fn run(node: Node, params: Self::Params) -> Result<(), NodeError>;
+
+    /// What `hitl-flow check` can verify beyond the params' shape without starting anything:
+    /// that the files they name exist and make sense. Relative paths resolve against `base`
+    /// (the dataflow's directory, where the operator will run).
+    fn check(_params: &Self::Params, _base: &Path) -> Result<(), ParamsError> {
+        Ok(())
+    }
 }
 
 /// A type-erased [`Operator`], as the CLI's registry holds it.
@@ -85,8 +92,9 @@ pub struct BuiltinKind {
     pub summary: &'static str,
     pub inputs: fn() -> Vec<PortSpec>,
     pub outputs: fn() -> Vec<PortSpec>,
-    /// Validates `params:` exactly as the operator will parse them.
-    pub check_params: fn(&serde_json::Value) -> Result<(), ParamsError>,
+    /// Validates `params:` exactly as the operator will parse them, then [`Operator::check`]
+    /// with relative paths resolved against the given directory.
+    pub check_params: fn(&serde_json::Value, &Path) -> Result<(), ParamsError>,
     /// JSON Schema of the params, for docs and editor completion.
     pub params_schema: fn() -> serde_json::Value,
     /// Runs the operator in this process (the `hitl-flow op KIND` entry point).
@@ -100,7 +108,7 @@ pub fn builtin<O: Operator>() -> BuiltinKind {
         summary: O::SUMMARY,
         inputs: O::inputs,
         outputs: O::outputs,
-        check_params: |value| parse_params::<O::Params>(value).map(|_| ()),
+        check_params: |value, base| O::check(&parse_params::<O::Params>(value)?, base),
         params_schema: || {
             serde_json::to_value(schemars::schema_for!(O::Params)).unwrap_or_default()
         },

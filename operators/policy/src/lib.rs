@@ -16,7 +16,7 @@ use std::{
     time::Duration,
 };
 
-use hitl_runtime::{Node, NodeError, Operator, PortSpec};
+use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, PortSpec};
 use hitl_schemas::{
     ControlSource, Features, FlightMode, Header, PolicyAction, PolicyInfo, VehicleCommand,
 };
@@ -81,6 +81,25 @@ impl Operator for Policy {
             PortSpec::of::<PolicyInfo>("info"),
             PortSpec::of::<VehicleCommand>("command"),
         ]
+    }
+
+    /// The start model must be a readable file; one of `model` and `watch` must be set.
+    fn check(params: &Params, base: &std::path::Path) -> Result<(), ParamsError> {
+        let invalid = |path: &str, message: String| ParamsError::Invalid {
+            path: path.into(),
+            message,
+        };
+        match (&params.model, &params.watch) {
+            (None, None) => Err(invalid(
+                "",
+                "set `model:` (an .onnx file) or `watch:` (a directory of them)".into(),
+            )),
+            (Some(model), _) if !base.join(model).is_file() => Err(invalid(
+                "model",
+                format!("no such file: {}", base.join(model).display()),
+            )),
+            _ => Ok(()),
+        }
     }
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {

@@ -20,7 +20,7 @@ mod run;
 
 use std::path::PathBuf;
 
-use hitl_runtime::{Node, NodeError, Operator, PortSpec};
+use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, PortSpec};
 use hitl_schemas::{EpisodeEvent, Image, Imu, Pose, VehicleCommand, VehicleState};
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -127,5 +127,15 @@ impl Operator for Sim {
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
         run::run(node, params)
+    }
+
+    /// The world file must exist and be a valid world.
+    fn check(params: &Params, base: &std::path::Path) -> Result<(), ParamsError> {
+        World::load(&base.join(&params.world))
+            .map(|_| ())
+            .map_err(|e| ParamsError::Invalid {
+                path: "world".into(),
+                message: e.to_string(),
+            })
     }
 }

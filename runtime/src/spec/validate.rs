@@ -12,7 +12,7 @@ pub(crate) fn validate(dataflow: &Dataflow, kinds: &[BuiltinKind]) -> Vec<Diagno
     for op in &dataflow.operators {
         match &op.exec {
             Exec::Builtin(kind) => match kind_of(op) {
-                Some(builtin) => check_builtin(op, builtin, &mut errors),
+                Some(builtin) => check_builtin(op, builtin, &dataflow.base_dir(), &mut errors),
                 None => errors.push(
                     Diagnostic::new(
                         Code::UnknownKind,
@@ -78,7 +78,7 @@ pub(crate) fn kind_of<'k>(kinds: &'k [BuiltinKind], op: &OperatorSpec) -> Option
     }
 }
 
-fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, errors: &mut Vec<Diagnostic>) {
+fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, base: &Path, errors: &mut Vec<Diagnostic>) {
     if let Some(decl) = op.outputs.first() {
         errors.push(
             Diagnostic::new(
@@ -130,7 +130,7 @@ fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, errors: &mut Vec<Diagnos
             );
         }
     }
-    if let Err(error) = (kind.check_params)(&op.params) {
+    if let Err(error) = (kind.check_params)(&op.params, base) {
         let path = error.path();
         let at = op
             .param_locs
