@@ -24,6 +24,12 @@ pub fn control(flow: &str, operator: &str, verb: &str) -> String {
     format!("{ROOT}/{flow}/@ctl/{operator}/{verb}")
 }
 
+/// Control verbs of a `policy` operator: send it a model, ask what it runs.
+pub const POLICY_LOAD: &str = "policy/load";
+pub const POLICY_INFO: &str = "policy/info";
+/// Every policy verb, for the operator's one queryable.
+pub const POLICY_VERBS: &str = "policy/*";
+
 /// Splits a liveliness key back into `(flow, operator)`.
 pub fn parse_alive(key: &str) -> Option<(&str, &str)> {
     let mut parts = key.split('/');

@@ -45,7 +45,13 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         } => {
             let bytes = std::fs::read(&model)
                 .with_context(|| format!("cannot read the model {}", model.display()))?;
-            let reply = ask(&target, "policy/load", Some(bytes), timeout, port)?;
+            let reply = ask(
+                &target,
+                hitl_runtime::keys::POLICY_LOAD,
+                Some(bytes),
+                timeout,
+                port,
+            )?;
             let ok = reply["ok"].as_bool().unwrap_or(false);
             let id = reply["model_id"].as_str().unwrap_or("?");
             let message = reply["message"].as_str().unwrap_or("");
@@ -65,7 +71,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
             }
         }
         Command::Info { target, port } => {
-            let reply = ask(&target, "policy/info", None, 5.0, port)?;
+            let reply = ask(&target, hitl_runtime::keys::POLICY_INFO, None, 5.0, port)?;
             println!("{}", serde_json::to_string_pretty(&reply)?);
             Ok(ExitCode::SUCCESS)
         }

@@ -55,13 +55,9 @@ pub struct Loader {
     pub running: RunningFlag,
 }
 
-/// Verbs under the operator's control key.
-pub const LOAD: &str = "policy/load";
-pub const INFO: &str = "policy/info";
-
 impl Loader {
     pub fn run(self) -> Result<(), String> {
-        let key = keys::control(&self.flow, &self.operator, "policy/*");
+        let key = keys::control(&self.flow, &self.operator, keys::POLICY_VERBS);
         let queryable = self
             .session
             .declare_queryable(&key)
@@ -84,27 +80,25 @@ impl Loader {
     }
 
     fn answer(&self, query: &Query) {
-        let verb = query
-            .key_expr()
-            .as_str()
-            .rsplit('/')
-            .next()
-            .unwrap_or_default();
-        let reply = match verb {
-            "load" => {
-                let bytes = query
-                    .payload()
-                    .map(|p| p.to_bytes().into_owned())
-                    .unwrap_or_default();
-                let reply = self.offer(&bytes, "hitl-flow policy load");
-                serde_json::to_string(&reply)
-            }
-            "info" => serde_json::to_string(&*self.info.lock().unwrap_or_else(|e| e.into_inner())),
-            other => Ok(format!(
-                "{{\"ok\":false,\"message\":\"unknown verb '{other}'\"}}"
-            )),
+        let key = query.key_expr().as_str();
+        let verb = |verb: &str| key == keys::control(&self.flow, &self.operator, verb);
+        let reply = if verb(keys::POLICY_LOAD) {
+            let bytes = query
+                .payload()
+                .map(|p| p.to_bytes().into_owned())
+                .unwrap_or_default();
+            serde_json::to_string(&self.offer(&bytes, "hitl-flow policy load"))
+        } else if verb(keys::POLICY_INFO) {
+            serde_json::to_string(&*self.info.lock().unwrap_or_else(|e| e.into_inner()))
+        } else {
+            Ok(
+                serde_json::json!({ "ok": false, "message": format!("unknown verb in {key}") })
+                    .to_string(),
+            )
         };
-        let reply = reply.unwrap_or_else(|e| format!("{{\"ok\":false,\"message\":\"{e}\"}}"));
+        let reply = reply.unwrap_or_else(|e| {
+            serde_json::json!({ "ok": false, "message": e.to_string() }).to_string()
+        });
         if let Err(e) = query.reply(query.key_expr().clone(), reply).wait() {
             tracing::warn!("cannot answer {}: {e}", query.key_expr());
         }
