@@ -3,7 +3,6 @@
 //!
 //! `cargo bench -p hitl-op-apriltag --bench detector` (docs/benchmarks.md). Budget: ≤ 5 % over.
 
-#![expect(unsafe_code, reason = "the anchor is the C library called directly")]
 #![allow(
     clippy::unwrap_used,
     reason = "a benchmark: a failure is a crash with its message"
@@ -11,7 +10,7 @@
 
 use std::time::{Duration, Instant};
 
-use hitl_op_apriltag::{render, Extractor, Params};
+use hitl_op_apriltag::{anchor::CDetector, render, Extractor, Params};
 use hitl_schemas::Image;
 
 const WIDTH: usize = 640;
@@ -30,39 +29,6 @@ fn frames() -> Vec<Image> {
     frames
 }
 
-/// The anchor: the C detector with the settings `Params::default()` gives the operator.
-struct CDetector {
-    td: *mut apriltag_sys::apriltag_detector_t,
-}
-
-impl CDetector {
-    fn new(params: &Params) -> Self {
-        // SAFETY: plain C constructors; the detector owns the family until destroyed.
-        unsafe {
-            let td = apriltag_sys::apriltag_detector_create();
-            apriltag_sys::apriltag_detector_add_family_bits(td, apriltag_sys::tag36h11_create(), 1);
-            (*td).quad_decimate = params.decimate;
-            (*td).quad_sigma = params.sigma;
-            (*td).nthreads = i32::from(params.threads);
-            (*td).refine_edges = i32::from(params.refine);
-            CDetector { td }
-        }
-    }
-
-    /// Times one `apriltag_detector_detect` on a prepared image; returns (time, detections).
-    fn detect(&self, image: &mut apriltag_sys::image_u8_t) -> (Duration, i32) {
-        // SAFETY: `image` is a valid image_u8 over a live buffer; detections are destroyed.
-        unsafe {
-            let start = Instant::now();
-            let detections = apriltag_sys::apriltag_detector_detect(self.td, image);
-            let elapsed = start.elapsed();
-            let n = (*detections).size;
-            apriltag_sys::apriltag_detections_destroy(detections);
-            (elapsed, n)
-        }
-    }
-}
-
 fn median(mut times: Vec<Duration>) -> Duration {
     times.sort();
     times[times.len() / 2]
@@ -73,24 +39,15 @@ fn main() {
     let frames = frames();
     let c = CDetector::new(&params);
     let mut ours = Extractor::new(&params).unwrap();
-    // The anchor gets each frame as the C library wants it, prepared outside its timing.
+    // The anchor gets its own copy of each frame, wrapped outside its timing.
     let mut buffers: Vec<Vec<u8>> = frames.iter().map(|f| f.data.to_vec()).collect();
-    let mut c_images: Vec<apriltag_sys::image_u8_t> = buffers
-        .iter_mut()
-        .map(|b| apriltag_sys::image_u8_t {
-            width: WIDTH as i32,
-            height: HEIGHT as i32,
-            stride: WIDTH as i32,
-            buf: b.as_mut_ptr(),
-        })
-        .collect();
     let (mut c_times, mut our_times) = (
         vec![Vec::new(); frames.len()],
         vec![Vec::new(); frames.len()],
     );
     for _ in 0..ROUNDS {
         for (i, frame) in frames.iter().enumerate() {
-            let (elapsed, found) = c.detect(&mut c_images[i]);
+            let (elapsed, found) = c.detect(&mut buffers[i], WIDTH, HEIGHT);
             assert_eq!(found, 1, "the C detector missed frame {i}");
             c_times[i].push(elapsed);
             let start = Instant::now();

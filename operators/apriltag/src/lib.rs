@@ -3,6 +3,7 @@
 //! and height, then the tag's area as a fraction of the image (thesis §5.2.3). When the tag is not
 //! visible the features say so (`valid: false`, zeros) rather than going silent.
 
+pub mod anchor;
 mod extract;
 pub mod render;
 

@@ -3,7 +3,6 @@
 //!
 //! `cargo bench -p hitl-op-sim --bench frames` (docs/benchmarks.md).
 
-#![expect(unsafe_code, reason = "the anchor is the C library called directly")]
 #![allow(
     clippy::unwrap_used,
     reason = "a benchmark: a failure is a crash with its message"
@@ -14,7 +13,7 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_op_apriltag::{Extractor, Params};
+use hitl_op_apriltag::{anchor::CDetector, Extractor, Params};
 use hitl_op_sim::{spawn, Camera, CameraParams, ImageParams, Lighting, Scene, SpawnSet, World};
 use hitl_schemas::{Header, Image, ImageEncoding};
 use rand::SeedableRng;
@@ -88,41 +87,16 @@ fn main() {
             data: f.clone().into(),
         })
         .collect();
-    // SAFETY: plain C constructors; the detector owns the family until the process ends.
-    let td = unsafe {
-        let td = apriltag_sys::apriltag_detector_create();
-        apriltag_sys::apriltag_detector_add_family_bits(td, apriltag_sys::tag36h11_create(), 1);
-        (*td).quad_decimate = params.decimate;
-        (*td).quad_sigma = params.sigma;
-        (*td).nthreads = i32::from(params.threads);
-        (*td).refine_edges = i32::from(params.refine);
-        td
-    };
+    let c = CDetector::new(&params);
     let mut buffers = frames.clone();
-    let mut c_images: Vec<apriltag_sys::image_u8_t> = buffers
-        .iter_mut()
-        .map(|b| apriltag_sys::image_u8_t {
-            width: 640,
-            height: 480,
-            stride: 640,
-            buf: b.as_mut_ptr(),
-        })
-        .collect();
     let (mut c_times, mut our_times) = (
         vec![Vec::new(); images.len()],
         vec![Vec::new(); images.len()],
     );
     for _ in 0..ROUNDS {
         for (i, image) in images.iter().enumerate() {
-            // SAFETY: a valid image_u8 over a live buffer; detections are destroyed.
-            let elapsed = unsafe {
-                let start = Instant::now();
-                let detections = apriltag_sys::apriltag_detector_detect(td, &mut c_images[i]);
-                let elapsed = start.elapsed();
-                assert_eq!((*detections).size, 1, "the C detector missed frame {i}");
-                apriltag_sys::apriltag_detections_destroy(detections);
-                elapsed
-            };
+            let (elapsed, found) = c.detect(&mut buffers[i], 640, 480);
+            assert_eq!(found, 1, "the C detector missed frame {i}");
             c_times[i].push(elapsed);
             let start = Instant::now();
             let (_, features) = ours.extract(image).unwrap();

@@ -1,0 +1,66 @@
+//! The benchmark anchor: the AprilTag C library's `apriltag_detector_detect` called directly,
+//! with the settings the operator would use, on frames prepared outside the timing. Benchmarks
+//! (this crate's and the sim's) time the operator against it on the same frames.
+
+use std::time::{Duration, Instant};
+
+use crate::Params;
+
+/// The C detector configured like the operator with `params`.
+pub struct CDetector {
+    td: *mut apriltag_sys::apriltag_detector_t,
+}
+
+impl CDetector {
+    /// Only tag36h11 (the family the benchmarks use).
+    pub fn new(params: &Params) -> Self {
+        #[expect(unsafe_code, reason = "the anchor is the C library called directly")]
+        // SAFETY: plain C constructors; the detector owns the family until destroyed (the
+        // family itself is leaked: a few hundred bytes per benchmark).
+        unsafe {
+            let td = apriltag_sys::apriltag_detector_create();
+            apriltag_sys::apriltag_detector_add_family_bits(td, apriltag_sys::tag36h11_create(), 1);
+            (*td).quad_decimate = params.decimate;
+            (*td).quad_sigma = params.sigma;
+            (*td).nthreads = i32::from(params.threads);
+            (*td).refine_edges = i32::from(params.refine);
+            CDetector { td }
+        }
+    }
+
+    /// Times one detection on a mono8 `width`×`height` frame; returns (time, detections found),
+    /// or nothing found for a buffer smaller than the frame. The frame is wrapped (not copied)
+    /// before the clock starts.
+    pub fn detect(&self, pixels: &mut [u8], width: usize, height: usize) -> (Duration, usize) {
+        if pixels.len() < width * height {
+            return (Duration::ZERO, 0);
+        }
+        let mut image = apriltag_sys::image_u8_t {
+            width: width as i32,
+            height: height as i32,
+            stride: width as i32,
+            buf: pixels.as_mut_ptr(),
+        };
+        #[expect(unsafe_code, reason = "the anchor is the C library called directly")]
+        // SAFETY: `image` is a valid image_u8 over a live buffer of at least width×height bytes;
+        // the detections are destroyed exactly once.
+        unsafe {
+            let start = Instant::now();
+            let detections = apriltag_sys::apriltag_detector_detect(self.td, &mut image);
+            let elapsed = start.elapsed();
+            let n = usize::try_from((*detections).size).unwrap_or(0);
+            apriltag_sys::apriltag_detections_destroy(detections);
+            (elapsed, n)
+        }
+    }
+}
+
+impl Drop for CDetector {
+    fn drop(&mut self) {
+        #[expect(unsafe_code, reason = "the anchor is the C library called directly")]
+        // SAFETY: `td` came from apriltag_detector_create and is destroyed once.
+        unsafe {
+            apriltag_sys::apriltag_detector_destroy(self.td)
+        }
+    }
+}
