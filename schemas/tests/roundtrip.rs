@@ -58,6 +58,7 @@ fn every_type_roundtrips() {
         width: 2,
         height: 1,
         encoding: ImageEncoding::Rgb8,
+        sent_ns: 0,
         data: vec![0, 1, 2, 3, 4, 5].into(),
     });
     roundtrip(Imu {
@@ -113,6 +114,13 @@ fn every_type_roundtrips() {
         values: vec![0.1; 8],
         names: (0..8).map(|i| format!("c{i}")).collect(),
         valid: true,
+        trace: Trace {
+            camera_ns: 1,
+            image_sent_ns: 2,
+            image_received_ns: 3,
+            features_ns: 4,
+            ..Trace::default()
+        },
     });
     roundtrip(PolicyAction {
         header: header(),
@@ -121,6 +129,7 @@ fn every_type_roundtrips() {
         input_seq: 40,
         inference_us: 35,
         uncertainty: Some(0.2),
+        trace: Trace::default(),
     });
     roundtrip(PolicyInfo {
         header: header(),
@@ -150,6 +159,8 @@ fn every_type_roundtrips() {
         episode_id: 3,
         kind: EpisodeEventKind::Ended,
         outcome: TaskOutcome::Collision,
+        episode_kind: EpisodeKind::Rollout,
+        cause: InterventionCause::None,
     });
     roundtrip(ControlTick {
         header: header(),
@@ -163,6 +174,14 @@ fn every_type_roundtrips() {
         executed_command: velocity,
         intervention: false,
         intervention_cause: InterventionCause::None,
+        episode_kind: Some(EpisodeKind::Rollout),
+        human_stamp_ns: 5,
+        human_received_ns: 6,
+        trace: Trace {
+            action_ns: 7,
+            command_ns: 8,
+            ..Trace::default()
+        },
     });
 }
 

@@ -1,7 +1,7 @@
 //! One image in, detections and features out: the operator's work without its I/O.
 
 use apriltag::{Detector, DetectorBuilder, Family};
-use hitl_schemas::{Features, Header, Image, ImageEncoding, TagDetection, TagDetections};
+use hitl_schemas::{Features, Header, Image, ImageEncoding, TagDetection, TagDetections, Trace};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -168,6 +168,11 @@ impl Extractor {
             values,
             names: feature_names(),
             valid,
+            trace: Trace {
+                camera_ns: image.header.stamp_ns,
+                image_sent_ns: image.sent_ns,
+                ..Trace::default()
+            },
         }
     }
 }

@@ -69,10 +69,14 @@ impl Operator for AprilTag {
         let mut detections_out = node.output::<TagDetections>("detections")?;
         let mut features_out = node.output::<Features>("features")?;
         while let Some(image) = images.recv()? {
+            let received_ns = hitl_runtime::now_ns();
             match extractor.extract(&image) {
-                Ok((detections, features)) => {
-                    detections_out.send(detections)?;
+                Ok((detections, mut features)) => {
+                    // Features first: they are on the way to a vehicle command.
+                    features.trace.image_received_ns = received_ns;
+                    features.trace.features_ns = hitl_runtime::now_ns();
                     features_out.send(features)?;
+                    detections_out.send(detections)?;
                 }
                 Err(problem) => tracing::warn!("image {} skipped: {problem}", image.header.seq),
             }

@@ -109,6 +109,7 @@ fn rgb8_images_are_detected_like_mono8() {
     let (mono, _) = rendered_tag(3, 170, 90);
     let rgb = Image {
         encoding: ImageEncoding::Rgb8,
+        sent_ns: 0,
         data: mono
             .data
             .iter()

@@ -128,7 +128,11 @@ impl Operator for Expert {
             if let Some(events) = episodes.as_mut() {
                 while let Some(event) = events.try_recv()? {
                     // Hands off the sticks between episodes, as a person would while it resets.
-                    flying = event.kind == EpisodeEventKind::Started;
+                    match event.kind {
+                        EpisodeEventKind::Started => flying = true,
+                        EpisodeEventKind::Ended | EpisodeEventKind::Discarded => flying = false,
+                        _ => continue,
+                    }
                     seen.clear();
                 }
             }

@@ -171,6 +171,7 @@ impl Operator for Policy {
             let Some(f) = features.recv_timeout(Duration::from_millis(20))? else {
                 continue;
             };
+            let received_ns = hitl_runtime::now_ns();
             let Some(model) = current.as_mut() else {
                 continue; // watching, nothing valid yet
             };
@@ -213,6 +214,11 @@ impl Operator for Policy {
                 input_seq: f.header.seq,
                 inference_us,
                 uncertainty: None,
+                trace: hitl_schemas::Trace {
+                    features_received_ns: received_ns,
+                    action_ns: hitl_runtime::now_ns(),
+                    ..f.trace
+                },
             })?;
         }
         drop(swaps);

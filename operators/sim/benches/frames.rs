@@ -84,6 +84,7 @@ fn main() {
             width: 640,
             height: 480,
             encoding: ImageEncoding::Mono8,
+            sent_ns: 0,
             data: f.clone().into(),
         })
         .collect();

@@ -71,6 +71,7 @@ pub(crate) fn spawn(
                 width: camera.width,
                 height: camera.height,
                 encoding: ImageEncoding::Mono8,
+                sent_ns: hitl_runtime::now_ns(),
                 data: std::mem::take(&mut pixels).into(),
             })?;
         }

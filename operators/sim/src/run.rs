@@ -94,6 +94,9 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
                         last_command = None;
                     }
                     EpisodeEventKind::Ended | EpisodeEventKind::Discarded => episode.over = true,
+                    EpisodeEventKind::InterventionStarted
+                    | EpisodeEventKind::InterventionEnded
+                    | EpisodeEventKind::Saved => {}
                 }
             }
         }

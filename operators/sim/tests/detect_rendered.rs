@@ -61,6 +61,7 @@ fn detected_corners_match_the_projected_ground_truth() {
             width: camera.width,
             height: camera.height,
             encoding: ImageEncoding::Mono8,
+            sent_ns: 0,
             data: pixels.into(),
         };
         frames += 1;
@@ -116,6 +117,7 @@ fn lighting_blur_and_noise_do_not_hide_the_tag() {
             width: camera.width,
             height: camera.height,
             encoding: ImageEncoding::Mono8,
+            sent_ns: 0,
             data: pixels.into(),
         };
         let (detections, features) = extractor.extract(&image).unwrap();

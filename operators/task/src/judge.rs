@@ -256,6 +256,7 @@ mod tests {
             names: vec![],
             valid: area.is_some(),
             source_seq: 0,
+            trace: Default::default(),
         }
     }
 

@@ -155,6 +155,7 @@ fn event(episode_id: u64, kind: EpisodeEventKind, outcome: TaskOutcome) -> Episo
         episode_id,
         kind,
         outcome,
+        ..EpisodeEvent::default()
     }
 }
 

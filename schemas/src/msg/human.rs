@@ -24,6 +24,15 @@ impl HumanInput {
     pub const LEFT: usize = 1;
     pub const UP: usize = 2;
     pub const YAW: usize = 3;
+    /// What each entry of `buttons` means, in order.
+    pub const BUTTONS: [&'static str; 2] = ["start_episode", "end_episode"];
+    pub const START_EPISODE: usize = 0;
+    pub const END_EPISODE: usize = 1;
+
+    /// Whether the button at `index` is down (false when the controller does not have it).
+    pub fn button(&self, index: usize) -> bool {
+        self.buttons.get(index).copied().unwrap_or(false)
+    }
 
     /// The axis at `index`, 0 when the controller does not have it.
     pub fn axis(&self, index: usize) -> f32 {

@@ -9,11 +9,11 @@ mod sensors;
 mod task;
 mod vehicle;
 
-pub use control::{ControlTick, InterventionCause};
+pub use control::{ControlTick, InterventionCause, Trace};
 pub use example::Tick;
 pub use human::HumanInput;
 pub use perception::{Features, TagDetection, TagDetections};
 pub use policy::{PolicyAction, PolicyInfo};
 pub use sensors::{Gaze, Image, ImageEncoding, Imu, Pose};
-pub use task::{EpisodeEvent, EpisodeEventKind, TaskOutcome, TaskStatus};
+pub use task::{EpisodeEvent, EpisodeEventKind, EpisodeKind, TaskOutcome, TaskStatus};
 pub use vehicle::{ControlSource, FlightMode, VehicleCommand, VehicleState, Velocity};

@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Header};
+use crate::{message::message, Header, Trace};
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TagDetection {
@@ -34,5 +34,9 @@ pub struct Features {
     pub names: Vec<String>,
     /// False when the thing the features describe (the tag) is not visible; `values` are then zeros.
     pub valid: bool,
+    /// Where the time between the camera and these features went (`header.stamp_ns` is the
+    /// camera frame's stamp).
+    #[serde(default)]
+    pub trace: Trace,
 }
 message!(Features);

@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Header};
+use crate::{message::message, Header, Trace};
 
 /// One inference of a policy.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -14,6 +14,9 @@ pub struct PolicyAction {
     pub input_seq: u64,
     pub inference_us: u32,
     pub uncertainty: Option<f32>,
+    /// The features' trace, extended by the policy's receipt and this action's time.
+    #[serde(default)]
+    pub trace: Trace,
 }
 message!(PolicyAction);
 

@@ -19,6 +19,10 @@ pub struct Image {
     pub width: u32,
     pub height: u32,
     pub encoding: ImageEncoding,
+    /// When the frame was published (rendering or capture done), for the latency chain; 0 when
+    /// the source does not say.
+    #[serde(default)]
+    pub sent_ns: u64,
     pub data: Blob,
 }
 message!(Image, Delivery::Droppable);

@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Delivery, Header};
+use crate::{message::message, Delivery, Header, InterventionCause};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -47,6 +47,30 @@ pub enum EpisodeEventKind {
     Started,
     Ended,
     Discarded,
+    /// The human took control during a rollout (`cause` says why).
+    InterventionStarted,
+    /// The human handed control back to the policy.
+    InterventionEnded,
+    /// The recorder has the episode's data on disk (the arbiter's `Sleep` waits for this).
+    Saved,
+}
+
+/// Who flies an episode: the human throughout, or the policy while the deadman is held.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum EpisodeKind {
+    #[default]
+    Demonstration,
+    Rollout,
+}
+
+impl EpisodeKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            EpisodeKind::Demonstration => "demonstration",
+            EpisodeKind::Rollout => "rollout",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -55,5 +79,11 @@ pub struct EpisodeEvent {
     pub episode_id: u64,
     pub kind: EpisodeEventKind,
     pub outcome: TaskOutcome,
+    /// Demonstration or rollout (set on every event of an episode).
+    #[serde(default)]
+    pub episode_kind: EpisodeKind,
+    /// For intervention events: why the human took over.
+    #[serde(default)]
+    pub cause: InterventionCause,
 }
 message!(EpisodeEvent, Delivery::Control);
