@@ -1,0 +1,1 @@
+//! `arbiter`: the safety core (DESIGN §6). Work in progress.

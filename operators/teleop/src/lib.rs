@@ -1,0 +1,1 @@
+//! `teleop`: a gamepad or the keyboard as `HumanInput`. Work in progress.
