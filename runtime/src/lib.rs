@@ -9,4 +9,7 @@ pub mod wiring;
 pub mod zenoh_config;
 
 pub use kind::{builtin, BuiltinKind, Operator, PortSpec};
-pub use sdk::{now_ns, Input, InputMode, Node, NodeError, Output, Rate, RunningFlag};
+pub use sdk::{
+    now_ns, Event, EventSender, Events, Input, InputMode, Node, NodeError, Output, Rate, Request,
+    RunningFlag,
+};

@@ -18,6 +18,7 @@
 
 mod clock;
 mod error;
+mod events;
 mod input;
 mod logging;
 mod memory;
@@ -25,11 +26,15 @@ mod node;
 mod output;
 mod params;
 mod payload;
+mod request;
+mod shutdown;
 
 pub use clock::{now_ns, Rate};
 pub use error::NodeError;
+pub use events::{Event, EventSender, Events};
 pub use input::{Input, InputMode};
 pub use logging::init_logging;
 pub use node::{Node, RunningFlag};
 pub use output::Output;
 pub use params::{parse_params, ParamsError};
+pub use request::{Refusal, Request};

@@ -1,7 +1,4 @@
-use std::sync::{
-    atomic::{AtomicBool, Ordering},
-    Arc,
-};
+use std::sync::Arc;
 
 use hitl_schemas::Message;
 use serde::de::DeserializeOwned;
@@ -9,8 +6,8 @@ use zenoh::{liveliness::LivelinessToken, Session, Wait};
 
 use crate::{
     keys,
-    sdk::{parse_params, Input, NodeError, Output},
-    wiring::Wiring,
+    sdk::{parse_params, shutdown::Shutdown, Events, Input, NodeError, Output},
+    wiring::{InputWiring, Wiring},
     zenoh_config,
 };
 
@@ -21,7 +18,7 @@ use crate::{
 pub struct Node {
     wiring: Wiring,
     session: Session,
-    shutdown: Arc<AtomicBool>,
+    shutdown: Arc<Shutdown>,
     _alive: LivelinessToken,
 }
 
@@ -36,11 +33,7 @@ impl Node {
     /// Joins a flow with an explicit wiring (tests, embedding).
     pub fn from_wiring(wiring: Wiring) -> Result<Self, NodeError> {
         super::memory::tune_allocator();
-        let shutdown = Arc::new(AtomicBool::new(false));
-        for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(signal, Arc::clone(&shutdown))
-                .map_err(|e| NodeError::Failed(format!("cannot install signal handler: {e}")))?;
-        }
+        let shutdown = Shutdown::on_signals()?;
         let config = zenoh_config::to_config(&wiring.zenoh)?;
         let session = zenoh::open(config).wait()?;
         let alive = session
@@ -70,18 +63,19 @@ impl Node {
     }
 
     /// The input wired under `name`, typed. Errors if it is not wired or carries another type.
+    /// An operator with one input reads it directly; one with several waits on all of them
+    /// through [`Self::events`].
     pub fn input<M: Message>(&self, name: &str) -> Result<Input<M>, NodeError> {
-        let wiring = self
-            .wiring
-            .inputs
-            .get(name)
-            .ok_or_else(|| NodeError::UnknownInput {
-                operator: self.name().into(),
-                name: name.into(),
-                wired: list(self.wiring.inputs.keys()),
-            })?;
-        self.check_type::<M>(name, wiring.r#type.as_deref())?;
-        Input::declare(&self.session, name, wiring, Arc::clone(&self.shutdown))
+        Input::declare(self.events(), name)
+    }
+
+    /// A new event loop over this node's inputs, timers and control verbs (see [`Events`]).
+    pub fn events<E: Send + 'static>(&self) -> Events<E> {
+        Events::new(
+            self.session.clone(),
+            self.wiring.clone(),
+            Arc::clone(&self.shutdown),
+        )
     }
 
     /// True if the dataflow wires an input called `name` (for optional inputs).
@@ -100,13 +94,13 @@ impl Node {
                 name: name.into(),
                 declared: list(self.wiring.outputs.keys()),
             })?;
-        self.check_type::<M>(name, wiring.r#type.as_deref())?;
+        check_type::<M>(&self.wiring, name, wiring.r#type.as_deref())?;
         Output::declare(&self.session, &wiring.key, Arc::clone(&self.shutdown))
     }
 
     /// False once shutdown was requested (SIGINT, SIGTERM from the launcher, or [`Self::stop`]).
     pub fn is_running(&self) -> bool {
-        !self.shutdown.load(Ordering::Relaxed)
+        !self.shutdown.is_requested()
     }
 
     /// A handle other threads of the operator can poll (and trip) instead of borrowing the node.
@@ -116,39 +110,60 @@ impl Node {
 
     /// Requests shutdown from inside the operator (e.g. a finite source that is done).
     pub fn stop(&self) {
-        self.shutdown.store(true, Ordering::Relaxed);
+        self.shutdown.trigger();
     }
 
     /// The Zenoh session, for what the SDK does not cover (queryables, raw keys).
     pub fn session(&self) -> &Session {
         &self.session
     }
+}
 
-    fn check_type<M: Message>(&self, port: &str, wired: Option<&str>) -> Result<(), NodeError> {
-        match wired {
-            Some(wired) if wired != M::TYPE_NAME => Err(NodeError::TypeMismatch {
-                operator: self.name().into(),
-                port: port.into(),
-                wired: wired.into(),
-                used: M::TYPE_NAME,
-            }),
-            _ => Ok(()),
-        }
+/// The wiring of input `name`, checked to carry `M`.
+pub(crate) fn wired_input<'a, M: Message>(
+    wiring: &'a Wiring,
+    name: &str,
+) -> Result<&'a InputWiring, NodeError> {
+    let input = wiring
+        .inputs
+        .get(name)
+        .ok_or_else(|| NodeError::UnknownInput {
+            operator: wiring.operator.clone(),
+            name: name.into(),
+            wired: list(wiring.inputs.keys()),
+        })?;
+    check_type::<M>(wiring, name, input.r#type.as_deref())?;
+    Ok(input)
+}
+
+fn check_type<M: Message>(
+    wiring: &Wiring,
+    port: &str,
+    wired: Option<&str>,
+) -> Result<(), NodeError> {
+    match wired {
+        Some(wired) if wired != M::TYPE_NAME => Err(NodeError::TypeMismatch {
+            operator: wiring.operator.clone(),
+            port: port.into(),
+            wired: wired.into(),
+            used: M::TYPE_NAME,
+        }),
+        _ => Ok(()),
     }
 }
 
 /// Whether the operator is still running, shareable across threads (see [`Node::running_flag`]).
-#[derive(Debug, Clone)]
-pub struct RunningFlag(Arc<AtomicBool>);
+#[derive(Clone)]
+pub struct RunningFlag(Arc<Shutdown>);
 
 impl RunningFlag {
     pub fn is_running(&self) -> bool {
-        !self.0.load(Ordering::Relaxed)
+        !self.0.is_requested()
     }
 
-    /// Requests shutdown of the whole operator.
+    /// Requests shutdown of the whole operator (and wakes its event loops).
     pub fn stop(&self) {
-        self.0.store(true, Ordering::Relaxed);
+        self.0.trigger();
     }
 }
 

@@ -1,9 +1,6 @@
 use std::{
     marker::PhantomData,
-    sync::{
-        atomic::{AtomicBool, Ordering},
-        Arc,
-    },
+    sync::Arc,
     time::{Duration, Instant},
 };
 
@@ -15,7 +12,7 @@ use zenoh::{
     Session, Wait,
 };
 
-use crate::sdk::{now_ns, NodeError};
+use crate::sdk::{now_ns, shutdown::Shutdown, NodeError};
 
 /// A typed output. [`Output::send`] numbers messages (`header.seq` from 0) and stamps them with
 /// the current time when the operator left `stamp_ns` at 0.
@@ -24,7 +21,7 @@ pub struct Output<M> {
     next_seq: u64,
     /// Encoded (non-blob) size of the previous message, to size the next encoding buffer.
     encoded_len: usize,
-    shutdown: Arc<AtomicBool>,
+    shutdown: Arc<Shutdown>,
     _type: PhantomData<fn(M)>,
 }
 
@@ -32,7 +29,7 @@ impl<M: Message> Output<M> {
     pub(crate) fn declare(
         session: &Session,
         key: &str,
-        shutdown: Arc<AtomicBool>,
+        shutdown: Arc<Shutdown>,
     ) -> Result<Self, NodeError> {
         let builder = session
             .declare_publisher(key.to_owned())
@@ -107,7 +104,7 @@ impl<M: Message> Output<M> {
             if self.publisher.matching_status().wait()?.matching() {
                 return Ok(true);
             }
-            if Instant::now() >= deadline || self.shutdown.load(Ordering::Relaxed) {
+            if Instant::now() >= deadline || self.shutdown.is_requested() {
                 return Ok(false);
             }
             std::thread::sleep(Duration::from_millis(5));
