@@ -32,7 +32,7 @@ fn operator_guide_shows_the_example_that_ci_builds() {
 #[test]
 fn every_subcommand_in_the_docs_has_help() {
     for sub in [
-        "up", "check", "graph", "ps", "topic", "op", "schema", "bench", "policy",
+        "up", "check", "graph", "ps", "topic", "op", "schema", "bench", "policy", "estop",
     ] {
         let output = Command::new(bin()).args([sub, "--help"]).output().unwrap();
         assert!(output.status.success(), "hitl-flow {sub} --help failed");

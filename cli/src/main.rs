@@ -35,6 +35,7 @@ enum Command {
     Op(cmd::op::Args),
     #[command(subcommand)]
     Policy(cmd::policy::Command),
+    Estop(cmd::estop::Args),
     Schema(cmd::schema::Args),
     Bench(cmd::bench::Args),
     #[command(hide = true)]
@@ -56,6 +57,7 @@ fn main() -> ExitCode {
         Command::Topic(command) => cmd::topic::run(command),
         Command::Op(args) => return cmd::op::run(args),
         Command::Policy(command) => cmd::policy::run(command),
+        Command::Estop(args) => cmd::estop::run(args),
         Command::Schema(args) => cmd::schema::run(args),
         Command::Bench(args) => cmd::bench::run(args),
         Command::BenchPeer(args) => cmd::bench::peer::run(args),

@@ -30,6 +30,13 @@ pub const POLICY_INFO: &str = "policy/info";
 /// Every policy verb, for the operator's one queryable.
 pub const POLICY_VERBS: &str = "policy/*";
 
+/// Control verb of every operator that can stop the vehicle — the arbiter and the vehicle
+/// operator answer it directly, so an e-stop works with the arbiter dead. Payload JSON
+/// `{"reset": bool}`; reply JSON `{"ok", "operator", "state", "message"}`. `false` lands the
+/// vehicle in place and holds it in EStop; `true` is the explicit reset that leaves EStop.
+/// `hitl-flow estop FLOW` asks `control(flow, "*", ESTOP)`: `*` matches any operator chunk.
+pub const ESTOP: &str = "estop";
+
 /// Splits a liveliness key back into `(flow, operator)`.
 pub fn parse_alive(key: &str) -> Option<(&str, &str)> {
     let mut parts = key.split('/');
@@ -64,6 +71,23 @@ pub fn parse_data(key: &str) -> Option<(&str, &str, &str)> {
     }
 }
 
+/// Splits a control key back into `(flow, operator, verb)`; the verb may have several chunks.
+pub fn parse_control(key: &str) -> Option<(&str, &str, &str)> {
+    let mut parts = key.splitn(5, '/');
+    match (
+        parts.next(),
+        parts.next(),
+        parts.next(),
+        parts.next(),
+        parts.next(),
+    ) {
+        (Some(ROOT), Some(flow), Some("@ctl"), Some(operator), Some(verb)) if !verb.is_empty() => {
+            Some((flow, operator, verb))
+        }
+        _ => None,
+    }
+}
+
 /// True if `name` can be a flow, operator or output name: it becomes one key chunk, so no
 /// `/`, no wildcard characters, no leading `@`.
 pub fn is_valid_name(name: &str) -> bool {
@@ -86,6 +110,15 @@ mod tests {
             Some(("f", "op", "out"))
         );
         assert_eq!(parse_data(&alive("f", "op")), None);
+        assert_eq!(
+            parse_control(&control("f", "arbiter", ESTOP)),
+            Some(("f", "arbiter", "estop"))
+        );
+        assert_eq!(
+            parse_control(&control("f", "policy", POLICY_LOAD)),
+            Some(("f", "policy", "policy/load"))
+        );
+        assert_eq!(parse_control(&alive("f", "op")), None);
         assert!(is_valid_name("camera_1"));
         assert!(!is_valid_name("a/b"));
         assert!(!is_valid_name("@ctl"));

@@ -1,5 +1,6 @@
 pub mod bench;
 pub mod check;
+pub mod estop;
 pub mod graph;
 pub mod op;
 pub mod policy;
