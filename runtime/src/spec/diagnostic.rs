@@ -18,6 +18,8 @@ pub enum Code {
     MissingInput,
     UnknownInput,
     UnknownType,
+    /// A vehicle command input is fed by something other than an arbiter (DESIGN §6).
+    CommandBypassesArbiter,
 }
 
 impl Code {
@@ -37,6 +39,7 @@ impl Code {
             Code::MissingInput => "DF011",
             Code::UnknownInput => "DF012",
             Code::UnknownType => "DF013",
+            Code::CommandBypassesArbiter => "DF014",
         }
     }
 }

@@ -1,7 +1,10 @@
 //! Whether the parts of a parsed [`Dataflow`] fit together: kinds exist, machines exist, every
-//! input names an existing output of a matching type, params fit their kind, programs exist.
+//! input names an existing output of a matching type, params fit their kind, programs exist, and
+//! only an arbiter commands a vehicle.
 
 use std::path::{Path, PathBuf};
+
+use hitl_schemas::Message;
 
 use super::{diagnostic::did_you_mean, model::*, Code, Diagnostic};
 use crate::{BuiltinKind, PortSpec};
@@ -228,12 +231,63 @@ fn check_source(
                 .map(|p| p.type_name.to_owned())
         })
         .or_else(|| input.r#type.clone());
+    // What the input receives: its declared (or the kind's) type, else what its source produces.
+    let received = expected.as_deref().or(produced.as_deref());
+    if received == Some(hitl_schemas::VehicleCommand::TYPE_NAME) {
+        check_command_source(dataflow, op, input, producer, &source, errors);
+    }
     if let (Some(produced), Some(expected)) = (produced, expected) {
         if produced != &expected {
             errors.push(Diagnostic::new(Code::TypeMismatch, input.loc, format!("input '{}' of operator '{}' expects {expected}, but '{source}' produces {produced}", input.name, op.id))
                 .hint(format!("wire '{}' from an output of type {expected}", input.name)));
         }
     }
+}
+
+/// The kind of the one operator allowed to command a vehicle.
+const ARBITER_KIND: &str = "arbiter";
+
+fn is_arbiter(op: &OperatorSpec) -> bool {
+    matches!(&op.exec, Exec::Builtin(kind) if kind == ARBITER_KIND)
+}
+
+/// DESIGN §6: every command that reaches a vehicle went through the arbiter — the deadman, the
+/// override, the failsafe and the e-stop live there — so no flow bypasses it by accident. An
+/// input that receives `VehicleCommand`s must be fed by an `op: arbiter` operator (the arbiter's
+/// own inputs excepted: it is the one that decides).
+fn check_command_source(
+    dataflow: &Dataflow,
+    op: &OperatorSpec,
+    input: &InputSpec,
+    producer: &OperatorSpec,
+    source: &str,
+    errors: &mut Vec<Diagnostic>,
+) {
+    if is_arbiter(producer) || is_arbiter(op) {
+        return;
+    }
+    let hint = match dataflow.operators.iter().find(|o| is_arbiter(o)) {
+        Some(arbiter) => format!(
+            "wire `{}: {}/command`: only the arbiter may command a vehicle",
+            input.name, arbiter.id
+        ),
+        None => format!(
+            "add an arbiter (`arbiter: {{ op: arbiter, ... }}`) and wire `{}: arbiter/command`; \
+             only the arbiter may command a vehicle",
+            input.name
+        ),
+    };
+    errors.push(
+        Diagnostic::new(
+            Code::CommandBypassesArbiter,
+            input.loc,
+            format!(
+                "input '{}' of operator '{}' takes vehicle commands from '{source}', which is not an arbiter",
+                input.name, op.id
+            ),
+        )
+        .hint(hint),
+    );
 }
 
 fn check_type_name(name: Option<&str>, at: super::Loc, errors: &mut Vec<Diagnostic>) {
@@ -310,4 +364,190 @@ pub(crate) fn resolve_program(base: &Path, program: &str) -> Option<PathBuf> {
             .map(|dir| dir.join(program))
             .find(|p| executable(p))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
+
+    use std::path::Path;
+
+    use hitl_schemas::{PolicyAction, VehicleCommand};
+
+    use crate::{
+        sdk::{Node, NodeError},
+        spec::{load_str, Code, Loc},
+        BuiltinKind, Operator, PortSpec,
+    };
+
+    #[derive(serde::Deserialize, schemars::JsonSchema)]
+    #[serde(deny_unknown_fields)]
+    struct NoParams {}
+
+    /// A built-in kind with the given ports; never run.
+    macro_rules! kind {
+        ($name:ident, $kind:literal, inputs: $inputs:expr, outputs: $outputs:expr) => {
+            struct $name;
+            impl Operator for $name {
+                const KIND: &'static str = $kind;
+                const SUMMARY: &'static str = "test kind";
+                type Params = NoParams;
+                fn inputs() -> Vec<PortSpec> {
+                    $inputs
+                }
+                fn outputs() -> Vec<PortSpec> {
+                    $outputs
+                }
+                fn run(_: Node, _: NoParams) -> Result<(), NodeError> {
+                    Ok(())
+                }
+            }
+        };
+    }
+
+    kind!(Vehicle, "vehicle", inputs: vec![PortSpec::of::<VehicleCommand>("command")], outputs: vec![]);
+    kind!(Pilot, "pilot", inputs: vec![], outputs: vec![
+        PortSpec::of::<VehicleCommand>("command"),
+        PortSpec::of::<PolicyAction>("action"),
+    ]);
+    kind!(Arbiter, "arbiter",
+        inputs: vec![PortSpec::of::<PolicyAction>("policy"), PortSpec::of::<VehicleCommand>("fallback").optional()],
+        outputs: vec![PortSpec::of::<VehicleCommand>("command")]);
+
+    fn kinds() -> Vec<BuiltinKind> {
+        vec![
+            crate::builtin::<Vehicle>(),
+            crate::builtin::<Pilot>(),
+            crate::builtin::<Arbiter>(),
+        ]
+    }
+
+    /// The (code, line) of every error in `yaml`.
+    fn errors(yaml: &str) -> Vec<(Code, usize)> {
+        match load_str(Path::new("test.yaml"), yaml, &kinds()) {
+            Ok(_) => vec![],
+            Err(diagnostics) => diagnostics
+                .errors
+                .iter()
+                .map(|d| (d.code, d.loc.line))
+                .collect(),
+        }
+    }
+
+    const BYPASS: Code = Code::CommandBypassesArbiter;
+
+    #[test]
+    fn only_an_arbiter_may_feed_a_vehicle_command_input() {
+        let direct = "\
+name: t
+operators:
+  pilot: { op: pilot }
+  vehicle: { op: vehicle, inputs: { command: pilot/command } }
+";
+        assert_eq!(errors(direct), [(BYPASS, 4)]);
+        let through_the_arbiter = "\
+name: t
+operators:
+  pilot: { op: pilot }
+  arbiter: { op: arbiter, inputs: { policy: pilot/action } }
+  vehicle: { op: vehicle, inputs: { command: arbiter/command } }
+";
+        assert_eq!(errors(through_the_arbiter), []);
+    }
+
+    #[test]
+    fn the_hint_names_the_flows_arbiter() {
+        let yaml = "\
+name: t
+operators:
+  pilot: { op: pilot }
+  safety: { op: arbiter, inputs: { policy: pilot/action } }
+  vehicle: { op: vehicle, inputs: { command: pilot/command } }
+";
+        let diagnostics = load_str(Path::new("t.yaml"), yaml, &kinds()).unwrap_err();
+        let error = &diagnostics.errors[0];
+        assert_eq!(
+            (error.code, error.loc),
+            (
+                BYPASS,
+                Loc {
+                    line: 5,
+                    column: 46
+                }
+            )
+        );
+        assert_eq!(
+            error.hint.as_deref(),
+            Some("wire `command: safety/command`: only the arbiter may command a vehicle")
+        );
+        assert!(
+            diagnostics.to_string().contains("error[DF014]"),
+            "{diagnostics}"
+        );
+    }
+
+    #[test]
+    fn run_operators_are_held_to_the_rule_when_their_input_receives_commands() {
+        // Declared type, from a `run:` producer.
+        let declared = "\
+name: t
+operators:
+  planner: { run: [sh, -c, 'true'], outputs: { cmd: VehicleCommand } }
+  driver:
+    run: [sh, -c, 'true']
+    inputs: { command: { from: planner/cmd, type: VehicleCommand } }
+";
+        assert_eq!(errors(declared), [(BYPASS, 6)]);
+        // No declared type: the source's type is what arrives.
+        let inferred = "\
+name: t
+operators:
+  pilot: { op: pilot }
+  driver: { run: [sh, -c, 'true'], inputs: { command: pilot/command } }
+";
+        assert_eq!(errors(inferred), [(BYPASS, 4)]);
+        // An untyped `run:` producer feeding a kind's command input.
+        let untyped_source = "\
+name: t
+operators:
+  planner: { run: [sh, -c, 'true'], outputs: [cmd] }
+  vehicle: { op: vehicle, inputs: { command: planner/cmd } }
+";
+        assert_eq!(errors(untyped_source), [(BYPASS, 4)]);
+        // Neither side typed: nothing is known, nothing is claimed.
+        let unknown = "\
+name: t
+operators:
+  planner: { run: [sh, -c, 'true'], outputs: [cmd] }
+  driver: { run: [sh, -c, 'true'], inputs: { command: planner/cmd } }
+";
+        assert_eq!(errors(unknown), []);
+        // A `run:` operator named arbiter is not an arbiter.
+        let impostor = "\
+name: t
+operators:
+  arbiter: { run: [sh, -c, 'true'], outputs: { command: VehicleCommand } }
+  vehicle: { op: vehicle, inputs: { command: arbiter/command } }
+";
+        assert_eq!(errors(impostor), [(BYPASS, 4)]);
+    }
+
+    #[test]
+    fn the_arbiter_itself_may_take_commands_and_a_type_mismatch_is_also_reported() {
+        let arbiter_input = "\
+name: t
+operators:
+  pilot: { op: pilot }
+  arbiter: { op: arbiter, inputs: { policy: pilot/action, fallback: pilot/command } }
+  vehicle: { op: vehicle, inputs: { command: arbiter/command } }
+";
+        assert_eq!(errors(arbiter_input), []);
+        let wrong_type = "\
+name: t
+operators:
+  pilot: { op: pilot }
+  vehicle: { op: vehicle, inputs: { command: pilot/action } }
+";
+        assert_eq!(errors(wrong_type), [(Code::TypeMismatch, 4), (BYPASS, 4)]);
+    }
 }
