@@ -1,25 +1,24 @@
 //! `expert`: a scripted human (the thesis's DummyJoystick proxy, §3.4.2). It flies to the tag
 //! from ground truth the way a person does — reacting late, pushing sticks all-or-nothing
 //! (`sgn(a)·0.5`, §5.2.6), misjudging a little — and reports `HumanInput` exactly as a gamepad
-//! would, so whatever listens treats it as a person. Until the arbiter exists it can also drive
-//! the vehicle directly through `command`.
+//! would, so whatever listens treats it as a person. In a rollout it holds the deadman and
+//! takes over when the policy drifts (`supervisor`), as the thesis's pilots did.
 
 mod pilot;
+mod supervisor;
 
-use std::collections::VecDeque;
+use std::{collections::VecDeque, path::Path, time::Duration};
 
-use hitl_runtime::{now_ns, Node, NodeError, Operator, PortSpec, Rate};
-use hitl_schemas::{
-    ControlSource, EpisodeEvent, EpisodeEventKind, FlightMode, Header, HumanInput, Pose,
-    VehicleCommand, Velocity,
-};
+use hitl_runtime::{now_ns, sdk::ParamsError, Node, NodeError, Operator, PortSpec};
+use hitl_schemas::{EpisodeEvent, EpisodeEventKind, EpisodeKind, Header, HumanInput, Pose};
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
-pub use pilot::{decide, Situation, Sticks, Style};
+pub use pilot::{bearing, decide, Situation, Sticks, Style};
+pub use supervisor::{Supervisor, Thresholds};
 
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -40,12 +39,15 @@ pub struct Params {
     pub forward_cone_deg: f64,
     /// Slide sideways when more than this far off the tag's axis.
     pub lateral_deadband_m: f64,
-    /// Full stick in m/s (forward, left, up) for `command`: the vehicle's limits.
-    pub max_velocity_m_s: [f64; 3],
-    /// Full yaw stick in degrees per second for `command`.
-    pub max_yaw_rate_deg_s: f64,
-    /// Holds the deadman (lets a policy fly when an arbiter is listening).
-    pub deadman: bool,
+    /// In rollouts: hold the deadman so the policy flies, and take over when it drifts.
+    /// `false`: hold the deadman and never take over (a pilot who only watches).
+    pub supervise: bool,
+    /// In rollouts: take over when the tag is further than this off the nose (degrees).
+    pub takeover_bearing_deg: f64,
+    /// Hand back once the tag is within this of the nose (degrees) …
+    pub handback_bearing_deg: f64,
+    /// … for this long (seconds).
+    pub handback_s: f64,
     /// Seeds the misjudgement noise.
     pub seed: u64,
 }
@@ -61,9 +63,10 @@ impl Default for Params {
             yaw_deadband_deg: 4.0,
             forward_cone_deg: 20.0,
             lateral_deadband_m: 0.25,
-            max_velocity_m_s: [1.5, 1.5, 1.0],
-            max_yaw_rate_deg_s: 90.0,
-            deadman: true,
+            supervise: true,
+            takeover_bearing_deg: 25.0,
+            handback_bearing_deg: 8.0,
+            handback_s: 0.5,
             seed: 0,
         }
     }
@@ -71,28 +74,76 @@ impl Default for Params {
 
 pub struct Expert;
 
+enum Event {
+    Episode(EpisodeEvent),
+    Pose(Pose),
+    Target(Pose),
+    Stick,
+}
+
 impl Operator for Expert {
     const KIND: &'static str = "expert";
     const SUMMARY: &'static str =
-        "scripted human pilot: flies to the tag from ground truth with delay, quantised sticks, noise";
+        "scripted human pilot: flies demonstrations and supervises rollouts from ground truth, with delay, quantised sticks, noise";
     type Params = Params;
 
     fn inputs() -> Vec<PortSpec> {
         vec![
-            PortSpec::of::<Pose>("pose"),
+            PortSpec::of::<Pose>("pose").every(),
             PortSpec::of::<Pose>("target"),
             PortSpec::of::<EpisodeEvent>("episode").every().optional(),
         ]
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![
-            PortSpec::of::<HumanInput>("human"),
-            PortSpec::of::<VehicleCommand>("command"),
-        ]
+        vec![PortSpec::of::<HumanInput>("human")]
+    }
+
+    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
+        let invalid = |path: &str, message: String| ParamsError::Invalid {
+            path: path.into(),
+            message,
+        };
+        stick_period(params)?;
+        seconds("reaction_s", params.reaction_s)?;
+        seconds("handback_s", params.handback_s)?;
+        if !(params.gain > 0.0 && params.gain <= 1.0) {
+            return Err(invalid(
+                "gain",
+                format!("must be in (0, 1], got {}", params.gain),
+            ));
+        }
+        for (field, value) in [
+            ("bearing_noise_deg", params.bearing_noise_deg),
+            ("lateral_noise_m", params.lateral_noise_m),
+            ("yaw_deadband_deg", params.yaw_deadband_deg),
+            ("forward_cone_deg", params.forward_cone_deg),
+            ("lateral_deadband_m", params.lateral_deadband_m),
+            ("takeover_bearing_deg", params.takeover_bearing_deg),
+            ("handback_bearing_deg", params.handback_bearing_deg),
+        ] {
+            if !(value.is_finite() && (0.0..=1e6).contains(&value)) {
+                return Err(invalid(
+                    field,
+                    format!("must be a finite number ≥ 0, got {value}"),
+                ));
+            }
+        }
+        if params.handback_bearing_deg >= params.takeover_bearing_deg {
+            return Err(invalid(
+                "handback_bearing_deg",
+                format!(
+                    "must be smaller than takeover_bearing_deg ({}), or the pilot would hand back \
+                     as soon as it took over",
+                    params.takeover_bearing_deg
+                ),
+            ));
+        }
+        Ok(())
     }
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
+        Self::check(&params, Path::new("."))?;
         let style = Style {
             gain: params.gain,
             yaw_deadband: params.yaw_deadband_deg.to_radians(),
@@ -106,82 +157,115 @@ impl Operator for Expert {
         let bearing_noise = noise(params.bearing_noise_deg.to_radians())?;
         let lateral_noise = noise(params.lateral_noise_m)?;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(params.seed);
-        let mut rate = Rate::new(params.rate_hz)
-            .ok_or_else(|| NodeError::Failed("params.rate_hz: must be positive".into()))?;
-        let reaction_ns = (params.reaction_s.max(0.0) * 1e9) as u64;
+        let reaction_ns = seconds("reaction_s", params.reaction_s)?;
+        let mut supervisor = Supervisor::new(Thresholds {
+            takeover_bearing: params.takeover_bearing_deg.to_radians(),
+            handback_bearing: params.handback_bearing_deg.to_radians(),
+            handback_after_ns: seconds("handback_s", params.handback_s)?,
+        });
 
-        let mut poses = node.input::<Pose>("pose")?;
-        let mut targets = node.input::<Pose>("target")?;
-        let mut episodes = node
-            .has_input("episode")
-            .then(|| node.input::<EpisodeEvent>("episode"))
-            .transpose()?;
+        let mut events = node.events::<Event>();
+        if node.has_input("episode") {
+            events.input("episode", Event::Episode)?;
+        }
+        events.input("pose", Event::Pose)?;
+        events.input("target", Event::Target)?;
+        events.timer(stick_period(&params)?, || Event::Stick)?;
         let mut human_out = node.output::<HumanInput>("human")?;
-        let mut command_out = node.output::<VehicleCommand>("command")?;
 
         let mut seen: VecDeque<Pose> = VecDeque::new();
         let mut target: Option<Pose> = None;
-        // Fly from the start; hands off only between an episode's end and the next start.
-        let mut flying = true;
-        while node.is_running() {
-            rate.sleep();
-            if let Some(events) = episodes.as_mut() {
-                while let Some(event) = events.try_recv()? {
-                    // Hands off the sticks between episodes, as a person would while it resets.
-                    match event.kind {
-                        EpisodeEventKind::Started => flying = true,
-                        EpisodeEventKind::Ended | EpisodeEventKind::Discarded => flying = false,
+        // Without episode events the pilot simply flies; with them, it flies each episode the
+        // way its kind asks and keeps its hands off between episodes.
+        let mut episode: Option<EpisodeKind> =
+            (!node.has_input("episode")).then_some(EpisodeKind::Demonstration);
+        while let Some(event) = events.next() {
+            match event.value {
+                Event::Episode(e) => {
+                    match e.kind {
+                        EpisodeEventKind::Started => episode = Some(e.episode_kind),
+                        EpisodeEventKind::Ended | EpisodeEventKind::Discarded => episode = None,
                         _ => continue,
                     }
+                    supervisor.reset();
                     seen.clear();
                 }
+                Event::Pose(pose) => {
+                    seen.push_back(pose);
+                    // At most a few seconds of history, whatever the pose rate.
+                    if seen.len() > 1000 {
+                        seen.pop_front();
+                    }
+                }
+                Event::Target(t) => target = Some(t),
+                Event::Stick => {
+                    // What the pilot perceives: the newest pose at least `reaction_s` old.
+                    let now = now_ns();
+                    let old_enough =
+                        |p: &Pose| p.header.stamp_ns.saturating_add(reaction_ns) <= now;
+                    while seen.len() > 1 && seen.get(1).is_some_and(old_enough) {
+                        seen.pop_front();
+                    }
+                    let perceived = seen
+                        .front()
+                        .filter(|p| old_enough(p))
+                        .zip(target.as_ref())
+                        .map(|(pose, target)| situation(pose, target));
+                    let mut fly = |s: &Situation| {
+                        let noise = (
+                            bearing_noise.sample(&mut rng),
+                            lateral_noise.sample(&mut rng),
+                        );
+                        decide(&style, s, noise)
+                    };
+                    let (sticks, deadman) = match (episode, perceived) {
+                        (Some(EpisodeKind::Demonstration), Some(s)) => (fly(&s), false),
+                        (Some(EpisodeKind::Rollout), Some(s)) => {
+                            if params.supervise && supervisor.update(&s, now) {
+                                (fly(&s), false)
+                            } else {
+                                ([0.0; 3], true)
+                            }
+                        }
+                        (Some(EpisodeKind::Rollout), None) => ([0.0; 3], true),
+                        _ => ([0.0; 3], false),
+                    };
+                    human_out.send(HumanInput {
+                        header: Header::default(),
+                        axes: vec![sticks[0], sticks[1], 0.0, sticks[2]],
+                        buttons: vec![],
+                        deadman,
+                        estop: false,
+                    })?;
+                }
             }
-            while let Some(pose) = poses.try_recv()? {
-                seen.push_back(pose);
-            }
-            if let Some(t) = targets.try_recv()? {
-                target = Some(t);
-            }
-            // What the pilot perceives: the newest pose at least `reaction_s` old.
-            let now = now_ns();
-            while seen.len() > 1 && seen[1].header.stamp_ns + reaction_ns <= now {
-                seen.pop_front();
-            }
-            let perceived = seen
-                .front()
-                .filter(|p| p.header.stamp_ns + reaction_ns <= now);
-            let sticks = match (flying, perceived, &target) {
-                (true, Some(pose), Some(target)) => decide(
-                    &style,
-                    &situation(pose, target),
-                    (
-                        bearing_noise.sample(&mut rng),
-                        lateral_noise.sample(&mut rng),
-                    ),
-                ),
-                _ => [0.0; 3],
-            };
-            human_out.send(HumanInput {
-                header: Header::default(),
-                axes: vec![sticks[0], sticks[1], 0.0, sticks[2]],
-                buttons: vec![],
-                deadman: params.deadman,
-                estop: false,
-            })?;
-            command_out.send(VehicleCommand {
-                header: Header::default(),
-                mode: FlightMode::Velocity,
-                velocity: Velocity {
-                    vx_m_s: f64::from(sticks[0]) * params.max_velocity_m_s[0],
-                    vy_m_s: f64::from(sticks[1]) * params.max_velocity_m_s[1],
-                    vz_m_s: 0.0,
-                    yaw_rate_rad_s: f64::from(sticks[2]) * params.max_yaw_rate_deg_s.to_radians(),
-                },
-                source: ControlSource::Human,
-            })?;
         }
         Ok(())
     }
+}
+
+fn stick_period(params: &Params) -> Result<Duration, ParamsError> {
+    Duration::try_from_secs_f64(1.0 / params.rate_hz)
+        .ok()
+        .filter(|p| !p.is_zero() && params.rate_hz <= 1000.0)
+        .ok_or_else(|| ParamsError::Invalid {
+            path: "rate_hz".into(),
+            message: format!(
+                "must be a rate in (0, 1000] per second, got {}",
+                params.rate_hz
+            ),
+        })
+}
+
+fn seconds(field: &str, value: f64) -> Result<u64, ParamsError> {
+    Duration::try_from_secs_f64(value)
+        .ok()
+        .filter(|d| d.as_secs() < 3600)
+        .map(|d| d.as_nanos() as u64)
+        .ok_or_else(|| ParamsError::Invalid {
+            path: field.into(),
+            message: format!("must be a number of seconds in [0, 3600), got {value}"),
+        })
 }
 
 fn situation(pose: &Pose, target: &Pose) -> Situation {

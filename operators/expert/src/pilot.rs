@@ -36,7 +36,7 @@ pub type Sticks = [f32; 3];
 /// (radians) and lateral offset (metres) before deciding, so choices near a threshold waver.
 pub fn decide(style: &Style, situation: &Situation, noise: (f64, f64)) -> Sticks {
     let to_tag = situation.tag_position.xy() - situation.position.xy();
-    let bearing = wrap(to_tag.y.atan2(to_tag.x) - situation.yaw) + noise.0;
+    let bearing = bearing(situation) + noise.0;
     // Offset from the line through the tag along its normal, in the vehicle's body frame.
     let along = to_tag.dot(&situation.tag_normal);
     let foot = situation.tag_position.xy() - situation.tag_normal * along;
@@ -56,6 +56,12 @@ pub fn decide(style: &Style, situation: &Situation, noise: (f64, f64)) -> Sticks
         push(lateral_body.abs() > style.lateral_deadband, lateral_body),
         push(bearing.abs() > style.yaw_deadband, bearing),
     ]
+}
+
+/// The tag's bearing off the vehicle's nose, radians in -π..π (counter-clockwise positive).
+pub fn bearing(situation: &Situation) -> f64 {
+    let to_tag = situation.tag_position.xy() - situation.position.xy();
+    wrap(to_tag.y.atan2(to_tag.x) - situation.yaw)
 }
 
 fn wrap(angle: f64) -> f64 {

@@ -1,9 +1,10 @@
-//! The episode judge (the thesis's Environment, §3 and §5.2.3), pure: fed vehicle states,
-//! features and the time, it says when to start an episode and how each one ended.
+//! The episode judge (the thesis's Environment, §3 and §5.2.3), pure: fed the arbiter's
+//! episode starts and ends, vehicle states, features and the time, it says how each episode
+//! ended.
 //!
-//! An episode starts when the task asks the vehicle to reset and the vehicle reports that it has
-//! (its state carries the new episode id). Only data stamped after that counts, so frames from
-//! before the reset never judge the new episode.
+//! The arbiter starts episodes; the vehicle confirms a reset by reporting the new episode id
+//! in its state. Only data stamped after that counts, so frames from before the reset never
+//! judge the new episode.
 
 use hitl_schemas::{Features, TaskOutcome, VehicleState};
 
@@ -15,59 +16,49 @@ pub struct Rules {
     pub timeout_ns: u64,
     /// Failure when the tag has not been seen for this long.
     pub lost_ns: u64,
-    /// Pause between one episode's end and the next one's start.
-    pub reset_delay_ns: u64,
-    /// Ask the vehicle again if it has not reset after this long.
-    pub restart_after_ns: u64,
 }
 
-/// What the judge wants done.
+/// How an episode ended.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Action {
-    /// Ask the vehicle to reset for episode `id`.
-    Start { id: u64 },
-    /// Episode `id` is over.
-    End {
-        id: u64,
-        outcome: TaskOutcome,
-        elapsed_s: f64,
-        detail: String,
-    },
+pub struct Verdict {
+    pub id: u64,
+    pub outcome: TaskOutcome,
+    pub elapsed_s: f64,
+    pub detail: String,
 }
 
 #[derive(Debug, Clone, PartialEq)]
 enum Phase {
-    /// Asked the vehicle to reset at `asked_ns`; waiting for it to confirm.
-    Starting { id: u64, asked_ns: u64 },
+    /// No episode: between episodes, or the running one was judged.
+    Idle,
+    /// The arbiter started episode `id`; waiting for the vehicle to confirm its reset.
+    Starting { id: u64 },
     Running {
         id: u64,
         started_ns: u64,
         seen_ns: u64,
         best_area: f32,
     },
-    /// Between episodes: the next one starts at `at_ns`.
-    Resetting { next: u64, at_ns: u64 },
 }
 
 #[derive(Debug, Clone)]
 pub struct Judge {
     rules: Rules,
     phase: Phase,
+    /// The episode judged last: a late repeat of its start must not judge it again.
+    judged: Option<u64>,
 }
 
 impl Judge {
-    /// A judge whose first episode is `first` and starts at `now_ns`.
-    pub fn new(rules: Rules, first: u64, now_ns: u64) -> Judge {
+    pub fn new(rules: Rules) -> Judge {
         Judge {
             rules,
-            phase: Phase::Resetting {
-                next: first,
-                at_ns: now_ns,
-            },
+            phase: Phase::Idle,
+            judged: None,
         }
     }
 
-    /// The episode running now, with its start stamp.
+    /// The episode being judged now, with its start stamp.
     pub fn running(&self) -> Option<(u64, u64)> {
         match self.phase {
             Phase::Running { id, started_ns, .. } => Some((id, started_ns)),
@@ -75,9 +66,27 @@ impl Judge {
         }
     }
 
-    pub fn on_state(&mut self, state: &VehicleState) -> Option<Action> {
+    /// The arbiter started episode `id` (a repeated start of the same episode changes nothing).
+    pub fn on_started(&mut self, id: u64) {
         match self.phase {
-            Phase::Starting { id, .. } if state.episode_id == id && !state.collided => {
+            Phase::Starting { id: current } | Phase::Running { id: current, .. }
+                if current == id => {}
+            Phase::Idle if self.judged == Some(id) => {}
+            _ => self.phase = Phase::Starting { id },
+        }
+    }
+
+    /// The arbiter ended episode `id` itself (the human's end button, a failsafe, an e-stop).
+    pub fn on_ended(&mut self, id: u64) {
+        if matches!(self.phase, Phase::Starting { id: current } | Phase::Running { id: current, .. } if current == id)
+        {
+            self.phase = Phase::Idle;
+        }
+    }
+
+    pub fn on_state(&mut self, state: &VehicleState) -> Option<Verdict> {
+        match self.phase {
+            Phase::Starting { id } if state.episode_id == id && !state.collided => {
                 let t = state.header.stamp_ns;
                 self.phase = Phase::Running {
                     id,
@@ -94,14 +103,13 @@ impl Judge {
                     TaskOutcome::Collision,
                     elapsed,
                     "the vehicle collided".into(),
-                    state.header.stamp_ns,
                 ))
             }
             _ => None,
         }
     }
 
-    pub fn on_features(&mut self, features: &Features) -> Option<Action> {
+    pub fn on_features(&mut self, features: &Features) -> Option<Verdict> {
         let Phase::Running {
             id,
             started_ns,
@@ -122,37 +130,21 @@ impl Judge {
             *best_area = best_area.max(area);
             if area >= self.rules.success_area {
                 let detail = format!("the tag covers {:.1} % of the image", area * 100.0);
-                return Some(self.end(id, TaskOutcome::Success, elapsed, detail, t));
+                return Some(self.end(id, TaskOutcome::Success, elapsed, detail));
             }
         } else if t.saturating_sub(*seen_ns) > self.rules.lost_ns {
             let detail = format!(
                 "the tag was out of sight for {:.1} s",
-                ns_to_s(t - *seen_ns)
+                ns_to_s(t.saturating_sub(*seen_ns))
             );
-            return Some(self.end(id, TaskOutcome::TargetLost, elapsed, detail, t));
+            return Some(self.end(id, TaskOutcome::TargetLost, elapsed, detail));
         }
         None
     }
 
-    /// Advances time: starts episodes, times out running ones.
-    pub fn on_time(&mut self, now_ns: u64) -> Option<Action> {
+    /// Advances time: times out the running episode.
+    pub fn on_time(&mut self, now_ns: u64) -> Option<Verdict> {
         match self.phase {
-            Phase::Resetting { next, at_ns } if now_ns >= at_ns => {
-                self.phase = Phase::Starting {
-                    id: next,
-                    asked_ns: now_ns,
-                };
-                Some(Action::Start { id: next })
-            }
-            Phase::Starting { id, asked_ns }
-                if now_ns.saturating_sub(asked_ns) > self.rules.restart_after_ns =>
-            {
-                self.phase = Phase::Starting {
-                    id,
-                    asked_ns: now_ns,
-                };
-                Some(Action::Start { id })
-            }
             Phase::Running {
                 id,
                 started_ns,
@@ -167,28 +159,18 @@ impl Judge {
                 Some(self.end(
                     id,
                     TaskOutcome::Timeout,
-                    now_ns - started_ns,
+                    now_ns.saturating_sub(started_ns),
                     detail,
-                    now_ns,
                 ))
             }
             _ => None,
         }
     }
 
-    fn end(
-        &mut self,
-        id: u64,
-        outcome: TaskOutcome,
-        elapsed_ns: u64,
-        detail: String,
-        now_ns: u64,
-    ) -> Action {
-        self.phase = Phase::Resetting {
-            next: id + 1,
-            at_ns: now_ns + self.rules.reset_delay_ns,
-        };
-        Action::End {
+    fn end(&mut self, id: u64, outcome: TaskOutcome, elapsed_ns: u64, detail: String) -> Verdict {
+        self.phase = Phase::Idle;
+        self.judged = Some(id);
+        Verdict {
             id,
             outcome,
             elapsed_s: ns_to_s(elapsed_ns),
@@ -226,8 +208,6 @@ mod tests {
             success_area: 0.08,
             timeout_ns: 30 * S,
             lost_ns: 2 * S,
-            reset_delay_ns: S / 2,
-            restart_after_ns: 2 * S,
         }
     }
 
@@ -261,18 +241,15 @@ mod tests {
     }
 
     fn started(t: u64) -> Judge {
-        let mut judge = Judge::new(rules(), 1, t);
-        assert_eq!(judge.on_time(t), Some(Action::Start { id: 1 }));
+        let mut judge = Judge::new(rules());
+        judge.on_started(1);
         assert_eq!(judge.on_state(&state(1, false, t + 10)), None);
         assert_eq!(judge.running(), Some((1, t + 10)));
         judge
     }
 
-    fn outcome(action: Option<Action>) -> Option<TaskOutcome> {
-        match action {
-            Some(Action::End { outcome, .. }) => Some(outcome),
-            _ => None,
-        }
+    fn outcome(verdict: Option<Verdict>) -> Option<TaskOutcome> {
+        verdict.map(|v| v.outcome)
     }
 
     #[test]
@@ -283,9 +260,11 @@ mod tests {
             outcome(judge.on_features(&features(Some(0.09), 300))),
             Some(TaskOutcome::Success)
         );
-        // Next episode after the reset delay.
-        assert_eq!(judge.on_time(300 + S / 4), None);
-        assert_eq!(judge.on_time(300 + S), Some(Action::Start { id: 2 }));
+        assert_eq!(
+            judge.running(),
+            None,
+            "judged once, then idle until the next start"
+        );
     }
 
     #[test]
@@ -297,12 +276,21 @@ mod tests {
 
     #[test]
     fn the_old_episode_state_does_not_start_the_new_one() {
-        let mut judge = Judge::new(rules(), 4, 0);
-        judge.on_time(0);
+        let mut judge = Judge::new(rules());
+        judge.on_started(4);
         assert_eq!(judge.on_state(&state(3, false, 5)), None);
         assert_eq!(judge.running(), None);
-        // Asked again when the vehicle does not answer.
-        assert_eq!(judge.on_time(3 * S), Some(Action::Start { id: 4 }));
+        judge.on_started(4); // the arbiter repeats the start: nothing changes
+        assert_eq!(judge.on_state(&state(4, false, 6)), None);
+        assert_eq!(judge.running(), Some((4, 6)));
+    }
+
+    #[test]
+    fn an_episode_the_arbiter_ended_is_not_judged() {
+        let mut judge = started(0);
+        judge.on_ended(1);
+        assert_eq!(judge.on_time(60 * S), None);
+        assert_eq!(judge.on_features(&features(Some(0.5), S)), None);
     }
 
     #[test]
@@ -326,28 +314,26 @@ mod tests {
     }
 
     proptest! {
-        /// Whatever arrives, each episode ends at most once and episodes start in order.
+        #![proptest_config(ProptestConfig::with_cases(10_000))]
+        /// Whatever arrives, in whatever order, with whatever stamps: no panic, each episode is
+        /// judged at most once, and only the episode the arbiter started last is judged.
         #[test]
-        fn episodes_end_once_and_start_in_order(events in prop::collection::vec((0u8..3, 0u64..4, any::<bool>(), prop::option::of(0f32..0.2)), 1..300)) {
-            let mut judge = Judge::new(rules(), 1, 0);
-            let (mut t, mut expected_start, mut ended) = (0u64, 1u64, Vec::new());
-            for (kind, episode, collided, area) in events {
-                t += S / 10;
-                let action = match kind {
+        fn each_episode_is_judged_once_and_only_the_started_one(events in prop::collection::vec((0u8..5, 0u64..4, any::<bool>(), prop::option::of(0f32..0.2), any::<u64>()), 1..300)) {
+            let mut judge = Judge::new(rules());
+            let (mut started, mut judged) = (None, Vec::new());
+            for (kind, episode, collided, area, t) in events {
+                let verdict = match kind {
                     0 => judge.on_time(t),
                     1 => judge.on_state(&state(episode, collided, t)),
-                    _ => judge.on_features(&features(area, t)),
+                    2 => judge.on_features(&features(area, t)),
+                    3 => { judge.on_started(episode); if started != Some(episode) { judged.retain(|&e| e != episode); } started = Some(episode); None }
+                    _ => { judge.on_ended(episode); None }
                 };
-                match action {
-                    // A restart repeats the id that has not ended yet.
-                    Some(Action::Start { id }) => prop_assert_eq!(id, expected_start),
-                    Some(Action::End { id, .. }) => {
-                        prop_assert!(!ended.contains(&id), "episode {id} ended twice");
-                        prop_assert_eq!(id, expected_start);
-                        ended.push(id);
-                        expected_start = id + 1;
-                    }
-                    None => {}
+                if let Some(v) = verdict {
+                    prop_assert_eq!(Some(v.id), started, "judged an episode that was not started last");
+                    prop_assert!(!judged.contains(&v.id), "episode {} judged twice", v.id);
+                    prop_assert!(v.elapsed_s.is_finite() && v.elapsed_s >= 0.0);
+                    judged.push(v.id);
                 }
             }
         }
