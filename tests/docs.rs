@@ -1,5 +1,6 @@
-//! The docs show code that CI builds and runs: the operator example in docs/operators.md is the
-//! file runtime/examples/doubler.rs, and the `hitl-flow` commands in the docs exist.
+//! The docs show code that CI builds and runs: the operator examples in docs/operators.md are the
+//! files runtime/examples/doubler.rs and examples/python/events.py, and the `hitl-flow` commands
+//! in the docs exist.
 
 #![allow(
     clippy::unwrap_used,
@@ -26,6 +27,18 @@ fn operator_guide_shows_the_example_that_ci_builds() {
     assert!(
         code_lines <= 22,
         "the example operator should stay about 20 lines, is {code_lines}"
+    );
+}
+
+#[test]
+fn operator_guide_shows_the_python_event_loop_example() {
+    let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
+    let example = std::fs::read_to_string(repo().join("examples/python/events.py")).unwrap();
+    // The code after the module docstring, verbatim.
+    let code = example.split_once("\"\"\"\n\n").unwrap().1.trim();
+    assert!(
+        guide.contains(code),
+        "docs/operators.md must contain the code of examples/python/events.py verbatim"
     );
 }
 
