@@ -20,6 +20,10 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_runtime::builtin::<hitl_op_expert::Expert>(),
         #[cfg(feature = "policy")]
         hitl_runtime::builtin::<hitl_op_policy::Policy>(),
+        #[cfg(feature = "arbiter")]
+        hitl_runtime::builtin::<hitl_op_arbiter::ArbiterOperator>(),
+        #[cfg(feature = "teleop")]
+        hitl_runtime::builtin::<hitl_op_teleop::Teleop>(),
     ]
     .into()
 }
