@@ -2,7 +2,11 @@
 //! action — which model answered (sha256 prefix), which input it answers (`input_seq`) and how
 //! long inference took. Models are checked against a declared contract whenever they load, and
 //! can be swapped while the flow runs (`hitl-flow policy load`, or a watched directory) without
-//! missing an input. Until the arbiter exists, `command` can drive the vehicle directly.
+//! missing an input. The arbiter turns actions into vehicle commands; the policy never commands
+//! the vehicle itself.
+//!
+//! One event loop serves the feature vectors, the `policy/load` and `policy/info` verbs and the
+//! verdicts of the loader thread, which loads, checks and warms models off the inference path.
 
 pub mod contract;
 pub mod model;
@@ -11,21 +15,21 @@ mod postprocess;
 pub mod swap;
 
 use std::{
-    path::PathBuf,
-    sync::{mpsc, Arc, Mutex},
-    time::Duration,
+    path::{Path, PathBuf},
+    sync::mpsc::{self, TrySendError},
 };
 
-use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, PortSpec};
-use hitl_schemas::{
-    ControlSource, Features, FlightMode, Header, PolicyAction, PolicyInfo, VehicleCommand,
+use hitl_runtime::{
+    keys, sdk::ParamsError, Events, Node, NodeError, Operator, Output, PortSpec, Request,
 };
+use hitl_schemas::{Features, Header, PolicyAction, PolicyInfo};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
 pub use contract::{Contract, TensorSpec};
 pub use model::Model;
-pub use postprocess::{to_command, unit_speed};
+pub use postprocess::unit_speed;
+use swap::Verdict;
 pub use swap::{Info, LoadReply};
 
 #[derive(Debug, Deserialize, JsonSchema)]
@@ -45,22 +49,10 @@ pub struct Params {
     /// speed (a fraction of full stick). Absent: use the model's output as it is.
     #[serde(default = "default_unit_speed")]
     pub unit_speed: Option<f32>,
-    /// Full action in m/s (forward, left) for `command`: the vehicle's limits.
-    #[serde(default = "default_max_velocity")]
-    pub max_velocity_m_s: [f64; 2],
-    /// Full yaw action in degrees per second for `command`.
-    #[serde(default = "default_max_yaw_rate")]
-    pub max_yaw_rate_deg_s: f64,
 }
 
 fn default_unit_speed() -> Option<f32> {
     Some(0.5)
-}
-fn default_max_velocity() -> [f64; 2] {
-    [1.5, 1.5]
-}
-fn default_max_yaw_rate() -> f64 {
-    90.0
 }
 
 pub struct Policy;
@@ -79,7 +71,6 @@ impl Operator for Policy {
         vec![
             PortSpec::of::<PolicyAction>("action"),
             PortSpec::of::<PolicyInfo>("info"),
-            PortSpec::of::<VehicleCommand>("command"),
         ]
     }
 
@@ -111,147 +102,226 @@ impl Operator for Policy {
         }
         // Fail early and clearly when ONNX Runtime is missing.
         onnxruntime::environment().map_err(|e| failed(e.to_string()))?;
-        let model_path = params.model.as_ref().map(|p| {
-            std::fs::canonicalize(p)
-                .or_else(|_| std::path::absolute(p))
-                .unwrap_or_else(|_| p.clone())
-        });
-        let mut current = match &model_path {
-            Some(path) => {
-                let bytes = std::fs::read(path).map_err(|e| {
-                    failed(format!("params.model: cannot read {}: {e}", path.display()))
-                })?;
-                let model = Model::load(&bytes, &params.contract, &path.display().to_string())
-                    .map_err(|reason| {
-                        failed(format!("params.model: {}: {reason}", path.display()))
-                    })?;
-                tracing::info!(
-                    "model {} from {} ({})",
-                    model.id,
-                    path.display(),
-                    params.contract.describe()
-                );
-                Some(model)
-            }
+        let current = match &params.model {
+            Some(path) => Some(start_model(path, &params.contract)?),
             None => None,
         };
-        let mut features = node.input::<Features>("features")?;
-        let mut action_out = node.output::<PolicyAction>("action")?;
-        let mut info_out = node.output::<PolicyInfo>("info")?;
-        let mut command_out = node.output::<VehicleCommand>("command")?;
 
-        let info = Arc::new(Mutex::new(Info {
-            contract: params.contract.describe(),
-            ..Info::default()
-        }));
-        let (swaps_tx, swaps) = mpsc::channel();
+        let mut events = node.events::<Event>();
+        // The inference path first: a waiting feature vector is never delayed by a verb.
+        events.input("features", Event::Features)?;
+        let verdicts = events.channel();
+        events.control(keys::POLICY_LOAD, Event::Load)?;
+        events.control(keys::POLICY_INFO, Event::Info)?;
+
+        let (offers, offered) = mpsc::sync_channel(LOAD_QUEUE);
         let loader = swap::Loader {
-            session: node.session().clone(),
-            flow: node.flow().into(),
-            operator: node.name().into(),
             contract: params.contract.clone(),
             watch: params.watch.clone(),
-            info: Arc::clone(&info),
-            swaps: swaps_tx,
+            offers: offered,
             running: node.running_flag(),
         };
-        let loader = std::thread::spawn(move || loader.run());
-        if let Some(model) = &current {
-            publish_info(&mut info_out, &info, model, &params.contract, false)?;
-        }
+        let loader = std::thread::Builder::new()
+            .name("policy-loader".into())
+            .spawn(move || loader.run(|verdict| verdicts.send(Event::Verdict(verdict))))
+            .map_err(|e| failed(format!("cannot start the model loader thread: {e}")))?;
 
-        let input_len = params.contract.input_len();
-        while node.is_running() {
-            // Swap between two inferences, never during one.
-            while let Ok(swap::Swap { model, done }) = swaps.try_recv() {
-                publish_info(&mut info_out, &info, &model, &params.contract, true)?;
-                current = Some(model);
-                let _ = done.send(());
-            }
-            let Some(f) = features.recv_timeout(Duration::from_millis(20))? else {
-                continue;
-            };
-            let received_ns = hitl_runtime::now_ns();
-            let Some(model) = current.as_mut() else {
-                continue; // watching, nothing valid yet
-            };
-            let (action, inference_us) = match (f.valid, f.values.get(..input_len)) {
-                (true, Some(input)) => match model.infer_timed(input) {
-                    (Ok(raw), us) => (postprocess::unit_speed(&raw, params.unit_speed), us),
-                    (Err(e), _) => {
-                        tracing::warn!("features {}: {e}; holding still", f.header.seq);
-                        (vec![0.0; params.contract.output_len()], 0)
-                    }
-                },
-                (true, None) => {
-                    tracing::warn!(
-                        "features {} has {} values; the model needs {input_len}; holding still",
-                        f.header.seq,
-                        f.values.len()
-                    );
-                    (vec![0.0; params.contract.output_len()], 0)
-                }
-                // No tag in view: the policy cannot see its target, so it holds still.
-                (false, _) => (vec![0.0; params.contract.output_len()], 0),
-            };
-            if let Ok(mut i) = info.lock() {
-                i.inferences += 1;
-            }
-            command_out.send(VehicleCommand {
-                header: Header::default(),
-                mode: FlightMode::Velocity,
-                velocity: postprocess::to_command(
-                    &action,
-                    params.max_velocity_m_s,
-                    params.max_yaw_rate_deg_s,
-                ),
-                source: ControlSource::Policy,
-            })?;
-            action_out.send(PolicyAction {
-                header: Header::default(),
-                action,
-                model_id: model.id.clone(),
-                input_seq: f.header.seq,
-                inference_us,
-                uncertainty: None,
-                trace: hitl_schemas::Trace {
-                    features_received_ns: received_ns,
-                    action_ns: hitl_runtime::now_ns(),
-                    ..f.trace
-                },
-            })?;
+        let mut serving = Serving {
+            info: Info {
+                contract: params.contract.describe(),
+                ..Info::default()
+            },
+            current: None,
+            action_out: node.output::<PolicyAction>("action")?,
+            info_out: node.output::<PolicyInfo>("info")?,
+            offers,
+            params,
+        };
+        if let Some(model) = current {
+            serving.take_over(model, false)?;
         }
-        drop(swaps);
-        match loader.join() {
-            Ok(Ok(())) => Ok(()),
-            Ok(Err(e)) => Err(failed(e)),
-            Err(_) => Err(failed("the model loader thread panicked".into())),
-        }
+        let served = serving.serve(&mut events);
+        // Dropping the offers ends the loader (after the load it may be in).
+        drop(serving);
+        let joined = loader
+            .join()
+            .map_err(|_| failed("the model loader thread panicked".into()));
+        served.and(joined)
     }
 }
 
-fn publish_info(
-    out: &mut hitl_runtime::Output<PolicyInfo>,
-    info: &Mutex<Info>,
-    model: &Model,
-    contract: &Contract,
-    swapped: bool,
-) -> Result<(), NodeError> {
-    if let Ok(mut i) = info.lock() {
-        i.model_id = model.id.clone();
-        i.model_name = model.name.clone();
-        i.source = model.source.clone();
-        i.loaded_at_ns = model.loaded_at_ns;
-        i.swaps += u64::from(swapped);
+/// How many `policy/load` requests may wait for the loader; beyond that a request is refused
+/// ("busy") rather than blocking the inference loop.
+const LOAD_QUEUE: usize = 2;
+
+/// Everything the operator's one loop waits for.
+enum Event {
+    Features(Features),
+    /// A model the loader is done with, ready or refused.
+    Verdict(Verdict),
+    Load(Request),
+    Info(Request),
+}
+
+/// Reads, loads and checks the start model (before the loop: a bad one fails the operator).
+fn start_model(path: &Path, contract: &Contract) -> Result<Model, NodeError> {
+    let failed = NodeError::Failed;
+    // Absolute, so an error names the file wherever the flow was started from.
+    let path = std::fs::canonicalize(path)
+        .or_else(|_| std::path::absolute(path))
+        .unwrap_or_else(|_| path.to_path_buf());
+    let bytes = std::fs::read(&path)
+        .map_err(|e| failed(format!("params.model: cannot read {}: {e}", path.display())))?;
+    let model = Model::load(&bytes, contract, &path.display().to_string())
+        .map_err(|reason| failed(format!("params.model: {}: {reason}", path.display())))?;
+    tracing::info!(
+        "model {} from {} ({})",
+        model.id,
+        path.display(),
+        contract.describe()
+    );
+    Ok(model)
+}
+
+/// The inference loop's state: the running model, its info and the outputs.
+struct Serving {
+    params: Params,
+    info: Info,
+    /// None while watching a directory with nothing valid in it yet.
+    current: Option<Model>,
+    action_out: Output<PolicyAction>,
+    info_out: Output<PolicyInfo>,
+    offers: mpsc::SyncSender<swap::Offer>,
+}
+
+impl Serving {
+    fn serve(&mut self, events: &mut Events<Event>) -> Result<(), NodeError> {
+        while let Some(event) = events.next() {
+            match event.value {
+                Event::Features(f) => self.infer(f, event.received_ns)?,
+                // Between two inferences, never during one.
+                Event::Verdict(verdict) => self.apply(verdict)?,
+                Event::Load(request) => self.offer(request),
+                Event::Info(request) => request.reply(&self.info),
+            }
+        }
+        Ok(())
     }
-    out.send(PolicyInfo {
-        header: Header::default(),
-        model_id: model.id.clone(),
-        model_name: model.name.clone(),
-        input_names: vec![contract.input.name.clone()],
-        output_names: vec![contract.output.name.clone()],
-        loaded_at_ns: model.loaded_at_ns,
-        shadow_model_id: None,
-    })?;
-    Ok(())
+
+    fn infer(&mut self, f: Features, received_ns: u64) -> Result<(), NodeError> {
+        let Some(model) = self.current.as_mut() else {
+            return Ok(()); // watching, nothing valid yet
+        };
+        let contract = &self.params.contract;
+        let input_len = contract.input_len();
+        let hold_still = || vec![0.0; contract.output_len()];
+        let (action, inference_us) = match (f.valid, f.values.get(..input_len)) {
+            (true, Some(input)) => match model.infer_timed(input) {
+                (Ok(raw), us) => (postprocess::unit_speed(&raw, self.params.unit_speed), us),
+                (Err(e), _) => {
+                    tracing::warn!("features {}: {e}; holding still", f.header.seq);
+                    (hold_still(), 0)
+                }
+            },
+            (true, None) => {
+                tracing::warn!(
+                    "features {} has {} values; the model needs {input_len}; holding still",
+                    f.header.seq,
+                    f.values.len()
+                );
+                (hold_still(), 0)
+            }
+            // No tag in view: the policy cannot see its target, so it holds still.
+            (false, _) => (hold_still(), 0),
+        };
+        self.info.inferences += 1;
+        self.action_out.send(PolicyAction {
+            header: Header::default(),
+            action,
+            model_id: model.id.clone(),
+            input_seq: f.header.seq,
+            inference_us,
+            uncertainty: None,
+            trace: hitl_schemas::Trace {
+                features_received_ns: received_ns,
+                action_ns: hitl_runtime::now_ns(),
+                ..f.trace
+            },
+        })?;
+        Ok(())
+    }
+
+    /// Hands a `policy/load` request to the loader, or refuses it at once when the loader is
+    /// busy or gone (the inference loop never waits for a load).
+    fn offer(&mut self, request: Request) {
+        let offer = swap::Offer {
+            bytes: request.payload(),
+            source: "hitl-flow policy load".into(),
+            request: Some(request),
+        };
+        let (offer, why) = match self.offers.try_send(offer) {
+            Ok(()) => return,
+            Err(TrySendError::Full(offer)) => (
+                offer,
+                format!("busy: {LOAD_QUEUE} models are already waiting to load; try again"),
+            ),
+            Err(TrySendError::Disconnected(offer)) => {
+                (offer, "the model loader has stopped".to_owned())
+            }
+        };
+        if let Some(request) = offer.request {
+            request.reply(&LoadReply::refused(&model::model_id(&offer.bytes), why));
+        }
+    }
+
+    /// Applies the loader's verdict, then answers the request that asked for it.
+    fn apply(&mut self, verdict: Verdict) -> Result<(), NodeError> {
+        match verdict {
+            Verdict::Ready { model, request } => {
+                let id = model.id.clone();
+                tracing::info!("model {id} from {} took over", model.source);
+                self.take_over(model, true)?;
+                if let Some(request) = request {
+                    request.reply(&LoadReply::loaded(&id));
+                }
+            }
+            Verdict::Refused {
+                model_id,
+                source,
+                reason,
+                request,
+            } => {
+                tracing::warn!(
+                    "model {model_id} from {source} refused: {reason}; keeping the running model"
+                );
+                self.info.refusals += 1;
+                self.info.last_refusal = Some(format!("{model_id}: {reason}"));
+                if let Some(request) = request {
+                    request.reply(&LoadReply::refused(&model_id, reason));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Makes `model` the running one and publishes `info`.
+    fn take_over(&mut self, model: Model, swapped: bool) -> Result<(), NodeError> {
+        let contract = &self.params.contract;
+        self.info.model_id = model.id.clone();
+        self.info.model_name = model.name.clone();
+        self.info.source = model.source.clone();
+        self.info.loaded_at_ns = model.loaded_at_ns;
+        self.info.swaps += u64::from(swapped);
+        self.info_out.send(PolicyInfo {
+            header: Header::default(),
+            model_id: model.id.clone(),
+            model_name: model.name.clone(),
+            input_names: vec![contract.input.name.clone()],
+            output_names: vec![contract.output.name.clone()],
+            loaded_at_ns: model.loaded_at_ns,
+            shadow_model_id: None,
+        })?;
+        self.current = Some(model);
+        Ok(())
+    }
 }

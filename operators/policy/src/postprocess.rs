@@ -1,8 +1,5 @@
-//! From model output to action and command: the thesis's unit-vector post-processing (§5.2.6),
-//! and the mapping of an action (fractions of full stick: forward, left, yaw) to a velocity
-//! setpoint.
-
-use hitl_schemas::Velocity;
+//! From model output to action: the thesis's unit-vector post-processing (§5.2.6). The action
+//! (fractions of full stick: forward, left, yaw) becomes a velocity setpoint in the arbiter.
 
 /// `raw / |raw| · speed`, or `raw` unchanged when `speed` is `None`. A zero or non-finite output
 /// becomes "hold still".
@@ -20,17 +17,6 @@ pub fn unit_speed(raw: &[f32], speed: Option<f32>) -> Vec<f32> {
     raw.iter().map(|v| v / norm * speed).collect()
 }
 
-/// An action `[forward, left, yaw]` in -1..1 as a body-frame velocity setpoint.
-pub fn to_command(action: &[f32], max_velocity_m_s: [f64; 2], max_yaw_rate_deg_s: f64) -> Velocity {
-    let at = |i: usize| f64::from(action.get(i).copied().unwrap_or(0.0).clamp(-1.0, 1.0));
-    Velocity {
-        vx_m_s: at(0) * max_velocity_m_s[0],
-        vy_m_s: at(1) * max_velocity_m_s[1],
-        vz_m_s: 0.0,
-        yaw_rate_rad_s: at(2) * max_yaw_rate_deg_s.to_radians(),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -42,12 +28,5 @@ mod tests {
         assert_eq!(unit_speed(&[0.0, 0.0, 0.0], Some(0.5)), vec![0.0; 3]);
         assert_eq!(unit_speed(&[f32::NAN, 1.0, 0.0], Some(0.5)), vec![0.0; 3]);
         assert_eq!(unit_speed(&[0.2, -0.1, 0.0], None), vec![0.2, -0.1, 0.0]);
-    }
-
-    #[test]
-    fn commands_are_clamped_to_full_stick() {
-        let v = to_command(&[2.0, -0.5, 1.0], [1.5, 1.5], 90.0);
-        assert_eq!((v.vx_m_s, v.vy_m_s), (1.5, -0.75));
-        assert!((v.yaw_rate_rad_s - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
     }
 }

@@ -1,28 +1,25 @@
-//! Hot-swap: new models arrive over Zenoh (`hitl-flow policy load`) or appear in a watched
-//! directory. This thread loads, checks and warms each one off the inference path, hands it to
-//! the inference loop (which swaps between two inferences), and answers with the result. A
-//! refused model leaves the running one in place.
+//! Hot-swap: new models arrive as `policy/load` requests or appear in a watched directory. The
+//! loader thread loads, checks and warms each one off the inference path and hands back a
+//! [`Verdict`]; the inference loop swaps a ready model in between two inferences and only then
+//! answers the request. A refused model leaves the running one in place.
 
 use std::{
     collections::HashSet,
     path::{Path, PathBuf},
-    sync::{mpsc, Arc, Mutex},
+    sync::mpsc::{self, RecvTimeoutError},
     time::{Duration, Instant, SystemTime},
 };
 
-use hitl_runtime::{keys, RunningFlag};
+use hitl_runtime::{Request, RunningFlag};
 use serde::Serialize;
-use zenoh::{query::Query, Session, Wait};
 
 use crate::{contract::Contract, model::Model};
 
-/// A model ready to take over, and how to tell the loader it has.
-pub struct Swap {
-    pub model: Model,
-    pub done: mpsc::Sender<()>,
-}
+/// How often the watched directory is scanned (a filesystem poll on the loader thread; the
+/// inference path never waits for it).
+const SCAN_PERIOD: Duration = Duration::from_millis(500);
 
-/// What `hitl-flow policy info` shows, kept current by the inference loop and the loader.
+/// What `hitl-flow policy info` shows; owned and kept current by the inference loop.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Info {
     pub model_id: String,
@@ -44,104 +41,126 @@ pub struct LoadReply {
     pub message: String,
 }
 
+impl LoadReply {
+    pub fn loaded(model_id: &str) -> LoadReply {
+        LoadReply {
+            ok: true,
+            model_id: model_id.into(),
+            message: "loaded; it answers from the next input on".into(),
+        }
+    }
+
+    pub fn refused(model_id: &str, message: impl Into<String>) -> LoadReply {
+        LoadReply {
+            ok: false,
+            model_id: model_id.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// A candidate model for the loader: its bytes, where it came from, and the request that waits
+/// for the verdict (none for a watched file).
+#[derive(Debug)]
+pub struct Offer {
+    pub bytes: Vec<u8>,
+    pub source: String,
+    pub request: Option<Request>,
+}
+
+/// What the loader made of an [`Offer`], for the inference loop to apply and answer.
+#[derive(Debug)]
+pub enum Verdict {
+    /// Loaded, checked and warmed: swap it in, then answer.
+    Ready {
+        model: Model,
+        request: Option<Request>,
+    },
+    /// Refused with the reason: the running model stays.
+    Refused {
+        model_id: String,
+        source: String,
+        reason: String,
+        request: Option<Request>,
+    },
+}
+
+impl Verdict {
+    pub fn is_ready(&self) -> bool {
+        matches!(self, Verdict::Ready { .. })
+    }
+}
+
+/// Judges one candidate: loads, checks the contract, probes and warms it (slow).
+pub fn judge(contract: &Contract, offer: Offer) -> Verdict {
+    let Offer {
+        bytes,
+        source,
+        request,
+    } = offer;
+    match Model::load(&bytes, contract, &source) {
+        Ok(model) => Verdict::Ready { model, request },
+        Err(reason) => Verdict::Refused {
+            model_id: crate::model::model_id(&bytes),
+            source,
+            reason,
+            request,
+        },
+    }
+}
+
+/// The loader thread's work: offers from the inference loop (a bounded channel) and, with
+/// `watch`, the directory's new files; every verdict goes to `deliver`.
 pub struct Loader {
-    pub session: Session,
-    pub flow: String,
-    pub operator: String,
     pub contract: Contract,
     pub watch: Option<PathBuf>,
-    pub info: Arc<Mutex<Info>>,
-    pub swaps: mpsc::Sender<Swap>,
+    pub offers: mpsc::Receiver<Offer>,
     pub running: RunningFlag,
 }
 
 impl Loader {
-    pub fn run(self) -> Result<(), String> {
-        let key = keys::control(&self.flow, &self.operator, keys::POLICY_VERBS);
-        let queryable = self
-            .session
-            .declare_queryable(&key)
-            .wait()
-            .map_err(|e| format!("cannot declare {key}: {e}"))?;
+    /// Runs until the inference loop drops its end of `offers`, or shutdown. Offers still queued
+    /// at shutdown are dropped unanswered (their askers' waits end empty).
+    pub fn run(self, deliver: impl Fn(Verdict)) {
         let mut watcher = self.watch.clone().map(Watcher::new);
         let mut next_scan = Instant::now();
         while self.running.is_running() {
-            match queryable.recv_timeout(Duration::from_millis(100)) {
-                Ok(Some(query)) => self.answer(&query),
-                Ok(None) => {}
-                Err(e) => return Err(format!("policy queryable closed: {e}")),
+            let offer = if watcher.is_some() {
+                match self
+                    .offers
+                    .recv_timeout(next_scan.saturating_duration_since(Instant::now()))
+                {
+                    Ok(offer) => Some(offer),
+                    Err(RecvTimeoutError::Timeout) => None,
+                    Err(RecvTimeoutError::Disconnected) => return,
+                }
+            } else {
+                match self.offers.recv() {
+                    Ok(offer) => Some(offer),
+                    Err(_) => return,
+                }
+            };
+            if !self.running.is_running() {
+                return;
+            }
+            if let Some(offer) = offer {
+                deliver(judge(&self.contract, offer));
             }
             if let Some(w) = watcher.as_mut().filter(|_| Instant::now() >= next_scan) {
-                next_scan = Instant::now() + Duration::from_millis(500);
-                w.scan(|path, bytes| self.offer(bytes, &path.display().to_string()));
+                next_scan = Instant::now() + SCAN_PERIOD;
+                w.scan(|path, bytes| {
+                    let offer = Offer {
+                        bytes: bytes.to_vec(),
+                        source: path.display().to_string(),
+                        request: None,
+                    };
+                    let verdict = judge(&self.contract, offer);
+                    let ready = verdict.is_ready();
+                    deliver(verdict);
+                    ready
+                });
             }
         }
-        Ok(())
-    }
-
-    fn answer(&self, query: &Query) {
-        let key = query.key_expr().as_str();
-        let verb = |verb: &str| key == keys::control(&self.flow, &self.operator, verb);
-        let reply = if verb(keys::POLICY_LOAD) {
-            let bytes = query
-                .payload()
-                .map(|p| p.to_bytes().into_owned())
-                .unwrap_or_default();
-            serde_json::to_string(&self.offer(&bytes, "hitl-flow policy load"))
-        } else if verb(keys::POLICY_INFO) {
-            serde_json::to_string(&*self.info.lock().unwrap_or_else(|e| e.into_inner()))
-        } else {
-            Ok(
-                serde_json::json!({ "ok": false, "message": format!("unknown verb in {key}") })
-                    .to_string(),
-            )
-        };
-        let reply = reply.unwrap_or_else(|e| {
-            serde_json::json!({ "ok": false, "message": e.to_string() }).to_string()
-        });
-        if let Err(e) = query.reply(query.key_expr().clone(), reply).wait() {
-            tracing::warn!("cannot answer {}: {e}", query.key_expr());
-        }
-    }
-
-    /// Loads a candidate model and hands it over, or refuses it with the reason.
-    fn offer(&self, bytes: &[u8], source: &str) -> LoadReply {
-        let id = crate::model::model_id(bytes);
-        match Model::load(bytes, &self.contract, source) {
-            Ok(model) => {
-                let (done, acknowledged) = mpsc::channel();
-                if self.swaps.send(Swap { model, done }).is_err() {
-                    return refused(&id, "the operator is stopping".into());
-                }
-                // The inference loop swaps between two inferences; wait for it so `policy info`
-                // right after a load shows the new model.
-                let _ = acknowledged.recv_timeout(Duration::from_secs(2));
-                tracing::info!("model {id} from {source} took over");
-                LoadReply {
-                    ok: true,
-                    model_id: id,
-                    message: "loaded; it answers from the next input on".into(),
-                }
-            }
-            Err(reason) => {
-                tracing::warn!(
-                    "model {id} from {source} refused: {reason}; keeping the running model"
-                );
-                if let Ok(mut info) = self.info.lock() {
-                    info.refusals += 1;
-                    info.last_refusal = Some(format!("{id}: {reason}"));
-                }
-                refused(&id, reason)
-            }
-        }
-    }
-}
-
-fn refused(id: &str, message: String) -> LoadReply {
-    LoadReply {
-        ok: false,
-        model_id: id.into(),
-        message,
     }
 }
 
@@ -161,7 +180,8 @@ impl Watcher {
         }
     }
 
-    fn scan(&mut self, mut offer: impl FnMut(&Path, &[u8]) -> LoadReply) {
+    /// Offers the new files, newest first, until one is accepted (`offer` returns true).
+    fn scan(&mut self, mut offer: impl FnMut(&Path, &[u8]) -> bool) {
         let entries = match std::fs::read_dir(&self.dir) {
             Ok(entries) => entries,
             Err(e) => {
@@ -187,9 +207,46 @@ impl Watcher {
                 continue; // older than the model that just won
             }
             match std::fs::read(&path) {
-                Ok(bytes) => loaded = offer(&path, &bytes).ok,
+                Ok(bytes) => loaded = offer(&path, &bytes),
                 Err(e) => tracing::warn!("cannot read {}: {e}", path.display()),
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scan_offers_the_newest_file_first_and_stops_at_the_first_accepted() {
+        let dir = std::env::temp_dir().join(format!("hitl-policy-watch-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let t0 = SystemTime::UNIX_EPOCH + Duration::from_secs(1_000_000);
+        for (i, name) in ["old.onnx", "mid.onnx", "new.onnx"].iter().enumerate() {
+            let path = dir.join(name);
+            std::fs::write(&path, name).unwrap();
+            let file = std::fs::File::options().write(true).open(&path).unwrap();
+            file.set_modified(t0 + Duration::from_secs(i as u64))
+                .unwrap();
+        }
+        std::fs::write(dir.join("notes.txt"), "not a model").unwrap();
+        let mut watcher = Watcher::new(dir.clone());
+        let mut offered = Vec::new();
+        // The newest is refused, the next accepted: the oldest is never offered.
+        watcher.scan(|path, _| {
+            offered.push(path.file_name().unwrap().to_string_lossy().into_owned());
+            offered.len() == 2
+        });
+        assert_eq!(offered, ["new.onnx", "mid.onnx"]);
+        // Files already tried are not offered again.
+        let mut again = 0;
+        watcher.scan(|_, _| {
+            again += 1;
+            true
+        });
+        assert_eq!(again, 0);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
