@@ -13,7 +13,8 @@ use crate::{
     camera::Camera,
     frames,
     render::{Lighting, Scene},
-    run::{bad, stamped},
+    run::stamped,
+    validate::bad,
     Params, World,
 };
 

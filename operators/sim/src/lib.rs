@@ -2,13 +2,16 @@
 //! room). It takes velocity commands, renders what its forward camera sees, and reports IMU,
 //! vehicle state and the ground-truth pose. Episodes reset on request to start poses drawn from
 //! disjoint training and evaluation sets; a command watchdog hovers, then lands, a vehicle whose
-//! commands stop. Ground truth (`pose`, and the tag's own pose as `target`) is for metrics and the
-//! scripted human, never a policy input by default.
+//! commands stop. The `estop` control verb lands it in place and holds it until reset, commands
+//! with a NaN or infinite component are refused, and a vehicle still airborne when the operator
+//! is stopped lands before the operator exits. Ground truth (`pose`, and the tag's own pose as
+//! `target`) is for metrics and the scripted human, never a policy input by default.
 
 pub mod camera;
 mod camera_loop;
 pub mod collision;
 mod frames;
+pub mod gate;
 pub mod render;
 pub mod spawn;
 mod tag_pattern;
@@ -17,6 +20,7 @@ pub mod watchdog;
 pub mod world;
 
 mod run;
+mod validate;
 
 use std::path::PathBuf;
 
@@ -63,6 +67,9 @@ pub struct Params {
     /// No command for this long: land.
     #[serde(default = "default_land_timeout")]
     pub land_timeout_s: f64,
+    /// Stopped while airborne: keep stepping physics while the vehicle lands, at most this long.
+    #[serde(default = "default_stop_land_timeout")]
+    pub stop_land_timeout_s: f64,
     /// Velocity random walk (m/s per √s), like gusts.
     #[serde(default = "default_process_noise")]
     pub process_noise_m_s: f64,
@@ -92,6 +99,9 @@ fn default_command_timeout() -> f64 {
 }
 fn default_land_timeout() -> f64 {
     5.0
+}
+fn default_stop_land_timeout() -> f64 {
+    8.0
 }
 fn default_process_noise() -> f64 {
     0.05

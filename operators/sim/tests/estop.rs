@@ -1,0 +1,398 @@
+//! The sim operator in this process over real Zenoh on loopback, driven like a flow drives it:
+//! commands on its `command` input, the `estop` verb asked as `hitl-flow estop` asks it, the
+//! vehicle watched through `state` and ground truth (`pose`).
+//!
+//! One flight: flown by commands → e-stop lands it in place while commands keep coming → reset
+//! while it is still descending does not resume the old command → fresh commands are obeyed →
+//! NaN commands are refused (the watchdog hovers it) → stopping the operator with the vehicle in
+//! the air lands it before `run` returns.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests: a panic is a failure"
+)]
+
+use std::{
+    collections::BTreeMap,
+    net::TcpListener,
+    sync::{
+        atomic::{AtomicBool, Ordering},
+        mpsc, Arc, Mutex,
+    },
+    time::{Duration, Instant},
+};
+
+use hitl_op_sim::Sim;
+use hitl_runtime::{
+    keys,
+    wiring::{InputWiring, OutputWiring, Wiring},
+    InputMode, Node, Operator, Rate,
+};
+use hitl_schemas::{
+    encode, ControlSource, FlightMode, Pose, VehicleCommand, VehicleState, Velocity,
+};
+use serde_json::{json, Value};
+use zenoh::{Session, Wait};
+
+const WAIT: Duration = Duration::from_secs(10);
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The sim's wiring: `command` from a `driver`, every output under `sim`.
+fn wiring(flow: &str, port: u16) -> Wiring {
+    let world = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/worlds/goto-tag.yaml"
+    );
+    let output = |name: &str, r#type: &str| {
+        (
+            name.to_owned(),
+            OutputWiring {
+                key: keys::data(flow, "sim", name),
+                r#type: Some(r#type.into()),
+            },
+        )
+    };
+    Wiring {
+        flow: flow.into(),
+        operator: "sim".into(),
+        inputs: BTreeMap::from([(
+            "command".into(),
+            InputWiring {
+                key: keys::data(flow, "driver", "command"),
+                r#type: Some("VehicleCommand".into()),
+                mode: InputMode::Latest,
+                queue: 1,
+            },
+        )]),
+        outputs: BTreeMap::from([
+            output("image", "Image"),
+            output("imu", "Imu"),
+            output("state", "VehicleState"),
+            output("pose", "Pose"),
+            output("target", "Pose"),
+        ]),
+        params: json!({
+            "world": world,
+            "process_noise_m_s": 0.0,
+            "command_timeout_s": 0.3,
+            "land_timeout_s": 5.0,
+            "stop_land_timeout_s": 8.0,
+            // A small, slow camera: this test watches ground truth, not frames.
+            "camera": { "width": 64, "height": 48, "fx": 50.0, "fy": 50.0, "rate_hz": 5.0 },
+        }),
+        zenoh: json!({
+            "mode": "peer",
+            "listen": { "endpoints": [format!("tcp/127.0.0.1:{port}")] },
+            "scouting": { "multicast": { "enabled": false } },
+        }),
+    }
+}
+
+fn peer(port: u16) -> Session {
+    let config = json!({
+        "mode": "peer",
+        "connect": { "endpoints": [format!("tcp/127.0.0.1:{port}")] },
+        "scouting": { "multicast": { "enabled": false } },
+    });
+    zenoh::open(zenoh::Config::from_json5(&config.to_string()).unwrap())
+        .wait()
+        .unwrap()
+}
+
+fn command(mode: FlightMode, vx: f64, vz: f64) -> VehicleCommand {
+    VehicleCommand {
+        mode,
+        velocity: Velocity {
+            vx_m_s: vx,
+            vz_m_s: vz,
+            ..Velocity::default()
+        },
+        source: ControlSource::Policy,
+        ..VehicleCommand::default()
+    }
+}
+
+/// Publishes its current command (if any) at 50 Hz, like a pilot or the arbiter.
+struct Driver {
+    /// The command, and how many times it was changed.
+    command: Arc<Mutex<(u64, Option<VehicleCommand>)>>,
+    /// The change the publishing thread has taken up (nothing older is published after it).
+    taken: mpsc::Receiver<u64>,
+    done: Arc<AtomicBool>,
+}
+
+impl Driver {
+    fn start(session: &Session, flow: &str) -> Driver {
+        let publisher = session
+            .declare_publisher(keys::data(flow, "driver", "command"))
+            .wait()
+            .unwrap();
+        let command = Arc::new(Mutex::new((0, None::<VehicleCommand>)));
+        let done = Arc::new(AtomicBool::new(false));
+        let (current, stop) = (Arc::clone(&command), Arc::clone(&done));
+        let (taken_tx, taken) = mpsc::channel();
+        std::thread::Builder::new()
+            .name("test-driver".into())
+            .spawn(move || {
+                let mut rate = Rate::new(50.0).unwrap();
+                let mut last_taken = 0;
+                while !stop.load(Ordering::Acquire) {
+                    let (change, now) = current.lock().unwrap().clone();
+                    if let Some(c) = now {
+                        publisher.put(encode(&c).unwrap()).wait().unwrap();
+                    }
+                    if change != last_taken {
+                        last_taken = change;
+                        let _ = taken_tx.send(change);
+                    }
+                    rate.sleep();
+                }
+            })
+            .unwrap();
+        Driver {
+            command,
+            taken,
+            done,
+        }
+    }
+
+    /// Changes the command; returns once the old one is no longer published.
+    fn send(&self, command: Option<VehicleCommand>) {
+        let change = {
+            let mut current = self.command.lock().unwrap();
+            *current = (current.0 + 1, command);
+            current.0
+        };
+        while self
+            .taken
+            .recv_timeout(WAIT)
+            .expect("the driver thread stopped")
+            < change
+        {}
+    }
+}
+
+impl Drop for Driver {
+    fn drop(&mut self) {
+        self.done.store(true, Ordering::Release);
+    }
+}
+
+/// The vehicle as its outputs show it: each state paired with the pose of the same step.
+struct Watch {
+    states: mpsc::Receiver<VehicleState>,
+    poses: mpsc::Receiver<Pose>,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+#[derive(Debug, Clone)]
+struct Seen {
+    state: VehicleState,
+    position: [f64; 3],
+}
+
+impl Watch {
+    fn start(session: &Session, flow: &str) -> Watch {
+        let (state_tx, states) = mpsc::channel();
+        let (pose_tx, poses) = mpsc::channel();
+        let state = session
+            .declare_subscriber(keys::data(flow, "sim", "state"))
+            .callback(move |s| {
+                let _ = state_tx.send(hitl_schemas::decode(&s.payload().to_bytes()).unwrap());
+            })
+            .wait()
+            .unwrap();
+        let pose = session
+            .declare_subscriber(keys::data(flow, "sim", "pose"))
+            .callback(move |s| {
+                let _ = pose_tx.send(hitl_schemas::decode(&s.payload().to_bytes()).unwrap());
+            })
+            .wait()
+            .unwrap();
+        Watch {
+            states,
+            poses,
+            _subscribers: vec![state, pose],
+        }
+    }
+
+    /// The next state with its pose (published right after it, with the same stamp).
+    fn next(&self, deadline: Instant) -> Option<Seen> {
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let state = self.states.recv_timeout(left).ok()?;
+            loop {
+                let left = deadline.saturating_duration_since(Instant::now());
+                let pose = self.poses.recv_timeout(left).ok()?;
+                if pose.header.stamp_ns == state.header.stamp_ns {
+                    return Some(Seen {
+                        state,
+                        position: pose.position_m,
+                    });
+                }
+                if pose.header.stamp_ns > state.header.stamp_ns {
+                    break; // that state's pose was missed: take the next pair
+                }
+            }
+        }
+    }
+
+    /// Waits for a state satisfying `want`, checking `always` on every one on the way.
+    fn until(
+        &self,
+        what: &str,
+        timeout: Duration,
+        always: &dyn Fn(&Seen) -> Result<(), String>,
+        want: &dyn Fn(&Seen) -> bool,
+    ) -> Seen {
+        let deadline = Instant::now() + timeout;
+        let mut last = None;
+        loop {
+            let Some(seen) = self.next(deadline) else {
+                panic!("never {what} within {timeout:?}; last seen {last:?}");
+            };
+            if let Err(broken) = always(&seen) {
+                panic!("while waiting for {what}: {broken}; seen {seen:?}");
+            }
+            if want(&seen) {
+                return seen;
+            }
+            last = Some(seen);
+        }
+    }
+}
+
+fn anything(_: &Seen) -> Result<(), String> {
+    Ok(())
+}
+
+fn estop(session: &Session, flow: &str, reset: bool) -> Value {
+    let replies = session
+        .get(keys::control(flow, "*", keys::ESTOP))
+        .payload(json!({ "reset": reset }).to_string())
+        .timeout(WAIT)
+        .wait()
+        .unwrap();
+    let reply = replies.recv().expect("no answer to the e-stop");
+    let bytes = reply.result().unwrap().payload().to_bytes().into_owned();
+    serde_json::from_slice(&bytes).unwrap()
+}
+
+fn horizontal_distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+#[test]
+fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
+    hitl_runtime::sdk::init_logging();
+    let flow = format!("sim-estop-{}", std::process::id());
+    let port = free_port();
+    let node = Node::from_wiring(wiring(&flow, port)).unwrap();
+    let params = node.params::<hitl_op_sim::Params>().unwrap();
+    let running = node.running_flag();
+    let (ended_tx, ended) = mpsc::channel();
+    std::thread::Builder::new()
+        .name("sim-under-test".into())
+        .spawn(move || {
+            let _ = ended_tx.send(Sim::run(node, params).map_err(|e| e.to_string()));
+        })
+        .unwrap();
+
+    let session = peer(port);
+    let watch = Watch::start(&session, &flow);
+    let driver = Driver::start(&session, &flow);
+
+    // Flown by commands.
+    driver.send(Some(command(FlightMode::Velocity, 0.5, 0.0)));
+    watch.until("flown by the driver", WAIT, &anything, &|s| {
+        s.state.mode == FlightMode::Velocity && s.state.velocity_body_m_s[0] > 0.2
+    });
+
+    // E-stop while the driver keeps commanding: it lands where it is.
+    let reply = estop(&session, &flow, false);
+    assert_eq!(reply["ok"], true, "{reply}");
+    assert_eq!(reply["operator"], "sim", "{reply}");
+    assert_eq!(reply["state"], "e_stop", "{reply}");
+    let stopped = watch.until(
+        "landing on the e-stop",
+        Duration::from_secs(2),
+        &anything,
+        &|s| {
+            s.state.mode == FlightMode::Landing
+                && s.state.last_command_source == ControlSource::Estop
+        },
+    );
+    let in_place = |s: &Seen| {
+        let moved = horizontal_distance(s.position, stopped.position);
+        if moved < 0.02 && s.state.velocity_body_m_s[0].abs() < 1e-9 {
+            Ok(())
+        } else {
+            Err(format!("moved {moved:.3} m from where the e-stop found it"))
+        }
+    };
+    // Reset half-way down, with the old command no longer coming: it keeps landing.
+    watch.until("half-way down", Duration::from_secs(4), &in_place, &|s| {
+        s.state.altitude_m < stopped.state.altitude_m - 0.3
+    });
+    driver.send(None);
+    let reply = estop(&session, &flow, true);
+    let reset_ns = hitl_runtime::now_ns();
+    assert_eq!(reply["state"], "normal", "{reply}");
+    let still_landing = |s: &Seen| {
+        in_place(s)?;
+        match s.state.mode {
+            FlightMode::Landing => Ok(()),
+            other => Err(format!("the stale command was resumed: {other:?}")),
+        }
+    };
+    // Ten states (0.2 s, 40 physics steps) after the reset: still landing where it was.
+    let mut after_reset = 0;
+    while after_reset < 10 {
+        let seen = watch
+            .next(Instant::now() + WAIT)
+            .expect("no state after the reset");
+        still_landing(&seen).unwrap_or_else(|broken| panic!("after the reset: {broken}"));
+        after_reset += u32::from(seen.state.header.stamp_ns > reset_ns);
+    }
+
+    // A fresh command after the reset is obeyed: climb.
+    driver.send(Some(command(FlightMode::Velocity, 0.0, 0.5)));
+    let climbing = watch.until("climbing", WAIT, &anything, &|s| {
+        s.state.mode == FlightMode::Velocity && s.state.velocity_body_m_s[2] > 0.2
+    });
+    assert_eq!(climbing.state.last_command_source, ControlSource::Policy);
+    assert!(!climbing.state.collided, "{climbing:?}");
+
+    // NaN commands are refused: as if none came, so the watchdog hovers the vehicle.
+    driver.send(Some(command(FlightMode::Velocity, f64::NAN, 0.5)));
+    let hovering = watch.until(
+        "hovering on the watchdog",
+        Duration::from_secs(2),
+        &anything,
+        &|s| s.state.mode == FlightMode::Hover && s.state.watchdog_active,
+    );
+    assert!(
+        hovering.position.iter().all(|c| c.is_finite()) && hovering.state.altitude_m > 0.3,
+        "{hovering:?}"
+    );
+
+    // Stopping the operator in the air: it lands before `run` returns.
+    drop(driver);
+    running.stop();
+    let down = watch.until("landed on stop", WAIT, &anything, &|s| {
+        s.state.mode == FlightMode::Landed
+    });
+    assert!(down.state.altitude_m.abs() < 1e-9, "{down:?}");
+    let result = ended
+        .recv_timeout(WAIT)
+        .expect("the sim did not return after landing");
+    assert_eq!(result, Ok(()));
+}
