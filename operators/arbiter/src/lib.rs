@@ -1,1 +1,9 @@
-//! `arbiter`: the safety core (DESIGN §6). Work in progress.
+//! `arbiter`: the safety core between the human, the policy and the vehicle (DESIGN §6). Its
+//! decisions are a pure state machine ([`machine`]); docs/arbiter.md describes it.
+
+pub mod machine;
+
+pub use machine::{
+    policy_axes, Arbiter, Config, HumanSample, Input, Limits, Peer, PolicySample, SaveAck, State,
+    Step, Trigger, CLOCK_SLACK_NS, TRANSITIONS,
+};

@@ -1,0 +1,258 @@
+//! DESIGN §6's invariants as properties: random sequences of up to 200 inputs, with a clock
+//! that stalls, jumps and runs backwards, garbage axes and receipt times. `random::model`
+//! checks every step (no policy command without a fresh human holding the deadman and a fresh
+//! policy; takeovers answered at once; e-stop absorbing; stale links → failsafe; commands
+//! within limits and signed; every transition in the table; no panics).
+
+mod random;
+
+use std::collections::HashSet;
+
+use hitl_op_arbiter::{Config, HumanSample, Input, PolicySample, State, Trigger, TRANSITIONS};
+use hitl_schemas::{ControlSource, EpisodeEventKind, EpisodeKind, FlightMode, InterventionCause};
+use proptest::prelude::*;
+use proptest::strategy::ValueTree;
+use proptest::test_runner::{RngAlgorithm, TestRng, TestRunner};
+use random::model::Model;
+use random::{Clock, Event, Received, MS};
+
+fn start_ns() -> impl Strategy<Value = u64> {
+    prop_oneof![
+        3 => Just(1_700_000_000_000_000_000u64),
+        1 => Just(0u64),
+        1 => any::<u64>(),
+        1 => Just(u64::MAX),
+    ]
+}
+
+fn run(model: &mut Model, events: Vec<(Clock, Event)>) -> Result<(), TestCaseError> {
+    for (clock, event) in events {
+        model.step(clock, event)?;
+    }
+    Ok(())
+}
+
+fn human(axes: [f32; 4], deadman: bool, start: bool) -> Event {
+    let sample = HumanSample {
+        received_ns: 0,
+        stamp_ns: 0,
+        axes,
+        deadman,
+        estop: false,
+        start,
+        end: false,
+    };
+    Event::Human(sample, Received::Now)
+}
+
+fn policy(axes: [f32; 4]) -> Event {
+    let sample = PolicySample {
+        received_ns: 0,
+        axes,
+        trace: Default::default(),
+    };
+    Event::Policy(sample, Received::Now)
+}
+
+fn vehicle(mode: FlightMode) -> Event {
+    Event::Vehicle(mode, 0, Received::Now)
+}
+
+/// A rollout the policy flies, whatever the (random) config.
+fn flying_rollout(config: Config) -> Result<Model, TestCaseError> {
+    let config = Config {
+        episode_kind: EpisodeKind::Rollout,
+        ..config
+    };
+    let mut model = Model::new(config, 1_000_000 * MS);
+    let step = Clock::Forward(10 * MS);
+    for event in [
+        human([0.0; 4], false, false),
+        vehicle(FlightMode::Hover),
+        policy([0.3, -0.2, 0.0, 0.1]),
+        human([0.0; 4], true, true),
+    ] {
+        model.step(step, event)?;
+    }
+    prop_assert_eq!(model.arbiter.state(), State::Autonomous);
+    Ok(model)
+}
+
+/// While the policy flies: ticks, fresh policy outputs and vehicle states, and a human holding
+/// the deadman with centred sticks.
+fn calm() -> impl Strategy<Value = (Clock, Event)> {
+    let event = prop_oneof![
+        Just(Event::Other(Input::Tick)),
+        random::axes().prop_map(policy),
+        Just(vehicle(FlightMode::Velocity)),
+        Just(human([0.0; 4], true, false)),
+    ];
+    ((0..10 * MS).prop_map(Clock::Forward), event)
+}
+
+/// A human sample that releases the deadman or pushes a stick past any threshold (≤ 0.99).
+fn takeover() -> impl Strategy<Value = HumanSample> {
+    let stick = (
+        0usize..4,
+        prop_oneof![Just(1.0f32), Just(-1.0f32), 0.995f32..=1.0],
+    );
+    (any::<bool>(), prop::option::of(stick)).prop_filter_map("a takeover", |(deadman, stick)| {
+        let mut axes = [0.0f32; 4];
+        if let Some((i, value)) = stick {
+            axes[i] = value;
+        }
+        (!deadman || stick.is_some()).then_some(HumanSample {
+            received_ns: 0,
+            stamp_ns: 0,
+            axes,
+            deadman,
+            estop: false,
+            start: false,
+            end: false,
+        })
+    })
+}
+
+proptest! {
+    #![proptest_config(random::proptest_config(10_000))]
+
+    /// The main property: every invariant after every step of any sequence.
+    #[test]
+    fn invariants_hold_for_any_inputs(
+        config in random::config(),
+        start in start_ns(),
+        events in random::events(200),
+    ) {
+        run(&mut Model::new(config, start), events)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(random::proptest_config(2_000))]
+
+    /// From a flying rollout, anything may happen; the invariants hold.
+    #[test]
+    fn invariants_hold_from_a_flying_rollout(
+        config in random::config(),
+        events in random::events(200),
+    ) {
+        let mut model = flying_rollout(config)?;
+        run(&mut model, events)?;
+    }
+
+    /// However long the policy has flown, a takeover gives the human the command of that very
+    /// input, and starts an intervention with its cause.
+    #[test]
+    fn a_takeover_is_answered_by_the_same_step(
+        config in random::config(),
+        calm in prop::collection::vec(calm(), 0..100),
+        sample in takeover(),
+    ) {
+        let mut model = flying_rollout(config)?;
+        run(&mut model, calm)?;
+        prop_assume!(model.arbiter.state() == State::Autonomous);
+        let step = model.step(Clock::Forward(MS), Event::Human(sample, Received::Now))?;
+        let command = step.command.clone().ok_or_else(|| TestCaseError::fail("no command"))?;
+        prop_assert_eq!(command.source, ControlSource::Human);
+        let (trigger, cause) = if sample.deadman {
+            (Trigger::StickOverride, InterventionCause::StickOverride)
+        } else {
+            (Trigger::DeadmanReleased, InterventionCause::DeadmanRelease)
+        };
+        prop_assert_eq!(step.transition, Some((State::Autonomous, trigger, State::Manual)));
+        // (A `Started` sent again may come with it.)
+        let events: Vec<_> = step
+            .events
+            .iter()
+            .filter(|e| e.kind != EpisodeEventKind::Started)
+            .map(|e| (e.kind, e.cause))
+            .collect();
+        prop_assert_eq!(events, vec![(EpisodeEventKind::InterventionStarted, cause)]);
+    }
+
+    /// After an e-stop, from wherever, nothing but landing under the e-stop until a reset.
+    #[test]
+    fn an_estop_holds_until_reset(
+        config in random::config(),
+        before in random::events(100),
+        from_human in any::<bool>(),
+        after in random::events(200),
+    ) {
+        let mut model = Model::new(config, 1_000_000 * MS);
+        run(&mut model, before)?;
+        let estop = if from_human {
+            let sample = HumanSample { estop: true, ..pressing_everything() };
+            Event::Human(sample, Received::Now)
+        } else {
+            Event::Other(Input::Estop)
+        };
+        model.step(Clock::Forward(MS), estop)?;
+        for (clock, event) in after {
+            if matches!(event, Event::Other(Input::EstopReset)) {
+                continue;
+            }
+            let step = model.step(clock, event)?;
+            prop_assert_eq!(model.arbiter.state(), State::EStop);
+            if let Some(command) = step.command {
+                prop_assert_eq!(
+                    (command.mode, command.source),
+                    (FlightMode::Landing, ControlSource::Estop)
+                );
+            }
+        }
+    }
+
+    /// When the human falls silent, whatever else keeps talking, the vehicle ends up in the
+    /// failsafe (or on the ground, or e-stopped) once the human timeout has passed.
+    #[test]
+    fn a_silent_human_means_failsafe(
+        config in random::config(),
+        before in random::events(100),
+        others in prop::collection::vec(random::event(), 1..50),
+    ) {
+        let mut model = Model::new(config, 1_000_000 * MS);
+        run(&mut model, before)?;
+        prop_assume!(model.now_ns < u64::MAX / 2, "a clock that can still move");
+        let config = config.sanitised();
+        let silence = config.human_timeout_ns.div_ceil(others.len() as u64).max(1);
+        for event in others.into_iter().filter(|e| !matches!(e, Event::Human(..))) {
+            model.step(Clock::Forward(silence), event)?;
+        }
+        model.step(Clock::Forward(config.human_timeout_ns), Event::Other(Input::Tick))?;
+        prop_assert!(matches!(
+            model.arbiter.state(),
+            State::Landed | State::EStop | State::Failsafe
+        ));
+    }
+}
+
+fn pressing_everything() -> HumanSample {
+    HumanSample {
+        received_ns: 0,
+        stamp_ns: 0,
+        axes: [0.5, f32::NAN, 0.0, 0.0],
+        deadman: true,
+        estop: false,
+        start: true,
+        end: false,
+    }
+}
+
+/// The random worlds reach every row of the table, so the properties above test them all.
+#[test]
+fn random_worlds_reach_every_transition() {
+    let rng = TestRng::deterministic_rng(RngAlgorithm::XorShift);
+    let mut runner = TestRunner::new_with_rng(random::proptest_config(1), rng);
+    let strategy = (random::config(), random::events(200));
+    let mut rows = HashSet::new();
+    for _ in 0..3_000 {
+        let (config, events) = strategy.new_tree(&mut runner).expect("a case").current();
+        let mut model = Model::new(config, 1_000_000 * MS);
+        for (clock, event) in events {
+            model.step(clock, event).expect("invariants hold");
+        }
+        rows.extend(model.rows);
+    }
+    let missing: Vec<_> = TRANSITIONS.iter().filter(|r| !rows.contains(r)).collect();
+    assert!(missing.is_empty(), "never reached: {missing:?}");
+}

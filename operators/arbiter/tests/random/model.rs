@@ -1,0 +1,381 @@
+//! An observer that replays each random input next to the arbiter and checks DESIGN §6's
+//! invariants after every step. It knows only what any observer of the inputs knows (raw
+//! receipt times against the step's time), not the machine's insides.
+
+use std::collections::HashSet;
+
+use hitl_op_arbiter::{Arbiter, Config, HumanSample, Input, Peer, State, Step, Trigger};
+use hitl_op_arbiter::{PolicySample, TRANSITIONS};
+use hitl_schemas::{
+    ControlSource, EpisodeEventKind, EpisodeKind, FlightMode, Header, InterventionCause,
+    TaskOutcome, VehicleCommand, Velocity,
+};
+use proptest::prelude::*;
+
+use super::{Clock, Event};
+
+pub type Row = (State, Trigger, State);
+
+pub struct Model {
+    /// As the machine runs it (the test checks limits against the sanitised ones).
+    config: Config,
+    pub arbiter: Arbiter,
+    pub now_ns: u64,
+    human: Option<HumanSample>,
+    policy: Option<PolicySample>,
+    vehicle_received_ns: Option<u64>,
+    lost: HashSet<Peer>,
+    /// Between an e-stop and the reset that ends it.
+    estopped: bool,
+    ticks: u64,
+    /// The episode running, per the events so far.
+    running: Option<u64>,
+    last_started: Option<u64>,
+    /// Every transition seen.
+    pub rows: HashSet<Row>,
+}
+
+fn sanitise(axes: [f32; 4]) -> [f32; 4] {
+    axes.map(|a| {
+        if a.is_finite() {
+            a.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        }
+    })
+}
+
+impl Model {
+    pub fn new(config: Config, now_ns: u64) -> Model {
+        Model {
+            config: config.sanitised(),
+            arbiter: Arbiter::new(config, now_ns),
+            now_ns,
+            human: None,
+            policy: None,
+            vehicle_received_ns: None,
+            lost: HashSet::new(),
+            estopped: false,
+            ticks: 0,
+            running: None,
+            last_started: None,
+            rows: HashSet::new(),
+        }
+    }
+
+    fn human_fresh(&self) -> bool {
+        let timeout = self.config.human_timeout_ns;
+        !self.lost.contains(&Peer::Human)
+            && self
+                .human
+                .is_some_and(|h| self.now_ns.saturating_sub(h.received_ns) < timeout)
+    }
+
+    fn policy_fresh(&self) -> bool {
+        let timeout = self.config.policy_timeout_ns;
+        !self.lost.contains(&Peer::Policy)
+            && self
+                .policy
+                .is_some_and(|p| self.now_ns.saturating_sub(p.received_ns) <= timeout)
+    }
+
+    fn vehicle_fresh(&self) -> bool {
+        let timeout = self.config.vehicle_timeout_ns;
+        !self.lost.contains(&Peer::Vehicle)
+            && self
+                .vehicle_received_ns
+                .is_some_and(|at| self.now_ns.saturating_sub(at) < timeout)
+    }
+
+    fn velocity(&self, axes: [f32; 4]) -> Velocity {
+        let l = &self.config.limits;
+        Velocity {
+            vx_m_s: f64::from(axes[0]) * l.max_velocity_m_s[0],
+            vy_m_s: f64::from(axes[1]) * l.max_velocity_m_s[1],
+            vz_m_s: f64::from(axes[2]) * l.max_velocity_m_s[2],
+            yaw_rate_rad_s: f64::from(axes[3]) * l.max_yaw_rate_rad_s,
+        }
+    }
+
+    fn record(&mut self, input: Input) {
+        match input {
+            Input::Human(h) => {
+                self.human = Some(HumanSample {
+                    axes: sanitise(h.axes),
+                    ..h
+                });
+                self.lost.remove(&Peer::Human);
+            }
+            Input::Policy(p) => {
+                self.policy = Some(PolicySample {
+                    axes: sanitise(p.axes),
+                    ..p
+                });
+                self.lost.remove(&Peer::Policy);
+            }
+            Input::Vehicle { received_ns, .. } => {
+                self.vehicle_received_ns = Some(received_ns);
+                self.lost.remove(&Peer::Vehicle);
+            }
+            Input::PeerLost(peer) => {
+                self.lost.insert(peer);
+            }
+            Input::PeerAlive(peer) => {
+                self.lost.remove(&peer);
+            }
+            _ => {}
+        }
+    }
+
+    /// Runs one input through the arbiter and checks everything that must hold after it.
+    pub fn step(&mut self, clock: Clock, event: Event) -> Result<Step, TestCaseError> {
+        self.now_ns = clock.apply(self.now_ns);
+        let input = event.input(self.now_ns);
+        let before = self.arbiter.state();
+        let step = self.arbiter.step(self.now_ns, input);
+        let after = self.arbiter.state();
+        self.record(input);
+        self.check_transition(before, after, &step, input)?;
+        if let Some(command) = &step.command {
+            self.check_command(after, command)?;
+        }
+        self.check_takeover(before, &step, input)?;
+        self.check_estop(before, after, &step, input)?;
+        // (d) Stale human or vehicle: never flying under anyone's control but the failsafe's.
+        if !self.human_fresh() || !self.vehicle_fresh() {
+            prop_assert!(
+                matches!(after, State::Landed | State::EStop | State::Failsafe),
+                "stale link but {after:?} (human fresh {}, vehicle fresh {})",
+                self.human_fresh(),
+                self.vehicle_fresh()
+            );
+        }
+        self.check_tick(after, &step, input)?;
+        self.check_events(after, &step)?;
+        Ok(step)
+    }
+
+    /// (f) Every transition is a row of the table and says where the machine went.
+    fn check_transition(
+        &mut self,
+        before: State,
+        after: State,
+        step: &Step,
+        input: Input,
+    ) -> Result<(), TestCaseError> {
+        match step.transition {
+            Some(row) => {
+                prop_assert!(TRANSITIONS.contains(&row), "{row:?} is not in the table");
+                if row.1 == Trigger::HumanTookOver {
+                    // Only a fresh human's stick leaves the failsafe (not the deadman, not the
+                    // policy).
+                    let threshold = self.config.override_threshold;
+                    let deflected = self
+                        .human
+                        .is_some_and(|h| h.axes.iter().any(|a| a.abs() > threshold));
+                    prop_assert!(deflected && self.human_fresh() && self.vehicle_fresh());
+                }
+                prop_assert_eq!((row.0, row.2), (before, after));
+                prop_assert!(step.command.is_some(), "{:?} sent no command", row);
+                self.rows.insert(row);
+            }
+            None => prop_assert_eq!(after, before),
+        }
+        // Commands go out when the human or the policy steers.
+        let steering = match input {
+            Input::Human(_) => matches!(after, State::Manual | State::Repositioning),
+            Input::Policy(_) => after == State::Autonomous,
+            _ => false,
+        };
+        prop_assert!(
+            !steering || step.command.is_some(),
+            "no command in {after:?}"
+        );
+        Ok(())
+    }
+
+    fn check_command(&self, after: State, command: &VehicleCommand) -> Result<(), TestCaseError> {
+        // (e) Every command says who made it and stays within the limits.
+        prop_assert_ne!(command.source, ControlSource::None);
+        prop_assert_eq!(command.header, Header::default());
+        let v = command.velocity;
+        let l = &self.config.limits;
+        let pairs = [
+            (v.vx_m_s, l.max_velocity_m_s[0]),
+            (v.vy_m_s, l.max_velocity_m_s[1]),
+            (v.vz_m_s, l.max_velocity_m_s[2]),
+            (v.yaw_rate_rad_s, l.max_yaw_rate_rad_s),
+        ];
+        for (value, limit) in pairs {
+            prop_assert!(
+                value.is_finite() && value.abs() <= limit,
+                "{value} beyond {limit}"
+            );
+        }
+        // (a) The policy flies only in a rollout, Autonomous, with a fresh human holding the
+        // deadman now and a fresh policy output — and exactly that output.
+        if command.source == ControlSource::Policy {
+            prop_assert_eq!(after, State::Autonomous);
+            prop_assert_eq!(self.config.episode_kind, EpisodeKind::Rollout);
+            prop_assert!(self.human.is_some_and(|h| h.deadman), "deadman not held");
+            prop_assert!(self.human_fresh(), "policy command with a stale human");
+            prop_assert!(self.policy_fresh(), "stale policy output sent");
+            let axes = self.policy.map(|p| p.axes).unwrap_or_default();
+            prop_assert_eq!(command.velocity, self.velocity(axes));
+            prop_assert_eq!(command.mode, FlightMode::Velocity);
+        }
+        // Nothing but the policy flies in Autonomous (no fallback needed).
+        if after == State::Autonomous {
+            prop_assert_eq!(command.source, ControlSource::Policy);
+        }
+        Ok(())
+    }
+
+    /// (b) A human input that releases the deadman or deflects a stick gets the human (or a
+    /// safer source) the command of that very step.
+    fn check_takeover(
+        &self,
+        before: State,
+        step: &Step,
+        input: Input,
+    ) -> Result<(), TestCaseError> {
+        let Input::Human(sample) = input else {
+            return Ok(());
+        };
+        let threshold = self.config.override_threshold;
+        let deflected = sanitise(sample.axes).iter().any(|a| a.abs() > threshold);
+        if sample.deadman && !deflected {
+            return Ok(());
+        }
+        if let Some(command) = &step.command {
+            prop_assert_ne!(command.source, ControlSource::Policy);
+        }
+        if before == State::Autonomous {
+            let source = step.command.as_ref().map(|c| c.source);
+            prop_assert!(
+                matches!(
+                    source,
+                    Some(ControlSource::Human | ControlSource::Failsafe | ControlSource::Estop)
+                ),
+                "takeover answered with {source:?}"
+            );
+        }
+        Ok(())
+    }
+
+    /// (c) An e-stop is obeyed at once and holds until a reset.
+    fn check_estop(
+        &mut self,
+        before: State,
+        after: State,
+        step: &Step,
+        input: Input,
+    ) -> Result<(), TestCaseError> {
+        let estop = match input {
+            Input::Estop => true,
+            Input::Human(h) => h.estop,
+            _ => false,
+        };
+        if estop {
+            prop_assert_eq!(after, State::EStop);
+            prop_assert!(before == State::EStop || step.command.is_some());
+            self.estopped = true;
+        }
+        if let Some((_, Trigger::EstopReset, _)) = step.transition {
+            prop_assert!(matches!(input, Input::EstopReset));
+            prop_assert!(self.human_fresh() && !self.human.is_some_and(|h| h.estop));
+            self.estopped = false;
+        }
+        if self.estopped {
+            prop_assert_eq!(after, State::EStop);
+            if let Some(command) = &step.command {
+                let sent = (command.mode, command.source);
+                prop_assert_eq!(sent, (FlightMode::Landing, ControlSource::Estop));
+                prop_assert_eq!(command.velocity, Velocity::default());
+            }
+        }
+        Ok(())
+    }
+
+    fn check_tick(&mut self, after: State, step: &Step, input: Input) -> Result<(), TestCaseError> {
+        if !matches!(input, Input::Tick) {
+            prop_assert!(step.tick.is_none());
+            return Ok(());
+        }
+        let (Some(command), Some(tick)) = (&step.command, &step.tick) else {
+            return Err(TestCaseError::fail(
+                "a tick without a command and a ControlTick",
+            ));
+        };
+        prop_assert_eq!(tick.tick_id, self.ticks);
+        self.ticks += 1;
+        prop_assert_eq!(tick.state.as_str(), after.name());
+        prop_assert_eq!(tick.source, command.source);
+        prop_assert_eq!(tick.executed_command, command.velocity);
+        let episode = self.arbiter.episode();
+        prop_assert_eq!(tick.episode_id, episode.map_or(0, |e| e.0));
+        prop_assert_eq!(tick.episode_kind, episode.map(|e| e.1));
+        prop_assert_eq!(tick.deadman, self.human.is_some_and(|h| h.deadman));
+        let human = self
+            .human
+            .map(|h| self.velocity(h.axes))
+            .unwrap_or_default();
+        prop_assert_eq!(tick.human_command, human);
+        if tick.policy_command.is_some() {
+            prop_assert!(self.policy_fresh());
+            let axes = self.policy.map(|p| p.axes).unwrap_or_default();
+            prop_assert_eq!(tick.policy_command, Some(self.velocity(axes)));
+            let received = self.policy.map(|p| p.received_ns);
+            prop_assert_eq!(Some(tick.trace.action_received_ns), received);
+        }
+        if tick.intervention {
+            prop_assert_eq!(after, State::Manual);
+            prop_assert_eq!(self.config.episode_kind, EpisodeKind::Rollout);
+            prop_assert_ne!(tick.intervention_cause, InterventionCause::None);
+        }
+        Ok(())
+    }
+
+    /// Episodes start in order, end once, and interventions happen inside rollouts.
+    fn check_events(&mut self, after: State, step: &Step) -> Result<(), TestCaseError> {
+        for event in &step.events {
+            prop_assert_eq!(event.episode_kind, self.config.episode_kind);
+            prop_assert_eq!(event.header, Header::default());
+            let id = event.episode_id;
+            match event.kind {
+                EpisodeEventKind::Started if self.running == Some(id) => {}
+                EpisodeEventKind::Started => {
+                    prop_assert_eq!(self.running, None, "started while one runs");
+                    let first = self.last_started.is_none();
+                    let later = self.last_started.is_some_and(|l| id > l || id == u64::MAX);
+                    prop_assert!(
+                        first || later,
+                        "episode {} after {:?}",
+                        id,
+                        self.last_started
+                    );
+                    prop_assert_eq!(event.outcome, TaskOutcome::Running);
+                    self.running = Some(id);
+                    self.last_started = Some(id);
+                }
+                EpisodeEventKind::Ended => {
+                    prop_assert_eq!(self.running, Some(id), "ended what did not run");
+                    prop_assert_ne!(event.outcome, TaskOutcome::Running);
+                    self.running = None;
+                }
+                EpisodeEventKind::InterventionStarted | EpisodeEventKind::InterventionEnded => {
+                    prop_assert_eq!(self.running, Some(id));
+                    prop_assert_eq!(self.config.episode_kind, EpisodeKind::Rollout);
+                    prop_assert!(matches!(
+                        event.cause,
+                        InterventionCause::DeadmanRelease | InterventionCause::StickOverride
+                    ));
+                }
+                other => prop_assert!(false, "the arbiter does not send {other:?}"),
+            }
+        }
+        prop_assert_eq!(self.arbiter.episode().map(|e| e.0), self.running);
+        prop_assert_eq!(self.running.is_some(), after.in_episode());
+        Ok(())
+    }
+}
