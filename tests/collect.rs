@@ -18,7 +18,7 @@ fn collect_writes_features_paired_with_quantised_sticks() {
     let collect = format!(
         r#"  collect:
     run: [{python}, {script}]
-    inputs: {{ features: apriltag/features, human: expert/human, episode: task/episode }}
+    inputs: {{ features: apriltag/features, human: expert/human, episode: arbiter/episode }}
     params: {{ out: {out} }}
 "#,
         python = python().display(),

@@ -1,5 +1,9 @@
-//! A vehicle whose commands stop fails safe: kill the policy that flies the simulated vehicle and
-//! its watchdog hovers it at once, then lands it.
+//! The safety core end to end, over real Zenoh and real processes, asserted from what the
+//! simulated vehicle itself reports (its state: the mode it flies in and whose command it
+//! executes): kill -9 the human, the policy or the arbiter during autonomous flight and the
+//! vehicle hovers within 200 ms, then lands; `hitl-flow estop` lands it, also with the arbiter
+//! dead; an intervention by the scripted human shows in `EpisodeEvent`s and `ControlTick`s, and
+//! control returns to the policy after the hand-back.
 
 #![allow(
     clippy::unwrap_used,
@@ -7,84 +11,263 @@
     reason = "tests: a panic is a failure"
 )]
 
-use std::time::{Duration, Instant};
+use std::{
+    process::Command,
+    time::{Duration, Instant},
+};
 
 use hitl_flow_e2e::*;
-use hitl_schemas::{FlightMode, VehicleState};
-use zenoh::Wait;
+use hitl_schemas::{
+    ControlSource, ControlTick, EpisodeEvent, EpisodeEventKind, FlightMode, InterventionCause,
+    Message, VehicleState,
+};
+use zenoh::{handlers::FifoChannelHandler, pubsub::Subscriber, sample::Sample, Session, Wait};
 
-#[test]
-fn killing_the_policy_hovers_then_lands_the_vehicle() {
-    let dir = temp_dir("failsafe");
-    // The policy comes back only after the vehicle has landed.
-    let policy_lines = format!(
-        "    params: {{ model: {} }}\n    restart: {{ policy: on-failure, max_restarts: 1, backoff_ms: 5000 }}",
-        repo().join("policies/goto-tag.onnx").display()
-    );
+const HOVER_BUDGET: Duration = Duration::from_millis(200);
+
+/// A typed subscription with a "wait until" that fails with the last message seen.
+struct Watch<M> {
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    _type: std::marker::PhantomData<M>,
+}
+
+impl<M: Message + std::fmt::Debug> Watch<M> {
+    fn new(session: &Session, key: String) -> Self {
+        Watch {
+            subscriber: session.declare_subscriber(key).wait().unwrap(),
+            _type: std::marker::PhantomData,
+        }
+    }
+
+    fn until(&self, what: &str, timeout: Duration, want: impl Fn(&M) -> bool) -> (M, Instant) {
+        let deadline = Instant::now() + timeout;
+        let mut last = None;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let Ok(Some(sample)) = self.subscriber.recv_timeout(left) else {
+                panic!("never {what} within {timeout:?}; last: {last:?}");
+            };
+            let at = Instant::now();
+            let message: M = hitl_schemas::decode(&sample.payload().to_bytes()).unwrap();
+            if want(&message) {
+                return (message, at);
+            }
+            last = Some(message);
+        }
+    }
+}
+
+struct Flight {
+    up: Running,
+    _session: Session,
+    states: Watch<VehicleState>,
+    name: String,
+}
+
+/// Starts a rollout flow in which the expert holds the deadman and never takes over, and waits
+/// until the policy flies the vehicle.
+fn autonomous(name: &str, arbiter_params: &str) -> Flight {
+    let dir = temp_dir(name);
     let flow = write(
         &dir,
-        "failsafe.yaml",
-        &policy_flight(
-            "failsafe",
-            "{ command: policy/command }",
-            "command_timeout_s: 0.3, land_timeout_s: 1.5",
-            &policy_lines,
+        "flow.yaml",
+        &rollout_flight(
+            name,
+            "spawn_set: eval, seed: 3",
+            "supervise: false",
+            arbiter_params,
         ),
     );
     let mut up = Running::start(&["up", flow.to_str().unwrap()]);
-    let policy = up.pid_of("policy", Duration::from_secs(30));
+    up.wait_for("started 'arbiter'", Duration::from_secs(30));
     let session = client(up.port);
-    let states = session
-        .declare_subscriber("hitl/failsafe/sim/state")
-        .wait()
-        .unwrap();
-    let next_state = |deadline: Instant| -> VehicleState {
-        let left = deadline.saturating_duration_since(Instant::now());
-        let sample = states
-            .recv_timeout(left)
-            .unwrap()
-            .expect("no vehicle state in time");
-        hitl_schemas::decode(&sample.payload().to_bytes()).unwrap()
-    };
-    let wait_for = |what: &str, timeout: Duration, want: &dyn Fn(&VehicleState) -> bool| {
-        let deadline = Instant::now() + timeout;
-        loop {
-            let state = next_state(deadline);
-            if want(&state) {
-                return state;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "never {what}; last state {state:?}"
-            );
-        }
-    };
-    wait_for("flown by the policy", Duration::from_secs(30), &|s| {
-        s.mode == FlightMode::Velocity && !s.watchdog_active
+    let states = Watch::<VehicleState>::new(&session, format!("hitl/{name}/sim/state"));
+    states.until("flown by the policy", Duration::from_secs(60), |s| {
+        s.mode == FlightMode::Velocity && s.last_command_source == ControlSource::Policy
     });
+    Flight {
+        up,
+        _session: session,
+        states,
+        name: name.into(),
+    }
+}
 
-    send_signal(policy, libc::SIGKILL);
-    let killed = Instant::now();
-    wait_for("hovering on the watchdog", Duration::from_secs(2), &|s| {
-        s.mode == FlightMode::Hover && s.watchdog_active
-    });
-    let hovered = killed.elapsed();
-    wait_for("landing", Duration::from_secs(4), &|s| {
+impl Flight {
+    /// Kills `operator` and asserts hover within the budget, then landing.
+    fn kill_and_expect_hover_then_land(&mut self, operator: &str, land_within: Duration) {
+        let pid = self.up.pid_of(operator, Duration::from_secs(5));
+        send_signal(pid, libc::SIGKILL);
+        let killed = Instant::now();
+        let (state, at) = self.states.until("hovering", Duration::from_secs(2), |s| {
+            s.mode == FlightMode::Hover
+        });
+        let hovered = at.duration_since(killed);
+        eprintln!(
+            "{}: kill -9 {operator} → hover after {:.0} ms ({:?})",
+            self.name,
+            hovered.as_secs_f64() * 1e3,
+            state.last_command_source
+        );
+        assert!(
+            hovered < HOVER_BUDGET,
+            "hover took {hovered:?} after killing {operator}"
+        );
+        self.states.until("landing", land_within, |s| {
+            matches!(s.mode, FlightMode::Landing | FlightMode::Landed)
+        });
+        let (landed, _) = self.states.until("landed", Duration::from_secs(10), |s| {
+            s.mode == FlightMode::Landed
+        });
+        assert!(landed.altitude_m.abs() < 1e-6, "{landed:?}");
+        eprintln!(
+            "{}: landed {:.1} s after the kill",
+            self.name,
+            killed.elapsed().as_secs_f64()
+        );
+    }
+
+    fn estop(&self, reset: bool) -> std::process::Output {
+        let port = self.up.port.to_string();
+        let mut args = vec!["estop", &self.name, "--port", &port];
+        if reset {
+            args.push("--reset");
+        }
+        Command::new(bin()).args(&args).output().unwrap()
+    }
+}
+
+impl Drop for Flight {
+    fn drop(&mut self) {
+        self.up.signal(libc::SIGINT);
+        let _ = self.up.child.wait();
+    }
+}
+
+#[test]
+fn killing_the_human_or_the_policy_hovers_then_lands() {
+    // The failsafe hovers 1 s before it lands.
+    let params = "failsafe_land_s: 1.0";
+    let mut flight = autonomous("kill-human", params);
+    flight.kill_and_expect_hover_then_land("expert", Duration::from_secs(3));
+    drop(flight);
+    let mut flight = autonomous("kill-policy", params);
+    flight.kill_and_expect_hover_then_land("policy", Duration::from_secs(3));
+}
+
+#[test]
+fn killing_the_arbiter_hovers_on_the_vehicle_watchdog_then_lands() {
+    let mut flight = autonomous("kill-arbiter", "");
+    // The sim's own watchdog: hover after 0.1 s without commands, land after 3 s.
+    flight.kill_and_expect_hover_then_land("arbiter", Duration::from_secs(5));
+}
+
+#[test]
+fn estop_lands_the_vehicle_also_with_the_arbiter_dead() {
+    let flight = autonomous("estop", "");
+    let asked = Instant::now();
+    let out = flight.estop(false);
+    let text = output_text(&out);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("arbiter") && text.contains("sim"),
+        "both answer: {text}"
+    );
+    let (_, at) = flight.states.until("landing", Duration::from_secs(2), |s| {
         matches!(s.mode, FlightMode::Landing | FlightMode::Landed)
     });
-    let landed = wait_for("landed", Duration::from_secs(6), &|s| {
-        s.mode == FlightMode::Landed
-    });
-    assert!(landed.altitude_m.abs() < 1e-9, "{landed:?}");
     eprintln!(
-        "hover {:.0} ms after the kill, landed after {:.1} s",
-        hovered.as_secs_f64() * 1e3,
-        killed.elapsed().as_secs_f64()
+        "estop → landing after {:.0} ms",
+        at.duration_since(asked).as_secs_f64() * 1e3
     );
+    drop(flight);
+
+    // The arbiter dies first; the vehicle operator answers the e-stop alone and lands at once,
+    // long before its watchdog would (3 s).
+    let mut flight = autonomous("estop-alone", "");
+    let arbiter = flight.up.pid_of("arbiter", Duration::from_secs(5));
+    send_signal(arbiter, libc::SIGKILL);
+    let killed = Instant::now();
+    flight
+        .states
+        .until("hovering", Duration::from_secs(2), |s| {
+            s.mode == FlightMode::Hover
+        });
+    let out = flight.estop(false);
+    let text = output_text(&out);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("sim"), "the vehicle answers: {text}");
+    let (_, at) = flight.states.until("landing", Duration::from_secs(2), |s| {
+        matches!(s.mode, FlightMode::Landing | FlightMode::Landed)
+    });
+    let since_kill = at.duration_since(killed);
     assert!(
-        hovered < Duration::from_millis(800),
-        "hover took {hovered:?}"
+        since_kill < Duration::from_millis(2500),
+        "landing began {since_kill:?} after the kill: that is the watchdog, not the e-stop"
+    );
+}
+
+#[test]
+fn an_intervention_shows_in_episode_events_and_ticks_and_control_returns_to_the_policy() {
+    let name = "intervene";
+    let dir = temp_dir(name);
+    // A fussy pilot: takes over whenever the tag is 8° off the nose, hands back within 5° (its
+    // own yaw deadband is 4°, so it does line up that well).
+    let flow = write(
+        &dir,
+        "flow.yaml",
+        &rollout_flight(
+            name,
+            "spawn_set: eval, seed: 3",
+            "takeover_bearing_deg: 8.0, handback_bearing_deg: 5.0, handback_s: 0.3",
+            "",
+        ),
+    );
+    let mut up = Running::start(&["up", flow.to_str().unwrap()]);
+    up.wait_for("started 'arbiter'", Duration::from_secs(30));
+    let session = client(up.port);
+    let events = Watch::<EpisodeEvent>::new(&session, format!("hitl/{name}/arbiter/episode"));
+    let ticks = Watch::<ControlTick>::new(&session, format!("hitl/{name}/arbiter/tick"));
+
+    let (started, _) = events.until("an intervention", Duration::from_secs(90), |e| {
+        e.kind == EpisodeEventKind::InterventionStarted
+    });
+    assert_eq!(
+        started.cause,
+        InterventionCause::DeadmanRelease,
+        "{started:?}"
+    );
+    let (tick, _) = ticks.until("a tick of the intervention", Duration::from_secs(5), |t| {
+        t.intervention
+    });
+    assert_eq!(tick.source, ControlSource::Human, "{tick:?}");
+    assert_eq!(
+        tick.intervention_cause,
+        InterventionCause::DeadmanRelease,
+        "{tick:?}"
+    );
+    assert!(!tick.deadman, "{tick:?}");
+    assert!(
+        tick.policy_command.is_some(),
+        "the policy keeps computing: {tick:?}"
+    );
+
+    let (ended, _) = events.until("the hand-back", Duration::from_secs(30), |e| {
+        e.kind == EpisodeEventKind::InterventionEnded
+    });
+    assert_eq!(ended.episode_id, started.episode_id);
+    let (tick, _) = ticks.until("the policy in control again", Duration::from_secs(5), |t| {
+        t.source == ControlSource::Policy
+    });
+    assert!(tick.deadman && !tick.intervention, "{tick:?}");
+    assert!(
+        tick.trace.camera_ns > 0 && tick.trace.command_ns >= tick.trace.action_ns,
+        "{tick:?}"
     );
     up.signal(libc::SIGINT);
-    up.wait_exit(Duration::from_secs(30));
+    assert!(
+        up.wait_exit(Duration::from_secs(30)).success(),
+        "{}",
+        up.output()
+    );
 }

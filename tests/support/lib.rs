@@ -255,9 +255,10 @@ pub fn world() -> PathBuf {
     repo().join("configs/worlds/goto-tag.yaml")
 }
 
-/// A flow in which the scripted human flies the simulated vehicle: sim, apriltag, expert and
-/// task. `sim_params` are extra entries for the sim's params (`spawn_set: eval, seed: 3`), `more`
-/// is YAML for further operators, indented as operators.
+/// A flow in which the scripted human flies demonstrations of the simulated vehicle through the
+/// arbiter: sim, apriltag, expert, task and arbiter. `sim_params` are extra entries for the sim's
+/// params (`spawn_set: eval, seed: 3`), `more` is YAML for further operators, indented as
+/// operators.
 pub fn expert_flight(name: &str, sim_params: &str, more: &str) -> String {
     format!(
         r#"
@@ -265,19 +266,71 @@ name: {name}
 operators:
   sim:
     op: sim
-    inputs: {{ command: expert/command, episode: task/episode }}
-    params: {{ world: {world}, {sim_params} }}
+    inputs: {{ command: arbiter/command, episode: arbiter/episode }}
+    params: {{ world: {world}, command_timeout_s: 0.1, land_timeout_s: 3.0, {sim_params} }}
   apriltag:
     op: apriltag
     inputs: {{ image: sim/image }}
   expert:
     op: expert
-    inputs: {{ pose: sim/pose, target: sim/target, episode: task/episode }}
+    inputs: {{ pose: sim/pose, target: sim/target, episode: arbiter/episode }}
   task:
     op: task
-    inputs: {{ features: apriltag/features, state: sim/state }}
+    inputs: {{ episode: arbiter/episode, features: apriltag/features, state: sim/state }}
+  arbiter:
+    op: arbiter
+    critical: true
+    inputs: {{ human: expert/human, vehicle: sim/state, task: task/status }}
+    params: {{ episode_kind: demonstration, auto_start_s: 0.5 }}
 {more}"#,
         world = world().display()
+    )
+}
+
+/// The embedded default's shape: the shipped policy flies rollouts through the arbiter while
+/// the expert supervises. `expert_params` and `arbiter_params` are extra params entries
+/// (`supervise: false`), `sim_params` as for [`expert_flight`]. The human, the policy and the
+/// arbiter come back only 20 s after a failure, so a test that kills one sees the flow go on
+/// without it (an operator that fails for good would stop the whole flow).
+pub fn rollout_flight(
+    name: &str,
+    sim_params: &str,
+    expert_params: &str,
+    arbiter_params: &str,
+) -> String {
+    format!(
+        r#"
+name: {name}
+operators:
+  sim:
+    op: sim
+    inputs: {{ command: arbiter/command, episode: arbiter/episode }}
+    params: {{ world: {world}, command_timeout_s: 0.1, land_timeout_s: 3.0, {sim_params} }}
+  apriltag:
+    op: apriltag
+    inputs: {{ image: sim/image }}
+  policy:
+    op: policy
+    inputs: {{ features: apriltag/features }}
+    params: {{ model: {model} }}
+    restart: {restart}
+  expert:
+    op: expert
+    inputs: {{ pose: sim/pose, target: sim/target, episode: arbiter/episode }}
+    params: {{ seed: 1, {expert_params} }}
+    restart: {restart}
+  task:
+    op: task
+    inputs: {{ episode: arbiter/episode, features: apriltag/features, state: sim/state }}
+  arbiter:
+    op: arbiter
+    inputs: {{ human: expert/human, policy: policy/action, vehicle: sim/state, task: task/status }}
+    params: {{ episode_kind: rollout, auto_start_s: 0.5, {arbiter_params} }}
+    restart: {restart}
+"#,
+        restart = "{ policy: on-failure, max_restarts: 1, backoff_ms: 20000 }",
+        world = world().display(),
+        model = repo().join("policies/goto-tag.onnx").display()
     )
 }
 

@@ -7,3 +7,8 @@ pub use machine::{
     policy_axes, Arbiter, Config, HumanSample, Input, Limits, Peer, PolicySample, SaveAck, State,
     Step, Trigger, CLOCK_SLACK_NS, TRANSITIONS,
 };
+
+mod shell;
+
+/// The operator (`op: arbiter`); the machine is [`machine::Arbiter`].
+pub use shell::{Arbiter as ArbiterOperator, Params};

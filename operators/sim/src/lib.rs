@@ -67,7 +67,8 @@ pub struct Params {
     /// No command for this long: land.
     #[serde(default = "default_land_timeout")]
     pub land_timeout_s: f64,
-    /// Stopped while airborne: keep stepping physics while the vehicle lands, at most this long.
+    /// Stopped while airborne: keep stepping physics while the vehicle lands, at most this long
+    /// (keep it under `hitl-flow up --grace`, 5 s by default, or the launcher kills it mid-air).
     #[serde(default = "default_stop_land_timeout")]
     pub stop_land_timeout_s: f64,
     /// Velocity random walk (m/s per √s), like gusts.
@@ -101,7 +102,7 @@ fn default_land_timeout() -> f64 {
     5.0
 }
 fn default_stop_land_timeout() -> f64 {
-    8.0
+    4.5
 }
 fn default_process_noise() -> f64 {
     0.05

@@ -78,6 +78,13 @@ impl Node {
         )
     }
 
+    /// The operator that feeds input `name` (from its wired key), e.g. to follow its
+    /// liveliness with [`Events::liveliness`].
+    pub fn input_source(&self, name: &str) -> Option<&str> {
+        let key = &self.wiring.inputs.get(name)?.key;
+        keys::parse_data(key).map(|(_, operator, _)| operator)
+    }
+
     /// True if the dataflow wires an input called `name` (for optional inputs).
     pub fn has_input(&self, name: &str) -> bool {
         self.wiring.inputs.contains_key(name)
