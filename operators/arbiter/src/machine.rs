@@ -36,7 +36,8 @@ pub enum State {
     Repositioning,
     /// Landed while the last episode's data is being saved; takes off again once it is.
     Sleep,
-    /// A link went quiet or the policy went stale: hover, then land, until the human takes over.
+    /// A link went quiet or the policy went stale: hover, then land, until the human takes over
+    /// — or, when a link was the cause, until both links are back for `link_recover_ns`.
     Failsafe,
     /// Emergency stop: land. Only an explicit reset leaves it.
     EStop,
@@ -110,12 +111,15 @@ pub enum Trigger {
     VehicleStale,
     /// A stick past the threshold with both links fresh: the human leaves the failsafe.
     HumanTookOver,
+    /// The failsafe came from a stale link (`HumanStale` or `VehicleStale`), and since then the
+    /// human and the vehicle have both been fresh without a break for `link_recover_ns`.
+    LinksRestored,
     Estop,
     EstopReset,
 }
 
 impl Trigger {
-    pub const ALL: [Trigger; 18] = [
+    pub const ALL: [Trigger; 19] = [
         Trigger::StartPressed,
         Trigger::AutoStart,
         Trigger::Airborne,
@@ -132,6 +136,7 @@ impl Trigger {
         Trigger::HumanStale,
         Trigger::VehicleStale,
         Trigger::HumanTookOver,
+        Trigger::LinksRestored,
         Trigger::Estop,
         Trigger::EstopReset,
     ];
@@ -155,6 +160,7 @@ impl Trigger {
             Trigger::HumanStale => "human_stale",
             Trigger::VehicleStale => "vehicle_stale",
             Trigger::HumanTookOver => "human_took_over",
+            Trigger::LinksRestored => "links_restored",
             Trigger::Estop => "estop",
             Trigger::EstopReset => "estop_reset",
         }
@@ -210,6 +216,8 @@ pub const TRANSITIONS: &[(State, Trigger, State)] = {
         (Sleep, Estop, EStop),
         (Failsafe, HumanTookOver, Repositioning),
         (Failsafe, HumanTookOver, Landed),
+        (Failsafe, LinksRestored, Repositioning),
+        (Failsafe, LinksRestored, Landed),
         (Failsafe, Estop, EStop),
         (EStop, EstopReset, Landed),
         (EStop, EstopReset, Repositioning),

@@ -1,20 +1,23 @@
 //! DESIGN §6's invariants as properties: random sequences of up to 200 inputs, with a clock
 //! that stalls, jumps and runs backwards, garbage axes and receipt times. `random::model`
 //! checks every step (no policy command without a fresh human holding the deadman and a fresh
-//! policy; takeovers answered at once; e-stop absorbing; stale links → failsafe; commands
-//! within limits and signed; every transition in the table; no panics).
+//! policy; takeovers answered at once; e-stop absorbing; stale links → failsafe; the failsafe
+//! left only by a stick, or by both links fresh ≥ `link_recover_ns` after a link failsafe;
+//! commands within limits and signed; every transition in the table; no panics).
 
 mod random;
 
 use std::collections::HashSet;
 
-use hitl_op_arbiter::{Config, HumanSample, Input, PolicySample, State, Trigger, TRANSITIONS};
+use hitl_op_arbiter::{
+    Config, HumanSample, Input, Peer, PolicySample, State, Trigger, TRANSITIONS,
+};
 use hitl_schemas::{ControlSource, EpisodeEventKind, EpisodeKind, FlightMode, InterventionCause};
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
 use proptest::test_runner::{RngAlgorithm, TestRng, TestRunner};
 use random::model::Model;
-use random::{Clock, Event, Received, MS};
+use random::{Clock, Event, Received, MS, S};
 
 fn start_ns() -> impl Strategy<Value = u64> {
     prop_oneof![
@@ -223,6 +226,66 @@ proptest! {
             model.arbiter.state(),
             State::Landed | State::EStop | State::Failsafe
         ));
+    }
+}
+
+proptest! {
+    #![proptest_config(random::proptest_config(500))]
+
+    /// A link failsafe (the human silent, or the vehicle's link lost) from a flying rollout;
+    /// then both links talk steadily, the human with centred sticks (deadman or not). The
+    /// failsafe ends by `links_restored` on the first step they have been fresh for
+    /// `link_recover_ns` (the model checks: not before), to the ground if the vehicle says it
+    /// is down, else to the human.
+    #[test]
+    fn a_link_failsafe_recovers_once_the_links_are_back(
+        config in random::config(),
+        recover in 0..3 * S / 2,
+        lose_vehicle in any::<bool>(),
+        landed in any::<bool>(),
+        deadman in any::<bool>(),
+        dts in prop::collection::vec(MS..10 * MS, 4..40),
+    ) {
+        let config = Config { link_recover_ns: recover, ..config };
+        let mut model = flying_rollout(config)?;
+        let config = config.sanitised();
+        let step = if lose_vehicle {
+            model.step(Clock::Forward(MS), Event::Other(Input::PeerLost(Peer::Vehicle)))?
+        } else {
+            model.step(Clock::Forward(config.human_timeout_ns), Event::Other(Input::Tick))?
+        };
+        let trigger = step.transition.map(|t| t.1);
+        prop_assert!(
+            matches!(trigger, Some(Trigger::HumanStale | Trigger::VehicleStale)),
+            "entered by {:?}", trigger
+        );
+        prop_assert_eq!(model.arbiter.state(), State::Failsafe);
+        let mode = if landed { FlightMode::Landed } else { FlightMode::Hover };
+        let cycle = [
+            vehicle(mode),
+            human([0.0; 4], deadman, false),
+            policy([0.2; 4]),
+            Event::Other(Input::Tick),
+        ];
+        let talk_until = model.now_ns + recover + 100 * MS;
+        let mut left = None;
+        'talk: while model.now_ns < talk_until {
+            for (i, event) in cycle.iter().enumerate() {
+                let dt = dts[(i + model.now_ns as usize) % dts.len()];
+                let step = model.step(Clock::Forward(dt), *event)?;
+                if let Some(row) = step.transition {
+                    left = Some(row);
+                    break 'talk;
+                }
+                let fresh_for = model.links_fresh_for();
+                prop_assert!(
+                    fresh_for.is_none_or(|d| d < recover),
+                    "still in the failsafe after {:?} ns of fresh links", fresh_for
+                );
+            }
+        }
+        let to = if landed { State::Landed } else { State::Repositioning };
+        prop_assert_eq!(left, Some((State::Failsafe, Trigger::LinksRestored, to)));
     }
 }
 

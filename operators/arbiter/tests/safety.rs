@@ -1,26 +1,253 @@
-//! Examples of the safety rules: leaving the failsafe and the e-stop, timeouts to the
-//! nanosecond, clocks that step back, garbage receipt times.
+//! Examples of the safety rules: leaving the failsafe (by a stick, or by links back for
+//! `link_recover_ns` after a link failsafe) and the e-stop, timeouts to the nanosecond, clocks
+//! that step back, garbage receipt times.
 
 mod common;
 
 use common::*;
-use hitl_op_arbiter::{Config, HumanSample, Input, State, Trigger, CLOCK_SLACK_NS};
-use hitl_schemas::{ControlSource, EpisodeKind, FlightMode};
+use hitl_op_arbiter::{Config, HumanSample, Input, Peer, State, Trigger, CLOCK_SLACK_NS};
+use hitl_schemas::{ControlSource, EpisodeEventKind, EpisodeKind, FlightMode};
 
 const DEMO: EpisodeKind = EpisodeKind::Demonstration;
 const ROLLOUT: EpisodeKind = EpisodeKind::Rollout;
 
+type Row = (State, Trigger, State);
+
+/// Out of the failsafe to the human, by restored links or by a stick.
+const RESTORED: Row = (
+    State::Failsafe,
+    Trigger::LinksRestored,
+    State::Repositioning,
+);
+const TOOK_OVER: Row = (
+    State::Failsafe,
+    Trigger::HumanTookOver,
+    State::Repositioning,
+);
+
+/// The human (as the controller is held) and the vehicle (hovering), each received at `t`.
+fn talk(world: &mut World, t: u64) -> Option<Row> {
+    world.now_ns = t;
+    let vehicle = Input::Vehicle {
+        received_ns: t,
+        mode: FlightMode::Hover,
+        episode_id: 0,
+    };
+    let human = Input::Human(HumanSample {
+        received_ns: t,
+        ..world.human
+    });
+    let first = world.arbiter.step(t, vehicle).transition;
+    first.or(world.arbiter.step(t, human).transition)
+}
+
+/// Both links talk every 50 ms after `from` and before `until`; no transition on the way.
+fn keep_talking(world: &mut World, from: u64, until: u64) {
+    let mut t = from + 50 * MS;
+    while t < until {
+        assert_eq!(talk(world, t), None, "{} ms after {from}", (t - from) / MS);
+        t += 50 * MS;
+    }
+}
+
+/// The links are restored by a tick at `at`, not by one a nanosecond earlier.
+fn restored_at(world: &mut World, at: u64) {
+    let early = world.arbiter.step(at - 1, Input::Tick);
+    assert_eq!(early.transition, None, "restored before {at}");
+    let step = world.arbiter.step(at, Input::Tick);
+    assert_eq!(step.transition, Some(RESTORED));
+    assert_eq!(
+        (sent(&step).mode, sent(&step).source),
+        (FlightMode::Velocity, ControlSource::Human)
+    );
+}
+
+/// A stale policy's failsafe: the human is there and must act. Only a stick (with both links
+/// fresh) leaves it — not the deadman, not a fresh policy, not links fresh for any time.
 #[test]
-fn only_a_stick_leaves_failsafe() {
-    let mut world = failsafe(config(ROLLOUT));
+fn a_policy_failsafe_is_left_only_by_a_stick() {
+    let mut world = autonomous();
+    world.policy_alive = false;
+    let step = world.until_transition();
+    assert_eq!(step.transition.map(|t| t.1), Some(Trigger::PolicyStale));
     world.policy([0.1; 4]);
-    world.deadman(true);
-    world.run_for(1_000 * MS);
+    world.run_for(3_000 * MS);
+    expect(&world, State::Failsafe);
+    // A lost human that comes back does not make it a link failsafe.
+    world.silence(300 * MS);
+    world.run_for(3_000 * MS);
     expect(&world, State::Failsafe);
     world.vehicle_alive = false;
     world.run_for(600 * MS);
     world.sticks([1.0, 0.0, 0.0, 0.0]);
     expect(&world, State::Failsafe);
+    // The vehicle heard again, the stick still out: that step.
+    world.vehicle_alive = true;
+    let step = world.vehicle(FlightMode::Hover);
+    assert_eq!(step.transition, Some(TOOK_OVER));
+}
+
+/// A link failsafe: a stick leaves it at once; otherwise the links being back for
+/// `link_recover_ns` do. The deadman and the policy never fly out of it.
+#[test]
+fn a_link_failsafe_is_left_by_a_stick_or_by_the_links_coming_back() {
+    let mut world = failsafe(config(ROLLOUT));
+    world.policy([0.1; 4]);
+    world.deadman(true);
+    let step = world.sticks([0.0, 0.0, 0.0, 0.9]);
+    assert_eq!(step.transition, Some(TOOK_OVER));
+
+    let mut world = failsafe(config(ROLLOUT));
+    world.policy([0.1; 4]);
+    world.deadman(true);
+    let back = world.now_ns;
+    let step = world.until_transition();
+    assert_eq!(step.transition, Some(RESTORED));
+    let waited = world.now_ns - back;
+    let recover = Config::default().link_recover_ns;
+    assert!((recover..recover + 50 * MS).contains(&waited), "{waited}");
+    assert_eq!(sent(&step).source, ControlSource::Human);
+    assert_eq!(world.arbiter.episode(), None, "the episode stays ended");
+}
+
+#[test]
+fn links_are_restored_after_exactly_link_recover_ns() {
+    let recover = Config::default().link_recover_ns;
+    assert_eq!(recover, 500 * MS);
+    let mut world = failsafe(config(DEMO));
+    let back = world.now_ns + 10 * MS;
+    assert_eq!(talk(&mut world, back), None);
+    keep_talking(&mut world, back, back + recover);
+    restored_at(&mut world, back + recover);
+
+    // Another wait, to the nanosecond; none at all leaves as soon as both are fresh.
+    let config = Config {
+        link_recover_ns: 1_234_567,
+        ..config(DEMO)
+    };
+    let mut world = failsafe(config);
+    let back = world.now_ns + 10 * MS;
+    assert_eq!(talk(&mut world, back), None);
+    restored_at(&mut world, back + 1_234_567);
+
+    let mut world = failsafe(Config {
+        link_recover_ns: 0,
+        ..config
+    });
+    let back = world.now_ns + 10 * MS;
+    assert_eq!(talk(&mut world, back), Some(RESTORED));
+}
+
+#[test]
+fn a_stale_moment_restarts_the_wait() {
+    let recover = Config::default().link_recover_ns;
+    let timeout = Config::default().human_timeout_ns;
+
+    // A tick finds the human stale for a moment.
+    let mut world = failsafe(config(DEMO));
+    let back = world.now_ns + 10 * MS;
+    talk(&mut world, back);
+    talk(&mut world, back + 100 * MS);
+    let stale = back + 100 * MS + timeout;
+    assert_eq!(world.arbiter.step(stale, Input::Tick).transition, None);
+    let again = stale + 10 * MS;
+    talk(&mut world, again);
+    keep_talking(&mut world, again, back + recover);
+    assert_eq!(
+        world.arbiter.step(back + recover, Input::Tick).transition,
+        None
+    );
+    keep_talking(&mut world, back + recover - 50 * MS, again + recover);
+    restored_at(&mut world, again + recover);
+
+    // A gap between two human samples longer than the timeout, though no step saw it stale.
+    let mut world = failsafe(config(DEMO));
+    let back = world.now_ns + 10 * MS;
+    talk(&mut world, back);
+    let again = back + timeout + 50 * MS;
+    talk(&mut world, again);
+    keep_talking(&mut world, again, again + recover);
+    restored_at(&mut world, again + recover);
+
+    // The vehicle's link lost for a moment.
+    let mut world = failsafe(config(DEMO));
+    let back = world.now_ns + 10 * MS;
+    talk(&mut world, back);
+    keep_talking(&mut world, back, back + 200 * MS);
+    let lost = world
+        .arbiter
+        .step(back + 200 * MS, Input::PeerLost(Peer::Vehicle));
+    assert_eq!(lost.transition, None);
+    let again = back + 210 * MS;
+    talk(&mut world, again);
+    keep_talking(&mut world, again, again + recover);
+    restored_at(&mut world, again + recover);
+}
+
+#[test]
+fn estop_beats_restored_links() {
+    let recover = Config::default().link_recover_ns;
+    let mut world = failsafe(config(DEMO));
+    let back = world.now_ns + 10 * MS;
+    talk(&mut world, back);
+    keep_talking(&mut world, back, back + recover);
+    let step = world.arbiter.step(back + recover, Input::Estop);
+    assert_eq!(
+        step.transition,
+        Some((State::Failsafe, Trigger::Estop, State::EStop))
+    );
+}
+
+/// The flow that stalled: a scripted human never touches a stick, the machine is busy for a
+/// moment at take-off, and the flow must go on by itself.
+#[test]
+fn a_hiccup_at_start_up_does_not_end_the_flow() {
+    let config = Config {
+        auto_start_after_ns: Some(100 * MS),
+        ..config(DEMO)
+    };
+    let mut world = landed(config);
+    let step = world.until_transition();
+    assert_eq!(step.transition.map(|t| t.1), Some(Trigger::AutoStart));
+    world.vehicle(FlightMode::TakingOff);
+    let step = world.silence(200 * MS);
+    assert_eq!(step.transition.map(|t| t.1), Some(Trigger::HumanStale));
+    world.vehicle_mode = FlightMode::Hover;
+    let step = world.until_transition();
+    assert_eq!(step.transition, Some(RESTORED));
+    let step = world.until_transition();
+    let row = (State::Repositioning, Trigger::AutoStart, State::Manual);
+    assert_eq!(step.transition, Some(row));
+    assert_eq!(world.arbiter.episode(), Some((1, DEMO)));
+}
+
+/// A lost vehicle recovers as well, to the ground if it landed; the episode the failsafe ended
+/// stays ended, and the next one has the next id.
+#[test]
+fn a_lost_vehicle_comes_back_and_the_episode_stays_ended() {
+    let mut world = manual(config(DEMO));
+    world.vehicle_alive = false;
+    let step = world.until_transition();
+    assert_eq!(step.transition.map(|t| t.1), Some(Trigger::VehicleStale));
+    assert_eq!(step.events[0].kind, EpisodeEventKind::Ended);
+    world.vehicle_alive = true;
+    let step = world.until_transition();
+    assert_eq!(step.transition, Some(RESTORED));
+    assert!(step.events.is_empty());
+    assert_eq!(world.arbiter.episode(), None);
+    world.send(Input::Saved { episode_id: 1 });
+    let step = world.press_start();
+    assert_eq!(step.transition.map(|t| t.2), Some(State::Manual));
+    assert_eq!(step.events[0].episode_id, 2);
+
+    let mut world = manual(config(DEMO));
+    world.vehicle_alive = false;
+    world.until_transition();
+    world.vehicle_alive = true;
+    world.vehicle_mode = FlightMode::Landed;
+    let step = world.until_transition();
+    let row = (State::Failsafe, Trigger::LinksRestored, State::Landed);
+    assert_eq!(step.transition, Some(row));
 }
 
 #[test]

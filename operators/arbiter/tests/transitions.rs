@@ -138,6 +138,17 @@ fn scenario(row: (State, Trigger, State)) -> Step {
             world.vehicle(FlightMode::Landed);
             world.sticks([0.0, 0.0, 0.0, -1.0])
         }
+        (Failsafe, LinksRestored, Repositioning) => {
+            // Lost the human; the human (centred sticks) and the hovering vehicle talk again.
+            let mut world = failsafe(config(DEMO));
+            world.vehicle(FlightMode::Hover);
+            world.until_transition()
+        }
+        (Failsafe, LinksRestored, Landed) => {
+            let mut world = failsafe(config(DEMO));
+            world.vehicle(FlightMode::Landed);
+            world.until_transition()
+        }
         (EStop, EstopReset, Landed) => {
             let mut world = landed(config(DEMO));
             world.human_estop(true);

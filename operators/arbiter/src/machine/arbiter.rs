@@ -79,6 +79,11 @@ pub struct Arbiter {
     unsaved: Option<(u64, u64)>,
     /// Start the next episode once airborne (after `Sleep`).
     pending_start: bool,
+    /// Why `Failsafe` was entered (the trigger into it), while in it.
+    failsafe_cause: Option<Trigger>,
+    /// Since when the human and the vehicle have both been fresh without a break (`None` while
+    /// either is stale): a link `Failsafe` ends `link_recover_ns` after this.
+    links_fresh_since: Option<u64>,
     /// Auto start takes off from `Landed` only before the experiment started.
     experiment_started: bool,
     takeoff_source: ControlSource,
@@ -104,6 +109,8 @@ impl Arbiter {
             next_episode: config.first_episode,
             unsaved: None,
             pending_start: false,
+            failsafe_cause: None,
+            links_fresh_since: None,
             experiment_started: false,
             takeoff_source: ControlSource::Script,
             tick_id: 0,
@@ -129,7 +136,11 @@ impl Arbiter {
             self.clock_ns = self.clock_ns.max(now_ns);
         }
         let before = self.state;
+        // By what was known before this input: a link whose data ran out between two steps was
+        // stale at some moment in between (freshness only ever runs out while nothing comes).
+        let links_held = self.links_fresh();
         let seen = self.record(input);
+        self.track_links(links_held);
         let mut events = Vec::new();
         let transition = self.decide(&seen).map(|(trigger, to)| {
             self.enter(trigger, to, &seen, &mut events);
@@ -185,6 +196,15 @@ impl Arbiter {
         if let Some((id, _)) = self.unsaved {
             self.unsaved = Some((id, now_ns));
         }
+    }
+
+    /// Keeps `links_fresh_since`: any moment a link is stale starts the streak again.
+    fn track_links(&mut self, held: bool) {
+        self.links_fresh_since = match (held, self.links_fresh()) {
+            (_, false) => None,
+            (true, true) => self.links_fresh_since.or(Some(self.clock_ns)),
+            (false, true) => Some(self.clock_ns),
+        };
     }
 
     fn record(&mut self, input: Input) -> Seen {

@@ -58,6 +58,11 @@ pub struct Config {
     pub override_threshold: f32,
     /// `Failsafe` hovers this long, then lands.
     pub failsafe_land_after_ns: u64,
+    /// A `Failsafe` entered because a link went stale ends by itself once the human and the
+    /// vehicle have both been fresh without a break for this long (`Trigger::LinksRestored`).
+    /// Any value works: 0 leaves on the first step both are fresh again, `u64::MAX` never (only
+    /// a stick then). A stale policy's `Failsafe` never ends this way.
+    pub link_recover_ns: u64,
     /// `EpisodeEnd` hovers this long before `Repositioning`.
     pub end_hold_ns: u64,
     /// `Some(d)`: start the experiment (`d` after the arbiter starts) and each next episode (`d`
@@ -81,6 +86,7 @@ impl Default for Config {
             vehicle_timeout_ns: 500 * MS,
             override_threshold: 0.3,
             failsafe_land_after_ns: 2_000 * MS,
+            link_recover_ns: 500 * MS,
             end_hold_ns: 500 * MS,
             auto_start_after_ns: None,
             restart_after_ns: 1_000 * MS,
@@ -92,7 +98,8 @@ impl Default for Config {
 }
 
 impl Config {
-    /// The config the machine runs with: limits and threshold made safe to use.
+    /// The config the machine runs with: limits and threshold made safe to use. Durations need
+    /// nothing: every `u64` is usable, as every age and timer uses saturating arithmetic.
     pub fn sanitised(self) -> Config {
         let threshold = if self.override_threshold.is_finite() {
             self.override_threshold.clamp(0.0, 0.99)

@@ -235,7 +235,8 @@ pub fn config() -> impl Strategy<Value = Config> {
         max_yaw_rate_rad_s: yaw,
     });
     let timeouts = (50 * MS..300 * MS, 50 * MS..300 * MS, 100 * MS..S);
-    let durations = (0..3 * S, 0..S, prop::option::of(0..S), 0..2 * S);
+    let recover = prop_oneof![6 => 0..S, 1 => Just(0), 1 => Just(u64::MAX)];
+    let durations = (0..3 * S, 0..S, prop::option::of(0..S), 0..2 * S, recover);
     let first = prop_oneof![9 => Just(1u64), 1 => Just(u64::MAX - 1)];
     (
         kind, timeouts, threshold, durations, save_ack, limits, first,
@@ -245,7 +246,7 @@ pub fn config() -> impl Strategy<Value = Config> {
                 kind,
                 (human, policy, vehicle),
                 threshold,
-                (land, hold, auto, restart),
+                (land, hold, auto, restart, recover),
                 ack,
                 l,
                 f,
@@ -257,6 +258,7 @@ pub fn config() -> impl Strategy<Value = Config> {
                     vehicle_timeout_ns: vehicle,
                     override_threshold: threshold,
                     failsafe_land_after_ns: land,
+                    link_recover_ns: recover,
                     end_hold_ns: hold,
                     auto_start_after_ns: auto,
                     restart_after_ns: restart,

@@ -5,7 +5,7 @@
 use std::collections::HashSet;
 
 use hitl_op_arbiter::{Arbiter, Config, HumanSample, Input, Peer, State, Step, Trigger};
-use hitl_op_arbiter::{PolicySample, TRANSITIONS};
+use hitl_op_arbiter::{PolicySample, CLOCK_SLACK_NS, TRANSITIONS};
 use hitl_schemas::{
     ControlSource, EpisodeEventKind, EpisodeKind, FlightMode, Header, InterventionCause,
     TaskOutcome, VehicleCommand, Velocity,
@@ -21,10 +21,20 @@ pub struct Model {
     config: Config,
     pub arbiter: Arbiter,
     pub now_ns: u64,
+    /// The machine's time by its documented rule: the latest `now_ns`, unless the clock jumped
+    /// back further than `CLOCK_SLACK_NS` (then every sample so far counts as stale).
+    clock_ns: u64,
     human: Option<HumanSample>,
     policy: Option<PolicySample>,
     vehicle_received_ns: Option<u64>,
+    vehicle_mode: Option<FlightMode>,
     lost: HashSet<Peer>,
+    /// The trigger that entered `Failsafe`, while the machine is there.
+    failsafe_cause: Option<Trigger>,
+    /// Since when (on `clock_ns`) this observer has seen the human and the vehicle both fresh
+    /// without a break. It sees a link stale only when the machine does too, so this is never
+    /// later than the machine's own streak began: a lower bound on how long they were fresh.
+    links_since: Option<u64>,
     /// Between an e-stop and the reset that ends it.
     estopped: bool,
     ticks: u64,
@@ -51,10 +61,14 @@ impl Model {
             config: config.sanitised(),
             arbiter: Arbiter::new(config, now_ns),
             now_ns,
+            clock_ns: now_ns,
             human: None,
             policy: None,
             vehicle_received_ns: None,
+            vehicle_mode: None,
             lost: HashSet::new(),
+            failsafe_cause: None,
+            links_since: None,
             estopped: false,
             ticks: 0,
             running: None,
@@ -87,6 +101,15 @@ impl Model {
                 .is_some_and(|at| self.now_ns.saturating_sub(at) < timeout)
     }
 
+    fn links_fresh(&self) -> bool {
+        self.human_fresh() && self.vehicle_fresh()
+    }
+
+    /// How long the human and the vehicle have been fresh without a break (a lower bound).
+    pub fn links_fresh_for(&self) -> Option<u64> {
+        self.links_since.map(|s| self.clock_ns.saturating_sub(s))
+    }
+
     fn velocity(&self, axes: [f32; 4]) -> Velocity {
         let l = &self.config.limits;
         Velocity {
@@ -113,8 +136,11 @@ impl Model {
                 });
                 self.lost.remove(&Peer::Policy);
             }
-            Input::Vehicle { received_ns, .. } => {
+            Input::Vehicle {
+                received_ns, mode, ..
+            } => {
                 self.vehicle_received_ns = Some(received_ns);
+                self.vehicle_mode = Some(mode);
                 self.lost.remove(&Peer::Vehicle);
             }
             Input::PeerLost(peer) => {
@@ -130,11 +156,24 @@ impl Model {
     /// Runs one input through the arbiter and checks everything that must hold after it.
     pub fn step(&mut self, clock: Clock, event: Event) -> Result<Step, TestCaseError> {
         self.now_ns = clock.apply(self.now_ns);
+        let jumped_back = self.now_ns.saturating_add(CLOCK_SLACK_NS) < self.clock_ns;
+        self.clock_ns = if jumped_back {
+            self.now_ns
+        } else {
+            self.clock_ns.max(self.now_ns)
+        };
+        // Fresh up to now by the samples before this input (a gap between steps shows here).
+        let links_held = !jumped_back && self.links_fresh();
         let input = event.input(self.now_ns);
         let before = self.arbiter.state();
         let step = self.arbiter.step(self.now_ns, input);
         let after = self.arbiter.state();
         self.record(input);
+        self.links_since = match (links_held, self.links_fresh()) {
+            (_, false) => None,
+            (true, true) => self.links_since.or(Some(self.clock_ns)),
+            (false, true) => Some(self.clock_ns),
+        };
         self.check_transition(before, after, &step, input)?;
         if let Some(command) = &step.command {
             self.check_command(after, command)?;
@@ -166,15 +205,7 @@ impl Model {
         match step.transition {
             Some(row) => {
                 prop_assert!(TRANSITIONS.contains(&row), "{row:?} is not in the table");
-                if row.1 == Trigger::HumanTookOver {
-                    // Only a fresh human's stick leaves the failsafe (not the deadman, not the
-                    // policy).
-                    let threshold = self.config.override_threshold;
-                    let deflected = self
-                        .human
-                        .is_some_and(|h| h.axes.iter().any(|a| a.abs() > threshold));
-                    prop_assert!(deflected && self.human_fresh() && self.vehicle_fresh());
-                }
+                self.check_failsafe_exit(row)?;
                 prop_assert_eq!((row.0, row.2), (before, after));
                 prop_assert!(step.command.is_some(), "{:?} sent no command", row);
                 self.rows.insert(row);
@@ -191,6 +222,72 @@ impl Model {
             !steering || step.command.is_some(),
             "no command in {after:?}"
         );
+        Ok(())
+    }
+
+    /// Only a fresh human's stick (not the deadman, not the policy) leaves the failsafe, or,
+    /// when a stale link caused it, both links fresh without a break for `link_recover_ns`
+    /// since; or the e-stop. Out of it to the ground if the vehicle last said it is down, else
+    /// to the human (`repositioning`), never straight to the policy.
+    fn check_failsafe_exit(&mut self, row: Row) -> Result<(), TestCaseError> {
+        let (from, trigger, to) = row;
+        if from == State::Failsafe {
+            prop_assert!(
+                matches!(
+                    trigger,
+                    Trigger::HumanTookOver | Trigger::LinksRestored | Trigger::Estop
+                ),
+                "{:?} left the failsafe",
+                trigger
+            );
+        }
+        match trigger {
+            Trigger::HumanTookOver => {
+                let threshold = self.config.override_threshold;
+                let deflected = self
+                    .human
+                    .is_some_and(|h| h.axes.iter().any(|a| a.abs() > threshold));
+                prop_assert!(deflected && self.links_fresh());
+            }
+            Trigger::LinksRestored => {
+                let cause = self.failsafe_cause;
+                prop_assert!(
+                    matches!(cause, Some(Trigger::HumanStale | Trigger::VehicleStale)),
+                    "links restored after a {:?} failsafe",
+                    cause
+                );
+                prop_assert!(self.links_fresh(), "links restored but one is stale");
+                let fresh_for = self.links_fresh_for();
+                let recover = self.config.link_recover_ns;
+                prop_assert!(
+                    fresh_for.is_some_and(|d| d >= recover),
+                    "links restored after {:?} ns fresh, not {} ns",
+                    fresh_for,
+                    recover
+                );
+            }
+            _ => {}
+        }
+        if matches!(trigger, Trigger::HumanTookOver | Trigger::LinksRestored) {
+            let down = matches!(
+                self.vehicle_mode,
+                None | Some(FlightMode::Landed | FlightMode::Kill)
+            );
+            let resume = if down {
+                State::Landed
+            } else {
+                State::Repositioning
+            };
+            prop_assert_eq!(to, resume);
+        }
+        if to == State::Failsafe {
+            self.failsafe_cause = Some(trigger);
+            // The wait counts from the failsafe on: the machine's streak begins after it.
+            let entered = self.clock_ns;
+            self.links_since = self.links_since.map(|s| s.max(entered));
+        } else if from == State::Failsafe {
+            self.failsafe_cause = None;
+        }
         Ok(())
     }
 

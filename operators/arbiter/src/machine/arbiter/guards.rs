@@ -3,7 +3,7 @@
 use hitl_schemas::{EpisodeKind, FlightMode};
 
 use super::Arbiter;
-use crate::machine::{SaveAck, State};
+use crate::machine::{SaveAck, State, Trigger};
 
 impl Arbiter {
     pub(super) fn elapsed_ns(&self) -> u64 {
@@ -29,6 +29,25 @@ impl Arbiter {
         self.policy
             .age_ns(self.clock_ns)
             .is_some_and(|a| a <= timeout)
+    }
+
+    pub(super) fn links_fresh(&self) -> bool {
+        self.human_fresh() && self.vehicle_fresh()
+    }
+
+    /// The failsafe came from a stale link and both links have been fresh without a break for
+    /// `link_recover_ns` since. (Entering it that way found a link stale, so the streak began
+    /// after the failsafe did.)
+    pub(super) fn links_restored(&self) -> bool {
+        let by_link = matches!(
+            self.failsafe_cause,
+            Some(Trigger::HumanStale | Trigger::VehicleStale)
+        );
+        let recover = self.config.link_recover_ns;
+        by_link
+            && self
+                .links_fresh_since
+                .is_some_and(|since| self.clock_ns.saturating_sub(since) >= recover)
     }
 
     /// A fresh human holds the deadman now.

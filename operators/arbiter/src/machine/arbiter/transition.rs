@@ -45,11 +45,12 @@ impl Arbiter {
                 Trigger::AutoStart,
                 TakingOff,
             ),
-            Failsafe => pass(
-                human && vehicle && self.stick_over(),
-                Trigger::HumanTookOver,
-                resume,
-            ),
+            // The human first; then, after a lost link only, the links being back long enough.
+            // A stale policy's failsafe waits for the human, who is there and must act.
+            Failsafe if human && vehicle && self.stick_over() => {
+                Some((Trigger::HumanTookOver, resume))
+            }
+            Failsafe => pass(self.links_restored(), Trigger::LinksRestored, resume),
             _ if !human => Some((Trigger::HumanStale, Failsafe)),
             _ if !vehicle => Some((Trigger::VehicleStale, Failsafe)),
             TakingOff => {
@@ -172,6 +173,7 @@ impl Arbiter {
         if from == State::Landed {
             self.experiment_started = true;
         }
+        self.failsafe_cause = (to == State::Failsafe).then_some(trigger);
         self.state = to;
         self.entered_ns = now;
     }
