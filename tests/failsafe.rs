@@ -158,8 +158,8 @@ fn killing_the_human_or_the_policy_hovers_then_lands() {
 #[test]
 fn killing_the_arbiter_hovers_on_the_vehicle_watchdog_then_lands() {
     let mut flight = autonomous("kill-arbiter", "");
-    // The sim's own watchdog: hover after 0.1 s without commands, land after 3 s.
-    flight.kill_and_expect_hover_then_land("arbiter", Duration::from_secs(5));
+    // The sim's own watchdog: hover after 0.1 s without commands, land after 1.5 s.
+    flight.kill_and_expect_hover_then_land("arbiter", Duration::from_secs(3));
 }
 
 #[test]
@@ -183,7 +183,7 @@ fn estop_lands_the_vehicle_also_with_the_arbiter_dead() {
     drop(flight);
 
     // The arbiter dies first; the vehicle operator answers the e-stop alone and lands at once,
-    // long before its watchdog would (3 s).
+    // before its watchdog would (1.5 s).
     let mut flight = autonomous("estop-alone", "");
     let arbiter = flight.up.pid_of("arbiter", Duration::from_secs(5));
     send_signal(arbiter, libc::SIGKILL);
@@ -202,7 +202,7 @@ fn estop_lands_the_vehicle_also_with_the_arbiter_dead() {
     });
     let since_kill = at.duration_since(killed);
     assert!(
-        since_kill < Duration::from_millis(2500),
+        since_kill < Duration::from_millis(1400),
         "landing began {since_kill:?} after the kill: that is the watchdog, not the e-stop"
     );
 }

@@ -290,8 +290,9 @@ operators:
 /// The embedded default's shape: the shipped policy flies rollouts through the arbiter while
 /// the expert supervises. `expert_params` and `arbiter_params` are extra params entries
 /// (`supervise: false`), `sim_params` as for [`expert_flight`]. The human, the policy and the
-/// arbiter come back only 20 s after a failure, so a test that kills one sees the flow go on
-/// without it (an operator that fails for good would stop the whole flow).
+/// arbiter come back only 5 s (the longest backoff) after a failure, so a test that kills one
+/// sees the flow go on without it (an operator that fails for good would stop the whole flow);
+/// the vehicle's watchdog lands it 1.5 s after its last command, well before that.
 pub fn rollout_flight(
     name: &str,
     sim_params: &str,
@@ -305,7 +306,7 @@ operators:
   sim:
     op: sim
     inputs: {{ command: arbiter/command, episode: arbiter/episode }}
-    params: {{ world: {world}, command_timeout_s: 0.1, land_timeout_s: 3.0, {sim_params} }}
+    params: {{ world: {world}, command_timeout_s: 0.1, land_timeout_s: 1.5, {sim_params} }}
   apriltag:
     op: apriltag
     inputs: {{ image: sim/image }}
@@ -328,7 +329,7 @@ operators:
     params: {{ episode_kind: rollout, auto_start_s: 0.5, {arbiter_params} }}
     restart: {restart}
 "#,
-        restart = "{ policy: on-failure, max_restarts: 1, backoff_ms: 20000 }",
+        restart = "{ policy: on-failure, max_restarts: 1, backoff_ms: 5000 }",
         world = world().display(),
         model = repo().join("policies/goto-tag.onnx").display()
     )

@@ -36,6 +36,9 @@ pub struct Params {
     pub override_threshold: f32,
     /// Failsafe hovers this long (seconds), then lands.
     pub failsafe_land_s: f64,
+    /// A failsafe caused by a lost link (human or vehicle) ends by itself once both have been
+    /// heard again without a break for this long (seconds); a stale policy's needs a stick.
+    pub link_recover_s: f64,
     /// After an episode ends, hover this long (seconds) before repositioning.
     pub end_hold_s: f64,
     /// Start the experiment, and each next episode this long (seconds) after repositioning
@@ -64,6 +67,7 @@ impl Default for Params {
             vehicle_timeout_s: 0.5,
             override_threshold: 0.3,
             failsafe_land_s: 2.0,
+            link_recover_s: 0.5,
             end_hold_s: 0.5,
             auto_start_s: None,
             restart_after_s: 1.0,
@@ -398,6 +402,7 @@ fn config(params: &Params, saved_input: bool) -> Result<Config, ParamsError> {
         vehicle_timeout_ns: ns("vehicle_timeout_s", params.vehicle_timeout_s)?,
         override_threshold: params.override_threshold,
         failsafe_land_after_ns: ns("failsafe_land_s", params.failsafe_land_s)?,
+        link_recover_ns: ns("link_recover_s", params.link_recover_s)?,
         end_hold_ns: ns("end_hold_s", params.end_hold_s)?,
         auto_start_after_ns: params
             .auto_start_s

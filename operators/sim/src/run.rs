@@ -288,9 +288,15 @@ impl Sim {
         }
         self.last_hold = hold;
         match self.gate.control(now) {
-            Control::Stopped => Control::Stopped.setpoint(),
-            // An ended episode, or a crashed vehicle, idles until the next reset (§5.2.3).
-            _ if self.episode.over || self.episode.collided => Setpoint::HOVER,
+            // An ended episode, or a crashed vehicle, does not move on until the next reset
+            // (§5.2.3) — but it still hovers, lands or takes off as the arbiter says.
+            Control::Execute(setpoint) if self.episode.over || self.episode.collided => Setpoint {
+                mode: match setpoint.mode {
+                    FlightMode::Velocity => FlightMode::Hover,
+                    mode => mode,
+                },
+                ..Setpoint::HOVER
+            },
             control => control.setpoint(),
         }
     }
