@@ -1,13 +1,13 @@
 //! Choosing and starting the device: `auto` tries a gamepad and falls back to the terminal
 //! keyboard, saying so in one line.
 
-use std::{path::Path, sync::mpsc::SyncSender};
+use std::path::Path;
 
 use hitl_runtime::NodeError;
 
 use crate::{
     mapping::Mapping,
-    publish::Update,
+    publish::Updates,
     shape::Shaping,
     terminal::{self, Terminal, TerminalError},
     Device,
@@ -34,7 +34,7 @@ pub fn open<R>(
     mapping: &Mapping,
     shaping: Shaping,
     tty: &Path,
-    updates: &SyncSender<Update>,
+    updates: &Updates,
     running: R,
 ) -> Result<Source, NodeError>
 where
@@ -86,7 +86,7 @@ enum KeyboardError {
 fn keyboard<R>(
     shaping: Shaping,
     tty: &Path,
-    updates: &SyncSender<Update>,
+    updates: &Updates,
     running: R,
 ) -> Result<Source, KeyboardError>
 where
@@ -115,7 +115,7 @@ fn gamepad<R>(
     mapping: &Mapping,
     shaping: Shaping,
     wait_for_pad: bool,
-    updates: &SyncSender<Update>,
+    updates: &Updates,
     running: R,
 ) -> Result<Probe, NodeError>
 where
@@ -160,7 +160,7 @@ fn gamepad<R>(
     _mapping: &Mapping,
     _shaping: Shaping,
     _wait_for_pad: bool,
-    _updates: &SyncSender<Update>,
+    _updates: &Updates,
     _running: R,
 ) -> Result<Probe, NodeError> {
     Ok(Probe::Missing(crate::NO_GAMEPAD_SUPPORT.into()))
@@ -173,7 +173,8 @@ mod tests {
     use super::*;
 
     fn open_with(device: Device, tty: &str) -> Result<Source, NodeError> {
-        let (updates, _rx) = sync_channel(8);
+        let (tx, _rx) = sync_channel(8);
+        let updates = Updates::Channel(tx);
         // Readers that do start end at once.
         open(
             device,

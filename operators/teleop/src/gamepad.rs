@@ -5,7 +5,7 @@
 
 use std::{
     io,
-    sync::mpsc::{sync_channel, Receiver, SyncSender},
+    sync::mpsc::{sync_channel, Receiver},
     thread::JoinHandle,
     time::Duration,
 };
@@ -15,7 +15,7 @@ use hitl_schemas::HumanInput;
 
 use crate::{
     mapping::{Mapping, PadAxis, PadButton, PadSnapshot},
-    publish::Update,
+    publish::{Update, Updates},
     shape::{released, Shaping},
 };
 
@@ -40,7 +40,7 @@ pub fn spawn_reader(
     mapping: Mapping,
     shaping: Shaping,
     wait_for_pad: bool,
-    updates: SyncSender<Update>,
+    updates: Updates,
     running: impl Fn() -> bool + Send + 'static,
 ) -> io::Result<(Receiver<Found>, JoinHandle<()>)> {
     let (found_tx, found_rx) = sync_channel(1);
@@ -88,7 +88,7 @@ struct Reader {
 }
 
 impl Reader {
-    fn run(mut self, updates: &SyncSender<Update>, running: &dyn Fn() -> bool) {
+    fn run(mut self, updates: &Updates, running: &dyn Fn() -> bool) {
         let mut sent: Option<HumanInput> = None;
         let mut event: Option<gilrs::Event> = None;
         while running() {
@@ -206,7 +206,8 @@ mod tests {
     /// reader reports what it found instead of panicking or hanging.
     #[test]
     fn the_reader_reports_what_it_found() {
-        let (updates, _rx) = sync_channel(8);
+        let (tx, _rx) = sync_channel(8);
+        let updates = crate::publish::Updates::Channel(tx);
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let running = {
             let stop = std::sync::Arc::clone(&stop);

@@ -20,10 +20,10 @@ mod terminal;
 
 use std::{
     path::{Path, PathBuf},
-    sync::mpsc::sync_channel,
+    time::Duration,
 };
 
-use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, PortSpec, Rate};
+use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, PortSpec};
 use hitl_schemas::HumanInput;
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -31,7 +31,7 @@ use serde::Deserialize;
 pub use mapping::{Mapping, MappingError, PadAxis, PadButton, PadSnapshot};
 pub use shape::Shaping;
 
-use publish::{publish_loop, spawn_ticker, LoopEnd, CHANNEL_CAPACITY};
+use publish::{publish_loop, LoopEnd, Publisher, Update, Updates};
 
 /// Where the sticks come from.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, JsonSchema)]
@@ -167,11 +167,14 @@ impl Operator for Teleop {
         params.validate()?;
         // The launcher runs the operator in the dataflow's directory.
         let mapping = params.load_mapping(Path::new("."))?;
-        let rate = Rate::new(params.rate_hz)
-            .ok_or_else(|| NodeError::Failed("params.rate_hz: must be positive".into()))?;
+        let period = Duration::try_from_secs_f64(1.0 / params.rate_hz)
+            .map_err(|_| NodeError::Failed("params.rate_hz: must be positive".into()))?;
         let mut human = node.output::<HumanInput>("human")?;
 
-        let (updates_tx, updates) = sync_channel(CHANNEL_CAPACITY);
+        let mut events = node.events::<Update>();
+        // Ctrl-C, a failed reader and button changes come before the timer.
+        let updates_tx = Updates::Loop(events.channel());
+        events.timer(period, || Update::Tick)?;
         let flag = node.running_flag();
         let running = move || flag.is_running();
         let source = device::open(
@@ -182,13 +185,14 @@ impl Operator for Teleop {
             &updates_tx,
             running.clone(),
         )?;
-        spawn_ticker(rate, updates_tx, running.clone())
-            .map_err(|e| NodeError::Failed(format!("cannot start the rate thread: {e}")))?;
         tracing::debug!("publishing from the {}", source.kind);
 
-        let mut latest = shape::released();
         let mut publish = |input: &HumanInput| human.send(input.clone()).map(drop);
-        if publish_loop(&updates, &running, &mut latest, &mut publish)? == LoopEnd::Interrupted {
+        let mut publisher = Publisher {
+            latest: shape::released(),
+            publish: &mut publish,
+        };
+        if publish_loop(&mut events, &mut publisher)? == LoopEnd::Interrupted {
             // Ctrl-C in raw mode: give the terminal back first, then ask the launcher to stop
             // the flow, and keep publishing released sticks until it stops this operator too.
             drop(source);
@@ -198,8 +202,8 @@ impl Operator for Teleop {
                     "Ctrl-C: cannot ask the launcher to stop the flow: {e}"
                 ))
             })?;
-            latest = shape::released();
-            publish_loop(&updates, &running, &mut latest, &mut publish)?;
+            publisher.latest = shape::released();
+            publish_loop(&mut events, &mut publisher)?;
         }
         Ok(())
     }

@@ -1,28 +1,14 @@
-//! The main loop and its clock. Device readers and the rate thread feed one bounded channel of
-//! [`Update`]s; [`publish_loop`] publishes the newest input on every tick, and at once when a
-//! button, the deadman or the e-stop changes. Kept small and separate so that it can move onto
-//! the SDK's event loop.
+//! The main loop. Device readers send [`Update`]s into the operator's SDK event loop, which
+//! also carries the publish timer; [`Publisher`] publishes the newest input on every tick, and
+//! at once when a button, the deadman or the e-stop changes.
 
-use std::{
-    io,
-    sync::mpsc::{Receiver, RecvTimeoutError, SyncSender},
-    thread::JoinHandle,
-    time::Duration,
-};
-
-use hitl_runtime::{NodeError, Rate};
+use hitl_runtime::{EventSender, Events, NodeError};
 use hitl_schemas::HumanInput;
-
-/// Room in the update channel; a full channel blocks the readers (backpressure), never drops.
-pub const CHANNEL_CAPACITY: usize = 64;
-
-/// Longest the loop waits before looking at the running flag again (ticks normally wake it).
-const WAKE: Duration = Duration::from_millis(100);
 
 /// What the loop hears about.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Update {
-    /// Time to publish (from [`spawn_ticker`]).
+    /// Time to publish (the loop's timer).
     Tick,
     /// The device's state changed.
     Input(HumanInput),
@@ -32,64 +18,79 @@ pub enum Update {
     Failed(String),
 }
 
+/// Where device readers send what they read: the operator's event loop, or a plain channel
+/// (tests of a reader on its own).
+#[derive(Clone)]
+pub enum Updates {
+    Loop(EventSender<Update>),
+    #[cfg(test)]
+    Channel(std::sync::mpsc::SyncSender<Update>),
+}
+
+/// The loop is gone: the reader can stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Closed;
+
+impl Updates {
+    pub fn send(&self, update: Update) -> Result<(), Closed> {
+        match self {
+            Updates::Loop(sender) => {
+                sender.send(update);
+                Ok(())
+            }
+            #[cfg(test)]
+            Updates::Channel(sender) => sender.send(update).map_err(|_| Closed),
+        }
+    }
+}
+
 /// Why [`publish_loop`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoopEnd {
-    /// The operator is stopping, or every sender is gone.
+    /// The operator is stopping.
     Stopped,
     /// Ctrl-C: the caller restores the terminal and asks the launcher to stop the flow.
     Interrupted,
 }
 
-/// Publishes `latest` on every [`Update::Tick`] and updates it from [`Update::Input`],
-/// publishing at once when buttons, deadman or e-stop differ from what it was. Returns when
-/// `running` turns false, on Ctrl-C, or with the reader's error.
-pub fn publish_loop(
-    updates: &Receiver<Update>,
-    running: &dyn Fn() -> bool,
-    latest: &mut HumanInput,
-    publish: &mut dyn FnMut(&HumanInput) -> Result<(), NodeError>,
-) -> Result<LoopEnd, NodeError> {
-    while running() {
-        let update = match updates.recv_timeout(WAKE) {
-            Ok(update) => update,
-            Err(RecvTimeoutError::Timeout) => continue,
-            Err(RecvTimeoutError::Disconnected) => break,
-        };
+/// What to publish when, from the updates in order. Pure: `on` says what happened.
+pub struct Publisher<'a> {
+    pub latest: HumanInput,
+    pub publish: &'a mut dyn FnMut(&HumanInput) -> Result<(), NodeError>,
+}
+
+impl Publisher<'_> {
+    /// Handles one update; `Some` when the loop is to end.
+    pub fn on(&mut self, update: Update) -> Result<Option<LoopEnd>, NodeError> {
         match update {
-            Update::Tick => publish(latest)?,
+            Update::Tick => (self.publish)(&self.latest)?,
             Update::Input(input) => {
-                let urgent = input.buttons != latest.buttons
-                    || input.deadman != latest.deadman
-                    || input.estop != latest.estop;
-                *latest = input;
+                let urgent = input.buttons != self.latest.buttons
+                    || input.deadman != self.latest.deadman
+                    || input.estop != self.latest.estop;
+                self.latest = input;
                 if urgent {
-                    publish(latest)?;
+                    (self.publish)(&self.latest)?;
                 }
             }
-            Update::Interrupted => return Ok(LoopEnd::Interrupted),
+            Update::Interrupted => return Ok(Some(LoopEnd::Interrupted)),
             Update::Failed(why) => return Err(NodeError::Failed(why)),
+        }
+        Ok(None)
+    }
+}
+
+/// Runs `publisher` on every event until shutdown, Ctrl-C or the reader's error.
+pub fn publish_loop(
+    events: &mut Events<Update>,
+    publisher: &mut Publisher<'_>,
+) -> Result<LoopEnd, NodeError> {
+    while let Some(event) = events.next() {
+        if let Some(end) = publisher.on(event.value)? {
+            return Ok(end);
         }
     }
     Ok(LoopEnd::Stopped)
-}
-
-/// Sends [`Update::Tick`] at `rate` until `running` turns false or the receiver is gone.
-pub fn spawn_ticker(
-    mut rate: Rate,
-    updates: SyncSender<Update>,
-    running: impl Fn() -> bool + Send + 'static,
-) -> io::Result<JoinHandle<()>> {
-    std::thread::Builder::new()
-        .name("teleop-rate".into())
-        .spawn(move || {
-            while running() {
-                rate.sleep();
-                if updates.send(Update::Tick).is_err() {
-                    return;
-                }
-            }
-        })
 }
 
 #[cfg(test)]
@@ -105,20 +106,42 @@ pub(crate) mod tests {
         input
     }
 
-    /// Runs the loop over `updates` (then a disconnect) and returns what it published.
+    /// Feeds `updates` to a publisher in order (as the loop would, then shutdown) and returns
+    /// what it published.
     fn run(updates: Vec<Update>) -> (Result<LoopEnd, NodeError>, Vec<HumanInput>) {
-        let (tx, rx) = sync_channel(updates.len().max(1));
-        for update in updates {
-            tx.send(update).unwrap();
-        }
-        drop(tx);
         let mut published = Vec::new();
-        let mut latest = released();
-        let end = publish_loop(&rx, &|| true, &mut latest, &mut |input| {
+        let mut publish = |input: &HumanInput| {
             published.push(input.clone());
             Ok(())
-        });
+        };
+        let mut publisher = Publisher {
+            latest: released(),
+            publish: &mut publish,
+        };
+        let mut end = Ok(LoopEnd::Stopped);
+        for update in updates {
+            match publisher.on(update) {
+                Ok(None) => {}
+                Ok(Some(e)) => {
+                    end = Ok(e);
+                    break;
+                }
+                Err(e) => {
+                    end = Err(e);
+                    break;
+                }
+            }
+        }
         (end, published)
+    }
+
+    #[test]
+    fn a_channel_reader_hears_when_the_loop_is_gone() {
+        let (tx, rx) = sync_channel(1);
+        let updates = Updates::Channel(tx);
+        assert_eq!(updates.send(Update::Tick), Ok(()));
+        drop(rx);
+        assert_eq!(updates.send(Update::Tick), Err(Closed));
     }
 
     #[test]
@@ -156,30 +179,5 @@ pub(crate) mod tests {
         assert!(published.is_empty());
         let (end, _) = run(vec![Update::Failed("keyboard gone".into())]);
         assert!(end.unwrap_err().to_string().contains("keyboard gone"));
-    }
-
-    #[test]
-    fn the_loop_returns_when_the_operator_stops() {
-        let (_tx, rx) = sync_channel::<Update>(1);
-        let mut latest = released();
-        let end = publish_loop(&rx, &|| false, &mut latest, &mut |_| Ok(())).unwrap();
-        assert_eq!(end, LoopEnd::Stopped);
-    }
-
-    #[test]
-    fn the_ticker_ticks_at_its_rate_and_stops() {
-        let (tx, rx) = sync_channel(CHANNEL_CAPACITY);
-        let start = std::time::Instant::now();
-        let ticker = spawn_ticker(Rate::new(100.0).unwrap(), tx, move || {
-            start.elapsed() < Duration::from_millis(300)
-        })
-        .unwrap();
-        ticker.join().unwrap();
-        let ticks = rx.try_iter().filter(|u| *u == Update::Tick).count();
-        // Loose below: on a busy machine Rate skips late ticks rather than bursting.
-        assert!(
-            (10..=32).contains(&ticks),
-            "{ticks} ticks in 300 ms at 100 Hz"
-        );
     }
 }

@@ -12,7 +12,6 @@ use std::{
     fs::File,
     io,
     path::{Path, PathBuf},
-    sync::mpsc::SyncSender,
     thread::JoinHandle,
     time::{Duration, Instant},
 };
@@ -25,7 +24,7 @@ use rustix::{
 
 use crate::{
     keyboard::{action_of, KeyAction, Keyboard},
-    publish::Update,
+    publish::{Update, Updates},
     shape::Shaping,
 };
 
@@ -173,7 +172,7 @@ pub fn interrupt_launcher() -> io::Result<()> {
 /// [`Update::Interrupted`]), on a read error (after [`Update::Failed`]), when the operator stops
 /// or when the receiver is gone.
 pub fn spawn_reader(
-    updates: SyncSender<Update>,
+    updates: Updates,
     running: impl Fn() -> bool + Send + 'static,
     shaping: Shaping,
 ) -> io::Result<JoinHandle<()>> {
@@ -188,7 +187,7 @@ pub fn spawn_reader(
 }
 
 fn read_keys(
-    updates: &SyncSender<Update>,
+    updates: &Updates,
     running: &dyn Fn() -> bool,
     shaping: &Shaping,
 ) -> Result<(), Update> {
