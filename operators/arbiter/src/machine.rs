@@ -37,7 +37,8 @@ pub enum State {
     /// Landed while the last episode's data is being saved; takes off again once it is.
     Sleep,
     /// A link went quiet or the policy went stale: hover, then land, until the human takes over
-    /// — or, when a link was the cause, until both links are back for `link_recover_ns`.
+    /// — or until what failed is back for `link_recover_ns` (both links after a lost link; both
+    /// links and the policy after a stale policy).
     Failsafe,
     /// Emergency stop: land. Only an explicit reset leaves it.
     EStop,
@@ -111,8 +112,9 @@ pub enum Trigger {
     VehicleStale,
     /// A stick past the threshold with both links fresh: the human leaves the failsafe.
     HumanTookOver,
-    /// The failsafe came from a stale link (`HumanStale` or `VehicleStale`), and since then the
-    /// human and the vehicle have both been fresh without a break for `link_recover_ns`.
+    /// What made the failsafe is back: after `HumanStale` or `VehicleStale`, the human and the
+    /// vehicle have both been fresh without a break for `link_recover_ns` since; after
+    /// `PolicyStale`, the human, the vehicle and the policy all have.
     LinksRestored,
     Estop,
     EstopReset,

@@ -2,8 +2,9 @@
 //! that stalls, jumps and runs backwards, garbage axes and receipt times. `random::model`
 //! checks every step (no policy command without a fresh human holding the deadman and a fresh
 //! policy; takeovers answered at once; e-stop absorbing; stale links → failsafe; the failsafe
-//! left only by a stick, or by both links fresh ≥ `link_recover_ns` after a link failsafe;
-//! commands within limits and signed; every transition in the table; no panics).
+//! left only by a stick, or by both links fresh ≥ `link_recover_ns` after a link failsafe, or
+//! by both links and the policy fresh ≥ `link_recover_ns` after a stale policy; commands within
+//! limits and signed; every transition in the table; no panics).
 
 mod random;
 
@@ -48,13 +49,16 @@ fn human(axes: [f32; 4], deadman: bool, start: bool) -> Event {
     Event::Human(sample, Received::Now)
 }
 
-fn policy(axes: [f32; 4]) -> Event {
-    let sample = PolicySample {
+fn policy_sample(axes: [f32; 4]) -> PolicySample {
+    PolicySample {
         received_ns: 0,
         axes,
         trace: Default::default(),
-    };
-    Event::Policy(sample, Received::Now)
+    }
+}
+
+fn policy(axes: [f32; 4]) -> Event {
+    Event::Policy(policy_sample(axes), Received::Now)
 }
 
 fn vehicle(mode: FlightMode) -> Event {
@@ -233,10 +237,10 @@ proptest! {
     #![proptest_config(random::proptest_config(500))]
 
     /// A link failsafe (the human silent, or the vehicle's link lost) from a flying rollout;
-    /// then both links talk steadily, the human with centred sticks (deadman or not). The
-    /// failsafe ends by `links_restored` on the first step they have been fresh for
-    /// `link_recover_ns` (the model checks: not before), to the ground if the vehicle says it
-    /// is down, else to the human.
+    /// then both links talk steadily, the human with centred sticks (deadman or not), the
+    /// policy talking or its peer lost (it does not matter). The failsafe ends by
+    /// `links_restored` on the first step they have been fresh for `link_recover_ns` (the model
+    /// checks: not before), to the ground if the vehicle says it is down, else to the human.
     #[test]
     fn a_link_failsafe_recovers_once_the_links_are_back(
         config in random::config(),
@@ -244,6 +248,7 @@ proptest! {
         lose_vehicle in any::<bool>(),
         landed in any::<bool>(),
         deadman in any::<bool>(),
+        policy_talks in any::<bool>(),
         dts in prop::collection::vec(MS..10 * MS, 4..40),
     ) {
         let config = Config { link_recover_ns: recover, ..config };
@@ -261,10 +266,15 @@ proptest! {
         );
         prop_assert_eq!(model.arbiter.state(), State::Failsafe);
         let mode = if landed { FlightMode::Landed } else { FlightMode::Hover };
+        let policy = if policy_talks {
+            policy([0.2; 4])
+        } else {
+            Event::Other(Input::PeerLost(Peer::Policy))
+        };
         let cycle = [
             vehicle(mode),
             human([0.0; 4], deadman, false),
-            policy([0.2; 4]),
+            policy,
             Event::Other(Input::Tick),
         ];
         let talk_until = model.now_ns + recover + 100 * MS;
@@ -287,6 +297,199 @@ proptest! {
         let to = if landed { State::Landed } else { State::Repositioning };
         prop_assert_eq!(left, Some((State::Failsafe, Trigger::LinksRestored, to)));
     }
+}
+
+/// What the policy does in one round while the links talk in a stale policy's failsafe.
+#[derive(Debug, Clone, Copy)]
+enum PolicyMove {
+    /// Answers now.
+    Answer,
+    /// A sample that was received longer than the timeout ago.
+    Late,
+    /// Silent for longer than its timeout (the links talking on).
+    Silent,
+    /// Answers after a gap longer than its timeout with no step inside it: only that answer's
+    /// own step can tell.
+    Gap,
+    Lost,
+    Alive,
+}
+
+fn policy_move() -> impl Strategy<Value = PolicyMove> {
+    prop_oneof![
+        4 => Just(PolicyMove::Answer),
+        1 => Just(PolicyMove::Late),
+        2 => Just(PolicyMove::Silent),
+        2 => Just(PolicyMove::Gap),
+        1 => Just(PolicyMove::Lost),
+        1 => Just(PolicyMove::Alive),
+    ]
+}
+
+/// A stale policy's failsafe leaves only by `links_restored` once the human, the vehicle and
+/// the policy have all been fresh ≥ `link_recover_ns` (what the model counts, exactly the
+/// machine's count in these worlds), on the first step they have; otherwise it stays.
+fn policy_failsafe_step(
+    model: &mut Model,
+    recover: u64,
+    dt: u64,
+    event: Event,
+) -> Result<Option<(State, Trigger, State)>, TestCaseError> {
+    let step = model.step(Clock::Forward(dt), event)?;
+    if let Some(row) = step.transition {
+        prop_assert_eq!((row.0, row.1), (State::Failsafe, Trigger::LinksRestored));
+        let fresh_for = model.all_fresh_for();
+        prop_assert!(
+            fresh_for.is_some_and(|d| d >= recover),
+            "left a policy failsafe after {:?} ns of all three fresh",
+            fresh_for
+        );
+        return Ok(Some(row));
+    }
+    let fresh_for = model.recovered_for();
+    prop_assert!(
+        fresh_for.is_none_or(|d| d < recover),
+        "still in the failsafe after {:?} ns of all three fresh",
+        fresh_for
+    );
+    Ok(None)
+}
+
+proptest! {
+    #![proptest_config(random::proptest_config(500))]
+
+    /// A stale policy's failsafe (its output past the timeout while the human and the vehicle
+    /// talk, or its peer lost) from a flying rollout. The links talk steadily (deadman or not,
+    /// centred sticks) while the policy answers, falls silent past its timeout, answers after a
+    /// gap no step fell inside, sends late samples, is lost or alive again, at random:
+    /// `links_restored` happens only once all three have been fresh for `link_recover_ns`, and
+    /// on the first step they have. Then the policy answers steadily, and the failsafe ends —
+    /// to the ground if the vehicle says it is down, else to the human, never to the policy.
+    #[test]
+    fn a_policy_failsafe_recovers_once_all_three_are_back(
+        config in random::config(),
+        recover in 0..3 * S / 2,
+        lose_policy in any::<bool>(),
+        landed in any::<bool>(),
+        deadman in any::<bool>(),
+        moves in prop::collection::vec(policy_move(), 0..60),
+        dts in prop::collection::vec(MS..10 * MS, 4..40),
+    ) {
+        let config = Config { link_recover_ns: recover, ..config };
+        policy_failsafe_recovers(config, lose_policy, landed, deadman, &moves, &dts)?;
+    }
+}
+
+/// The body of `a_policy_failsafe_recovers_once_all_three_are_back`.
+fn policy_failsafe_recovers(
+    config: Config,
+    lose_policy: bool,
+    landed: bool,
+    deadman: bool,
+    moves: &[PolicyMove],
+    dts: &[u64],
+) -> Result<(), TestCaseError> {
+    let recover = config.link_recover_ns;
+    let mut model = flying_rollout(config)?;
+    let config = config.sanitised();
+    let timeout = config.policy_timeout_ns;
+    let mut entered = None;
+    if lose_policy {
+        let step = model.step(
+            Clock::Forward(MS),
+            Event::Other(Input::PeerLost(Peer::Policy)),
+        )?;
+        entered = step.transition;
+    } else {
+        let calm = [vehicle(FlightMode::Velocity), human([0.0; 4], true, false)];
+        'wait: for _ in 0..1_000 {
+            for event in calm {
+                let step = model.step(Clock::Forward(5 * MS), event)?;
+                if step.transition.is_some() {
+                    entered = step.transition;
+                    break 'wait;
+                }
+            }
+        }
+    }
+    let row = (State::Autonomous, Trigger::PolicyStale, State::Failsafe);
+    prop_assert_eq!(entered, Some(row));
+
+    let mode = if landed {
+        FlightMode::Landed
+    } else {
+        FlightMode::Hover
+    };
+    let links = [vehicle(mode), human([0.0; 4], deadman, false)];
+    let mut i = 0usize;
+    let mut dt = || {
+        i += 1;
+        dts[i % dts.len()]
+    };
+    let mut left = None;
+    'random: for &policy_move in moves {
+        let policy_event = match policy_move {
+            PolicyMove::Answer => Some(policy([0.2; 4])),
+            PolicyMove::Late => {
+                let late = Received::Ago(timeout + 1);
+                Some(Event::Policy(policy_sample([0.2; 4]), late))
+            }
+            PolicyMove::Silent => None,
+            PolicyMove::Gap => {
+                left = policy_failsafe_step(&mut model, recover, timeout + 1, policy([0.2; 4]))?;
+                if left.is_some() {
+                    break 'random;
+                }
+                None
+            }
+            PolicyMove::Lost => Some(Event::Other(Input::PeerLost(Peer::Policy))),
+            PolicyMove::Alive => Some(Event::Other(Input::PeerAlive(Peer::Policy))),
+        };
+        let until = match policy_move {
+            PolicyMove::Silent => model.now_ns + timeout + 1,
+            _ => model.now_ns,
+        };
+        loop {
+            for event in links
+                .into_iter()
+                .chain(policy_event)
+                .chain([Event::Other(Input::Tick)])
+            {
+                left = policy_failsafe_step(&mut model, recover, dt(), event)?;
+                if left.is_some() {
+                    break 'random;
+                }
+            }
+            if model.now_ns > until {
+                break;
+            }
+        }
+    }
+    if left.is_none() {
+        let steady = [
+            links[0],
+            links[1],
+            policy([0.2; 4]),
+            Event::Other(Input::Tick),
+        ];
+        let talk_until = model.now_ns + recover + 100 * MS;
+        'steady: while model.now_ns < talk_until {
+            for event in steady {
+                left = policy_failsafe_step(&mut model, recover, dt(), event)?;
+                if left.is_some() {
+                    break 'steady;
+                }
+            }
+        }
+    }
+    let to = if landed {
+        State::Landed
+    } else {
+        State::Repositioning
+    };
+    prop_assert_eq!(left, Some((State::Failsafe, Trigger::LinksRestored, to)));
+    prop_assert_eq!(model.arbiter.episode(), None);
+    Ok(())
 }
 
 fn pressing_everything() -> HumanSample {

@@ -1,12 +1,17 @@
-//! Examples of the safety rules: leaving the failsafe (by a stick, or by links back for
-//! `link_recover_ns` after a link failsafe) and the e-stop, timeouts to the nanosecond, clocks
-//! that step back, garbage receipt times.
+//! Examples of the safety rules: leaving the failsafe (by a stick, or by what failed being back
+//! for `link_recover_ns`: both links after a link failsafe, both links and the policy after a
+//! stale policy) and the e-stop, timeouts to the nanosecond, clocks that step back, garbage
+//! receipt times.
 
 mod common;
 
 use common::*;
-use hitl_op_arbiter::{Config, HumanSample, Input, Peer, State, Trigger, CLOCK_SLACK_NS};
-use hitl_schemas::{ControlSource, EpisodeEventKind, EpisodeKind, FlightMode};
+use hitl_op_arbiter::{
+    Config, HumanSample, Input, Peer, PolicySample, State, Trigger, CLOCK_SLACK_NS,
+};
+use hitl_schemas::{
+    ControlSource, EpisodeEventKind, EpisodeKind, FlightMode, InterventionCause, TaskOutcome,
+};
 
 const DEMO: EpisodeKind = EpisodeKind::Demonstration;
 const ROLLOUT: EpisodeKind = EpisodeKind::Rollout;
@@ -41,13 +46,60 @@ fn talk(world: &mut World, t: u64) -> Option<Row> {
     first.or(world.arbiter.step(t, human).transition)
 }
 
-/// Both links talk every 50 ms after `from` and before `until`; no transition on the way.
-fn keep_talking(world: &mut World, from: u64, until: u64) {
+/// The policy, then the human and the vehicle as [`talk`], each received at `t`. (The policy
+/// first: after a gap, its own sample is the first step to see it.)
+fn talk_all(world: &mut World, t: u64) -> Option<Row> {
+    let policy = Input::Policy(PolicySample {
+        received_ns: t,
+        axes: [0.1; 4],
+        trace: Default::default(),
+    });
+    let first = world.arbiter.step(t, policy).transition;
+    first.or(talk(world, t))
+}
+
+/// `talker` talks every 50 ms after `from` and before `until`; no transition on the way.
+fn keep_talking_with(
+    world: &mut World,
+    talker: fn(&mut World, u64) -> Option<Row>,
+    from: u64,
+    until: u64,
+) {
     let mut t = from + 50 * MS;
     while t < until {
-        assert_eq!(talk(world, t), None, "{} ms after {from}", (t - from) / MS);
+        assert_eq!(
+            talker(world, t),
+            None,
+            "{} ms after {from}",
+            (t - from) / MS
+        );
         t += 50 * MS;
     }
+}
+
+/// Both links talk every 50 ms after `from` and before `until`; no transition on the way.
+fn keep_talking(world: &mut World, from: u64, until: u64) {
+    keep_talking_with(world, talk, from, until);
+}
+
+/// The human, the vehicle and the policy talk every 50 ms after `from` and before `until`.
+fn keep_all_talking(world: &mut World, from: u64, until: u64) {
+    keep_talking_with(world, talk_all, from, until);
+}
+
+/// A rollout whose policy fell silent (the links kept talking): in the failsafe.
+fn policy_failsafe(config: Config) -> World {
+    let mut world = repositioning(config);
+    world.policy([0.5, 0.0, 0.0, -0.5]);
+    world.deadman(true);
+    world.press_start();
+    world.confirm_episode();
+    expect(&world, State::Autonomous);
+    world.policy_alive = false;
+    let step = world.until_transition();
+    let row = (State::Autonomous, Trigger::PolicyStale, State::Failsafe);
+    assert_eq!(step.transition, Some(row));
+    world
 }
 
 /// The links are restored by a tick at `at`, not by one a nanosecond earlier.
@@ -62,21 +114,148 @@ fn restored_at(world: &mut World, at: u64) {
     );
 }
 
-/// A stale policy's failsafe: the human is there and must act. Only a stick (with both links
-/// fresh) leaves it — not the deadman, not a fresh policy, not links fresh for any time.
+/// A stale policy's failsafe does not end while the policy is silent, lost or stale, however
+/// long the links have been fresh; it does once the policy too has been fresh for
+/// `link_recover_ns`. The deadman alone never leaves it.
 #[test]
-fn a_policy_failsafe_is_left_only_by_a_stick() {
-    let mut world = autonomous();
-    world.policy_alive = false;
-    let step = world.until_transition();
-    assert_eq!(step.transition.map(|t| t.1), Some(Trigger::PolicyStale));
+fn a_policy_failsafe_waits_for_the_policy() {
+    let recover = Config::default().link_recover_ns;
+    let mut world = policy_failsafe(config(ROLLOUT));
+    // Silent, the links fresh for seconds and the deadman held.
+    assert!(world.run_for(3_000 * MS).is_empty());
+    expect(&world, State::Failsafe);
+    // Heard once, then its peer lost.
     world.policy([0.1; 4]);
-    world.run_for(3_000 * MS);
+    world.policy_alive = false;
+    world.send(Input::PeerLost(Peer::Policy));
+    assert!(world.run_for(3_000 * MS).is_empty());
+    // Stale: an answer every 250 ms, each older than the timeout before the next comes.
+    for _ in 0..12 {
+        world.policy([0.1; 4]);
+        world.policy_alive = false;
+        assert!(world.run_for(240 * MS).is_empty());
+    }
     expect(&world, State::Failsafe);
-    // A lost human that comes back does not make it a link failsafe.
-    world.silence(300 * MS);
-    world.run_for(3_000 * MS);
+    // Back for good: out after `link_recover_ns`, to the human, no episode.
+    world.policy([0.1; 4]);
+    let back = world.policy_at_ns;
+    let step = world.until_transition();
+    assert_eq!(step.transition, Some(RESTORED));
+    let waited = world.now_ns - back;
+    assert!((recover..recover + 50 * MS).contains(&waited), "{waited}");
+    assert_eq!(sent(&step).source, ControlSource::Human);
+    assert_eq!(world.arbiter.episode(), None, "the episode stays ended");
+}
+
+#[test]
+fn a_policy_failsafe_ends_after_exactly_link_recover_ns() {
+    let recover = Config::default().link_recover_ns;
+    // The links have been fresh all along: the policy's streak decides.
+    let mut world = policy_failsafe(config(ROLLOUT));
+    let back = world.now_ns + 10 * MS;
+    assert_eq!(talk_all(&mut world, back), None);
+    keep_all_talking(&mut world, back, back + recover);
+    restored_at(&mut world, back + recover);
+
+    // The policy back first, then the human: the wait counts from the human.
+    let mut world = policy_failsafe(config(ROLLOUT));
+    world.silence(200 * MS);
     expect(&world, State::Failsafe);
+    let policy_back = world.now_ns + 10 * MS;
+    world.policy([0.1; 4]);
+    let back = policy_back + 100 * MS;
+    assert_eq!(talk_all(&mut world, back), None);
+    keep_all_talking(&mut world, back, back + recover);
+    restored_at(&mut world, back + recover);
+
+    // No wait at all: out on the step all three are fresh again.
+    let config = Config {
+        link_recover_ns: 0,
+        ..config(ROLLOUT)
+    };
+    let mut world = policy_failsafe(config);
+    let back = world.now_ns + 10 * MS;
+    assert_eq!(talk_all(&mut world, back), Some(RESTORED));
+}
+
+#[test]
+fn a_stale_policy_moment_restarts_the_wait() {
+    let recover = Config::default().link_recover_ns;
+    let timeout = Config::default().policy_timeout_ns;
+    assert_eq!(timeout, 200 * MS);
+
+    // A gap between two policy samples longer than the timeout; the steps inside it (the
+    // links talking) still found it fresh.
+    let mut world = policy_failsafe(config(ROLLOUT));
+    let back = world.now_ns + 10 * MS;
+    talk_all(&mut world, back);
+    assert_eq!(talk(&mut world, back + 100 * MS), None);
+    assert_eq!(talk(&mut world, back + timeout), None);
+    let again = back + timeout + 50 * MS;
+    talk_all(&mut world, again);
+    keep_all_talking(&mut world, again, again + recover);
+    restored_at(&mut world, again + recover);
+
+    // The same gap with no step inside it at all (links that stay fresh across it).
+    let long_links = Config {
+        human_timeout_ns: 1_000 * MS,
+        vehicle_timeout_ns: 1_000 * MS,
+        ..config(ROLLOUT)
+    };
+    let mut world = policy_failsafe(long_links);
+    let back = world.now_ns + 10 * MS;
+    talk_all(&mut world, back);
+    let again = back + timeout + 1;
+    talk_all(&mut world, again);
+    keep_all_talking(&mut world, again, again + recover);
+    restored_at(&mut world, again + recover);
+
+    // The policy's peer lost for a moment.
+    let mut world = policy_failsafe(config(ROLLOUT));
+    let back = world.now_ns + 10 * MS;
+    talk_all(&mut world, back);
+    keep_all_talking(&mut world, back, back + 200 * MS);
+    let lost = world
+        .arbiter
+        .step(back + 200 * MS, Input::PeerLost(Peer::Policy));
+    assert_eq!(lost.transition, None);
+    let again = back + 210 * MS;
+    talk_all(&mut world, again);
+    keep_all_talking(&mut world, again, again + recover);
+    restored_at(&mut world, again + recover);
+
+    // A link lost for a moment restarts it as well.
+    let mut world = policy_failsafe(config(ROLLOUT));
+    let back = world.now_ns + 10 * MS;
+    talk_all(&mut world, back);
+    keep_all_talking(&mut world, back, back + 200 * MS);
+    let lost = world
+        .arbiter
+        .step(back + 200 * MS, Input::PeerLost(Peer::Human));
+    assert_eq!(lost.transition, None);
+    let again = back + 210 * MS;
+    talk_all(&mut world, again);
+    keep_all_talking(&mut world, again, again + recover);
+    restored_at(&mut world, again + recover);
+
+    // The clock jumps back: nothing measured before counts.
+    let mut world = policy_failsafe(config(ROLLOUT));
+    let back = world.now_ns + 10 * MS;
+    talk_all(&mut world, back);
+    keep_all_talking(&mut world, back, back + 200 * MS);
+    let jump = back + 150 * MS - CLOCK_SLACK_NS - MS;
+    assert_eq!(world.arbiter.step(jump, Input::Tick).transition, None);
+    let again = jump + MS;
+    talk_all(&mut world, again);
+    keep_all_talking(&mut world, again, again + recover);
+    restored_at(&mut world, again + recover);
+}
+
+/// A stick leaves a stale policy's failsafe at once (with both links fresh), the policy silent.
+#[test]
+fn a_stick_leaves_a_policy_failsafe() {
+    let mut world = policy_failsafe(config(ROLLOUT));
+    world.run_for(1_000 * MS);
     world.vehicle_alive = false;
     world.run_for(600 * MS);
     world.sticks([1.0, 0.0, 0.0, 0.0]);
@@ -85,6 +264,71 @@ fn a_policy_failsafe_is_left_only_by_a_stick() {
     world.vehicle_alive = true;
     let step = world.vehicle(FlightMode::Hover);
     assert_eq!(step.transition, Some(TOOK_OVER));
+}
+
+/// The flow that got stuck: a rollout on a loaded machine, the policy silent for 300 ms, and a
+/// scripted human who holds the deadman and never touches a stick. Once the policy answers
+/// again (with the links fresh) for `link_recover_ns`, the failsafe gives the vehicle to the
+/// human; the aborted episode stays aborted, and the next one starts by itself, the policy
+/// flying again with the deadman held.
+#[test]
+fn a_policy_stall_does_not_end_the_flow() {
+    let recover = Config::default().link_recover_ns;
+    let config = Config {
+        auto_start_after_ns: Some(100 * MS),
+        ..config(ROLLOUT)
+    };
+    let mut world = repositioning(config);
+    world.policy([0.5, 0.0, 0.0, 0.0]);
+    world.deadman(true);
+    let step = world.until_transition();
+    let start = (State::Repositioning, Trigger::AutoStart, State::Autonomous);
+    assert_eq!(step.transition, Some(start));
+    world.confirm_episode();
+    assert!(world.run_for(500 * MS).is_empty());
+
+    // The policy stalls for 300 ms.
+    world.policy_alive = false;
+    let steps = world.run_for(300 * MS);
+    let [step] = steps.as_slice() else {
+        panic!("{} transitions", steps.len());
+    };
+    let row = (State::Autonomous, Trigger::PolicyStale, State::Failsafe);
+    assert_eq!(step.transition, Some(row));
+    assert_eq!(sent(step).source, ControlSource::Failsafe);
+    let ended = &step.events[0];
+    assert_eq!(
+        (ended.episode_id, ended.kind, ended.outcome, ended.cause),
+        (
+            1,
+            EpisodeEventKind::Ended,
+            TaskOutcome::Aborted,
+            InterventionCause::PolicyStale
+        )
+    );
+    world.send(Input::Saved { episode_id: 1 });
+
+    // It answers again: the human gets the vehicle after `link_recover_ns`.
+    world.policy([0.5, 0.0, 0.0, 0.0]);
+    let back = world.policy_at_ns;
+    let step = world.until_transition();
+    assert_eq!(step.transition, Some(RESTORED));
+    let waited = world.now_ns - back;
+    assert!((recover..recover + 50 * MS).contains(&waited), "{waited}");
+    assert_eq!(sent(&step).source, ControlSource::Human);
+    assert!(step.events.is_empty());
+    assert_eq!(world.arbiter.episode(), None);
+
+    // The next episode starts by itself, and the policy flies it.
+    let step = world.until_transition();
+    assert_eq!(step.transition, Some(start));
+    assert_eq!(world.arbiter.episode(), Some((2, ROLLOUT)));
+    assert_eq!(step.events[0].kind, EpisodeEventKind::Started);
+    assert_eq!(step.events[0].episode_id, 2);
+    assert_eq!(sent(&step).source, ControlSource::Policy);
+    world.confirm_episode();
+    assert!(world.run_for(500 * MS).is_empty());
+    expect(&world, State::Autonomous);
 }
 
 /// A link failsafe: a stick leaves it at once; otherwise the links being back for
@@ -108,6 +352,17 @@ fn a_link_failsafe_is_left_by_a_stick_or_by_the_links_coming_back() {
     assert!((recover..recover + 50 * MS).contains(&waited), "{waited}");
     assert_eq!(sent(&step).source, ControlSource::Human);
     assert_eq!(world.arbiter.episode(), None, "the episode stays ended");
+
+    // The policy does not matter after a lost link: lost, it does not hold the links back.
+    let mut world = failsafe(config(ROLLOUT));
+    world.policy([0.1; 4]);
+    world.policy_alive = false;
+    world.send(Input::PeerLost(Peer::Policy));
+    let back = world.now_ns;
+    let step = world.until_transition();
+    assert_eq!(step.transition, Some(RESTORED));
+    let waited = world.now_ns - back;
+    assert!((recover..recover + 50 * MS).contains(&waited), "{waited}");
 }
 
 #[test]
@@ -191,6 +446,17 @@ fn estop_beats_restored_links() {
     let back = world.now_ns + 10 * MS;
     talk(&mut world, back);
     keep_talking(&mut world, back, back + recover);
+    let step = world.arbiter.step(back + recover, Input::Estop);
+    assert_eq!(
+        step.transition,
+        Some((State::Failsafe, Trigger::Estop, State::EStop))
+    );
+
+    // After a stale policy as well.
+    let mut world = policy_failsafe(config(ROLLOUT));
+    let back = world.now_ns + 10 * MS;
+    talk_all(&mut world, back);
+    keep_all_talking(&mut world, back, back + recover);
     let step = world.arbiter.step(back + recover, Input::Estop);
     assert_eq!(
         step.transition,

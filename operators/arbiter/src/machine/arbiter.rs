@@ -84,6 +84,10 @@ pub struct Arbiter {
     /// Since when the human and the vehicle have both been fresh without a break (`None` while
     /// either is stale): a link `Failsafe` ends `link_recover_ns` after this.
     links_fresh_since: Option<u64>,
+    /// Since when the policy has been fresh without a break (`None` while stale): a stale
+    /// policy's `Failsafe` ends `link_recover_ns` after this and `links_fresh_since`, whichever
+    /// is later.
+    policy_fresh_since: Option<u64>,
     /// Auto start takes off from `Landed` only before the experiment started.
     experiment_started: bool,
     takeoff_source: ControlSource,
@@ -111,6 +115,7 @@ impl Arbiter {
             pending_start: false,
             failsafe_cause: None,
             links_fresh_since: None,
+            policy_fresh_since: None,
             experiment_started: false,
             takeoff_source: ControlSource::Script,
             tick_id: 0,
@@ -136,11 +141,13 @@ impl Arbiter {
             self.clock_ns = self.clock_ns.max(now_ns);
         }
         let before = self.state;
-        // By what was known before this input: a link whose data ran out between two steps was
-        // stale at some moment in between (freshness only ever runs out while nothing comes).
+        // By what was known before this input: a link (or the policy) whose data ran out between
+        // two steps was stale at some moment in between (freshness only ever runs out while
+        // nothing comes).
         let links_held = self.links_fresh();
+        let policy_held = self.policy_fresh();
         let seen = self.record(input);
-        self.track_links(links_held);
+        self.track_links(links_held, policy_held);
         let mut events = Vec::new();
         let transition = self.decide(&seen).map(|(trigger, to)| {
             self.enter(trigger, to, &seen, &mut events);
@@ -198,13 +205,17 @@ impl Arbiter {
         }
     }
 
-    /// Keeps `links_fresh_since`: any moment a link is stale starts the streak again.
-    fn track_links(&mut self, held: bool) {
-        self.links_fresh_since = match (held, self.links_fresh()) {
+    /// Keeps `links_fresh_since` and `policy_fresh_since`: any moment a link (or the policy) is
+    /// stale — before this input (`held` false) or after it — starts its streak again.
+    fn track_links(&mut self, links_held: bool, policy_held: bool) {
+        let now = self.clock_ns;
+        let streak = |since: Option<u64>, held: bool, fresh: bool| match (held, fresh) {
             (_, false) => None,
-            (true, true) => self.links_fresh_since.or(Some(self.clock_ns)),
-            (false, true) => Some(self.clock_ns),
+            (true, true) => since.or(Some(now)),
+            (false, true) => Some(now),
         };
+        self.links_fresh_since = streak(self.links_fresh_since, links_held, self.links_fresh());
+        self.policy_fresh_since = streak(self.policy_fresh_since, policy_held, self.policy_fresh());
     }
 
     fn record(&mut self, input: Input) -> Seen {

@@ -58,10 +58,10 @@ pub struct Config {
     pub override_threshold: f32,
     /// `Failsafe` hovers this long, then lands.
     pub failsafe_land_after_ns: u64,
-    /// A `Failsafe` entered because a link went stale ends by itself once the human and the
-    /// vehicle have both been fresh without a break for this long (`Trigger::LinksRestored`).
-    /// Any value works: 0 leaves on the first step both are fresh again, `u64::MAX` never (only
-    /// a stick then). A stale policy's `Failsafe` never ends this way.
+    /// A `Failsafe` ends by itself once what failed has been fresh without a break for this
+    /// long (`Trigger::LinksRestored`): the human and the vehicle after a stale link; the human,
+    /// the vehicle and the policy after a stale policy. Any value works: 0 leaves on the first
+    /// step all are fresh again, `u64::MAX` never (only a stick then).
     pub link_recover_ns: u64,
     /// `EpisodeEnd` hovers this long before `Repositioning`.
     pub end_hold_ns: u64,

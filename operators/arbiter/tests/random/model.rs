@@ -33,8 +33,11 @@ pub struct Model {
     failsafe_cause: Option<Trigger>,
     /// Since when (on `clock_ns`) this observer has seen the human and the vehicle both fresh
     /// without a break. It sees a link stale only when the machine does too, so this is never
-    /// later than the machine's own streak began: a lower bound on how long they were fresh.
+    /// later than the machine's own streak began: it never counts less fresh time than the
+    /// machine.
     links_since: Option<u64>,
+    /// The same for the policy alone.
+    policy_since: Option<u64>,
     /// Between an e-stop and the reset that ends it.
     estopped: bool,
     ticks: u64,
@@ -69,6 +72,7 @@ impl Model {
             lost: HashSet::new(),
             failsafe_cause: None,
             links_since: None,
+            policy_since: None,
             estopped: false,
             ticks: 0,
             running: None,
@@ -105,9 +109,30 @@ impl Model {
         self.human_fresh() && self.vehicle_fresh()
     }
 
-    /// How long the human and the vehicle have been fresh without a break (a lower bound).
+    /// How long the human and the vehicle have been fresh without a break (never less than the
+    /// machine counts).
     pub fn links_fresh_for(&self) -> Option<u64> {
         self.links_since.map(|s| self.clock_ns.saturating_sub(s))
+    }
+
+    /// How long the human, the vehicle and the policy have all been fresh without a break
+    /// (never less than the machine counts).
+    pub fn all_fresh_for(&self) -> Option<u64> {
+        let since = self
+            .links_since
+            .zip(self.policy_since)
+            .map(|(l, p)| l.max(p));
+        since.map(|s| self.clock_ns.saturating_sub(s))
+    }
+
+    /// What `LinksRestored` waits for after a failsafe with this cause, so far: how long it has
+    /// been back (`None`: not back, or a cause that never recovers by itself).
+    pub fn recovered_for(&self) -> Option<u64> {
+        match self.failsafe_cause {
+            Some(Trigger::HumanStale | Trigger::VehicleStale) => self.links_fresh_for(),
+            Some(Trigger::PolicyStale) => self.all_fresh_for(),
+            _ => None,
+        }
     }
 
     fn velocity(&self, axes: [f32; 4]) -> Velocity {
@@ -164,16 +189,20 @@ impl Model {
         };
         // Fresh up to now by the samples before this input (a gap between steps shows here).
         let links_held = !jumped_back && self.links_fresh();
+        let policy_held = !jumped_back && self.policy_fresh();
         let input = event.input(self.now_ns);
         let before = self.arbiter.state();
         let step = self.arbiter.step(self.now_ns, input);
         let after = self.arbiter.state();
         self.record(input);
-        self.links_since = match (links_held, self.links_fresh()) {
+        let now = self.clock_ns;
+        let streak = |since: Option<u64>, held: bool, fresh: bool| match (held, fresh) {
             (_, false) => None,
-            (true, true) => self.links_since.or(Some(self.clock_ns)),
-            (false, true) => Some(self.clock_ns),
+            (true, true) => since.or(Some(now)),
+            (false, true) => Some(now),
         };
+        self.links_since = streak(self.links_since, links_held, self.links_fresh());
+        self.policy_since = streak(self.policy_since, policy_held, self.policy_fresh());
         self.check_transition(before, after, &step, input)?;
         if let Some(command) = &step.command {
             self.check_command(after, command)?;
@@ -225,10 +254,11 @@ impl Model {
         Ok(())
     }
 
-    /// Only a fresh human's stick (not the deadman, not the policy) leaves the failsafe, or,
-    /// when a stale link caused it, both links fresh without a break for `link_recover_ns`
-    /// since; or the e-stop. Out of it to the ground if the vehicle last said it is down, else
-    /// to the human (`repositioning`), never straight to the policy.
+    /// Only a fresh human's stick (not the deadman, not the policy) leaves the failsafe, or
+    /// what failed being fresh without a break for `link_recover_ns` since: both links after a
+    /// stale link (whatever the policy does), both links and the policy after a stale policy;
+    /// or the e-stop. Out of it to the ground if the vehicle last said it is down, else to the
+    /// human (`repositioning`), never straight to the policy.
     fn check_failsafe_exit(&mut self, row: Row) -> Result<(), TestCaseError> {
         let (from, trigger, to) = row;
         if from == State::Failsafe {
@@ -252,16 +282,23 @@ impl Model {
             Trigger::LinksRestored => {
                 let cause = self.failsafe_cause;
                 prop_assert!(
-                    matches!(cause, Some(Trigger::HumanStale | Trigger::VehicleStale)),
+                    matches!(
+                        cause,
+                        Some(Trigger::HumanStale | Trigger::VehicleStale | Trigger::PolicyStale)
+                    ),
                     "links restored after a {:?} failsafe",
                     cause
                 );
                 prop_assert!(self.links_fresh(), "links restored but one is stale");
-                let fresh_for = self.links_fresh_for();
+                if cause == Some(Trigger::PolicyStale) {
+                    prop_assert!(self.policy_fresh(), "restored with a stale policy");
+                }
+                let fresh_for = self.recovered_for();
                 let recover = self.config.link_recover_ns;
                 prop_assert!(
                     fresh_for.is_some_and(|d| d >= recover),
-                    "links restored after {:?} ns fresh, not {} ns",
+                    "restored after a {:?} failsafe with {:?} ns fresh, not {} ns",
+                    cause,
                     fresh_for,
                     recover
                 );
@@ -282,9 +319,11 @@ impl Model {
         }
         if to == State::Failsafe {
             self.failsafe_cause = Some(trigger);
-            // The wait counts from the failsafe on: the machine's streak begins after it.
+            // The wait counts from the failsafe on: the machine's streak that decides (the
+            // links' after a stale link, the policy's after a stale policy) begins after it.
             let entered = self.clock_ns;
             self.links_since = self.links_since.map(|s| s.max(entered));
+            self.policy_since = self.policy_since.map(|s| s.max(entered));
         } else if from == State::Failsafe {
             self.failsafe_cause = None;
         }

@@ -35,19 +35,22 @@ impl Arbiter {
         self.human_fresh() && self.vehicle_fresh()
     }
 
-    /// The failsafe came from a stale link and both links have been fresh without a break for
-    /// `link_recover_ns` since. (Entering it that way found a link stale, so the streak began
-    /// after the failsafe did.)
+    /// What made the failsafe is back, without a break, for `link_recover_ns`: after a stale
+    /// link, the human and the vehicle (the policy does not matter); after a stale policy, the
+    /// human, the vehicle and the policy. (Entering it that way found a link, or the policy,
+    /// stale, so the streak that decides began after the failsafe did.)
     pub(super) fn links_restored(&self) -> bool {
-        let by_link = matches!(
-            self.failsafe_cause,
-            Some(Trigger::HumanStale | Trigger::VehicleStale)
-        );
-        let recover = self.config.link_recover_ns;
-        by_link
-            && self
+        // Since when everything that must be back has been, without a break.
+        let since = match self.failsafe_cause {
+            Some(Trigger::HumanStale | Trigger::VehicleStale) => self.links_fresh_since,
+            Some(Trigger::PolicyStale) => self
                 .links_fresh_since
-                .is_some_and(|since| self.clock_ns.saturating_sub(since) >= recover)
+                .zip(self.policy_fresh_since)
+                .map(|(links, policy)| links.max(policy)),
+            _ => None,
+        };
+        let recover = self.config.link_recover_ns;
+        since.is_some_and(|since| self.clock_ns.saturating_sub(since) >= recover)
     }
 
     /// A fresh human holds the deadman now.

@@ -45,8 +45,9 @@ impl Arbiter {
                 Trigger::AutoStart,
                 TakingOff,
             ),
-            // The human first; then, after a lost link only, the links being back long enough.
-            // A stale policy's failsafe waits for the human, who is there and must act.
+            // The human first; then what failed being back long enough: the links after a lost
+            // link, the links and the policy after a stale policy. Never to the policy: out of
+            // here there is no episode, and the policy flies again only in a new one.
             Failsafe if human && vehicle && self.stick_over() => {
                 Some((Trigger::HumanTookOver, resume))
             }
