@@ -36,8 +36,8 @@ pub struct Params {
     pub override_threshold: f32,
     /// Failsafe hovers this long (seconds), then lands.
     pub failsafe_land_s: f64,
-    /// A failsafe caused by a lost link (human or vehicle) ends by itself once both have been
-    /// heard again without a break for this long (seconds); a stale policy's needs a stick.
+    /// A failsafe ends by itself once what failed (the human's or the vehicle's link, or the
+    /// policy) has been heard again, with the rest, without a break for this long (seconds).
     pub link_recover_s: f64,
     /// After an episode ends, hover this long (seconds) before repositioning.
     pub end_hold_s: f64,
