@@ -76,12 +76,29 @@ impl Judge {
         }
     }
 
-    /// The arbiter ended episode `id` itself (the human's end button, a failsafe, an e-stop).
-    pub fn on_ended(&mut self, id: u64) {
-        if matches!(self.phase, Phase::Starting { id: current } | Phase::Running { id: current, .. } if current == id)
-        {
-            self.phase = Phase::Idle;
-        }
+    /// The arbiter ended episode `id` itself (the human's end button, a failsafe, an e-stop)
+    /// with `outcome`: if it was still being judged, that is its verdict, so every episode
+    /// started gets exactly one.
+    pub fn on_ended(&mut self, id: u64, outcome: TaskOutcome, now_ns: u64) -> Option<Verdict> {
+        let started_ns = match self.phase {
+            Phase::Starting { id: current } if current == id => now_ns,
+            Phase::Running {
+                id: current,
+                started_ns,
+                ..
+            } if current == id => started_ns,
+            _ => return None,
+        };
+        let outcome = match outcome {
+            TaskOutcome::Running => TaskOutcome::Aborted,
+            other => other,
+        };
+        Some(self.end(
+            id,
+            outcome,
+            now_ns.saturating_sub(started_ns),
+            "ended by the arbiter".into(),
+        ))
     }
 
     pub fn on_state(&mut self, state: &VehicleState) -> Option<Verdict> {
@@ -286,11 +303,13 @@ mod tests {
     }
 
     #[test]
-    fn an_episode_the_arbiter_ended_is_not_judged() {
+    fn an_episode_the_arbiter_ended_is_reported_as_it_ended_and_not_judged_again() {
         let mut judge = started(0);
-        judge.on_ended(1);
+        let verdict = judge.on_ended(1, TaskOutcome::Aborted, S).unwrap();
+        assert_eq!((verdict.id, verdict.outcome), (1, TaskOutcome::Aborted));
         assert_eq!(judge.on_time(60 * S), None);
         assert_eq!(judge.on_features(&features(Some(0.5), S)), None);
+        assert_eq!(judge.on_ended(1, TaskOutcome::Aborted, 2 * S), None, "once");
     }
 
     #[test]
@@ -327,7 +346,7 @@ mod tests {
                     1 => judge.on_state(&state(episode, collided, t)),
                     2 => judge.on_features(&features(area, t)),
                     3 => { judge.on_started(episode); if started != Some(episode) { judged.retain(|&e| e != episode); } started = Some(episode); None }
-                    _ => { judge.on_ended(episode); None }
+                    _ => judge.on_ended(episode, TaskOutcome::Aborted, t),
                 };
                 if let Some(v) = verdict {
                     prop_assert_eq!(Some(v.id), started, "judged an episode that was not started last");

@@ -82,16 +82,16 @@ impl Operator for Task {
         let mut status_out = node.output::<TaskStatus>("status")?;
         while let Some(event) = events.next() {
             let verdict = match event.value {
-                Event::Episode(e) => {
-                    match e.kind {
-                        EpisodeEventKind::Started => judge.on_started(e.episode_id),
-                        EpisodeEventKind::Ended | EpisodeEventKind::Discarded => {
-                            judge.on_ended(e.episode_id)
-                        }
-                        _ => {}
+                Event::Episode(e) => match e.kind {
+                    EpisodeEventKind::Started => {
+                        judge.on_started(e.episode_id);
+                        None
                     }
-                    None
-                }
+                    EpisodeEventKind::Ended | EpisodeEventKind::Discarded => {
+                        judge.on_ended(e.episode_id, e.outcome, now_ns())
+                    }
+                    _ => None,
+                },
                 Event::State(state) => judge.on_state(&state),
                 Event::Features(f) => judge.on_features(&f),
                 Event::Status => {
