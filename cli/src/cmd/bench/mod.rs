@@ -3,8 +3,17 @@
 //! Latency: the sender fires every 5 ms with its CLOCK_REALTIME send time (ns) in the first 8
 //! bytes of the payload; the receiver records arrival − send. Throughput: the sender goes flat
 //! out; the receiver counts over a fixed window. Reported as ratios SDK/raw (docs/benchmarks.md).
+//!
+//! Subcommands measure the rest of docs/benchmarks.md: `override` (human input → vehicle
+//! command through the arbiter), `chain` (camera → command per stage) and `wake` (the event
+//! loop against a bare blocking receive).
 
+mod chain;
+mod flows;
 pub mod peer;
+mod stats;
+mod takeover;
+mod wake;
 
 use std::{
     process::{Command, ExitCode, Stdio},
@@ -15,11 +24,36 @@ use anyhow::Context;
 pub use peer::PeerArgs;
 use serde::Deserialize;
 
-/// Measure the SDK's hop against raw Zenoh pub/sub (latency p50/p99, throughput).
+/// Measure the SDK's hop against raw Zenoh pub/sub (latency p50/p99, throughput); with a
+/// subcommand, the arbiter's override latency, the camera → command chain or the event loop's
+/// wake-up. Each prints a Markdown table (docs/benchmarks.md).
 ///
 /// Build with `--release` first: `cargo run --release -p hitl-flow -- bench`.
 #[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct Args {
+    #[command(subcommand)]
+    what: Option<What>,
+    #[command(flatten)]
+    hop: HopArgs,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum What {
+    Override(takeover::Args),
+    Chain(chain::Args),
+    Wake(wake::Args),
+    #[command(hide = true)]
+    OverrideProbe(takeover::ProbeArgs),
+    #[command(hide = true)]
+    ChainProbe(chain::ProbeArgs),
+    #[command(hide = true)]
+    WakePeer(wake::PeerArgs),
+}
+
+/// The default benchmark's options: the SDK's hop against raw Zenoh.
+#[derive(Debug, clap::Args)]
+pub struct HopArgs {
     /// Latency samples per payload size.
     #[arg(long, default_value_t = 2000)]
     samples: u64,
@@ -61,6 +95,18 @@ pub struct Report {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    match args.what {
+        None => hop(args.hop),
+        Some(What::Override(args)) => takeover::run(args),
+        Some(What::Chain(args)) => chain::run(args),
+        Some(What::Wake(args)) => wake::run(args),
+        Some(What::OverrideProbe(args)) => takeover::probe(args),
+        Some(What::ChainProbe(args)) => chain::probe(args),
+        Some(What::WakePeer(args)) => wake::peer(args),
+    }
+}
+
+fn hop(args: HopArgs) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
         eprintln!("warning: this is a debug build; numbers mean little. Use `cargo run --release -p hitl-flow -- bench`.");
     }
@@ -106,7 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 }
 
 /// Alternating raw and SDK throughput rounds; the round with the median messages/s of each.
-fn median_throughput(args: &Args, size: usize) -> anyhow::Result<(Report, Report)> {
+fn median_throughput(args: &HopArgs, size: usize) -> anyhow::Result<(Report, Report)> {
     let mut raw = Vec::new();
     let mut sdk = Vec::new();
     for _ in 0..args.rounds.max(1) {
@@ -129,7 +175,7 @@ fn human(size: usize) -> String {
 }
 
 /// One measurement: a receiver and a sender process; the receiver's report.
-fn measure(args: &Args, api: Api, what: Measure, size: usize) -> anyhow::Result<Report> {
+fn measure(args: &HopArgs, api: Api, what: Measure, size: usize) -> anyhow::Result<Report> {
     let exe = std::env::current_exe()?;
     let peer = |role: &str| {
         let mut command = Command::new(&exe);
