@@ -68,8 +68,9 @@ impl Operator for AprilTag {
         let mut images = node.input::<Image>("image")?;
         let mut detections_out = node.output::<TagDetections>("detections")?;
         let mut features_out = node.output::<Features>("features")?;
-        while let Some(image) = images.recv()? {
-            let received_ns = hitl_runtime::now_ns();
+        while let Some(event) = images.next_event() {
+            // Stamped on arrival, as every other stage is, not after the wake-up and decode.
+            let (image, received_ns) = (event.value, event.received_ns);
             match extractor.extract(&image) {
                 Ok((detections, mut features)) => {
                     // Features first: they are on the way to a vehicle command.

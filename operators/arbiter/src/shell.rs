@@ -5,7 +5,11 @@
 
 use std::{path::Path, time::Duration};
 
-use hitl_runtime::{keys, now_ns, sdk::ParamsError, Node, NodeError, Operator, PortSpec, Request};
+use hitl_runtime::{
+    keys, now_ns,
+    sdk::{rate_param, seconds_param, ParamsError},
+    Node, NodeError, Operator, PortSpec, Request,
+};
 use hitl_schemas::{
     ControlTick, EpisodeEvent, EpisodeEventKind, EpisodeKind, HumanInput, PolicyAction, TaskStatus,
     VehicleCommand, VehicleState,
@@ -337,32 +341,13 @@ fn invalid(path: &str, message: String) -> ParamsError {
 }
 
 fn tick_period(params: &Params) -> Result<Duration, ParamsError> {
-    Duration::try_from_secs_f64(1.0 / params.control_hz)
-        .ok()
-        .filter(|p| !p.is_zero() && params.control_hz <= 1000.0)
-        .ok_or_else(|| {
-            invalid(
-                "control_hz",
-                format!(
-                    "must be a rate in (0, 1000] per second, got {}",
-                    params.control_hz
-                ),
-            )
-        })
+    rate_param("control_hz", params.control_hz, 1000.0)
 }
 
 /// Seconds as ns, for a duration param: finite, ≥ 0 and under an hour.
 fn ns(field: &str, seconds: f64) -> Result<u64, ParamsError> {
-    Duration::try_from_secs_f64(seconds)
-        .ok()
-        .filter(|d| d.as_secs() < 3600)
-        .map(|d| d.as_nanos() as u64)
-        .ok_or_else(|| {
-            invalid(
-                field,
-                format!("must be seconds in [0, 3600), got {seconds}"),
-            )
-        })
+    let hour = Duration::ZERO..Duration::from_secs(3600);
+    Ok(seconds_param(field, seconds, hour)?.as_nanos() as u64)
 }
 
 fn config(params: &Params, saved_input: bool) -> Result<Config, ParamsError> {

@@ -9,7 +9,11 @@ mod supervisor;
 
 use std::{collections::VecDeque, path::Path, time::Duration};
 
-use hitl_runtime::{now_ns, sdk::ParamsError, Node, NodeError, Operator, PortSpec};
+use hitl_runtime::{
+    now_ns,
+    sdk::{rate_param, seconds_param, ParamsError},
+    Node, NodeError, Operator, PortSpec,
+};
 use hitl_schemas::{EpisodeEvent, EpisodeEventKind, EpisodeKind, Header, HumanInput, Pose};
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use rand::SeedableRng;
@@ -245,27 +249,12 @@ impl Operator for Expert {
 }
 
 fn stick_period(params: &Params) -> Result<Duration, ParamsError> {
-    Duration::try_from_secs_f64(1.0 / params.rate_hz)
-        .ok()
-        .filter(|p| !p.is_zero() && params.rate_hz <= 1000.0)
-        .ok_or_else(|| ParamsError::Invalid {
-            path: "rate_hz".into(),
-            message: format!(
-                "must be a rate in (0, 1000] per second, got {}",
-                params.rate_hz
-            ),
-        })
+    rate_param("rate_hz", params.rate_hz, 1000.0)
 }
 
 fn seconds(field: &str, value: f64) -> Result<u64, ParamsError> {
-    Duration::try_from_secs_f64(value)
-        .ok()
-        .filter(|d| d.as_secs() < 3600)
-        .map(|d| d.as_nanos() as u64)
-        .ok_or_else(|| ParamsError::Invalid {
-            path: field.into(),
-            message: format!("must be a number of seconds in [0, 3600), got {value}"),
-        })
+    let hour = Duration::ZERO..Duration::from_secs(3600);
+    Ok(seconds_param(field, value, hour)?.as_nanos() as u64)
 }
 
 fn situation(pose: &Pose, target: &Pose) -> Situation {

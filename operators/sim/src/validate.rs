@@ -4,7 +4,10 @@
 
 use std::time::Duration;
 
-use hitl_runtime::{sdk::ParamsError, NodeError};
+use hitl_runtime::{
+    sdk::{rate_param, seconds_param, ParamsError},
+    NodeError,
+};
 
 use crate::Params;
 
@@ -19,30 +22,15 @@ fn invalid(field: &str, message: String) -> NodeError {
     })
 }
 
-/// A params duration in seconds, or a params error naming the field (never a panic).
+/// A params duration in seconds (positive, under a day), or a params error naming the field.
 pub(crate) fn seconds(field: &str, secs: f64) -> Result<Duration, NodeError> {
-    Duration::try_from_secs_f64(secs)
-        .ok()
-        .filter(|d| !d.is_zero())
-        .ok_or_else(|| {
-            invalid(
-                field,
-                format!("{secs} is not a usable number of seconds (positive, finite)"),
-            )
-        })
+    let day = Duration::from_nanos(1)..Duration::from_secs(86_400);
+    Ok(seconds_param(field, secs, day)?)
 }
 
-/// The period of a params rate in Hz, or a params error naming the field.
+/// The period of a params rate in Hz (at most 10 kHz), or a params error naming the field.
 pub(crate) fn period(field: &str, hz: f64) -> Result<Duration, NodeError> {
-    Duration::try_from_secs_f64(1.0 / hz)
-        .ok()
-        .filter(|d| !d.is_zero())
-        .ok_or_else(|| {
-            invalid(
-                field,
-                format!("{hz} Hz is not a usable rate (positive, finite)"),
-            )
-        })
+    Ok(rate_param(field, hz, 10_000.0)?)
 }
 
 pub(crate) fn check(params: &Params) -> Result<(), NodeError> {

@@ -7,7 +7,11 @@ mod judge;
 
 use std::time::Duration;
 
-use hitl_runtime::{now_ns, sdk::ParamsError, Node, NodeError, Operator, PortSpec};
+use hitl_runtime::{
+    now_ns,
+    sdk::{rate_param, seconds_param, ParamsError},
+    Node, NodeError, Operator, PortSpec,
+};
 use hitl_schemas::{
     EpisodeEvent, EpisodeEventKind, Features, Header, TaskOutcome, TaskStatus, VehicleState,
 };
@@ -145,31 +149,13 @@ fn invalid(field: &str, message: String) -> ParamsError {
 }
 
 fn status_period(params: &Params) -> Result<Duration, ParamsError> {
-    Duration::try_from_secs_f64(1.0 / params.status_hz)
-        .ok()
-        .filter(|p| !p.is_zero() && params.status_hz <= 1000.0)
-        .ok_or_else(|| {
-            invalid(
-                "status_hz",
-                format!(
-                    "must be a rate in (0, 1000] per second, got {}",
-                    params.status_hz
-                ),
-            )
-        })
+    rate_param("status_hz", params.status_hz, 1000.0)
 }
 
 fn rules(params: &Params) -> Result<Rules, ParamsError> {
     let seconds = |field: &str, value: f64| -> Result<u64, ParamsError> {
-        Duration::try_from_secs_f64(value)
-            .ok()
-            .and_then(|d| u64::try_from(d.as_nanos()).ok())
-            .ok_or_else(|| {
-                invalid(
-                    field,
-                    format!("must be a number of seconds ≥ 0, got {value}"),
-                )
-            })
+        let day = Duration::ZERO..Duration::from_secs(86_400);
+        Ok(seconds_param(field, value, day)?.as_nanos() as u64)
     };
     if !(params.success_area > 0.0 && params.success_area <= 1.0) {
         return Err(invalid(

@@ -36,5 +36,5 @@ pub use input::{Input, InputMode};
 pub use logging::init_logging;
 pub use node::{Node, RunningFlag};
 pub use output::Output;
-pub use params::{parse_params, ParamsError};
+pub use params::{parse_params, rate_param, seconds_param, ParamsError};
 pub use request::{Refusal, Request};

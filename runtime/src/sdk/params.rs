@@ -62,6 +62,37 @@ fn known_params<P: schemars::JsonSchema>() -> String {
     }
 }
 
+/// A duration param given in seconds: finite, ≥ `min` and < `max` (the conversion is fallible,
+/// so `1e20` or `NaN` is an error naming the field, never a panic).
+pub fn seconds_param(
+    field: &str,
+    seconds: f64,
+    range: std::ops::Range<std::time::Duration>,
+) -> Result<std::time::Duration, ParamsError> {
+    std::time::Duration::try_from_secs_f64(seconds)
+        .ok()
+        .filter(|d| range.contains(d))
+        .ok_or_else(|| ParamsError::Invalid {
+            path: field.into(),
+            message: format!(
+                "must be seconds in [{}, {}), got {seconds}",
+                range.start.as_secs_f64(),
+                range.end.as_secs_f64()
+            ),
+        })
+}
+
+/// The period of a rate param given in Hz, which must be in (0, `max_hz`].
+pub fn rate_param(field: &str, hz: f64, max_hz: f64) -> Result<std::time::Duration, ParamsError> {
+    std::time::Duration::try_from_secs_f64(1.0 / hz)
+        .ok()
+        .filter(|p| !p.is_zero() && hz <= max_hz)
+        .ok_or_else(|| ParamsError::Invalid {
+            path: field.into(),
+            message: format!("must be a rate in (0, {max_hz}] per second, got {hz}"),
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,5 +139,30 @@ mod tests {
     fn wrong_type_names_the_path() {
         let err = parse_params::<Params>(&json!({ "rate_hz": "fast" })).unwrap_err();
         assert_eq!(err.path(), "rate_hz");
+    }
+
+    #[test]
+    fn duration_and_rate_params_refuse_what_would_panic() {
+        use std::time::Duration;
+        let hour = Duration::ZERO..Duration::from_secs(3600);
+        assert_eq!(
+            seconds_param("t", 0.5, hour.clone()).unwrap(),
+            Duration::from_millis(500)
+        );
+        for bad in [1e20, -1.0, f64::NAN, f64::INFINITY, 3600.0] {
+            let error = seconds_param("t", bad, hour.clone()).unwrap_err();
+            assert_eq!(error.path(), "t", "{bad}");
+        }
+        assert_eq!(
+            rate_param("hz", 50.0, 1000.0).unwrap(),
+            Duration::from_millis(20)
+        );
+        for bad in [0.0, -5.0, 1e-30, 1e30, f64::NAN, 1001.0] {
+            assert_eq!(
+                rate_param("hz", bad, 1000.0).unwrap_err().path(),
+                "hz",
+                "{bad}"
+            );
+        }
     }
 }
