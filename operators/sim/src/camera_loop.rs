@@ -1,7 +1,7 @@
 //! The camera loop: on its own thread at the camera's rate, it takes the vehicle's latest pose,
 //! renders the frame, publishes it, and writes sample frames to disk when asked.
 
-use std::sync::{Arc, Mutex};
+use std::{sync::Arc, time::Duration};
 
 use hitl_runtime::{Node, NodeError, Rate};
 use hitl_schemas::{Image, ImageEncoding};
@@ -32,7 +32,7 @@ pub(crate) fn spawn(
     params: &Params,
     world: &World,
     mut image_out: hitl_runtime::Output<Image>,
-    view: Arc<Mutex<View>>,
+    view: Arc<crate::shutter::Shutter>,
 ) -> Result<std::thread::JoinHandle<Result<(), NodeError>>, NodeError> {
     let scene = Scene::new(world);
     let corners = world.tag_corners();
@@ -48,9 +48,8 @@ pub(crate) fn spawn(
         let mut frames_failed = false;
         while running.is_running() {
             rate.sleep();
-            let Ok(v) = view.lock().map(|v| *v) else {
-                break;
-            };
+            // The next physics step's view (at most 50 ms away, even when physics stalls).
+            let v = view.next_view(Duration::from_millis(50));
             let camera = Camera::posed(&camera_params, v.position, v.yaw);
             scene.render(&camera, v.lighting, &image_params, &mut rng, &mut pixels);
             let seq = image_out.next_seq();

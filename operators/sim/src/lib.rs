@@ -20,6 +20,7 @@ pub mod watchdog;
 pub mod world;
 
 mod run;
+mod shutter;
 mod validate;
 
 use std::path::PathBuf;

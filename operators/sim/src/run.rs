@@ -4,7 +4,7 @@
 //! before the operator exits.
 
 use std::{
-    sync::{Arc, Mutex},
+    sync::Arc,
     time::{Duration, Instant},
 };
 
@@ -24,6 +24,7 @@ use crate::{
     collision::collision,
     gate::{Accepted, CommandGate, Control},
     render::Lighting,
+    shutter::Shutter,
     spawn,
     validate::{bad, check, period, seconds},
     vehicle::{Setpoint, Vehicle},
@@ -83,7 +84,7 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     };
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let episode = Episode::begin(&world, &params, 0, &mut rng);
-    let view = Arc::new(Mutex::new(episode.view(now_ns())));
+    let view = Arc::new(Shutter::new(episode.view(now_ns())));
     let image_out = node.output::<Image>("image")?;
     let camera = camera_loop::spawn(&node, &params, &world, image_out, Arc::clone(&view))?;
     let now = Instant::now();
@@ -144,7 +145,7 @@ struct Sim {
     episode: Episode,
     gate: CommandGate,
     /// What the camera thread renders from.
-    view: Arc<Mutex<View>>,
+    view: Arc<Shutter>,
     imu_out: Output<Imu>,
     state_out: Output<VehicleState>,
     pose_out: Output<Pose>,
@@ -325,8 +326,8 @@ impl Sim {
             }
         }
         self.stepped_ns = now_ns();
-        if let Ok(mut shared) = self.view.lock() {
-            *shared = episode.view(self.stepped_ns);
+        {
+            self.view.expose(episode.view(self.stepped_ns));
         }
     }
 
