@@ -72,6 +72,11 @@ pub trait Operator {
     /// One line for `hitl-flow op --list` and the docs.
     const SUMMARY: &'static str;
     type Params: DeserializeOwned + schemars::JsonSchema;
+    /// On the path from the human to the vehicle (arbiter, teleop, a scripted human): `up`
+    /// runs it with real-time scheduling where the machine allows, so a takeover is not kept
+    /// waiting behind rendering and detection on a busy machine. Only light, never-spinning
+    /// operators may say so: every thread of the process gets the priority.
+    const CONTROL_PATH: bool = false;
 
     fn inputs() -> Vec<PortSpec>;
     fn outputs() -> Vec<PortSpec>;
@@ -97,6 +102,8 @@ pub struct BuiltinKind {
     pub check_params: fn(&serde_json::Value, &Path) -> Result<(), ParamsError>,
     /// JSON Schema of the params, for docs and editor completion.
     pub params_schema: fn() -> serde_json::Value,
+    /// See [`Operator::CONTROL_PATH`].
+    pub control_path: bool,
     /// Runs the operator in this process (the `hitl-flow op KIND` entry point).
     pub main: fn() -> ExitCode,
 }
@@ -113,6 +120,7 @@ pub fn builtin<O: Operator>() -> BuiltinKind {
             serde_json::to_value(schemars::schema_for!(O::Params)).unwrap_or_default()
         },
         main: run_main::<O>,
+        control_path: O::CONTROL_PATH,
     }
 }
 

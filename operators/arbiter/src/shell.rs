@@ -116,6 +116,7 @@ impl Operator for Arbiter {
     const SUMMARY: &'static str =
         "the safety core: decides who drives the vehicle (human, policy, failsafe, e-stop) and runs the episodes";
     type Params = Params;
+    const CONTROL_PATH: bool = true;
 
     fn inputs() -> Vec<PortSpec> {
         vec![

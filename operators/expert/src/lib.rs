@@ -90,6 +90,7 @@ impl Operator for Expert {
     const SUMMARY: &'static str =
         "scripted human pilot: flies demonstrations and supervises rollouts from ground truth, with delay, quantised sticks, noise";
     type Params = Params;
+    const CONTROL_PATH: bool = true;
 
     fn inputs() -> Vec<PortSpec> {
         vec![

@@ -149,6 +149,7 @@ impl Operator for Teleop {
     const SUMMARY: &'static str =
         "a human at a gamepad (Xbox layout, or a mapping file) or the terminal keyboard";
     type Params = Params;
+    const CONTROL_PATH: bool = true;
 
     fn inputs() -> Vec<PortSpec> {
         vec![]

@@ -5,7 +5,7 @@ use std::{process::ExitStatus, time::Duration};
 use tokio::sync::{mpsc, watch};
 
 use super::{
-    process::{signal_group, spawn},
+    process::{is_realtime, signal_group, spawn, REALTIME_PRIORITY},
     restart::{decide, Decision},
     Logs,
 };
@@ -57,6 +57,20 @@ pub(crate) async fn supervise(
         };
         let pid = child.id().unwrap_or(0);
         logs.launcher(&format!("started '{}' (pid {pid})", op.id));
+        if op.realtime && restarts == 0 {
+            if is_realtime(pid) {
+                logs.launcher(&format!(
+                    "'{}' is on the control path: real-time scheduling (SCHED_FIFO {REALTIME_PRIORITY})",
+                    op.id
+                ));
+            } else {
+                logs.launcher(&format!(
+                    "'{}' is on the control path but runs at normal priority: real-time \
+                     scheduling needs root, CAP_SYS_NICE or an rtprio limit (docs/arbiter.md)",
+                    op.id
+                ));
+            }
+        }
         let status = tokio::select! {
             status = child.wait() => status,
             _ = stop.changed() => {

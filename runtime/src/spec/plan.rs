@@ -28,6 +28,8 @@ pub struct PlannedOperator {
     pub wiring: Wiring,
     pub restart: Restart,
     pub critical: bool,
+    /// Run with real-time scheduling where allowed ([`crate::Operator::CONTROL_PATH`]).
+    pub realtime: bool,
 }
 
 /// Resolves every operator; the result is in dependency order (producers before consumers,
@@ -118,6 +120,7 @@ pub fn plan(
             },
             restart: op.restart,
             critical: op.critical,
+            realtime: kind_of(op).is_some_and(|k| k.control_path),
         }
     });
     dependency_order(dataflow, planned.collect())
