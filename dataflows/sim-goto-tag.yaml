@@ -40,6 +40,7 @@ operators:
       pose: sim/pose
       target: sim/target
       episode: arbiter/episode
+      obstacle: sim/obstacle
   arbiter:
     op: arbiter
     critical: true

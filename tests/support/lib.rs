@@ -317,7 +317,7 @@ operators:
     restart: {restart}
   expert:
     op: expert
-    inputs: {{ pose: sim/pose, target: sim/target, episode: arbiter/episode }}
+    inputs: {{ pose: sim/pose, target: sim/target, obstacle: sim/obstacle, episode: arbiter/episode }}
     params: {{ seed: 1, {expert_params} }}
     restart: {restart}
   task:

@@ -52,6 +52,9 @@ pub struct Params {
     pub handback_bearing_deg: f64,
     /// … for this long (seconds).
     pub handback_s: f64,
+    /// In rollouts: take over when an obstacle (input `obstacle`) is closer than this (metres),
+    /// and hand back only once further.
+    pub takeover_obstacle_m: f64,
     /// Seeds the misjudgement noise.
     pub seed: u64,
 }
@@ -71,6 +74,7 @@ impl Default for Params {
             takeover_bearing_deg: 25.0,
             handback_bearing_deg: 8.0,
             handback_s: 0.5,
+            takeover_obstacle_m: 0.6,
             seed: 0,
         }
     }
@@ -82,6 +86,7 @@ enum Event {
     Episode(EpisodeEvent),
     Pose(Pose),
     Target(Pose),
+    Obstacle(Pose),
     Stick,
 }
 
@@ -97,6 +102,8 @@ impl Operator for Expert {
             PortSpec::of::<Pose>("pose").every(),
             PortSpec::of::<Pose>("target"),
             PortSpec::of::<EpisodeEvent>("episode").every().optional(),
+            // The nearest obstacle point (the sim's ground truth), for supervising.
+            PortSpec::of::<Pose>("obstacle").optional(),
         ]
     }
 
@@ -126,6 +133,7 @@ impl Operator for Expert {
             ("lateral_deadband_m", params.lateral_deadband_m),
             ("takeover_bearing_deg", params.takeover_bearing_deg),
             ("handback_bearing_deg", params.handback_bearing_deg),
+            ("takeover_obstacle_m", params.takeover_obstacle_m),
         ] {
             if !(value.is_finite() && (0.0..=1e6).contains(&value)) {
                 return Err(invalid(
@@ -167,6 +175,7 @@ impl Operator for Expert {
             takeover_bearing: params.takeover_bearing_deg.to_radians(),
             handback_bearing: params.handback_bearing_deg.to_radians(),
             handback_after_ns: seconds("handback_s", params.handback_s)?,
+            takeover_obstacle_m: params.takeover_obstacle_m,
         });
 
         let mut events = node.events::<Event>();
@@ -175,11 +184,15 @@ impl Operator for Expert {
         }
         events.input("pose", Event::Pose)?;
         events.input("target", Event::Target)?;
+        if node.has_input("obstacle") {
+            events.input("obstacle", Event::Obstacle)?;
+        }
         events.timer(stick_period(&params)?, || Event::Stick)?;
         let mut human_out = node.output::<HumanInput>("human")?;
 
         let mut seen: VecDeque<Pose> = VecDeque::new();
         let mut target: Option<Pose> = None;
+        let mut obstacle: Option<Pose> = None;
         // Without episode events the pilot simply flies; with them, it flies each episode the
         // way its kind asks and keeps its hands off between episodes.
         let mut episode: Option<EpisodeKind> =
@@ -203,6 +216,7 @@ impl Operator for Expert {
                     }
                 }
                 Event::Target(t) => target = Some(t),
+                Event::Obstacle(o) => obstacle = Some(o),
                 Event::Stick => {
                     // What the pilot perceives: the newest pose at least `reaction_s` old.
                     let now = now_ns();
@@ -211,9 +225,11 @@ impl Operator for Expert {
                     while seen.len() > 1 && seen.get(1).is_some_and(old_enough) {
                         seen.pop_front();
                     }
-                    let perceived = seen
-                        .front()
-                        .filter(|p| old_enough(p))
+                    let perceived_pose = seen.front().filter(|p| old_enough(p));
+                    let obstacle_m = perceived_pose.zip(obstacle.as_ref()).map(|(p, o)| {
+                        (Vector3::from(o.position_m) - Vector3::from(p.position_m)).norm()
+                    });
+                    let perceived = perceived_pose
                         .zip(target.as_ref())
                         .map(|(pose, target)| situation(pose, target));
                     let mut fly = |s: &Situation| {
@@ -226,7 +242,7 @@ impl Operator for Expert {
                     let (sticks, deadman) = match (episode, perceived) {
                         (Some(EpisodeKind::Demonstration), Some(s)) => (fly(&s), false),
                         (Some(EpisodeKind::Rollout), Some(s)) => {
-                            if params.supervise && supervisor.update(&s, now) {
+                            if params.supervise && supervisor.update(&s, obstacle_m, now) {
                                 (fly(&s), false)
                             } else {
                                 ([0.0; 3], true)

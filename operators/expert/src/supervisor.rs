@@ -1,7 +1,7 @@
 //! How the scripted human supervises a rollout, as the thesis's pilots did (§5.3): hold the
 //! deadman while the policy flies, take over when it drifts — the tag far off the nose, near the
-//! image edge or out of view — and hand back once the vehicle is lined up again. Pure: the
-//! caller passes what the pilot perceives and the time.
+//! image edge or out of view, or an obstacle close — and hand back once the vehicle is lined up
+//! again, clear of obstacles. Pure: the caller passes what the pilot perceives and the time.
 
 use crate::pilot::{bearing, Situation};
 
@@ -14,6 +14,8 @@ pub struct Thresholds {
     pub handback_bearing: f64,
     /// … for this long (ns).
     pub handback_after_ns: u64,
+    /// Take over when an obstacle is closer than this (m); hand back only once further.
+    pub takeover_obstacle_m: f64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -43,17 +45,20 @@ impl Supervisor {
         self.lined_up_since = None;
     }
 
-    /// Updates the decision from what the pilot perceives at `now_ns`; returns `intervening()`.
-    pub fn update(&mut self, situation: &Situation, now_ns: u64) -> bool {
+    /// Updates the decision from what the pilot perceives at `now_ns` — the situation and how
+    /// far the nearest obstacle is (`None`: none known); returns `intervening()`.
+    pub fn update(&mut self, situation: &Situation, obstacle_m: Option<f64>, now_ns: u64) -> bool {
         let off = bearing(situation).abs();
         let t = &self.thresholds;
+        // NaN counts as close: a pilot who cannot tell takes over.
+        let close = obstacle_m.is_some_and(|d| d.is_nan() || d < t.takeover_obstacle_m);
         if !self.intervening {
-            if off.is_nan() || off > t.takeover_bearing {
+            if off.is_nan() || off > t.takeover_bearing || close {
                 // Also NaN: a pilot who cannot tell where the tag is takes over.
                 self.intervening = true;
                 self.lined_up_since = None;
             }
-        } else if off < t.handback_bearing {
+        } else if off < t.handback_bearing && !close {
             let since = *self.lined_up_since.get_or_insert(now_ns);
             if now_ns.saturating_sub(since) >= t.handback_after_ns {
                 self.intervening = false;
@@ -89,25 +94,61 @@ mod tests {
             takeover_bearing: 25f64.to_radians(),
             handback_bearing: 8f64.to_radians(),
             handback_after_ns: 500 * MS,
+            takeover_obstacle_m: 0.6,
         })
+    }
+
+    #[test]
+    fn an_obstacle_close_means_taking_over_until_clear() {
+        let mut s = supervisor();
+        assert!(
+            !s.update(&facing(0.0), Some(2.0), 0),
+            "lined up, obstacle far"
+        );
+        assert!(
+            s.update(&facing(0.0), Some(0.5), 10 * MS),
+            "obstacle close: takes over"
+        );
+        assert!(
+            s.update(&facing(0.0), Some(0.5), 900 * MS),
+            "still close: keeps flying"
+        );
+        assert!(
+            s.update(&facing(0.0), Some(1.0), 1000 * MS),
+            "clear, not yet long enough"
+        );
+        assert!(
+            !s.update(&facing(0.0), Some(1.0), 1500 * MS),
+            "clear and lined up 0.5 s"
+        );
+        assert!(
+            s.update(&facing(0.0), Some(f64::NAN), 1600 * MS),
+            "unknown distance: takes over"
+        );
     }
 
     #[test]
     fn takes_over_on_drift_and_hands_back_once_lined_up_for_a_while() {
         let mut s = supervisor();
-        assert!(!s.update(&facing(10.0), 0), "small error: keeps watching");
-        assert!(s.update(&facing(40.0), 10 * MS), "drifted: takes over");
         assert!(
-            s.update(&facing(15.0), 20 * MS),
+            !s.update(&facing(10.0), None, 0),
+            "small error: keeps watching"
+        );
+        assert!(
+            s.update(&facing(40.0), None, 10 * MS),
+            "drifted: takes over"
+        );
+        assert!(
+            s.update(&facing(15.0), None, 20 * MS),
             "between the thresholds: keeps flying"
         );
         assert!(
-            s.update(&facing(2.0), 30 * MS),
+            s.update(&facing(2.0), None, 30 * MS),
             "lined up, not yet long enough"
         );
-        assert!(s.update(&facing(2.0), 400 * MS));
+        assert!(s.update(&facing(2.0), None, 400 * MS));
         assert!(
-            !s.update(&facing(1.0), 530 * MS),
+            !s.update(&facing(1.0), None, 530 * MS),
             "lined up 0.5 s: hands back"
         );
     }
@@ -115,14 +156,14 @@ mod tests {
     #[test]
     fn drifting_again_restarts_the_handback_wait() {
         let mut s = supervisor();
-        s.update(&facing(40.0), 0);
-        s.update(&facing(2.0), 100 * MS);
-        s.update(&facing(12.0), 300 * MS);
+        s.update(&facing(40.0), None, 0);
+        s.update(&facing(2.0), None, 100 * MS);
+        s.update(&facing(12.0), None, 300 * MS);
         assert!(
-            s.update(&facing(2.0), 700 * MS),
+            s.update(&facing(2.0), None, 700 * MS),
             "the clock restarted at 700 ms"
         );
-        assert!(!s.update(&facing(2.0), 1200 * MS));
+        assert!(!s.update(&facing(2.0), None, 1200 * MS));
     }
 
     proptest! {
@@ -133,7 +174,7 @@ mod tests {
             let mut s = supervisor();
             for (yaw, t) in steps {
                 let was = s.intervening();
-                let now = s.update(&facing(yaw), t);
+                let now = s.update(&facing(yaw), None, t);
                 if !was && now {
                     prop_assert!(s.intervening());
                 }

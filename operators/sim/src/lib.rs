@@ -134,6 +134,8 @@ impl Operator for Sim {
             PortSpec::of::<VehicleState>("state"),
             PortSpec::of::<Pose>("pose"),
             PortSpec::of::<Pose>("target"),
+            // The nearest point of the nearest obstacle, with `pose` (ground truth).
+            PortSpec::of::<Pose>("obstacle"),
         ]
     }
 

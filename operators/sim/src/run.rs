@@ -95,6 +95,7 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
         state_out: node.output::<VehicleState>("state")?,
         pose_out: node.output::<Pose>("pose")?,
         target_out: node.output::<Pose>("target")?,
+        obstacle_out: node.output::<Pose>("obstacle")?,
         imu_noise: Normal::new(0.0, 0.05).map_err(|e| NodeError::Failed(e.to_string()))?,
         target_pose,
         world,
@@ -150,6 +151,7 @@ struct Sim {
     state_out: Output<VehicleState>,
     pose_out: Output<Pose>,
     target_out: Output<Pose>,
+    obstacle_out: Output<Pose>,
     imu_noise: Normal<f64>,
     target_pose: Pose,
     last_step: Instant,
@@ -373,6 +375,13 @@ impl Sim {
             header: stamped(stamp_ns),
             ..self.target_pose.clone()
         })?;
+        if let Some(point) = self.world.nearest_obstacle_point(&v.position) {
+            self.obstacle_out.send(Pose {
+                header: stamped(stamp_ns),
+                position_m: point.into(),
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            })?;
+        }
         Ok(())
     }
 

@@ -85,6 +85,15 @@ pub struct VehicleLimits {
 }
 
 impl World {
+    /// The point of any obstacle nearest to `position` (ground truth for the scripted human),
+    /// `None` in a world without obstacles.
+    pub fn nearest_obstacle_point(&self, position: &Vector3<f64>) -> Option<Vector3<f64>> {
+        self.obstacles
+            .iter()
+            .map(|o| Vector3::from_fn(|k, _| position[k].clamp(o.min_m[k], o.max_m[k])))
+            .min_by(|a, b| (a - position).norm().total_cmp(&(b - position).norm()))
+    }
+
     /// Reads and checks a world file.
     pub fn load(path: &Path) -> Result<World, WorldError> {
         let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read {
@@ -260,5 +269,22 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(error.contains("arena.x_m"), "{error}");
+    }
+
+    #[test]
+    fn the_nearest_obstacle_point_is_on_the_nearest_box() {
+        let world = World::parse(Path::new("goto-tag.yaml"), &shipped()).unwrap();
+        // The shipped boxes span x 3.2..3.8, y 2.2..3.0 and y -3.0..-2.2.
+        let p = world
+            .nearest_obstacle_point(&Vector3::new(3.5, 1.0, 1.2))
+            .unwrap();
+        assert!((p - Vector3::new(3.5, 2.2, 1.2)).norm() < 1e-9, "{p}");
+        let inside = Vector3::new(3.5, -2.5, 1.0);
+        assert_eq!(world.nearest_obstacle_point(&inside), Some(inside));
+        let empty = World {
+            obstacles: vec![],
+            ..world
+        };
+        assert_eq!(empty.nearest_obstacle_point(&inside), None);
     }
 }
