@@ -78,6 +78,7 @@ fn wiring(flow: &str, port: u16) -> Wiring {
             output("state", "VehicleState"),
             output("pose", "Pose"),
             output("target", "Pose"),
+            output("obstacle", "Pose"),
         ]),
         params: json!({
             "world": world,

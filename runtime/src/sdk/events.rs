@@ -145,6 +145,7 @@ enum Source<E> {
     Control {
         slot: usize,
         verb: String,
+        key: String,
         make: Box<dyn FnMut(Request) -> E + Send>,
     },
     Liveliness {
@@ -300,7 +301,7 @@ impl<E: Send + 'static> Events<E> {
         let shared = Arc::clone(&self.shared);
         let queryable = self
             .session
-            .declare_queryable(key)
+            .declare_queryable(key.clone())
             .callback(move |query| {
                 shared.fill(slot, |s| {
                     if let Slot::Requests(queue) = s {
@@ -313,6 +314,7 @@ impl<E: Send + 'static> Events<E> {
         self.sources.push(Source::Control {
             slot,
             verb: verb.into(),
+            key,
             make: Box::new(make),
         });
         Ok(self)
@@ -477,8 +479,13 @@ impl<E: Send + 'static> Events<E> {
                 }
             }
             (Source::Timer { make, .. }, Taken::Timer) => (make(), Instant::now(), now_ns()),
-            (Source::Control { verb, make, .. }, Taken::Query(a)) => (
-                make(Request::new(a.item, verb.clone())),
+            (
+                Source::Control {
+                    verb, key, make, ..
+                },
+                Taken::Query(a),
+            ) => (
+                make(Request::new(a.item, verb.clone(), key.clone())),
                 a.received,
                 a.received_ns,
             ),

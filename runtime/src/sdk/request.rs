@@ -9,6 +9,9 @@ use zenoh::{query::Query, Wait};
 pub struct Request {
     query: Query,
     verb: String,
+    /// The verb's own key (`hitl/<flow>/@ctl/<operator>/<verb>`): replies go there, so an asker
+    /// who used a wildcard (`hitl-flow estop` asks `@ctl/*/estop`) learns who answered.
+    key: String,
 }
 
 impl std::fmt::Debug for Request {
@@ -28,8 +31,8 @@ pub struct Refusal {
 }
 
 impl Request {
-    pub(crate) fn new(query: Query, verb: String) -> Self {
-        Request { query, verb }
+    pub(crate) fn new(query: Query, verb: String, key: String) -> Self {
+        Request { query, verb, key }
     }
 
     /// The verb asked, as declared (`"estop"`, `"policy/load"`).
@@ -66,7 +69,7 @@ impl Request {
             })
             .unwrap_or_default()
         });
-        if let Err(e) = self.query.reply(self.query.key_expr().clone(), body).wait() {
+        if let Err(e) = self.query.reply(self.key.clone(), body).wait() {
             tracing::warn!("cannot answer {}: {e}", self.query.key_expr());
         }
     }
