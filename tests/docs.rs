@@ -1,5 +1,6 @@
 //! The docs show code that CI builds and runs: the operator examples in docs/operators.md are the
-//! files runtime/examples/doubler.rs and examples/python/events.py, and the `hitl-flow` commands
+//! files runtime/examples/doubler.rs, runtime/examples/events.rs and examples/python/events.py,
+//! and the `hitl-flow` commands
 //! in the docs exist.
 
 #![allow(
@@ -27,6 +28,16 @@ fn operator_guide_shows_the_example_that_ci_builds() {
     assert!(
         code_lines <= 22,
         "the example operator should stay about 20 lines, is {code_lines}"
+    );
+}
+
+#[test]
+fn operator_guide_shows_the_rust_event_loop_example_that_ci_builds() {
+    let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
+    let example = std::fs::read_to_string(repo().join("runtime/examples/events.rs")).unwrap();
+    assert!(
+        guide.contains(example.trim()),
+        "docs/operators.md must contain runtime/examples/events.rs verbatim"
     );
 }
 
