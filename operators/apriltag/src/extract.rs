@@ -58,6 +58,9 @@ pub struct Extractor {
     buffer: Option<apriltag::Image>,
 }
 
+/// The smallest image side the detector is given (a tag36h11 needs 10 pixels across to be read).
+pub const MIN_SIDE: usize = 8;
+
 impl Extractor {
     pub fn new(params: &Params) -> Result<Self, String> {
         let mut detector = DetectorBuilder::new()
@@ -79,10 +82,17 @@ impl Extractor {
     /// Detects tags in `image`; `Err` names why the image cannot be used (size, encoding).
     pub fn extract(&mut self, image: &Image) -> Result<(TagDetections, Features), String> {
         let (width, height) = (image.width as usize, image.height as usize);
-        let pixels = width * height;
+        if width < MIN_SIDE || height < MIN_SIDE {
+            // A peer may send one: the C library crashes (SIGSEGV) on images under 3 rows, and
+            // nothing this small can hold a tag.
+            return Err(format!(
+                "{width}×{height} image: too small to hold a tag (at least {MIN_SIDE}×{MIN_SIDE})"
+            ));
+        }
+        let pixels = width.saturating_mul(height);
         match image.encoding {
             ImageEncoding::Mono8 if image.data.len() == pixels => {}
-            ImageEncoding::Rgb8 if image.data.len() == pixels * 3 => {}
+            ImageEncoding::Rgb8 if image.data.len() == pixels.saturating_mul(3) => {}
             ImageEncoding::Jpeg => {
                 return Err(
                     "jpeg images are not decoded by the apriltag operator; send mono8 or rgb8"
@@ -92,7 +102,7 @@ impl Extractor {
             encoding => {
                 return Err(format!(
                     "{width}×{height} {encoding:?} needs {} bytes, got {}",
-                    pixels * channels(encoding),
+                    pixels.saturating_mul(channels(encoding)),
                     image.data.len()
                 ))
             }

@@ -104,6 +104,72 @@ fn malformed_images_are_errors_not_panics() {
     let _ = TagFamily::Tag36h11.name();
 }
 
+/// Well-formed but absurd images from any peer: empty (0×N, N×0, 0×0), tiny, one row or one
+/// column, in both encodings, with random pixels — an error or no tag, never a crash (the C
+/// library itself segfaults on images under 3 rows), and the features stay finite.
+/// `PROBE=WxH` runs one size alone (a crash takes the whole test process down).
+#[test]
+fn tiny_and_empty_images_never_panic() {
+    let mut extractor = extractor();
+    let mut seed = 0x9e37_79b9_u32;
+    let only: Option<(usize, usize)> = std::env::var("PROBE").ok().and_then(|v| {
+        let (w, h) = v.split_once('x')?;
+        Some((w.parse().ok()?, h.parse().ok()?))
+    });
+    let sizes = vec![
+        (0, 0),
+        (0, 480),
+        (640, 0),
+        (1, 1),
+        (2, 2),
+        (3, 1),
+        (1, 3),
+        (7, 5),
+        (8, 8),
+        (16, 16),
+        (640, 2),
+        (3, 2),
+        (640, 1),
+        (1, 480),
+    ];
+    for (width, height) in only.map_or(sizes, |size| vec![size]) {
+        for encoding in [ImageEncoding::Mono8, ImageEncoding::Rgb8] {
+            let bytes = width
+                * height
+                * if encoding == ImageEncoding::Rgb8 {
+                    3
+                } else {
+                    1
+                };
+            let data: Vec<u8> = (0..bytes)
+                .map(|_| {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 17;
+                    seed ^= seed << 5;
+                    seed as u8
+                })
+                .collect();
+            let image = Image {
+                width: width as u32,
+                height: height as u32,
+                encoding,
+                data: data.into(),
+                ..Image::default()
+            };
+            match extractor.extract(&image) {
+                Ok((_, features)) => assert!(
+                    features.values.iter().all(|v| v.is_finite()),
+                    "{width}×{height} {encoding:?}: {features:?}"
+                ),
+                Err(why) if width < 8 || height < 8 => {
+                    assert!(why.contains("too small to hold a tag"), "{why}")
+                }
+                Err(_) => {}
+            }
+        }
+    }
+}
+
 #[test]
 fn rgb8_images_are_detected_like_mono8() {
     let (mono, _) = rendered_tag(3, 170, 90);
