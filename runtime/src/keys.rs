@@ -27,8 +27,6 @@ pub fn control(flow: &str, operator: &str, verb: &str) -> String {
 /// Control verbs of a `policy` operator: send it a model, ask what it runs.
 pub const POLICY_LOAD: &str = "policy/load";
 pub const POLICY_INFO: &str = "policy/info";
-/// Every policy verb, for the operator's one queryable.
-pub const POLICY_VERBS: &str = "policy/*";
 
 /// Control verb of every operator that can stop the vehicle — the arbiter and the vehicle
 /// operator answer it directly, so an e-stop works with the arbiter dead. Payload JSON

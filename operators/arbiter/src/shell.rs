@@ -7,7 +7,7 @@ use std::{path::Path, time::Duration};
 
 use hitl_runtime::{
     keys, now_ns,
-    sdk::{rate_param, seconds_param, ParamsError},
+    sdk::{rate_param, seconds_param, ParamsError, Throttle},
     Node, NodeError, Operator, PortSpec, Request,
 };
 use hitl_schemas::{
@@ -177,6 +177,7 @@ impl Operator for Arbiter {
             params.episode_kind.name(),
             machine.state().name()
         );
+        let mut refused_actions = Throttle::default();
         while let Some(event) = events.next() {
             let now = event.received_ns;
             let (input, request) = match event.value {
@@ -207,11 +208,14 @@ impl Operator for Arbiter {
                         None,
                     ),
                     None => {
-                        tracing::warn!(
-                            "policy action {} has {} values or a non-finite one; ignored",
-                            action.header.seq,
-                            action.action.len()
-                        );
+                        if let Some(count) = refused_actions.hit() {
+                            tracing::warn!(
+                                "policy action {} has {} values or a non-finite one; ignored \
+                                 ({count} so far)",
+                                action.header.seq,
+                                action.action.len()
+                            );
+                        }
                         continue;
                     }
                 },

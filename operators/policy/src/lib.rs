@@ -20,7 +20,9 @@ use std::{
 };
 
 use hitl_runtime::{
-    keys, sdk::ParamsError, Events, Node, NodeError, Operator, Output, PortSpec, Request,
+    keys,
+    sdk::{ParamsError, Throttle},
+    Events, Node, NodeError, Operator, Output, PortSpec, Request,
 };
 use hitl_schemas::{Features, Header, PolicyAction, PolicyInfo};
 use schemars::JsonSchema;
@@ -136,6 +138,7 @@ impl Operator for Policy {
             info_out: node.output::<PolicyInfo>("info")?,
             offers,
             params,
+            unanswered: Throttle::default(),
         };
         if let Some(model) = current {
             serving.take_over(model, false)?;
@@ -192,6 +195,9 @@ struct Serving {
     action_out: Output<PolicyAction>,
     info_out: Output<PolicyInfo>,
     offers: mpsc::SyncSender<swap::Offer>,
+    /// Feature vectors the model could not answer (wrong length, inference error): a peer or a
+    /// bad contract can make every frame one, so they are logged rate-limited.
+    unanswered: Throttle,
 }
 
 impl Serving {
@@ -219,16 +225,24 @@ impl Serving {
             (true, Some(input)) => match model.infer_timed(input) {
                 (Ok(raw), us) => (postprocess::unit_speed(&raw, self.params.unit_speed), us),
                 (Err(e), _) => {
-                    tracing::warn!("features {}: {e}; holding still", f.header.seq);
+                    if let Some(count) = self.unanswered.hit() {
+                        tracing::warn!(
+                            "features {}: {e}; holding still ({count} unanswered so far)",
+                            f.header.seq
+                        );
+                    }
                     (hold_still(), 0)
                 }
             },
             (true, None) => {
-                tracing::warn!(
-                    "features {} has {} values; the model needs {input_len}; holding still",
-                    f.header.seq,
-                    f.values.len()
-                );
+                if let Some(count) = self.unanswered.hit() {
+                    tracing::warn!(
+                        "features {} has {} values; the model needs {input_len}; holding still \
+                         ({count} unanswered so far)",
+                        f.header.seq,
+                        f.values.len()
+                    );
+                }
                 (hold_still(), 0)
             }
             // No tag in view: the policy cannot see its target, so it holds still.
@@ -270,7 +284,8 @@ impl Serving {
             }
         };
         if let Some(request) = offer.request {
-            request.reply(&LoadReply::refused(&model::model_id(&offer.bytes), why));
+            // No model id: hashing megabytes does not belong on the inference thread.
+            request.reply(&LoadReply::refused("", why));
         }
     }
 

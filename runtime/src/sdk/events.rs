@@ -49,7 +49,7 @@ use crate::{
         now_ns,
         request::Request,
         shutdown::{Shutdown, Wake},
-        InputMode, NodeError,
+        InputMode, NodeError, Throttle,
     },
     wiring::Wiring,
 };
@@ -134,7 +134,7 @@ enum Source<E> {
         slot: usize,
         name: String,
         decode: Decode<E>,
-        errors: u64,
+        errors: Throttle,
         overflow_reported: u64,
     },
     Timer {
@@ -263,7 +263,7 @@ impl<E: Send + 'static> Events<E> {
             decode: Box::new(move |sample| {
                 super::payload::decode::<M>(sample.payload()).map(&wrap)
             }),
-            errors: 0,
+            errors: Throttle::default(),
             overflow_reported: 0,
         });
         Ok(self)
@@ -389,7 +389,7 @@ impl<E: Send + 'static> Events<E> {
         self.sources
             .iter()
             .map(|s| match s {
-                Source::Input { errors, .. } => *errors,
+                Source::Input { errors, .. } => errors.count(),
                 _ => 0,
             })
             .sum()
@@ -464,14 +464,11 @@ impl<E: Send + 'static> Events<E> {
                 match decode(&a.item) {
                     Ok(value) => (value, a.received, a.received_ns),
                     Err(error) => {
-                        *errors += 1;
-                        // Rate-limited: the 1st, 2nd, 4th, 8th… failure of an input is logged.
-                        if errors.is_power_of_two() {
+                        if let Some(count) = errors.hit() {
                             tracing::warn!(
-                                "input '{name}' from {}: dropped undecodable message ({} so far): \
-                                 {error}",
+                                "input '{name}' from {}: dropped undecodable message ({count} so \
+                                 far): {error}",
                                 a.item.key_expr(),
-                                errors
                             );
                         }
                         return None;

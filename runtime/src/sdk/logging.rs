@@ -20,3 +20,35 @@ pub fn init_logging() {
         .without_time()
         .try_init();
 }
+
+/// Counts a repeated problem and says when to log it: the 1st, 2nd, 4th, 8th… time, so a peer
+/// sending garbage at any rate cannot flood the log, while the count still says how bad it is.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Throttle {
+    count: u64,
+}
+
+impl Throttle {
+    /// Counts one more; `Some(count so far)` when this one should be logged.
+    pub fn hit(&mut self) -> Option<u64> {
+        self.count = self.count.saturating_add(1);
+        self.count.is_power_of_two().then_some(self.count)
+    }
+
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Throttle;
+
+    #[test]
+    fn logs_at_powers_of_two() {
+        let mut t = Throttle::default();
+        let logged: Vec<u64> = (0..20).filter_map(|_| t.hit()).collect();
+        assert_eq!(logged, vec![1, 2, 4, 8, 16]);
+        assert_eq!(t.count(), 20);
+    }
+}

@@ -33,7 +33,7 @@ pub use clock::{now_ns, Rate};
 pub use error::NodeError;
 pub use events::{Event, EventSender, Events};
 pub use input::{Input, InputMode};
-pub use logging::init_logging;
+pub use logging::{init_logging, Throttle};
 pub use node::{Node, RunningFlag};
 pub use output::Output;
 pub use params::{parse_params, rate_param, seconds_param, ParamsError};
