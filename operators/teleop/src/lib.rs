@@ -23,7 +23,10 @@ use std::{
     time::Duration,
 };
 
-use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, PortSpec};
+use hitl_runtime::{
+    sdk::{rate_param, ParamsError},
+    Node, NodeError, Operator, PortSpec,
+};
 use hitl_schemas::HumanInput;
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -82,19 +85,18 @@ pub(crate) const NO_GAMEPAD_SUPPORT: &str = "this hitl-flow has no gamepad suppo
     with `--features gamepad` (needs libudev-dev)";
 
 impl Params {
+    /// How often HumanInput is published.
+    pub fn period(&self) -> Result<Duration, ParamsError> {
+        rate_param("rate_hz", self.rate_hz, 1000.0)
+    }
+
     /// The range rules `hitl-flow check` reports and the operator enforces.
     pub fn validate(&self) -> Result<(), ParamsError> {
         let invalid = |path: &str, message: String| ParamsError::Invalid {
             path: path.into(),
             message,
         };
-        let rate = self.rate_hz;
-        if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
-            return Err(invalid(
-                "rate_hz",
-                format!("must be a number in (0, 1000], got {rate}"),
-            ));
-        }
+        self.period()?;
         if !(0.0..1.0).contains(&self.dead_zone) {
             return Err(invalid(
                 "dead_zone",
@@ -168,8 +170,7 @@ impl Operator for Teleop {
         params.validate()?;
         // The launcher runs the operator in the dataflow's directory.
         let mapping = params.load_mapping(Path::new("."))?;
-        let period = Duration::try_from_secs_f64(1.0 / params.rate_hz)
-            .map_err(|_| NodeError::Failed("params.rate_hz: must be positive".into()))?;
+        let period = params.period()?;
         let mut human = node.output::<HumanInput>("human")?;
 
         let mut events = node.events::<Update>();
