@@ -58,7 +58,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let what = if args.reset { "reset" } else { "e-stop" };
     let session = super::tool_session(args.port)?;
     let key = keys::control(flow, "*", keys::ESTOP);
-    let payload = serde_json::json!({ "reset": args.reset }).to_string();
+    let payload =
+        serde_json::to_string(&hitl_runtime::control::EstopRequest { reset: args.reset })?;
     let replies = session
         .get(&key)
         .payload(payload)

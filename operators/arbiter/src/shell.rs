@@ -6,6 +6,7 @@
 use std::{path::Path, time::Duration};
 
 use hitl_runtime::{
+    control::{EstopReply, EstopRequest},
     keys, now_ns,
     sdk::{rate_param, seconds_param, ParamsError, Throttle},
     Node, NodeError, Operator, PortSpec, Request,
@@ -15,7 +16,7 @@ use hitl_schemas::{
     VehicleCommand, VehicleState,
 };
 use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 
 use crate::machine::{
     policy_axes, Arbiter as Machine, Config, HumanSample, Input, Limits, Peer, PolicySample,
@@ -96,21 +97,6 @@ enum Event {
     Tick,
 }
 
-/// The answer to `estop` (and `estop --reset`).
-#[derive(Debug, Serialize)]
-struct EstopReply {
-    ok: bool,
-    operator: String,
-    state: &'static str,
-    message: String,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(default)]
-struct EstopAsk {
-    reset: bool,
-}
-
 impl Operator for Arbiter {
     const KIND: &'static str = "arbiter";
     const SUMMARY: &'static str =
@@ -183,7 +169,7 @@ impl Operator for Arbiter {
             let (input, request) = match event.value {
                 Event::Estop(request) => {
                     let reset = request
-                        .json::<Option<EstopAsk>>()
+                        .json::<Option<EstopRequest>>()
                         .ok()
                         .flatten()
                         .unwrap_or_default()
@@ -270,7 +256,7 @@ impl Operator for Arbiter {
                 request.reply(&EstopReply {
                     ok: true,
                     operator: node.name().into(),
-                    state,
+                    state: state.into(),
                     message: if reset {
                         format!("e-stop reset requested; now {state}")
                     } else {

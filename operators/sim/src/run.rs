@@ -8,7 +8,10 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_runtime::{keys, now_ns, Events, Node, NodeError, Output, Rate, Request};
+use hitl_runtime::{
+    control::{EstopReply, EstopRequest},
+    keys, now_ns, Events, Node, NodeError, Output, Rate, Request,
+};
 use hitl_schemas::{
     EpisodeEvent, EpisodeEventKind, FlightMode, Header, Image, Imu, Pose, VehicleCommand,
     VehicleState,
@@ -17,7 +20,6 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use serde::{Deserialize, Serialize};
 
 use crate::{
     camera_loop::{self, View},
@@ -120,23 +122,6 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     landed.and(camera)
 }
 
-/// `{"reset": bool}`; an empty request is an e-stop.
-#[derive(Debug, Default, Deserialize)]
-struct EstopAsk {
-    #[serde(default)]
-    reset: bool,
-}
-
-/// The answer to `estop`, as `hitl-flow estop` prints it.
-#[derive(Debug, Serialize)]
-struct EstopReply {
-    ok: bool,
-    operator: String,
-    /// `e_stop` or `normal`.
-    state: &'static str,
-    message: String,
-}
-
 /// The vehicle, its world and what it publishes.
 struct Sim {
     name: String,
@@ -225,9 +210,9 @@ impl Sim {
     /// Answers `estop`: `{"reset": false}` (or nothing) lands in place and ignores every command
     /// until `{"reset": true}`. An unreadable request is an e-stop, never a reset.
     fn estop(&mut self, request: Request) {
-        let (ask, unreadable) = match request.json::<Option<EstopAsk>>() {
+        let (ask, unreadable) = match request.json::<Option<EstopRequest>>() {
             Ok(ask) => (ask.unwrap_or_default(), None),
-            Err(e) => (EstopAsk::default(), Some(e)),
+            Err(e) => (EstopRequest::default(), Some(e)),
         };
         let altitude_m = self.episode.vehicle.position.z;
         let message = if ask.reset {
@@ -268,7 +253,8 @@ impl Sim {
                 "e_stop"
             } else {
                 "normal"
-            },
+            }
+            .into(),
             message,
         });
     }
@@ -488,11 +474,11 @@ mod tests {
 
     #[test]
     fn an_empty_or_partial_estop_request_is_a_stop() {
-        let ask: Option<EstopAsk> = serde_json::from_str("null").unwrap();
+        let ask: Option<EstopRequest> = serde_json::from_str("null").unwrap();
         assert!(!ask.unwrap_or_default().reset);
-        let ask: Option<EstopAsk> = serde_json::from_str("{}").unwrap();
+        let ask: Option<EstopRequest> = serde_json::from_str("{}").unwrap();
         assert!(!ask.unwrap_or_default().reset);
-        let ask: Option<EstopAsk> = serde_json::from_str(r#"{"reset": true}"#).unwrap();
+        let ask: Option<EstopRequest> = serde_json::from_str(r#"{"reset": true}"#).unwrap();
         assert!(ask.unwrap_or_default().reset);
     }
 }
