@@ -127,6 +127,9 @@ pub fn builtin<O: Operator>() -> BuiltinKind {
 fn run_main<O: Operator>() -> ExitCode {
     let result = Node::from_env().and_then(|node| {
         let params = node.params::<O::Params>()?;
+        // The very check `hitl-flow check` ran, so the two cannot disagree; `up` starts every
+        // operator in the dataflow's directory, against which relative paths resolve.
+        O::check(&params, Path::new("."))?;
         tracing::debug!("{} starting", O::KIND);
         O::run(node, params)
     });

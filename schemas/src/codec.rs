@@ -1,6 +1,6 @@
 //! CBOR on the wire: a message is a CBOR map keyed by field name.
 
-use crate::Message;
+use crate::{lenient::Lenient, Message};
 
 /// A message could not be encoded (only possible for a value serde cannot represent).
 #[derive(Debug, thiserror::Error)]
@@ -56,7 +56,7 @@ pub fn decode_parts<M: Message>(parts: &[bytes::Bytes]) -> Result<M, DecodeError
     crate::blob::with_owners(parts, || {
         let mut deserializer =
             cbor4ii::serde::Deserializer::new(crate::blob::PartsReader::new(parts));
-        M::deserialize(&mut deserializer)
+        M::deserialize(Lenient(&mut deserializer))
     })
     .map_err(|e| DecodeError {
         type_name: M::TYPE_NAME,
@@ -69,7 +69,9 @@ pub(crate) fn decode_as<T: serde::de::DeserializeOwned>(
     type_name: &'static str,
     bytes: &[u8],
 ) -> Result<T, DecodeError> {
-    cbor4ii::serde::from_slice(bytes).map_err(|e| DecodeError {
+    let reader = cbor4ii::core::utils::SliceReader::new(bytes);
+    let mut deserializer = cbor4ii::serde::Deserializer::new(reader);
+    T::deserialize(Lenient(&mut deserializer)).map_err(|e| DecodeError {
         type_name,
         len: bytes.len(),
         reason: e.to_string(),

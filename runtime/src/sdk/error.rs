@@ -33,9 +33,32 @@ pub enum NodeError {
     },
     #[error(transparent)]
     Encode(#[from] hitl_schemas::EncodeError),
-    /// An operator's own failure, described by the operator.
+    /// An operator's own failure, as the operator's typed error (its source chain kept).
+    #[error(transparent)]
+    Operator(Box<dyn std::error::Error + Send + Sync + 'static>),
+    /// The SDK could not start one of its own threads (signals, a timer).
+    #[error("cannot start the {what} thread: {source}")]
+    Thread {
+        what: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The SIGINT/SIGTERM handlers could not be installed.
+    #[error("cannot install signal handlers: {0}")]
+    Signals(#[source] std::io::Error),
+    /// Being replaced by [`NodeError::Operator`] crate by crate; goes once none is left.
     #[error("{0}")]
     Failed(String),
+    /// A timer of period zero would fire without end.
+    #[error("a timer's period must be positive")]
+    ZeroPeriod,
+}
+
+impl NodeError {
+    /// Wraps an operator crate's own error type.
+    pub fn operator(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        NodeError::Operator(Box::new(error))
+    }
 }
 
 impl From<zenoh::Error> for NodeError {

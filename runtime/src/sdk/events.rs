@@ -277,9 +277,7 @@ impl<E: Send + 'static> Events<E> {
         make: impl FnMut() -> E + Send + 'static,
     ) -> Result<&mut Self, NodeError> {
         if period.is_zero() {
-            return Err(NodeError::Failed(
-                "a timer's period must be positive".into(),
-            ));
+            return Err(NodeError::ZeroPeriod);
         }
         self.sources.push(Source::Timer {
             period,

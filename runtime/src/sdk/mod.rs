@@ -26,6 +26,7 @@ mod node;
 mod output;
 mod params;
 mod payload;
+mod rejects;
 mod request;
 mod shutdown;
 
@@ -37,4 +38,5 @@ pub use logging::{init_logging, Throttle};
 pub use node::{Node, RunningFlag};
 pub use output::Output;
 pub use params::{parse_params, rate_param, seconds_param, ParamsError};
+pub use rejects::Rejects;
 pub use request::{Refusal, Request};

@@ -12,12 +12,19 @@ use zenoh::{
     Session, Wait,
 };
 
-use crate::sdk::{now_ns, shutdown::Shutdown, NodeError};
+use crate::sdk::{now_ns, shutdown::Shutdown, NodeError, Throttle};
 
 /// A typed output. [`Output::send`] numbers messages (`header.seq` from 0) and stamps them with
 /// the current time when the operator left `stamp_ns` at 0.
+///
+/// Nothing non-finite leaves an operator: a message with a NaN or an infinity anywhere is not
+/// published but counted and warned about (rate-limited, naming the field), and its seq is
+/// used up, so receivers see the gap. Every receiver may therefore trust that floats from an
+/// SDK operator are finite, whatever went wrong upstream.
 pub struct Output<M> {
+    name: String,
     publisher: Publisher<'static>,
+    non_finite: Throttle,
     next_seq: u64,
     /// Encoded (non-blob) size of the previous message, to size the next encoding buffer.
     encoded_len: usize,
@@ -28,6 +35,7 @@ pub struct Output<M> {
 impl<M: Message> Output<M> {
     pub(crate) fn declare(
         session: &Session,
+        name: &str,
         key: &str,
         shutdown: Arc<Shutdown>,
     ) -> Result<Self, NodeError> {
@@ -45,7 +53,9 @@ impl<M: Message> Output<M> {
             Delivery::Reliable => builder.congestion_control(CongestionControl::Block),
         };
         Ok(Output {
+            name: name.to_owned(),
             publisher: builder.wait()?,
+            non_finite: Throttle::default(),
             next_seq: 0,
             encoded_len: 64,
             shutdown,
@@ -54,12 +64,24 @@ impl<M: Message> Output<M> {
     }
 
     /// Publishes `message`, setting its `seq` (and `stamp_ns` if it is 0). Returns the seq used.
+    /// A message with a non-finite float is dropped instead (see [`Output`]).
     pub fn send(&mut self, mut message: M) -> Result<u64, NodeError> {
         let seq = self.next_seq;
         let header = message.header_mut();
         header.seq = seq;
         if header.stamp_ns == 0 {
             header.stamp_ns = now_ns();
+        }
+        if let Some(field) = hitl_schemas::first_non_finite(&message) {
+            self.next_seq += 1;
+            if let Some(count) = self.non_finite.hit() {
+                tracing::warn!(
+                    "output '{}': not sent, {} is not finite ({count} such so far)",
+                    self.name,
+                    field
+                );
+            }
+            return Ok(seq);
         }
         // Large blobs (image pixels) go to Zenoh as their own buffers, not copied into the CBOR.
         let segments = hitl_schemas::encode_segments(&message, self.encoded_len)?;

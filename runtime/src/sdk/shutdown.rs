@@ -25,8 +25,8 @@ impl Shutdown {
     pub(crate) fn on_signals() -> Result<Arc<Shutdown>, NodeError> {
         use signal_hook::{consts, iterator::Signals};
         let shutdown = Arc::new(Shutdown::default());
-        let mut signals = Signals::new([consts::SIGINT, consts::SIGTERM])
-            .map_err(|e| NodeError::Failed(format!("cannot install signal handlers: {e}")))?;
+        let mut signals =
+            Signals::new([consts::SIGINT, consts::SIGTERM]).map_err(NodeError::Signals)?;
         let handle = Arc::downgrade(&shutdown);
         std::thread::Builder::new()
             .name("hitl-signals".into())
@@ -38,7 +38,10 @@ impl Shutdown {
                     }
                 }
             })
-            .map_err(|e| NodeError::Failed(format!("cannot start the signal thread: {e}")))?;
+            .map_err(|source| NodeError::Thread {
+                what: "signal",
+                source,
+            })?;
         Ok(shutdown)
     }
 
