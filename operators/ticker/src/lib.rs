@@ -1,9 +1,12 @@
 //! `ticker`: a source of numbered [`Tick`]s at a fixed rate — the example flow's first operator
 //! and a load generator for benchmarks.
 
-use std::time::Duration;
+use std::{path::Path, time::Duration};
 
-use hitl_runtime::{sdk::Rate, Node, NodeError, Operator, PortSpec};
+use hitl_runtime::{
+    sdk::{rate_param, seconds_param, ParamsError, Rate},
+    Node, NodeError, Operator, PortSpec,
+};
 use hitl_schemas::Tick;
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -11,13 +14,14 @@ use serde::Deserialize;
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(default)]
 pub struct Params {
-    /// Ticks per second.
+    /// Ticks per second, in (0, 100000].
     pub rate_hz: f64,
     /// Stop (successfully) after this many ticks; absent = run until stopped.
     pub count: Option<u64>,
-    /// Bytes of payload in each tick (the count in its first 8 bytes).
+    /// Bytes of payload in each tick (the count in its first 8 bytes), at most 256 MiB.
     pub payload_bytes: usize,
-    /// Wait at most this long for a subscriber before the first tick, so none is lost.
+    /// Wait at most this long (seconds, under a day) for a subscriber before the first tick, so
+    /// none is lost.
     pub wait_for_subscribers_s: f64,
 }
 
@@ -33,6 +37,28 @@ impl Default for Params {
 }
 
 pub struct Ticker;
+
+/// Fastest tick rate: the loop sleeps between ticks, and beyond this the sleep is noise.
+const MAX_RATE_HZ: f64 = 100_000.0;
+
+/// Largest payload: one is allocated per tick; beyond this the machine's memory is being
+/// tested, not the flow.
+const MAX_PAYLOAD_BYTES: usize = 256 << 20;
+
+fn rate(params: &Params) -> Result<Rate, ParamsError> {
+    let invalid = |message| ParamsError::Invalid {
+        path: "rate_hz".into(),
+        message,
+    };
+    rate_param("rate_hz", params.rate_hz, MAX_RATE_HZ)?;
+    // The same conversion rate_param just accepted, so this never refuses.
+    Rate::new(params.rate_hz).ok_or_else(|| invalid(format!("{} is no rate", params.rate_hz)))
+}
+
+fn wait_for_subscribers(params: &Params) -> Result<Duration, ParamsError> {
+    let day = Duration::ZERO..Duration::from_secs(86_400);
+    seconds_param("wait_for_subscribers_s", params.wait_for_subscribers_s, day)
+}
 
 /// A fresh payload per tick, as a camera makes a fresh frame: zeros, with the count in the first
 /// 8 bytes (little endian) when there is room, so a sink can tell a corrupted payload.
@@ -57,12 +83,25 @@ impl Operator for Ticker {
         vec![PortSpec::of::<Tick>("tick")]
     }
 
+    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
+        rate(params)?;
+        wait_for_subscribers(params)?;
+        if params.payload_bytes > MAX_PAYLOAD_BYTES {
+            return Err(ParamsError::Invalid {
+                path: "payload_bytes".into(),
+                message: format!(
+                    "must be at most {MAX_PAYLOAD_BYTES} (256 MiB), got {}",
+                    params.payload_bytes
+                ),
+            });
+        }
+        Ok(())
+    }
+
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        let mut rate = Rate::new(params.rate_hz).ok_or_else(|| {
-            NodeError::Failed(format!("rate_hz must be positive, got {}", params.rate_hz))
-        })?;
+        let mut rate = rate(&params)?;
+        let wait = wait_for_subscribers(&params)?;
         let mut output = node.output::<Tick>("tick")?;
-        let wait = Duration::try_from_secs_f64(params.wait_for_subscribers_s).unwrap_or_default();
         if !output.wait_for_subscribers(wait)? && node.is_running() {
             tracing::warn!("no subscriber after {wait:?}; ticking anyway");
         }
@@ -81,9 +120,55 @@ impl Operator for Ticker {
                 payload: stamped_payload(count, params.payload_bytes),
                 ..Tick::default()
             })?;
-            late += rate.sleep();
+            late = late.saturating_add(rate.sleep());
         }
         tracing::info!("sent {} ticks ({late} periods missed)", output.next_seq());
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use hitl_runtime::sdk::parse_params;
+    use serde_json::json;
+
+    use super::*;
+
+    fn check(params: serde_json::Value) -> Result<(), ParamsError> {
+        Ticker::check(&parse_params(&params)?, Path::new("."))
+    }
+
+    #[test]
+    fn every_range_rule_names_its_param() {
+        check(json!({})).unwrap();
+        check(
+            json!({ "rate_hz": 100000, "payload_bytes": 268435456, "wait_for_subscribers_s": 0 }),
+        )
+        .unwrap();
+        for (params, path) in [
+            (json!({ "rate_hz": 0 }), "rate_hz"),
+            (json!({ "rate_hz": -1 }), "rate_hz"),
+            (json!({ "rate_hz": 1e-30 }), "rate_hz"),
+            (json!({ "rate_hz": 100001 }), "rate_hz"),
+            (json!({ "payload_bytes": 268435457u64 }), "payload_bytes"),
+            (
+                json!({ "wait_for_subscribers_s": -1 }),
+                "wait_for_subscribers_s",
+            ),
+            (
+                json!({ "wait_for_subscribers_s": 1e20 }),
+                "wait_for_subscribers_s",
+            ),
+        ] {
+            let error = check(params.clone()).unwrap_err();
+            assert_eq!(error.path(), path, "{params}: {error}");
+        }
+    }
+
+    #[test]
+    fn the_payload_carries_the_count_when_there_is_room() {
+        assert_eq!(stamped_payload(7, 0).len(), 0);
+        assert_eq!(&stamped_payload(7, 3)[..], &[0, 0, 0]);
+        assert_eq!(stamped_payload(u64::MAX, 10)[..8], u64::MAX.to_le_bytes());
     }
 }
