@@ -153,7 +153,7 @@ fn inputs_timers_controls_liveliness_and_channels_arrive_as_events() {
     assert_eq!(events.decode_errors(), 1);
 
     // A control request with a typed reply.
-    let asker = std::thread::spawn({
+    let asker = spawn("asker", {
         let peer = peer.clone();
         move || {
             let replies = peer
@@ -180,7 +180,7 @@ fn inputs_timers_controls_liveliness_and_channels_arrive_as_events() {
     assert_eq!(asker.join().unwrap()["state"], "landed");
 
     // The operator's own thread.
-    std::thread::spawn(move || own.send(Ev::Own(42)));
+    spawn("own", move || own.send(Ev::Own(42)));
     let event = events.next_timeout(WAIT).unwrap();
     assert!(matches!(event.value, Ev::Own(42)), "{event:?}");
 
@@ -210,7 +210,7 @@ fn a_timer_fires_on_its_period_and_shutdown_ends_a_wait_at_once() {
     // A loop with nothing to wait for but shutdown: another thread stops the node.
     let mut idle = node.events::<Ev>();
     let flag = node.running_flag();
-    let stopper = std::thread::spawn(move || {
+    let stopper = spawn("stopper", move || {
         std::thread::sleep(Duration::from_millis(50));
         let at = Instant::now();
         flag.stop();
@@ -225,4 +225,118 @@ fn a_timer_fires_on_its_period_and_shutdown_ends_a_wait_at_once() {
         woke.duration_since(stopped_at)
     );
     assert!(!idle.is_running());
+}
+
+#[test]
+fn a_full_channel_holds_its_sender_until_the_loop_takes_one() {
+    use hitl_runtime::sdk::CHANNEL_CAPACITY;
+    let node = node(free_port());
+    let mut events = node.events::<Ev>();
+    let own = events.channel();
+    let (progress, sent) = std::sync::mpsc::sync_channel(CHANNEL_CAPACITY + 2);
+    let sender = spawn("flooder", move || {
+        for i in 0..=CHANNEL_CAPACITY {
+            own.send(Ev::Own(i as u32));
+            progress.send(i).unwrap();
+        }
+    });
+    // The first CHANNEL_CAPACITY go straight in…
+    for i in 0..CHANNEL_CAPACITY {
+        assert_eq!(sent.recv_timeout(WAIT).unwrap(), i);
+    }
+    // …the next waits for room (never unbounded memory)…
+    assert!(sent.recv_timeout(Duration::from_millis(200)).is_err());
+    // …which taking one event makes.
+    assert!(matches!(
+        events.next_timeout(WAIT).unwrap().value,
+        Ev::Own(0)
+    ));
+    assert_eq!(sent.recv_timeout(WAIT).unwrap(), CHANNEL_CAPACITY);
+    sender.join().unwrap();
+    // A loop that is gone releases a waiting sender instead of holding it for ever.
+    let own = events.channel();
+    for _ in 0..CHANNEL_CAPACITY {
+        own.send(Ev::Own(1));
+    }
+    let blocked = spawn("blocked", move || own.send(Ev::Own(2)));
+    drop(events);
+    blocked.join().unwrap();
+}
+
+#[test]
+fn a_flood_of_control_requests_is_bounded_and_the_loop_still_answers() {
+    use hitl_runtime::sdk::CONTROL_QUEUE;
+    let port = free_port();
+    let node = node(port);
+    let mut events = node.events::<Ev>();
+    events.control("estop", Ev::Estop).unwrap();
+    // Declared before the peer connects, so the peer knows it from the start.
+    let mut marker = node.events::<Ev>();
+    marker.control("marker", Ev::Estop).unwrap();
+    let peer = peer(port);
+    let key = keys::control(FLOW, "op", "estop");
+    // Wait until the queryable is reachable: the first request is answered.
+    let first = spawn("first", {
+        let (peer, key) = (peer.clone(), key.clone());
+        move || peer.get(key).timeout(WAIT).wait().unwrap().recv().is_ok()
+    });
+    let Ev::Estop(request) = events.next_timeout(WAIT).unwrap().value else {
+        panic!("expected a request");
+    };
+    request.reply(&json!({ "ok": true }));
+    assert!(first.join().unwrap());
+    // Then a flood while the loop looks away: only CONTROL_QUEUE wait for it. A marker request
+    // on another loop, sent after the flood over the same link, says when all of it is in.
+    let ask_marker = || {
+        spawn("marker", {
+            let peer = peer.clone();
+            move || {
+                let key = keys::control(FLOW, "op", "marker");
+                peer.get(key).timeout(WAIT).wait().unwrap().recv().is_ok()
+            }
+        })
+    };
+    // Once one marker request is answered, the peer knows the marker's queryable.
+    let known = ask_marker();
+    let Ev::Estop(request) = marker.next_timeout(WAIT).unwrap().value else {
+        panic!("expected the marker");
+    };
+    request.reply(&json!({ "ok": true }));
+    assert!(known.join().unwrap());
+    let flood = CONTROL_QUEUE * 4;
+    let receivers: Vec<_> = (0..flood)
+        .map(|_| {
+            peer.get(key.clone())
+                .timeout(Duration::from_secs(5))
+                .wait()
+                .unwrap()
+        })
+        .collect();
+    let _last = ask_marker();
+    assert!(marker.next_timeout(WAIT).is_some(), "the marker arrives");
+    let mut answered = 0;
+    while let Some(event) = events.try_next() {
+        let Ev::Estop(request) = event.value else {
+            panic!("expected a request");
+        };
+        request.reply(&json!({ "ok": true }));
+        answered += 1;
+    }
+    assert_eq!(answered, CONTROL_QUEUE);
+    // The queued ones got their reply; the rest ended without one, at once.
+    let replied = receivers
+        .into_iter()
+        .filter(|replies| replies.recv().is_ok_and(|reply| reply.result().is_ok()))
+        .count();
+    assert_eq!(replied, CONTROL_QUEUE);
+}
+
+fn spawn<T: Send + 'static>(
+    name: &str,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> std::thread::JoinHandle<T> {
+    std::thread::Builder::new()
+        .name(name.into())
+        .spawn(f)
+        .unwrap()
 }

@@ -84,6 +84,9 @@ impl Running {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
+        // Unbounded on purpose: a full channel would block the reader, then the flow's own
+        // logging, and stall the very flow under test while the test is busy elsewhere.
+        #[allow(clippy::disallowed_methods, reason = "see above")]
         let (tx, lines) = mpsc::channel();
         for stream in [
             Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,

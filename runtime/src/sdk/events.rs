@@ -31,7 +31,10 @@
 
 use std::{
     collections::VecDeque,
-    sync::{Arc, Condvar, Mutex, MutexGuard},
+    sync::{
+        atomic::{AtomicBool, Ordering},
+        Arc, Condvar, Mutex, MutexGuard,
+    },
     time::{Duration, Instant},
 };
 
@@ -92,14 +95,33 @@ enum Slot<E> {
         capacity: usize,
         overflowed: u64,
     },
-    Requests(VecDeque<Arrival<Query>>),
+    /// Control requests, up to [`CONTROL_QUEUE`]; beyond it a request is not queued (its
+    /// asker gets no reply), so a peer flooding requests cannot grow the operator's memory.
+    Requests {
+        queue: VecDeque<Arrival<Query>>,
+        refused: Throttle,
+    },
+    /// Liveliness changes, up to [`LIVELINESS_QUEUE`], the oldest dropped beyond it.
     Liveliness(VecDeque<Arrival<bool>>),
+    /// The operator's own threads' values, up to [`CHANNEL_CAPACITY`]; a sender waits for room.
     Channel(VecDeque<Arrival<E>>),
 }
 
+/// Control requests that may wait for the loop; a human or tool sends a few at a time.
+pub const CONTROL_QUEUE: usize = 32;
+/// Liveliness changes that may wait; only a flapping peer produces more than two.
+const LIVELINESS_QUEUE: usize = 64;
+/// Values an operator's own threads may queue before [`EventSender::send`] waits for the loop.
+pub const CHANNEL_CAPACITY: usize = 1024;
+
 struct Shared<E> {
     slots: Mutex<Vec<Slot<E>>>,
+    /// Signalled when a slot fills (the loop waits on it).
     ready: Condvar,
+    /// Signalled when the loop takes from a channel (a full channel's senders wait on it).
+    space: Condvar,
+    /// Set when the loop is gone: senders stop waiting for room that will never come.
+    closed: AtomicBool,
 }
 
 impl<E> Shared<E> {
@@ -123,6 +145,7 @@ impl<E: Send> Wake for Shared<E> {
         // Taking the lock orders this wake-up after a waiter's last look at the flag.
         drop(self.lock());
         self.ready.notify_all();
+        self.space.notify_all();
     }
 }
 
@@ -161,6 +184,7 @@ enum Source<E> {
 /// device reader). Cheap to clone.
 pub struct EventSender<E> {
     shared: Arc<Shared<E>>,
+    shutdown: Arc<Shutdown>,
     slot: usize,
 }
 
@@ -168,18 +192,38 @@ impl<E> Clone for EventSender<E> {
     fn clone(&self) -> Self {
         EventSender {
             shared: Arc::clone(&self.shared),
+            shutdown: Arc::clone(&self.shutdown),
             slot: self.slot,
         }
     }
 }
 
 impl<E> EventSender<E> {
+    /// Queues `value` for the loop. While [`CHANNEL_CAPACITY`] values wait already, it waits
+    /// for the loop to take one (backpressure, never unbounded memory); once shutdown was
+    /// requested the value is dropped, as the loop will not take it.
     pub fn send(&self, value: E) {
-        self.shared.fill(self.slot, |slot| {
-            if let Slot::Channel(queue) = slot {
-                queue.push_back(Arrival::now(value));
+        let mut slots = self.shared.lock();
+        loop {
+            if self.shutdown.is_requested() || self.shared.closed.load(Ordering::Acquire) {
+                return;
             }
-        });
+            match slots.get_mut(self.slot) {
+                Some(Slot::Channel(queue)) if queue.len() < CHANNEL_CAPACITY => {
+                    queue.push_back(Arrival::now(value));
+                    break;
+                }
+                Some(Slot::Channel(_)) => {}
+                _ => return,
+            }
+            slots = self
+                .shared
+                .space
+                .wait(slots)
+                .unwrap_or_else(|e| e.into_inner());
+        }
+        drop(slots);
+        self.shared.ready.notify_one();
     }
 }
 
@@ -199,6 +243,8 @@ impl<E: Send + 'static> Events<E> {
         let shared = Arc::new(Shared {
             slots: Mutex::new(Vec::new()),
             ready: Condvar::new(),
+            space: Condvar::new(),
+            closed: Default::default(),
         });
         let waker: Arc<dyn Wake> = shared.clone();
         shutdown.register(Arc::downgrade(&waker));
@@ -294,7 +340,10 @@ impl<E: Send + 'static> Events<E> {
         verb: &str,
         make: impl FnMut(Request) -> E + Send + 'static,
     ) -> Result<&mut Self, NodeError> {
-        let slot = self.add_slot(Slot::Requests(VecDeque::new()));
+        let slot = self.add_slot(Slot::Requests {
+            queue: VecDeque::new(),
+            refused: Throttle::default(),
+        });
         let key = keys::control(&self.wiring.flow, &self.wiring.operator, verb);
         let shared = Arc::clone(&self.shared);
         let queryable = self
@@ -302,8 +351,16 @@ impl<E: Send + 'static> Events<E> {
             .declare_queryable(key.clone())
             .callback(move |query| {
                 shared.fill(slot, |s| {
-                    if let Slot::Requests(queue) = s {
+                    let Slot::Requests { queue, refused } = s else {
+                        return;
+                    };
+                    if queue.len() < CONTROL_QUEUE {
                         queue.push_back(Arrival::now(query));
+                    } else if let Some(count) = refused.hit() {
+                        tracing::warn!(
+                            "control '{}': {CONTROL_QUEUE} requests already wait, dropped one                              unanswered ({count} so far)",
+                            query.key_expr()
+                        );
                     }
                 })
             })
@@ -336,6 +393,9 @@ impl<E: Send + 'static> Events<E> {
                 let alive = sample.kind() == SampleKind::Put;
                 shared.fill(slot, |s| {
                     if let Slot::Liveliness(queue) = s {
+                        if queue.len() >= LIVELINESS_QUEUE {
+                            queue.pop_front();
+                        }
                         queue.push_back(Arrival::now(alive));
                     }
                 })
@@ -356,6 +416,7 @@ impl<E: Send + 'static> Events<E> {
         self.sources.push(Source::Channel { slot });
         EventSender {
             shared: Arc::clone(&self.shared),
+            shutdown: Arc::clone(&self.shutdown),
             slot,
         }
     }
@@ -431,6 +492,9 @@ impl<E: Send + 'static> Events<E> {
                     }
                 }
             };
+            if matches!(arrival, Taken::Value(_)) {
+                self.shared.space.notify_all();
+            }
             // Decoding and the operator's wrapping run outside the lock.
             if let Some(event) = self.make_event(index, arrival) {
                 return Waited::Event(event);
@@ -539,7 +603,7 @@ fn first_ready<E>(
                 Some(Slot::Every {
                     queue, overflowed, ..
                 }) => queue.pop_front().map(|a| Taken::Sample(a, *overflowed)),
-                Some(Slot::Requests(queue)) => queue.pop_front().map(Taken::Query),
+                Some(Slot::Requests { queue, .. }) => queue.pop_front().map(Taken::Query),
                 Some(Slot::Liveliness(queue)) => queue.pop_front().map(Taken::Alive),
                 Some(Slot::Channel(queue)) => queue.pop_front().map(Taken::Value),
                 None => None,
@@ -566,6 +630,11 @@ fn next_deadline<E>(sources: &[Source<E>], deadline: Option<Instant>) -> Option<
 
 impl<E> Drop for Events<E> {
     fn drop(&mut self) {
+        // Under the lock, so a sender cannot miss it between its look and its wait.
+        let slots = self.shared.lock();
+        self.shared.closed.store(true, Ordering::Release);
+        drop(slots);
+        self.shared.space.notify_all();
         // Undeclare explicitly so peers see the subscriptions go before the session closes.
         for subscriber in self.subscribers.drain(..) {
             let _ = subscriber.undeclare().wait();

@@ -32,7 +32,7 @@ mod shutdown;
 
 pub use clock::{now_ns, Rate};
 pub use error::NodeError;
-pub use events::{Event, EventSender, Events};
+pub use events::{Event, EventSender, Events, CHANNEL_CAPACITY, CONTROL_QUEUE};
 pub use input::{Input, InputMode};
 pub use logging::{init_logging, Throttle};
 pub use node::{Node, RunningFlag};
