@@ -1,12 +1,23 @@
 //! The episode judge (the thesis's Environment, §3 and §5.2.3), pure: fed the arbiter's
-//! episode starts and ends, vehicle states, features and the time, it says how each episode
-//! ended.
+//! episode events, vehicle states, features and the time, it says how each episode ended.
 //!
 //! The arbiter starts episodes; the vehicle confirms a reset by reporting the new episode id
-//! in its state. Only data stamped after that counts, so frames from before the reset never
-//! judge the new episode.
+//! in its state, stamped after the start. Only data stamped after that counts, so frames from
+//! before the reset never judge the new episode.
+//!
+//! Everything here comes from peers and may be garbage. Stamps are the senders' wall clocks:
+//! one further ahead of the receipt time than [`STAMP_SLACK_NS`] is refused ([`Absurd`]), as is
+//! an area that is no fraction of the image; all time arithmetic saturates, so `u64::MAX`
+//! and time going backwards never overflow, and a refused message changes nothing.
 
-use hitl_schemas::{Features, TaskOutcome, VehicleState};
+use std::fmt;
+
+use hitl_schemas::{EpisodeEvent, EpisodeEventKind, Features, TaskOutcome, VehicleState};
+
+/// How far a sender's clock may be off ours (ahead of the receipt time, or behind the start
+/// it confirms). Beyond it a stamp is garbage or a clock that needs syncing, and judging by
+/// it would be wrong: a state stamped `u64::MAX` would start an episode that never times out.
+pub const STAMP_SLACK_NS: u64 = 1_000_000_000;
 
 /// When an episode succeeds or fails.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,12 +38,44 @@ pub struct Verdict {
     pub detail: String,
 }
 
+/// Why a message was refused: the judge cannot use it, and it changed nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Absurd {
+    /// Stamped further ahead of its receipt than [`STAMP_SLACK_NS`].
+    FromTheFuture { stamp_ns: u64, received_ns: u64 },
+    /// A valid detection without its area value (`index` into `values`).
+    NoArea { index: usize, len: usize },
+    /// A valid detection whose area is not a finite fraction in [0, 1].
+    Area(f32),
+}
+
+impl fmt::Display for Absurd {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Absurd::FromTheFuture {
+                stamp_ns,
+                received_ns,
+            } => write!(
+                f,
+                "stamp_ns {stamp_ns} is {:.3} s after it arrived (a clock more than {} s ahead)",
+                ns_to_s(stamp_ns.saturating_sub(received_ns)),
+                ns_to_s(STAMP_SLACK_NS)
+            ),
+            Absurd::NoArea { index, len } => {
+                write!(f, "valid, but no area at values[{index}] ({len} values)")
+            }
+            Absurd::Area(area) => write!(f, "area {area} is not a fraction of the image"),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 enum Phase {
     /// No episode: between episodes, or the running one was judged.
     Idle,
-    /// The arbiter started episode `id`; waiting for the vehicle to confirm its reset.
-    Starting { id: u64 },
+    /// The arbiter started episode `id` (first heard at `asked_ns`); waiting for the vehicle
+    /// to confirm its reset.
+    Starting { id: u64, asked_ns: u64 },
     Running {
         id: u64,
         started_ns: u64,
@@ -41,7 +84,7 @@ enum Phase {
     },
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Judge {
     rules: Rules,
     phase: Phase,
@@ -66,13 +109,35 @@ impl Judge {
         }
     }
 
+    /// An episode event from the arbiter, received at `now_ns`: a start, or an end it decided
+    /// itself. The others (interventions, saves) do not concern the judge.
+    pub fn on_episode(&mut self, event: &EpisodeEvent, now_ns: u64) -> Option<Verdict> {
+        match event.kind {
+            EpisodeEventKind::Started => {
+                self.on_started(event.episode_id, now_ns);
+                None
+            }
+            EpisodeEventKind::Ended | EpisodeEventKind::Discarded => {
+                self.on_ended(event.episode_id, event.outcome, now_ns)
+            }
+            EpisodeEventKind::InterventionStarted
+            | EpisodeEventKind::InterventionEnded
+            | EpisodeEventKind::Saved => None,
+        }
+    }
+
     /// The arbiter started episode `id` (a repeated start of the same episode changes nothing).
-    pub fn on_started(&mut self, id: u64) {
+    pub fn on_started(&mut self, id: u64, now_ns: u64) {
         match self.phase {
-            Phase::Starting { id: current } | Phase::Running { id: current, .. }
+            Phase::Starting { id: current, .. } | Phase::Running { id: current, .. }
                 if current == id => {}
             Phase::Idle if self.judged == Some(id) => {}
-            _ => self.phase = Phase::Starting { id },
+            _ => {
+                self.phase = Phase::Starting {
+                    id,
+                    asked_ns: now_ns,
+                }
+            }
         }
     }
 
@@ -81,7 +146,7 @@ impl Judge {
     /// started gets exactly one.
     pub fn on_ended(&mut self, id: u64, outcome: TaskOutcome, now_ns: u64) -> Option<Verdict> {
         let started_ns = match self.phase {
-            Phase::Starting { id: current } if current == id => now_ns,
+            Phase::Starting { id: current, .. } if current == id => now_ns,
             Phase::Running {
                 id: current,
                 started_ns,
@@ -101,10 +166,21 @@ impl Judge {
         ))
     }
 
-    pub fn on_state(&mut self, state: &VehicleState) -> Option<Verdict> {
-        match self.phase {
-            Phase::Starting { id } if state.episode_id == id && !state.collided => {
-                let t = state.header.stamp_ns;
+    /// A vehicle state received at `received_ns`.
+    pub fn on_state(
+        &mut self,
+        state: &VehicleState,
+        received_ns: u64,
+    ) -> Result<Option<Verdict>, Absurd> {
+        let t = plausible(state.header.stamp_ns, received_ns)?;
+        Ok(match self.phase {
+            // Stamped before the start (beyond the slack): the vehicle's state from before the
+            // reset, which cannot confirm it.
+            Phase::Starting { id, asked_ns }
+                if state.episode_id == id
+                    && !state.collided
+                    && t.saturating_add(STAMP_SLACK_NS) >= asked_ns =>
+            {
                 self.phase = Phase::Running {
                     id,
                     started_ns: t,
@@ -114,7 +190,7 @@ impl Judge {
                 None
             }
             Phase::Running { id, started_ns, .. } if state.episode_id == id && state.collided => {
-                let elapsed = state.header.stamp_ns.saturating_sub(started_ns);
+                let elapsed = t.saturating_sub(started_ns);
                 Some(self.end(
                     id,
                     TaskOutcome::Collision,
@@ -123,10 +199,21 @@ impl Judge {
                 ))
             }
             _ => None,
-        }
+        })
     }
 
-    pub fn on_features(&mut self, features: &Features) -> Option<Verdict> {
+    /// A feature vector received at `received_ns`.
+    pub fn on_features(
+        &mut self,
+        features: &Features,
+        received_ns: u64,
+    ) -> Result<Option<Verdict>, Absurd> {
+        let t = plausible(features.header.stamp_ns, received_ns)?;
+        let area = if features.valid {
+            Some(area_of(features)?)
+        } else {
+            None
+        };
         let Phase::Running {
             id,
             started_ns,
@@ -134,29 +221,27 @@ impl Judge {
             ref mut best_area,
         } = self.phase
         else {
-            return None;
+            return Ok(None);
         };
-        let t = features.header.stamp_ns;
         if t < started_ns {
-            return None; // rendered before the reset
+            return Ok(None); // rendered before the reset
         }
-        let elapsed = t - started_ns;
-        if features.valid {
+        let elapsed = t.saturating_sub(started_ns);
+        if let Some(area) = area {
             *seen_ns = t;
-            let area = area_of(features);
             *best_area = best_area.max(area);
             if area >= self.rules.success_area {
                 let detail = format!("the tag covers {:.1} % of the image", area * 100.0);
-                return Some(self.end(id, TaskOutcome::Success, elapsed, detail));
+                return Ok(Some(self.end(id, TaskOutcome::Success, elapsed, detail)));
             }
         } else if t.saturating_sub(*seen_ns) > self.rules.lost_ns {
             let detail = format!(
                 "the tag was out of sight for {:.1} s",
                 ns_to_s(t.saturating_sub(*seen_ns))
             );
-            return Some(self.end(id, TaskOutcome::TargetLost, elapsed, detail));
+            return Ok(Some(self.end(id, TaskOutcome::TargetLost, elapsed, detail)));
         }
-        None
+        Ok(None)
     }
 
     /// Advances time: times out the running episode.
@@ -196,15 +281,30 @@ impl Judge {
     }
 }
 
-/// The tag's area fraction: the feature named `area`, else the 9th value.
-pub fn area_of(features: &Features) -> f32 {
+/// `stamp_ns`, unless it is further ahead of `received_ns` than the slack.
+fn plausible(stamp_ns: u64, received_ns: u64) -> Result<u64, Absurd> {
+    if stamp_ns > received_ns.saturating_add(STAMP_SLACK_NS) {
+        return Err(Absurd::FromTheFuture {
+            stamp_ns,
+            received_ns,
+        });
+    }
+    Ok(stamp_ns)
+}
+
+/// The tag's area fraction of a valid detection: the feature named `area`, else the 9th value.
+pub fn area_of(features: &Features) -> Result<f32, Absurd> {
     let index = features.names.iter().position(|n| n == "area").unwrap_or(8);
-    features
+    let len = features.values.len();
+    let area = *features
         .values
         .get(index)
-        .copied()
-        .filter(|a| a.is_finite())
-        .unwrap_or(0.0)
+        .ok_or(Absurd::NoArea { index, len })?;
+    if (0.0..=1.0).contains(&area) {
+        Ok(area)
+    } else {
+        Err(Absurd::Area(area))
+    }
 }
 
 fn ns_to_s(ns: u64) -> f64 {
@@ -212,149 +312,4 @@ fn ns_to_s(ns: u64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use hitl_schemas::Header;
-    use proptest::prelude::*;
-
-    use super::*;
-
-    const S: u64 = 1_000_000_000;
-
-    fn rules() -> Rules {
-        Rules {
-            success_area: 0.08,
-            timeout_ns: 30 * S,
-            lost_ns: 2 * S,
-        }
-    }
-
-    fn state(episode_id: u64, collided: bool, t: u64) -> VehicleState {
-        VehicleState {
-            header: Header {
-                seq: 0,
-                stamp_ns: t,
-            },
-            episode_id,
-            collided,
-            ..VehicleState::default()
-        }
-    }
-
-    fn features(area: Option<f32>, t: u64) -> Features {
-        Features {
-            header: Header {
-                seq: 0,
-                stamp_ns: t,
-            },
-            values: vec![0.5; 8]
-                .into_iter()
-                .chain([area.unwrap_or(0.0)])
-                .collect(),
-            names: vec![],
-            valid: area.is_some(),
-            source_seq: 0,
-            trace: Default::default(),
-        }
-    }
-
-    fn started(t: u64) -> Judge {
-        let mut judge = Judge::new(rules());
-        judge.on_started(1);
-        assert_eq!(judge.on_state(&state(1, false, t + 10)), None);
-        assert_eq!(judge.running(), Some((1, t + 10)));
-        judge
-    }
-
-    fn outcome(verdict: Option<Verdict>) -> Option<TaskOutcome> {
-        verdict.map(|v| v.outcome)
-    }
-
-    #[test]
-    fn success_when_the_tag_is_big_enough() {
-        let mut judge = started(100);
-        assert_eq!(judge.on_features(&features(Some(0.02), 200)), None);
-        assert_eq!(
-            outcome(judge.on_features(&features(Some(0.09), 300))),
-            Some(TaskOutcome::Success)
-        );
-        assert_eq!(
-            judge.running(),
-            None,
-            "judged once, then idle until the next start"
-        );
-    }
-
-    #[test]
-    fn frames_from_before_the_reset_are_ignored() {
-        let mut judge = started(100);
-        assert_eq!(judge.on_features(&features(Some(0.5), 50)), None);
-        assert!(judge.running().is_some());
-    }
-
-    #[test]
-    fn the_old_episode_state_does_not_start_the_new_one() {
-        let mut judge = Judge::new(rules());
-        judge.on_started(4);
-        assert_eq!(judge.on_state(&state(3, false, 5)), None);
-        assert_eq!(judge.running(), None);
-        judge.on_started(4); // the arbiter repeats the start: nothing changes
-        assert_eq!(judge.on_state(&state(4, false, 6)), None);
-        assert_eq!(judge.running(), Some((4, 6)));
-    }
-
-    #[test]
-    fn an_episode_the_arbiter_ended_is_reported_as_it_ended_and_not_judged_again() {
-        let mut judge = started(0);
-        let verdict = judge.on_ended(1, TaskOutcome::Aborted, S).unwrap();
-        assert_eq!((verdict.id, verdict.outcome), (1, TaskOutcome::Aborted));
-        assert_eq!(judge.on_time(60 * S), None);
-        assert_eq!(judge.on_features(&features(Some(0.5), S)), None);
-        assert_eq!(judge.on_ended(1, TaskOutcome::Aborted, 2 * S), None, "once");
-    }
-
-    #[test]
-    fn failures() {
-        let mut judge = started(0);
-        assert_eq!(
-            outcome(judge.on_state(&state(1, true, S))),
-            Some(TaskOutcome::Collision)
-        );
-
-        let mut judge = started(0);
-        assert_eq!(judge.on_features(&features(None, S)), None);
-        assert_eq!(
-            outcome(judge.on_features(&features(None, 3 * S))),
-            Some(TaskOutcome::TargetLost)
-        );
-
-        let mut judge = started(0);
-        judge.on_features(&features(Some(0.01), S));
-        assert_eq!(outcome(judge.on_time(31 * S)), Some(TaskOutcome::Timeout));
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(10_000))]
-        /// Whatever arrives, in whatever order, with whatever stamps: no panic, each episode is
-        /// judged at most once, and only the episode the arbiter started last is judged.
-        #[test]
-        fn each_episode_is_judged_once_and_only_the_started_one(events in prop::collection::vec((0u8..5, 0u64..4, any::<bool>(), prop::option::of(0f32..0.2), any::<u64>()), 1..300)) {
-            let mut judge = Judge::new(rules());
-            let (mut started, mut judged) = (None, Vec::new());
-            for (kind, episode, collided, area, t) in events {
-                let verdict = match kind {
-                    0 => judge.on_time(t),
-                    1 => judge.on_state(&state(episode, collided, t)),
-                    2 => judge.on_features(&features(area, t)),
-                    3 => { judge.on_started(episode); if started != Some(episode) { judged.retain(|&e| e != episode); } started = Some(episode); None }
-                    _ => judge.on_ended(episode, TaskOutcome::Aborted, t),
-                };
-                if let Some(v) = verdict {
-                    prop_assert_eq!(Some(v.id), started, "judged an episode that was not started last");
-                    prop_assert!(!judged.contains(&v.id), "episode {} judged twice", v.id);
-                    prop_assert!(v.elapsed_s.is_finite() && v.elapsed_s >= 0.0);
-                    judged.push(v.id);
-                }
-            }
-        }
-    }
-}
+mod tests;

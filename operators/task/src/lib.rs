@@ -2,34 +2,33 @@
 //! watching the tag features and the vehicle state — and ends each one: success when the tag's
 //! area in the image crosses a threshold, failure on collision, timeout, or the tag lost for too
 //! long. It publishes the outcome as `TaskStatus`, which the arbiter ends the episode on.
+//! Messages the judge cannot use (a stamp from the future, an area that is no fraction) are
+//! dropped and counted ([`Absurd`]).
 
 mod judge;
 
 use std::time::Duration;
 
 use hitl_runtime::{
-    now_ns,
-    sdk::{rate_param, seconds_param, ParamsError},
+    sdk::{rate_param, seconds_param, ParamsError, Rejects},
     Node, NodeError, Operator, PortSpec,
 };
-use hitl_schemas::{
-    EpisodeEvent, EpisodeEventKind, Features, Header, TaskOutcome, TaskStatus, VehicleState,
-};
+use hitl_schemas::{EpisodeEvent, Features, Header, TaskOutcome, TaskStatus, VehicleState};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
-pub use judge::{area_of, Judge, Rules, Verdict};
+pub use judge::{area_of, Absurd, Judge, Rules, Verdict, STAMP_SLACK_NS};
 
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Params {
     /// Success once the tag covers this fraction of the image (0..1].
     pub success_area: f32,
-    /// Failure after this many seconds without success.
+    /// Failure after this many seconds without success (under a day).
     pub timeout_s: f64,
-    /// Failure when the tag is out of sight this long.
+    /// Failure when the tag is out of sight this long (seconds, under a day).
     pub lost_timeout_s: f64,
-    /// Running status updates per second.
+    /// Running status updates per second, in (0, 1000].
     pub status_hz: f64,
 }
 
@@ -84,38 +83,34 @@ impl Operator for Task {
         events.input("features", Event::Features)?;
         events.timer(status_period(&params)?, || Event::Status)?;
         let mut status_out = node.output::<TaskStatus>("status")?;
+        let mut rejects = Rejects::default();
         while let Some(event) = events.next() {
+            let now = event.received_ns;
             let verdict = match event.value {
-                Event::Episode(e) => match e.kind {
-                    EpisodeEventKind::Started => {
-                        judge.on_started(e.episode_id);
+                Event::Episode(e) => judge.on_episode(&e, now),
+                Event::State(state) => judge.on_state(&state, now).unwrap_or_else(|absurd| {
+                    rejects.reject("state", absurd);
+                    None
+                }),
+                Event::Features(f) => judge.on_features(&f, now).unwrap_or_else(|absurd| {
+                    rejects.reject("features", absurd);
+                    None
+                }),
+                Event::Status => match judge.on_time(now) {
+                    Some(verdict) => Some(verdict),
+                    None => {
+                        if let Some((id, started_ns)) = judge.running() {
+                            status_out.send(TaskStatus {
+                                header: Header::default(),
+                                episode_id: id,
+                                outcome: TaskOutcome::Running,
+                                elapsed_s: now.saturating_sub(started_ns) as f64 / 1e9,
+                                detail: String::new(),
+                            })?;
+                        }
                         None
                     }
-                    EpisodeEventKind::Ended | EpisodeEventKind::Discarded => {
-                        judge.on_ended(e.episode_id, e.outcome, now_ns())
-                    }
-                    _ => None,
                 },
-                Event::State(state) => judge.on_state(&state),
-                Event::Features(f) => judge.on_features(&f),
-                Event::Status => {
-                    let now = now_ns();
-                    match judge.on_time(now) {
-                        Some(verdict) => Some(verdict),
-                        None => {
-                            if let Some((id, started_ns)) = judge.running() {
-                                status_out.send(TaskStatus {
-                                    header: Header::default(),
-                                    episode_id: id,
-                                    outcome: TaskOutcome::Running,
-                                    elapsed_s: now.saturating_sub(started_ns) as f64 / 1e9,
-                                    detail: String::new(),
-                                })?;
-                            }
-                            None
-                        }
-                    }
-                }
             };
             if let Some(Verdict {
                 id,
@@ -137,6 +132,9 @@ impl Operator for Task {
                 })?;
             }
         }
+        if let Some(summary) = rejects.summary() {
+            tracing::warn!("{summary}");
+        }
         Ok(())
     }
 }
@@ -155,7 +153,8 @@ fn status_period(params: &Params) -> Result<Duration, ParamsError> {
 fn rules(params: &Params) -> Result<Rules, ParamsError> {
     let seconds = |field: &str, value: f64| -> Result<u64, ParamsError> {
         let day = Duration::ZERO..Duration::from_secs(86_400);
-        Ok(seconds_param(field, value, day)?.as_nanos() as u64)
+        let ns = seconds_param(field, value, day)?.as_nanos();
+        Ok(u64::try_from(ns).unwrap_or(u64::MAX))
     };
     if !(params.success_area > 0.0 && params.success_area <= 1.0) {
         return Err(invalid(
@@ -171,4 +170,79 @@ fn rules(params: &Params) -> Result<Rules, ParamsError> {
         timeout_ns: seconds("timeout_s", params.timeout_s)?,
         lost_ns: seconds("lost_timeout_s", params.lost_timeout_s)?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+
+    #[test]
+    fn every_range_rule_names_its_param() {
+        let check = |params: Params| Task::check(&params, Path::new("."));
+        check(Params::default()).unwrap();
+        let bad = [
+            (
+                Params {
+                    success_area: 0.0,
+                    ..Params::default()
+                },
+                "success_area",
+            ),
+            (
+                Params {
+                    success_area: f32::NAN,
+                    ..Params::default()
+                },
+                "success_area",
+            ),
+            (
+                Params {
+                    success_area: 1.5,
+                    ..Params::default()
+                },
+                "success_area",
+            ),
+            (
+                Params {
+                    timeout_s: -1.0,
+                    ..Params::default()
+                },
+                "timeout_s",
+            ),
+            (
+                Params {
+                    timeout_s: 1e300,
+                    ..Params::default()
+                },
+                "timeout_s",
+            ),
+            (
+                Params {
+                    lost_timeout_s: f64::NAN,
+                    ..Params::default()
+                },
+                "lost_timeout_s",
+            ),
+            (
+                Params {
+                    status_hz: 0.0,
+                    ..Params::default()
+                },
+                "status_hz",
+            ),
+            (
+                Params {
+                    status_hz: f64::INFINITY,
+                    ..Params::default()
+                },
+                "status_hz",
+            ),
+        ];
+        for (params, path) in bad {
+            let error = check(params).unwrap_err();
+            assert_eq!(error.path(), path, "{error}");
+        }
+    }
 }
