@@ -32,12 +32,12 @@ fn router() -> Router {
     ))
     .unwrap();
     let session = zenoh::open(config).wait().unwrap();
-    let (tx, alive) = mpsc::channel();
+    let (tx, alive) = mpsc::sync_channel(1024);
     let tokens = session
         .liveliness()
         .declare_subscriber("hitl/*/@alive/*")
         .callback(move |sample| {
-            let _ = tx.send(sample.key_expr().to_string());
+            let _ = tx.try_send(sample.key_expr().to_string());
         })
         .wait()
         .unwrap();
@@ -60,7 +60,7 @@ struct FakeOperator {
 fn fake_operator(router: &Router, flow: &str, name: &str, reply: &'static str) -> FakeOperator {
     let session = client(router.port);
     let key = format!("hitl/{flow}/@ctl/{name}/estop");
-    let (tx, asked) = mpsc::channel();
+    let (tx, asked) = mpsc::sync_channel(1024);
     let own_key = key.clone();
     let queryable = session
         .declare_queryable(&key)
@@ -69,7 +69,7 @@ fn fake_operator(router: &Router, flow: &str, name: &str, reply: &'static str) -
                 .payload()
                 .map(|p| p.try_to_string().unwrap().into_owned())
                 .unwrap_or_default();
-            let _ = tx.send(payload);
+            let _ = tx.try_send(payload);
             query.reply(own_key.as_str(), reply).wait().unwrap();
         })
         .wait()

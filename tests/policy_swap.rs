@@ -98,11 +98,12 @@ fn a_hundred_swaps_under_load_miss_nothing_and_bad_models_are_refused() {
 
     let session = client(up.port);
     let arrivals = |key: &str| {
-        let (tx, rx) = std::sync::mpsc::channel();
+        // Drained all along; bounded so a stalled test cannot grow without end.
+        let (tx, rx) = std::sync::mpsc::sync_channel(1 << 16);
         let subscriber = session
             .declare_subscriber(key)
             .callback(move |sample| {
-                let _ = tx.send((now_ns(), sample));
+                let _ = tx.try_send((now_ns(), sample));
             })
             .wait()
             .unwrap();

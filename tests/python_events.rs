@@ -107,11 +107,11 @@ operators:
     let mut up = Running::start(&["up", file.to_str().unwrap()]);
     up.wait_for("started 'vehicle'", Duration::from_secs(30)); // the router is up
     let watcher = client(up.port);
-    let (tx, beats) = mpsc::channel();
+    let (tx, beats) = mpsc::sync_channel(1);
     let _subscriber = watcher
         .declare_subscriber("hitl/pyestop/vehicle/beat")
         .callback(move |_| {
-            let _ = tx.send(());
+            let _ = tx.try_send(()); // one beat is all the test waits for
         })
         .wait()
         .unwrap();
