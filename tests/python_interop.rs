@@ -351,6 +351,11 @@ fn every_type_travels_between_python_and_rust_both_ways_with_nan_and_infinities(
     }
     let output = python.wait_with_output().unwrap();
     let text = output_text(&output);
+    // The Python SDK's output refused a NaN message; had it sent one, it would be here by now
+    // (same session, same key, sent before the process ended).
+    if let Ok((name, _)) = arrived.try_recv() {
+        problems.push(format!("{name}: a third message arrived: the SDK sent a non-finite one"));
+    }
     assert!(problems.is_empty(), "{}\n{text}", problems.join("\n"));
     assert!(output.status.success(), "{text}");
     assert!(

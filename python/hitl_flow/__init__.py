@@ -41,7 +41,7 @@ from typing import Any, Dict, Iterator, List, Optional
 import cbor2
 import zenoh
 
-__all__ = ["Node", "Input", "Output", "Control", "Event", "WiringError", "now_ns", "log"]
+__all__ = ["Node", "Input", "Output", "Control", "Event", "WiringError", "first_non_finite", "now_ns", "log"]
 
 ENV_VAR = "HITL_NODE"
 
@@ -58,6 +58,23 @@ def now_ns() -> int:
 def log(node: str, message: str) -> None:
     """One line on stderr; the launcher prefixes it with the operator's name."""
     print(f" INFO {message}", file=sys.stderr, flush=True)
+
+
+def first_non_finite(value: Any, path: str = "") -> Optional[str]:
+    """The path of the first NaN or infinity in a message (``"action[2]"``), or ``None``."""
+    if isinstance(value, float):
+        return None if math.isfinite(value) else (path or "(the value itself)")
+    if isinstance(value, dict):
+        for key, item in value.items():
+            found = first_non_finite(item, f"{path}.{key}" if path else str(key))
+            if found is not None:
+                return found
+    elif isinstance(value, (list, tuple)):
+        for index, item in enumerate(value):
+            found = first_non_finite(item, f"{path}[{index}]")
+            if found is not None:
+                return found
+    return None
 
 
 class _Hub:
@@ -215,14 +232,29 @@ class Output:
             wiring["key"], encoding=encoding, congestion_control=zenoh.CongestionControl.BLOCK
         )
         self.next_seq = 0
+        self.non_finite = 0
 
     def send(self, message: dict, stamp_ns: Optional[int] = None) -> int:
-        """Publishes ``message`` (a dict of the output's type, without header); returns its seq."""
+        """Publishes ``message`` (a dict of the output's type, without header); returns its seq.
+
+        As in the Rust SDK, nothing non-finite leaves an operator: a message with a NaN or an
+        infinity anywhere is counted and warned about (the 1st, 2nd, 4th… time), not sent; its
+        seq is used up, so receivers see the gap."""
         seq = self.next_seq
+        self.next_seq += 1
+        field = first_non_finite(message)
+        if field is not None:
+            self.non_finite += 1
+            if self.non_finite & (self.non_finite - 1) == 0:
+                print(
+                    f" WARN output '{self.name}': not sent, {field} is not finite ({self.non_finite} such so far)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            return seq
         body = dict(message)
         body["header"] = {"seq": seq, "stamp_ns": stamp_ns or now_ns()}
         self._publisher.put(cbor2.dumps(body))
-        self.next_seq += 1
         return seq
 
     def wait_for_subscribers(self, timeout: float) -> bool:

@@ -3,9 +3,10 @@
 Each type exists here as a Python user writes it: a dict, floats as Python floats (cbor2 sends
 them as doubles, NaN and the infinities as half floats). The Rust side holds the same values
 as its structs. Each is sent twice: as written, through the SDK's output, and "hostile": every
-0.5 made NaN, every 1.5 +inf and every -1.5 -inf, sent raw as any peer could (the SDK would
-refuse nothing, but a receiver must not care who sent it). Rust sends its two versions too;
-this script compares what arrives field by field and reports every difference.
+0.5 made NaN, every 1.5 +inf and every -1.5 -inf, sent raw on the output's key as any peer
+could (the SDK itself refuses to send a non-finite value, which is checked too). Rust sends its
+two versions as well; this script compares what arrives field by field and reports every
+difference.
 """
 
 import math
@@ -174,6 +175,12 @@ def main() -> int:
             raw[name].put(cbor2.dumps(body))
 
         problems = []
+        # The SDK's own output refuses what is not finite: counted, never sent (Rust checks
+        # that nothing more than the two versions arrived).
+        refused = outputs["Gaze"]
+        refused.send(hostile(MESSAGES["Gaze"]))
+        if refused.non_finite != 1:
+            problems.append(f"Gaze: the SDK output sent a NaN (refused {refused.non_finite})")
         deadline = time.monotonic() + 30.0
         for input_ in inputs:
             # Rust sends the plain one, then the hostile one; accept them in either order.
