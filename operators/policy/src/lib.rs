@@ -3,15 +3,19 @@
 //! long inference took. Models are checked against a declared contract whenever they load, and
 //! can be swapped while the flow runs (`hitl-flow policy load`, or a watched directory) without
 //! missing an input. The arbiter turns actions into vehicle commands; the policy never commands
-//! the vehicle itself.
+//! the vehicle itself. A feature vector the contract cannot feed to the model (too short, not
+//! finite), or whose answer is not finite, gets no action: it is counted and warned about
+//! ([`Unanswered`]), and the arbiter, hearing nothing, does not let a broken policy fly.
 //!
 //! One event loop serves the feature vectors, the `policy/load` and `policy/info` verbs and the
 //! verdicts of the loader thread, which loads, checks and warms models off the inference path.
 
 pub mod contract;
+mod error;
 pub mod model;
 pub mod onnxruntime;
 mod postprocess;
+mod respond;
 pub mod swap;
 
 use std::{
@@ -21,7 +25,7 @@ use std::{
 
 use hitl_runtime::{
     keys,
-    sdk::{ParamsError, Throttle},
+    sdk::{ParamsError, Rejects},
     Events, Node, NodeError, Operator, Output, PortSpec, Request,
 };
 use hitl_schemas::{Features, Header, PolicyAction, PolicyInfo};
@@ -29,8 +33,10 @@ use schemars::JsonSchema;
 use serde::Deserialize;
 
 pub use contract::{Contract, TensorSpec};
+pub use error::{ContractError, ModelError, PolicyError};
 pub use model::Model;
 pub use postprocess::unit_speed;
+pub use respond::{respond, Answering, Unanswered};
 use swap::Verdict;
 pub use swap::{Info, LoadReply};
 
@@ -48,7 +54,7 @@ pub struct Params {
     #[serde(default)]
     pub contract: Contract,
     /// The thesis's post-processing (§5.2.6): scale the action to a unit vector times this
-    /// speed (a fraction of full stick). Absent: use the model's output as it is.
+    /// speed (a fraction of full stick, in (0, 1]). `null`: use the model's output as it is.
     #[serde(default = "default_unit_speed")]
     pub unit_speed: Option<f32>,
 }
@@ -76,36 +82,45 @@ impl Operator for Policy {
         ]
     }
 
-    /// The start model must be a readable file; one of `model` and `watch` must be set.
+    /// One of `model` and `watch` must be set; the start model must be a file; the contract's
+    /// shapes and `unit_speed` in range. The running operator makes the same check first (the
+    /// SDK calls it before `run`).
     fn check(params: &Params, base: &std::path::Path) -> Result<(), ParamsError> {
         let invalid = |path: &str, message: String| ParamsError::Invalid {
             path: path.into(),
             message,
         };
         match (&params.model, &params.watch) {
-            (None, None) => Err(invalid(
-                "",
-                "set `model:` (an .onnx file) or `watch:` (a directory of them)".into(),
-            )),
-            (Some(model), _) if !base.join(model).is_file() => Err(invalid(
-                "model",
-                format!("no such file: {}", base.join(model).display()),
+            (None, None) => {
+                return Err(invalid(
+                    "",
+                    "set `model:` (an .onnx file) or `watch:` (a directory of them)".into(),
+                ))
+            }
+            (Some(model), _) if !base.join(model).is_file() => {
+                return Err(invalid(
+                    "model",
+                    format!("no such file: {}", base.join(model).display()),
+                ))
+            }
+            _ => {}
+        }
+        params.contract.validate()?;
+        match params.unit_speed {
+            Some(speed) if !(speed > 0.0 && speed <= 1.0) => Err(invalid(
+                "unit_speed",
+                format!("must be a fraction of full stick in (0, 1], or null; got {speed}"),
             )),
             _ => Ok(()),
         }
     }
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        let failed = NodeError::Failed;
-        if params.model.is_none() && params.watch.is_none() {
-            return Err(failed(
-                "params: set `model:` (an .onnx file) or `watch:` (a directory of them)".into(),
-            ));
-        }
+        let failed = NodeError::operator;
         // Fail early and clearly when ONNX Runtime is missing.
-        onnxruntime::environment().map_err(|e| failed(e.to_string()))?;
+        onnxruntime::environment().map_err(|e| failed(PolicyError::from(e)))?;
         let current = match &params.model {
-            Some(path) => Some(start_model(path, &params.contract)?),
+            Some(path) => Some(start_model(path, &params.contract).map_err(failed)?),
             None => None,
         };
 
@@ -126,8 +141,13 @@ impl Operator for Policy {
         let loader = std::thread::Builder::new()
             .name("policy-loader".into())
             .spawn(move || loader.run(|verdict| verdicts.send(Event::Verdict(verdict))))
-            .map_err(|e| failed(format!("cannot start the model loader thread: {e}")))?;
+            .map_err(|e| failed(PolicyError::LoaderThread(e)))?;
 
+        let answering = Answering {
+            input_len: params.contract.input_len(),
+            output_len: params.contract.output_len(),
+            unit_speed: params.unit_speed,
+        };
         let mut serving = Serving {
             info: Info {
                 contract: params.contract.describe(),
@@ -138,17 +158,21 @@ impl Operator for Policy {
             info_out: node.output::<PolicyInfo>("info")?,
             offers,
             params,
-            unanswered: Throttle::default(),
+            answering,
+            rejects: Rejects::default(),
         };
         if let Some(model) = current {
             serving.take_over(model, false)?;
         }
         let served = serving.serve(&mut events);
+        if let Some(summary) = serving.rejects.summary() {
+            tracing::warn!("{summary}");
+        }
         // Dropping the offers ends the loader (after the load it may be in).
         drop(serving);
         let joined = loader
             .join()
-            .map_err(|_| failed("the model loader thread panicked".into()));
+            .map_err(|_| failed(PolicyError::LoaderPanicked));
         served.and(joined)
     }
 }
@@ -167,16 +191,21 @@ enum Event {
 }
 
 /// Reads, loads and checks the start model (before the loop: a bad one fails the operator).
-fn start_model(path: &Path, contract: &Contract) -> Result<Model, NodeError> {
-    let failed = NodeError::Failed;
+fn start_model(path: &Path, contract: &Contract) -> Result<Model, PolicyError> {
     // Absolute, so an error names the file wherever the flow was started from.
     let path = std::fs::canonicalize(path)
         .or_else(|_| std::path::absolute(path))
         .unwrap_or_else(|_| path.to_path_buf());
-    let bytes = std::fs::read(&path)
-        .map_err(|e| failed(format!("params.model: cannot read {}: {e}", path.display())))?;
-    let model = Model::load(&bytes, contract, &path.display().to_string())
-        .map_err(|reason| failed(format!("params.model: {}: {reason}", path.display())))?;
+    let bytes = std::fs::read(&path).map_err(|source| PolicyError::ReadModel {
+        path: path.clone(),
+        source,
+    })?;
+    let model = Model::load(&bytes, contract, &path.display().to_string()).map_err(|source| {
+        PolicyError::Model {
+            path: path.clone(),
+            source,
+        }
+    })?;
     tracing::info!(
         "model {} from {} ({})",
         model.id,
@@ -195,9 +224,10 @@ struct Serving {
     action_out: Output<PolicyAction>,
     info_out: Output<PolicyInfo>,
     offers: mpsc::SyncSender<swap::Offer>,
-    /// Feature vectors the model could not answer (wrong length, inference error): a peer or a
-    /// bad contract can make every frame one, so they are logged rate-limited.
-    unanswered: Throttle,
+    answering: Answering,
+    /// Feature vectors that got no action ([`Unanswered`]): a peer or a bad model can make
+    /// every frame one, so they are counted and warned about rate-limited.
+    rejects: Rejects,
 }
 
 impl Serving {
@@ -218,37 +248,23 @@ impl Serving {
         let Some(model) = self.current.as_mut() else {
             return Ok(()); // watching, nothing valid yet
         };
-        let contract = &self.params.contract;
-        let input_len = contract.input_len();
-        let hold_still = || vec![0.0; contract.output_len()];
-        let (action, inference_us) = match (f.valid, f.values.get(..input_len)) {
-            (true, Some(input)) => match model.infer_timed(input) {
-                (Ok(raw), us) => (postprocess::unit_speed(&raw, self.params.unit_speed), us),
-                (Err(e), _) => {
-                    if let Some(count) = self.unanswered.hit() {
-                        tracing::warn!(
-                            "features {}: {e}; holding still ({count} unanswered so far)",
-                            f.header.seq
-                        );
-                    }
-                    (hold_still(), 0)
-                }
-            },
-            (true, None) => {
-                if let Some(count) = self.unanswered.hit() {
-                    tracing::warn!(
-                        "features {} has {} values; the model needs {input_len}; holding still \
-                         ({count} unanswered so far)",
-                        f.header.seq,
-                        f.values.len()
-                    );
-                }
-                (hold_still(), 0)
+        let mut inference_us = 0;
+        let action = respond(&f, self.answering, |input| {
+            let (raw, us) = model.infer_timed(input);
+            inference_us = us;
+            raw
+        });
+        let action = match action {
+            Ok(action) => action,
+            Err(why) => {
+                self.info.unanswered = self.info.unanswered.saturating_add(1);
+                let seq = f.header.seq;
+                self.rejects
+                    .reject("features", format_args!("seq {seq} unanswered: {why}"));
+                return Ok(());
             }
-            // No tag in view: the policy cannot see its target, so it holds still.
-            (false, _) => (hold_still(), 0),
         };
-        self.info.inferences += 1;
+        self.info.inferences = self.info.inferences.saturating_add(1);
         self.action_out.send(PolicyAction {
             header: Header::default(),
             action,
@@ -309,10 +325,10 @@ impl Serving {
                 tracing::warn!(
                     "model {model_id} from {source} refused: {reason}; keeping the running model"
                 );
-                self.info.refusals += 1;
+                self.info.refusals = self.info.refusals.saturating_add(1);
                 self.info.last_refusal = Some(format!("{model_id}: {reason}"));
                 if let Some(request) = request {
-                    request.reply(&LoadReply::refused(&model_id, reason));
+                    request.reply(&LoadReply::refused(&model_id, reason.to_string()));
                 }
             }
         }
@@ -326,7 +342,7 @@ impl Serving {
         self.info.model_name = model.name.clone();
         self.info.source = model.source.clone();
         self.info.loaded_at_ns = model.loaded_at_ns;
-        self.info.swaps += u64::from(swapped);
+        self.info.swaps = self.info.swaps.saturating_add(u64::from(swapped));
         self.info_out.send(PolicyInfo {
             header: Header::default(),
             model_id: model.id.clone(),
@@ -338,5 +354,40 @@ impl Serving {
         })?;
         self.current = Some(model);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use hitl_runtime::sdk::parse_params;
+    use serde_json::json;
+
+    use super::*;
+
+    fn check(params: serde_json::Value) -> Result<(), ParamsError> {
+        Policy::check(&parse_params(&params)?, Path::new("."))
+    }
+
+    #[test]
+    fn every_rule_names_its_param() {
+        check(json!({ "watch": "models" })).unwrap();
+        check(json!({ "watch": "models", "unit_speed": null })).unwrap();
+        check(json!({ "watch": "models", "unit_speed": 1.0 })).unwrap();
+        for (params, path) in [
+            (json!({}), ""),
+            (json!({ "model": "nowhere.onnx" }), "model"),
+            (json!({ "watch": "m", "unit_speed": 0 }), "unit_speed"),
+            (json!({ "watch": "m", "unit_speed": 1.5 }), "unit_speed"),
+            (json!({ "watch": "m", "unit_speed": -0.5 }), "unit_speed"),
+            (
+                json!({ "watch": "m", "contract": {
+                    "input": { "name": "features", "shape": [1, 0] },
+                    "output": { "name": "action", "shape": [1, 3] } } }),
+                "contract.input.shape",
+            ),
+        ] {
+            let error = check(params.clone()).unwrap_err();
+            assert_eq!(error.path(), path, "{params}: {error}");
+        }
     }
 }

@@ -7,7 +7,7 @@ use std::time::Instant;
 use ort::{session::Session, value::Tensor};
 use sha2::{Digest, Sha256};
 
-use crate::{contract::Contract, onnxruntime};
+use crate::{contract::Contract, error::ModelError, onnxruntime};
 
 /// Inferences run on each new model before it takes over, so its first real answer is not slow.
 const WARMUP_RUNS: usize = 20;
@@ -41,17 +41,20 @@ pub fn model_id(bytes: &[u8]) -> String {
 
 impl Model {
     /// Loads `bytes` as an ONNX model, checks it against `contract`, probes and warms it.
-    pub fn load(bytes: &[u8], contract: &Contract, source: &str) -> Result<Model, String> {
-        let environment = onnxruntime::environment().map_err(|e| e.to_string())?;
-        let mut builder =
-            Session::builder(environment).map_err(|e| format!("ONNX Runtime: {e}"))?;
+    pub fn load(bytes: &[u8], contract: &Contract, source: &str) -> Result<Model, ModelError> {
+        let environment = onnxruntime::environment()?;
+        let session = |e: ort::Error| ModelError::Session(e);
+        let mut builder = Session::builder(environment).map_err(session)?;
         // One thread: the model is tiny and the flow's other operators need the cores.
         builder = builder
             .with_intra_threads(1)
-            .map_err(|e| format!("ONNX Runtime: {e}"))?;
+            .map_err(|e| session(e.into()))?;
         let session = builder
             .commit_from_memory(bytes)
-            .map_err(|e| format!("not a loadable ONNX model ({} bytes): {e}", bytes.len()))?;
+            .map_err(|source| ModelError::NotOnnx {
+                len: bytes.len(),
+                source,
+            })?;
         contract.check(&session)?;
         let name = session
             .metadata()
@@ -78,10 +81,11 @@ impl Model {
         ];
         for probe in &probes {
             let out = model.infer(probe)?;
-            if let Some(bad) = out.iter().find(|v| !v.is_finite()) {
-                return Err(format!(
-                    "the model outputs {bad} on the probe input {probe:?}; refusing a model that is not finite"
-                ));
+            if let Some(&value) = out.iter().find(|v| !v.is_finite()) {
+                return Err(ModelError::NotFinite {
+                    value,
+                    probe: probe.clone(),
+                });
             }
         }
         for _ in 0..WARMUP_RUNS {
@@ -90,29 +94,30 @@ impl Model {
         Ok(model)
     }
 
-    /// One inference.
-    pub fn infer(&mut self, input: &[f32]) -> Result<Vec<f32>, String> {
+    /// One inference. The output may hold NaN or infinity for some input (the probes only
+    /// prove it finite for three): [`crate::respond`] refuses those.
+    pub fn infer(&mut self, input: &[f32]) -> Result<Vec<f32>, ModelError> {
         let tensor = Tensor::from_array((self.input_shape.clone(), input.to_vec()))
-            .map_err(|e| format!("cannot build the input tensor: {e}"))?;
+            .map_err(ModelError::InputTensor)?;
         let outputs = self
             .session
             .run(ort::inputs![tensor])
-            .map_err(|e| format!("inference failed: {e}"))?;
+            .map_err(ModelError::Inference)?;
+        // Exactly one output: the contract checked it on load.
         let (_, values) = outputs[0]
             .try_extract_tensor::<f32>()
-            .map_err(|e| format!("the output is not float32: {e}"))?;
+            .map_err(ModelError::NotFloat)?;
         if values.len() != self.output_len {
-            return Err(format!(
-                "the model answered {} values; the contract wants {}",
-                values.len(),
-                self.output_len
-            ));
+            return Err(ModelError::OutputLen {
+                got: values.len(),
+                want: self.output_len,
+            });
         }
         Ok(values.to_vec())
     }
 
     /// One inference, timed.
-    pub fn infer_timed(&mut self, input: &[f32]) -> (Result<Vec<f32>, String>, u32) {
+    pub fn infer_timed(&mut self, input: &[f32]) -> (Result<Vec<f32>, ModelError>, u32) {
         let started = Instant::now();
         let out = self.infer(input);
         let us = u32::try_from(started.elapsed().as_micros()).unwrap_or(u32::MAX);

@@ -13,7 +13,7 @@ use std::{
 use hitl_runtime::{Request, RunningFlag};
 use serde::Serialize;
 
-use crate::{contract::Contract, model::Model};
+use crate::{contract::Contract, error::ModelError, model::Model};
 
 /// How often the watched directory is scanned (a filesystem poll on the loader thread; the
 /// inference path never waits for it).
@@ -30,7 +30,11 @@ pub struct Info {
     pub swaps: u64,
     pub refusals: u64,
     pub last_refusal: Option<String>,
+    /// Feature vectors answered with an action.
     pub inferences: u64,
+    /// Feature vectors that got none (too short, not finite, the model failed or answered
+    /// NaN): see `respond`.
+    pub unanswered: u64,
 }
 
 /// The answer to `policy load`.
@@ -80,7 +84,7 @@ pub enum Verdict {
     Refused {
         model_id: String,
         source: String,
-        reason: String,
+        reason: ModelError,
         request: Option<Request>,
     },
 }

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use hitl_op_policy::{Contract, Model};
+use hitl_op_policy::{Contract, Model, ModelError};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -26,7 +26,7 @@ fn models() -> PathBuf {
     .clone()
 }
 
-fn load(name: &str) -> Result<Model, String> {
+fn load(name: &str) -> Result<Model, ModelError> {
     let bytes = std::fs::read(models().join(name)).unwrap();
     Model::load(&bytes, &Contract::default(), name)
 }
@@ -48,7 +48,7 @@ fn a_valid_model_loads_and_answers() {
 
 #[test]
 fn bad_models_are_refused_with_the_reason() {
-    let reason = |name| load(name).unwrap_err();
+    let reason = |name| load(name).unwrap_err().to_string();
     let wrong = reason("wrong-shape.onnx");
     assert!(
         wrong.contains("shape [1, 9]") && wrong.contains("[1, 8]"),
@@ -70,7 +70,9 @@ fn the_declared_contract_must_match_the_model() {
     let bytes = std::fs::read(models().join("a.onnx")).unwrap();
     let mut contract = Contract::default();
     contract.output.name = "velocity".into();
-    let error = Model::load(&bytes, &contract, "a.onnx").unwrap_err();
+    let error = Model::load(&bytes, &contract, "a.onnx")
+        .unwrap_err()
+        .to_string();
     assert!(
         error.contains("named 'action'") && error.contains("'velocity'"),
         "{error}"

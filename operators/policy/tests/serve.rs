@@ -117,7 +117,7 @@ fn actions_carry_the_trace_and_a_load_is_answered_after_the_swap() {
     let node = Node::from_wiring(wiring(&flow, port, &models.join("a.onnx"))).unwrap();
     let params = node.params::<hitl_op_policy::Params>().unwrap();
     let running = node.running_flag();
-    let (ended_tx, ended) = mpsc::channel();
+    let (ended_tx, ended) = mpsc::sync_channel(1);
     std::thread::Builder::new()
         .name("policy-under-test".into())
         .spawn(move || {
@@ -126,7 +126,8 @@ fn actions_carry_the_trace_and_a_load_is_answered_after_the_swap() {
         .unwrap();
 
     let session = peer(port);
-    let (action_tx, actions) = mpsc::channel::<PolicyAction>();
+    // Bounded: the test reads each action before it sends the next feature vector.
+    let (action_tx, actions) = mpsc::sync_channel::<PolicyAction>(16);
     let _actions = session
         .declare_subscriber(keys::data(&flow, "policy", "action"))
         .callback(move |s| {
