@@ -15,7 +15,7 @@ use crate::{
     render::{Lighting, Scene},
     run::stamped,
     validate::bad,
-    Params, World,
+    Params, SimError, World,
 };
 
 /// What the camera thread needs of the physics state.
@@ -43,7 +43,8 @@ pub(crate) fn spawn(
     let mut rate = Rate::new(camera_params.rate_hz).ok_or_else(|| bad("camera.rate_hz"))?;
     let running = node.running_flag();
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
-    Ok(std::thread::spawn(move || {
+    let thread = std::thread::Builder::new().name("sim-camera".into());
+    let camera = thread.spawn(move || {
         let mut pixels = Vec::new();
         let mut frames_failed = false;
         while running.is_running() {
@@ -76,5 +77,6 @@ pub(crate) fn spawn(
             })?;
         }
         Ok(())
-    }))
+    });
+    camera.map_err(|e| NodeError::operator(SimError::CameraThread(e)))
 }

@@ -10,6 +10,7 @@
 pub mod camera;
 mod camera_loop;
 pub mod collision;
+mod error;
 mod frames;
 pub mod gate;
 pub mod render;
@@ -31,6 +32,7 @@ use schemars::JsonSchema;
 use serde::Deserialize;
 
 pub use camera::{Camera, CameraParams};
+pub use error::SimError;
 pub use render::{ImageParams, Lighting, Scene};
 pub use spawn::SpawnSet;
 pub use tag_pattern::TagPattern;

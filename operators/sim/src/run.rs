@@ -31,7 +31,7 @@ use crate::{
     validate::{bad, check, period, seconds},
     vehicle::{Setpoint, Vehicle},
     watchdog::{Hold, Watchdog},
-    Params, World,
+    Params, SimError, World,
 };
 
 /// Everything the operator's loop waits for, in priority order.
@@ -50,7 +50,7 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     let world_path = std::fs::canonicalize(&params.world)
         .or_else(|_| std::path::absolute(&params.world))
         .unwrap_or_else(|_| params.world.clone());
-    let world = World::load(&world_path).map_err(|e| NodeError::Failed(e.to_string()))?;
+    let world = World::load(&world_path).map_err(NodeError::operator)?;
     let watchdog = Watchdog {
         command_timeout: seconds("command_timeout_s", params.command_timeout_s)?,
         land_timeout: seconds("land_timeout_s", params.land_timeout_s)?,
@@ -98,7 +98,8 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
         pose_out: node.output::<Pose>("pose")?,
         target_out: node.output::<Pose>("target")?,
         obstacle_out: node.output::<Pose>("obstacle")?,
-        imu_noise: Normal::new(0.0, 0.05).map_err(|e| NodeError::Failed(e.to_string()))?,
+        imu_noise: Normal::new(0.0, 0.05)
+            .map_err(|e| NodeError::operator(SimError::ImuNoise(e)))?,
         target_pose,
         world,
         params,
@@ -117,7 +118,7 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     node.stop();
     let camera = camera
         .join()
-        .map_err(|_| NodeError::Failed("the camera thread panicked".into()))
+        .map_err(|_| NodeError::operator(SimError::CameraPanicked))
         .and_then(|ended| ended);
     landed.and(camera)
 }

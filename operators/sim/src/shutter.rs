@@ -76,17 +76,20 @@ mod tests {
         shutter.expose(view(2)); // a step before the frame was due
         let physics = {
             let shutter = Arc::clone(&shutter);
-            std::thread::spawn(move || {
-                // Keeps stepping until the camera has taken a view newer than 2.
-                for stamp in 3.. {
-                    shutter.expose(view(stamp));
-                    std::thread::sleep(Duration::from_millis(1));
-                    if stamp > 1000 {
-                        break;
+            std::thread::Builder::new()
+                .name("physics".into())
+                .spawn(move || {
+                    // Keeps stepping until the camera has taken a view newer than 2.
+                    for stamp in 3.. {
+                        shutter.expose(view(stamp));
+                        std::thread::sleep(Duration::from_millis(1));
+                        if stamp > 1000 {
+                            break;
+                        }
                     }
-                }
-            })
-        };
+                })
+        }
+        .unwrap();
         let taken = shutter.next_view(Duration::from_secs(5));
         assert!(
             taken.stamp_ns >= 3,

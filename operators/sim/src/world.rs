@@ -2,25 +2,16 @@
 //! vehicle's limits. Loaded strictly: an unknown key or a bad value is an error naming the file,
 //! line and field.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
 
-#[derive(Debug, thiserror::Error)]
-pub enum WorldError {
-    #[error("cannot read world file {path}: {source}")]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{path}{at}: {message}")]
-    Invalid {
-        path: PathBuf,
-        at: String,
-        message: String,
-    },
-}
+use crate::SimError;
+
+/// At most this many spawn cells: `spawn::cells` lists them all, so a tiny `cell_m` over a large
+/// rectangle must not ask for billions.
+const MAX_SPAWN_CELLS: f64 = 1_000_000.0;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -95,8 +86,8 @@ impl World {
     }
 
     /// Reads and checks a world file.
-    pub fn load(path: &Path) -> Result<World, WorldError> {
-        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read {
+    pub fn load(path: &Path) -> Result<World, SimError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::ReadWorld {
             path: path.to_path_buf(),
             source,
         })?;
@@ -104,50 +95,54 @@ impl World {
     }
 
     /// Parses world YAML; `path` only names the file in errors.
-    pub fn parse(path: &Path, text: &str) -> Result<World, WorldError> {
-        let world: World = marked_yaml::from_yaml(0, text).map_err(|e| {
-            let (at, message) = describe(&e);
-            WorldError::Invalid {
+    pub fn parse(path: &Path, text: &str) -> Result<World, SimError> {
+        let world: World =
+            marked_yaml::from_yaml(0, text).map_err(|source| SimError::ParseWorld {
                 path: path.to_path_buf(),
-                at,
-                message,
-            }
-        })?;
-        world.check().map_err(|message| WorldError::Invalid {
+                at: position(&source),
+                source: Box::new(source),
+            })?;
+        world.check().map_err(|e| SimError::InvalidWorld {
             path: path.to_path_buf(),
-            at: String::new(),
-            message,
+            field: e.field,
+            message: e.message,
         })?;
         Ok(world)
     }
 
-    fn check(&self) -> Result<(), String> {
+    /// Every value finite and every range non-empty, so no later arithmetic (a clamp, a grid of
+    /// spawn cells) can panic or run away. The error is the field's dotted path and why.
+    fn check(&self) -> Result<(), Invalid> {
         let a = &self.arena;
         for (name, [lo, hi]) in [("x_m", a.x_m), ("y_m", a.y_m), ("z_m", a.z_m)] {
-            if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
-                return Err(format!(
-                    "arena.{name}: [{lo}, {hi}] is empty; write [min, max]"
+            finite(&format!("arena.{name}"), &[lo, hi])?;
+            if lo >= hi {
+                return Err(Invalid::new(
+                    format!("arena.{name}"),
+                    format!("[{lo}, {hi}] is empty; write [min, max]"),
                 ));
             }
         }
-        if self.target.family != "tag36h11" {
-            return Err(format!(
-                "target.family: '{}' cannot be rendered; the sim renders tag36h11",
-                self.target.family
+        let t = &self.target;
+        if t.family != "tag36h11" {
+            return Err(Invalid::new(
+                "target.family",
+                format!(
+                    "'{}' cannot be rendered; the sim renders tag36h11",
+                    t.family
+                ),
             ));
         }
-        if self.target.id >= 587 {
-            return Err(format!(
-                "target.id: {} is not a tag36h11 id (0..=586)",
-                self.target.id
+        if t.id >= 587 {
+            return Err(Invalid::new(
+                "target.id",
+                format!("{} is not a tag36h11 id (0..=586)", t.id),
             ));
         }
-        positive("target.size_m", self.target.size_m)?;
-        let s = &self.spawn;
-        positive("spawn.cell_m", s.cell_m)?;
-        if !(s.x_m[0] < s.x_m[1] && s.y_m[0] < s.y_m[1]) {
-            return Err("spawn.x_m / spawn.y_m: each must be [min, max] with min < max".into());
-        }
+        positive("target.size_m", t.size_m)?;
+        finite("target.position_m", &t.position_m)?;
+        finite("target.facing_deg", &[t.facing_deg])?;
+        self.check_spawn()?;
         let v = &self.vehicle;
         positive("vehicle.radius_m", v.radius_m)?;
         positive("vehicle.response_time_s", v.response_time_s)?;
@@ -156,11 +151,59 @@ impl World {
             positive(&format!("vehicle.max_velocity_m_s[{i}]"), *m)?;
         }
         for (i, o) in self.obstacles.iter().enumerate() {
+            finite(&format!("obstacles[{i}].min_m"), &o.min_m)?;
+            finite(&format!("obstacles[{i}].max_m"), &o.max_m)?;
             if (0..3).any(|k| o.min_m[k] >= o.max_m[k]) {
-                return Err(format!(
-                    "obstacles[{i}]: min_m must be below max_m on every axis"
+                return Err(Invalid::new(
+                    format!("obstacles[{i}]"),
+                    "min_m must be below max_m on every axis",
                 ));
             }
+        }
+        Ok(())
+    }
+
+    /// The spawn rectangle holds whole cells of both sets (a set without a cell would start its
+    /// episodes in the other set's), and not more than [`MAX_SPAWN_CELLS`].
+    fn check_spawn(&self) -> Result<(), Invalid> {
+        let s = &self.spawn;
+        finite("spawn.x_m", &s.x_m)?;
+        finite("spawn.y_m", &s.y_m)?;
+        finite("spawn.z_m", &[s.z_m])?;
+        positive("spawn.cell_m", s.cell_m)?;
+        if !(s.yaw_jitter_deg.is_finite() && (0.0..=180.0).contains(&s.yaw_jitter_deg)) {
+            return Err(Invalid::new(
+                "spawn.yaw_jitter_deg",
+                format!("must be degrees in [0, 180], got {}", s.yaw_jitter_deg),
+            ));
+        }
+        if !(s.x_m[0] < s.x_m[1] && s.y_m[0] < s.y_m[1]) {
+            return Err(Invalid::new(
+                "spawn.x_m / spawn.y_m",
+                "each must be [min, max] with min < max",
+            ));
+        }
+        let nx = ((s.x_m[1] - s.x_m[0]) / s.cell_m).floor();
+        let ny = ((s.y_m[1] - s.y_m[0]) / s.cell_m).floor();
+        if !(nx >= 1.0 && ny >= 1.0 && nx * ny >= 2.0) {
+            return Err(Invalid::new(
+                "spawn.cell_m",
+                format!(
+                    "{} m cells do not fit twice in the spawn rectangle: the training and the \
+                     evaluation set need a cell each",
+                    s.cell_m
+                ),
+            ));
+        }
+        if nx * ny > MAX_SPAWN_CELLS {
+            return Err(Invalid::new(
+                "spawn.cell_m",
+                format!(
+                    "{} m cells cut the spawn rectangle into {} cells, more than {MAX_SPAWN_CELLS}",
+                    s.cell_m,
+                    nx * ny
+                ),
+            ));
         }
         Ok(())
     }
@@ -201,24 +244,47 @@ impl World {
     }
 }
 
-fn positive(field: &str, value: f64) -> Result<(), String> {
-    if value > 0.0 && value.is_finite() {
-        Ok(())
-    } else {
-        Err(format!("{field}: must be a positive number, got {value}"))
+/// A world value the sim cannot fly in: its dotted path and why.
+struct Invalid {
+    field: String,
+    message: String,
+}
+
+impl Invalid {
+    fn new(field: impl Into<String>, message: impl Into<String>) -> Invalid {
+        Invalid {
+            field: field.into(),
+            message: message.into(),
+        }
     }
 }
 
-fn describe(error: &marked_yaml::FromYamlError) -> (String, String) {
+fn positive(field: &str, value: f64) -> Result<(), Invalid> {
+    if value > 0.0 && value.is_finite() {
+        Ok(())
+    } else {
+        Err(Invalid::new(
+            field,
+            format!("must be a positive number, got {value}"),
+        ))
+    }
+}
+
+fn finite(field: &str, values: &[f64]) -> Result<(), Invalid> {
+    match values.iter().find(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(v) => Err(Invalid::new(field, format!("must be finite, got {v}"))),
+    }
+}
+
+/// `:line:column` of a shape error, or nothing when the parser cannot tell.
+fn position(error: &marked_yaml::FromYamlError) -> String {
     match error {
-        marked_yaml::FromYamlError::ParseYaml(e) => (String::new(), e.to_string()),
-        marked_yaml::FromYamlError::FromNode(e) => {
-            let at = e
-                .start_mark()
-                .map(|m| format!(":{}:{}", m.line(), m.column()))
-                .unwrap_or_default();
-            (at, e.to_string())
-        }
+        marked_yaml::FromYamlError::ParseYaml(_) => String::new(),
+        marked_yaml::FromYamlError::FromNode(e) => e
+            .start_mark()
+            .map(|m| format!(":{}:{}", m.line(), m.column()))
+            .unwrap_or_default(),
     }
 }
 
@@ -269,6 +335,33 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(error.contains("arena.x_m"), "{error}");
+    }
+
+    #[test]
+    fn values_that_would_panic_later_are_refused_with_their_field() {
+        for (from, to, field) in [
+            ("[3.2, 2.2, 0.0]", "[.nan, 2.2, 0.0]", "obstacles[0].min_m"),
+            (
+                "position_m: [6.0, 0.0, 1.2]",
+                "position_m: [.inf, 0.0, 1.2]",
+                "target.position_m",
+            ),
+            ("x_m: [0.5, 3.0]", "x_m: [0.5, .inf]", "spawn.x_m"),
+            ("cell_m: 0.5", "cell_m: 0.000001", "spawn.cell_m"),
+            ("cell_m: 0.5", "cell_m: 2.5", "spawn.cell_m"),
+            (
+                "yaw_jitter_deg: 15",
+                "yaw_jitter_deg: .nan",
+                "spawn.yaw_jitter_deg",
+            ),
+        ] {
+            assert!(shipped().contains(from), "{from}");
+            let text = shipped().replacen(from, to, 1);
+            let error = World::parse(Path::new("w.yaml"), &text)
+                .unwrap_err()
+                .to_string();
+            assert!(error.contains(field), "{to}: {error}");
+        }
     }
 
     #[test]

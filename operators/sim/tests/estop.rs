@@ -139,7 +139,8 @@ impl Driver {
         let command = Arc::new(Mutex::new((0, None::<VehicleCommand>)));
         let done = Arc::new(AtomicBool::new(false));
         let (current, stop) = (Arc::clone(&command), Arc::clone(&done));
-        let (taken_tx, taken) = mpsc::channel();
+        // One change at a time is ever outstanding: `send` waits for each.
+        let (taken_tx, taken) = mpsc::sync_channel(16);
         std::thread::Builder::new()
             .name("test-driver".into())
             .spawn(move || {
@@ -202,19 +203,21 @@ struct Seen {
 
 impl Watch {
     fn start(session: &Session, flow: &str) -> Watch {
-        let (state_tx, states) = mpsc::channel();
-        let (pose_tx, poses) = mpsc::channel();
+        // Minutes of 50 Hz state: never full in practice, and a full one drops the newest (a
+        // Zenoh callback must not block), which `next` survives by pairing on stamps.
+        let (state_tx, states) = mpsc::sync_channel(8192);
+        let (pose_tx, poses) = mpsc::sync_channel(8192);
         let state = session
             .declare_subscriber(keys::data(flow, "sim", "state"))
             .callback(move |s| {
-                let _ = state_tx.send(hitl_schemas::decode(&s.payload().to_bytes()).unwrap());
+                let _ = state_tx.try_send(hitl_schemas::decode(&s.payload().to_bytes()).unwrap());
             })
             .wait()
             .unwrap();
         let pose = session
             .declare_subscriber(keys::data(flow, "sim", "pose"))
             .callback(move |s| {
-                let _ = pose_tx.send(hitl_schemas::decode(&s.payload().to_bytes()).unwrap());
+                let _ = pose_tx.try_send(hitl_schemas::decode(&s.payload().to_bytes()).unwrap());
             })
             .wait()
             .unwrap();
@@ -299,7 +302,7 @@ fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
     let node = Node::from_wiring(wiring(&flow, port)).unwrap();
     let params = node.params::<hitl_op_sim::Params>().unwrap();
     let running = node.running_flag();
-    let (ended_tx, ended) = mpsc::channel();
+    let (ended_tx, ended) = mpsc::sync_channel(1);
     std::thread::Builder::new()
         .name("sim-under-test".into())
         .spawn(move || {
