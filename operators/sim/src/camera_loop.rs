@@ -3,7 +3,7 @@
 
 use std::{sync::Arc, time::Duration};
 
-use hitl_runtime::{Node, NodeError, Rate};
+use hitl_runtime::{Node, NodeError};
 use hitl_schemas::{Image, ImageEncoding};
 use nalgebra::Vector3;
 use rand::SeedableRng;
@@ -14,8 +14,7 @@ use crate::{
     frames,
     render::{Lighting, Scene},
     run::stamped,
-    validate::bad,
-    Params, SimError, World,
+    validate, Params, SimError, World,
 };
 
 /// What the camera thread needs of the physics state.
@@ -40,7 +39,7 @@ pub(crate) fn spawn(
     let image_params = params.image.clone();
     let frames_dir = params.write_frames.clone();
     let write_every = u64::from(params.write_every.max(1));
-    let mut rate = Rate::new(camera_params.rate_hz).ok_or_else(|| bad("camera.rate_hz"))?;
+    let mut rate = validate::rate("camera.rate_hz", camera_params.rate_hz)?;
     let running = node.running_flag();
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
     let thread = std::thread::Builder::new().name("sim-camera".into());

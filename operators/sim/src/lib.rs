@@ -145,8 +145,10 @@ impl Operator for Sim {
         run::run(node, params)
     }
 
-    /// The world file must exist and be a valid world.
+    /// Every rule of the params (`validate`), and the world file must exist and be a valid
+    /// world.
     fn check(params: &Params, base: &std::path::Path) -> Result<(), ParamsError> {
+        validate::check(params)?;
         World::load(&base.join(&params.world))
             .map(|_| ())
             .map_err(|e| ParamsError::Invalid {

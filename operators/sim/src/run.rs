@@ -10,7 +10,7 @@ use std::{
 
 use hitl_runtime::{
     control::{EstopReply, EstopRequest},
-    keys, now_ns, Events, Node, NodeError, Output, Rate, Request,
+    keys, now_ns, Events, Node, NodeError, Output, Request,
 };
 use hitl_schemas::{
     EpisodeEvent, EpisodeEventKind, FlightMode, Header, Image, Imu, Pose, VehicleCommand,
@@ -27,10 +27,9 @@ use crate::{
     gate::{Accepted, CommandGate, Control},
     render::Lighting,
     shutter::Shutter,
-    spawn,
-    validate::{bad, check, period, seconds},
+    spawn, validate,
     vehicle::{Setpoint, Vehicle},
-    watchdog::{Hold, Watchdog},
+    watchdog::Hold,
     Params, SimError, World,
 };
 
@@ -45,20 +44,13 @@ enum Event {
 }
 
 pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
-    check(&params)?;
+    // The SDK ran the same check; this is where the durations come from.
+    let timing = validate::check(&params)?;
     // Absolute, so an error names the file wherever the flow was started from.
     let world_path = std::fs::canonicalize(&params.world)
         .or_else(|_| std::path::absolute(&params.world))
         .unwrap_or_else(|_| params.world.clone());
     let world = World::load(&world_path).map_err(NodeError::operator)?;
-    let watchdog = Watchdog {
-        command_timeout: seconds("command_timeout_s", params.command_timeout_s)?,
-        land_timeout: seconds("land_timeout_s", params.land_timeout_s)?,
-    };
-    let stop_land_timeout = seconds("stop_land_timeout_s", params.stop_land_timeout_s)?;
-    let physics_period = period("physics_hz", params.physics_hz)?;
-    let imu_period = period("imu_hz", params.imu_hz)?;
-    let state_period = period("state_hz", params.state_hz)?;
 
     let mut events = node.events::<Event>();
     // Commands first: a fresh command is served before anything else that is ready.
@@ -69,9 +61,9 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     if node.has_input("episode") {
         events.input("episode", Event::Episode)?;
     }
-    events.timer(physics_period, || Event::Physics)?;
-    events.timer(imu_period, || Event::Imu)?;
-    events.timer(state_period, || Event::State)?;
+    events.timer(timing.physics_period, || Event::Physics)?;
+    events.timer(timing.imu_period, || Event::Imu)?;
+    events.timer(timing.state_period, || Event::State)?;
 
     let target_pose = {
         let q = UnitQuaternion::from_axis_angle(
@@ -92,7 +84,7 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     let now = Instant::now();
     let mut sim = Sim {
         name: node.name().to_owned(),
-        gate: CommandGate::new(watchdog, &world.vehicle, now),
+        gate: CommandGate::new(timing.watchdog, &world.vehicle, now),
         imu_out: node.output::<Imu>("imu")?,
         state_out: node.output::<VehicleState>("state")?,
         pose_out: node.output::<Pose>("pose")?,
@@ -114,7 +106,8 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     let served = sim.serve(&mut events);
     // Undeclares the inputs and the verb: nothing more is obeyed while the vehicle lands.
     drop(events);
-    let landed = served.and_then(|()| sim.land_on_stop(stop_land_timeout, state_period));
+    let landed =
+        served.and_then(|()| sim.land_on_stop(timing.stop_land_timeout, timing.state_period));
     node.stop();
     let camera = camera
         .join()
@@ -385,7 +378,7 @@ impl Sim {
             timeout.as_secs_f64()
         );
         let land = Control::Land.setpoint();
-        let mut rate = Rate::new(self.params.physics_hz).ok_or_else(|| bad("physics_hz"))?;
+        let mut rate = validate::rate("physics_hz", self.params.physics_hz)?;
         let started = Instant::now();
         let mut next_state = started;
         self.last_step = started;
@@ -405,7 +398,7 @@ impl Sim {
                 );
                 return Ok(());
             }
-            if now - started >= timeout {
+            if now.saturating_duration_since(started) >= timeout {
                 tracing::warn!(
                     "not landed within {:.1} s (altitude {:.2} m); stopping anyway",
                     timeout.as_secs_f64(),

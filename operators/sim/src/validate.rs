@@ -1,82 +1,193 @@
-//! The sim's params beyond their shape: rates, timeouts and the camera must be positive and
-//! finite, and every duration derived from them is made fallibly, so a bad value is a params
-//! error naming the field — never a panic.
+//! Every range and consistency rule of the sim's params, in one place: `Sim::check` runs it for
+//! `hitl-flow check` (which reports the field with its file and line), the SDK runs that check
+//! before `run`, and `run` takes its durations from the same conversion, so what passes the
+//! check is exactly what runs. Every duration is made fallibly: a bad value is an error naming
+//! the field, never a panic.
 
-use std::time::Duration;
+use std::{ops::RangeInclusive, time::Duration};
 
 use hitl_runtime::{
     sdk::{rate_param, seconds_param, ParamsError},
-    NodeError,
+    Rate,
 };
 
-use crate::Params;
+use crate::{watchdog::Watchdog, Params};
 
-pub(crate) fn bad(field: &str) -> NodeError {
-    invalid(field, "must be a positive number".into())
+/// The sensor and loop rates have no use beyond this (a physics step takes microseconds).
+const MAX_RATE_HZ: f64 = 10_000.0;
+/// Rendering a frame takes milliseconds: a faster camera only drops frames.
+const MAX_CAMERA_HZ: f64 = 1_000.0;
+/// Pixels per image side: beyond it a frame is hundreds of megabytes.
+const MAX_IMAGE_SIDE: u32 = 8_192;
+
+/// The params' durations, converted once.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Timing {
+    pub watchdog: Watchdog,
+    pub stop_land_timeout: Duration,
+    pub physics_period: Duration,
+    pub imu_period: Duration,
+    pub state_period: Duration,
 }
 
-fn invalid(field: &str, message: String) -> NodeError {
-    NodeError::Params(ParamsError::Invalid {
-        path: field.into(),
-        message,
-    })
-}
-
-/// A params duration in seconds (positive, under a day), or a params error naming the field.
-pub(crate) fn seconds(field: &str, secs: f64) -> Result<Duration, NodeError> {
-    let day = Duration::from_nanos(1)..Duration::from_secs(86_400);
-    Ok(seconds_param(field, secs, day)?)
-}
-
-/// The period of a params rate in Hz (at most 10 kHz), or a params error naming the field.
-pub(crate) fn period(field: &str, hz: f64) -> Result<Duration, NodeError> {
-    Ok(rate_param(field, hz, 10_000.0)?)
-}
-
-pub(crate) fn check(params: &Params) -> Result<(), NodeError> {
-    let c = &params.camera;
-    let positive = [
-        ("physics_hz", params.physics_hz),
-        ("imu_hz", params.imu_hz),
-        ("state_hz", params.state_hz),
-        ("command_timeout_s", params.command_timeout_s),
-        ("land_timeout_s", params.land_timeout_s),
-        ("stop_land_timeout_s", params.stop_land_timeout_s),
-        ("camera.rate_hz", c.rate_hz),
-        ("camera.fx", c.fx),
-        ("camera.fy", c.fy),
-        ("camera.width", f64::from(c.width)),
-        ("camera.height", f64::from(c.height)),
-    ];
-    for (field, value) in positive {
-        if !(value > 0.0 && value.is_finite()) {
-            return Err(bad(field));
-        }
-    }
-    if params.land_timeout_s <= params.command_timeout_s {
+/// Checks every param rule; the durations they give when all hold.
+pub(crate) fn check(params: &Params) -> Result<Timing, ParamsError> {
+    let timing = Timing {
+        watchdog: Watchdog {
+            command_timeout: seconds("command_timeout_s", params.command_timeout_s)?,
+            land_timeout: seconds("land_timeout_s", params.land_timeout_s)?,
+        },
+        stop_land_timeout: seconds("stop_land_timeout_s", params.stop_land_timeout_s)?,
+        physics_period: rate_param("physics_hz", params.physics_hz, MAX_RATE_HZ)?,
+        imu_period: rate_param("imu_hz", params.imu_hz, MAX_RATE_HZ)?,
+        state_period: rate_param("state_hz", params.state_hz, MAX_RATE_HZ)?,
+    };
+    if timing.watchdog.land_timeout <= timing.watchdog.command_timeout {
         return Err(invalid(
             "land_timeout_s",
             "must be longer than command_timeout_s (hover first, then land)".into(),
         ));
     }
-    Ok(())
+    within("process_noise_m_s", params.process_noise_m_s, 0.0..=10.0)?;
+    if params.write_every == 0 {
+        return Err(invalid("write_every", "must be at least 1".into()));
+    }
+    check_camera(params)?;
+    let i = &params.image;
+    // A blur kernel is 5σ wide, the noise is in grey levels, the light level is 1 ± variation.
+    within("image.blur_px", i.blur_px, 0.0..=20.0)?;
+    within("image.noise", i.noise, 0.0..=255.0)?;
+    within("image.light_variation", i.light_variation, 0.0..=1.0)?;
+    Ok(timing)
+}
+
+fn check_camera(params: &Params) -> Result<(), ParamsError> {
+    let c = &params.camera;
+    rate_param("camera.rate_hz", c.rate_hz, MAX_CAMERA_HZ)?;
+    for (field, side) in [("camera.width", c.width), ("camera.height", c.height)] {
+        if !(1..=MAX_IMAGE_SIDE).contains(&side) {
+            return Err(invalid(
+                field,
+                format!("must be pixels in [1, {MAX_IMAGE_SIDE}], got {side}"),
+            ));
+        }
+    }
+    for (field, focal) in [("camera.fx", c.fx), ("camera.fy", c.fy)] {
+        if !(focal > 0.0 && focal.is_finite()) {
+            return Err(invalid(
+                field,
+                format!("must be a positive number of pixels, got {focal}"),
+            ));
+        }
+    }
+    for (field, centre) in [("camera.cx", c.cx), ("camera.cy", c.cy)] {
+        if let Some(centre) = centre.filter(|v| !v.is_finite()) {
+            return Err(invalid(field, format!("must be finite, got {centre}")));
+        }
+    }
+    within("camera.pitch_down_deg", c.pitch_down_deg, -90.0..=90.0)
+}
+
+/// A loop timer at a rate [`check`] accepted (an error naming the field, should it not have).
+pub(crate) fn rate(field: &str, hz: f64) -> Result<Rate, ParamsError> {
+    Rate::new(hz).ok_or_else(|| invalid(field, format!("must be a positive rate, got {hz}")))
+}
+
+/// A params duration in seconds: positive, under a day.
+fn seconds(field: &str, secs: f64) -> Result<Duration, ParamsError> {
+    seconds_param(
+        field,
+        secs,
+        Duration::from_nanos(1)..Duration::from_secs(86_400),
+    )
+}
+
+fn within(field: &str, value: f64, range: RangeInclusive<f64>) -> Result<(), ParamsError> {
+    // `contains` is false for NaN.
+    if range.contains(&value) {
+        return Ok(());
+    }
+    Err(invalid(
+        field,
+        format!(
+            "must be in [{}, {}], got {value}",
+            range.start(),
+            range.end()
+        ),
+    ))
+}
+
+fn invalid(field: &str, message: String) -> ParamsError {
+    ParamsError::Invalid {
+        path: field.into(),
+        message,
+    }
 }
 
 #[cfg(test)]
 mod tests {
+    use serde_json::json;
+
     use super::*;
 
-    #[test]
-    fn params_durations_are_checked_not_panicked_on() {
-        assert_eq!(seconds("t", 0.25).unwrap(), Duration::from_millis(250));
-        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e300] {
-            let error = seconds("land_timeout_s", bad).unwrap_err().to_string();
-            assert!(error.contains("land_timeout_s"), "{error}");
+    fn params(extra: serde_json::Value) -> Params {
+        let mut value = json!({ "world": "w.yaml" });
+        if let (Some(map), Some(extra)) = (value.as_object_mut(), extra.as_object()) {
+            map.extend(extra.clone());
         }
-        assert_eq!(period("hz", 200.0).unwrap(), Duration::from_millis(5));
-        for bad in [0.0, -5.0, f64::NAN, f64::INFINITY, 1e-300] {
-            let error = period("physics_hz", bad).unwrap_err().to_string();
-            assert!(error.contains("physics_hz"), "{error}");
+        hitl_runtime::sdk::parse_params(&value).unwrap()
+    }
+
+    #[test]
+    fn the_defaults_pass_and_convert() {
+        let timing = check(&params(json!({}))).unwrap();
+        assert_eq!(timing.physics_period, Duration::from_millis(5));
+        assert_eq!(timing.watchdog.command_timeout, Duration::from_millis(300));
+    }
+
+    /// Each of these passed the old checks, was checked only in `run` or panicked at start; now
+    /// each is an error naming its field.
+    #[test]
+    fn every_bad_value_names_its_field() {
+        for (field, bad) in [
+            ("command_timeout_s", json!(1e20)),
+            ("command_timeout_s", json!(-1.0)),
+            ("land_timeout_s", json!(0.1)),
+            ("stop_land_timeout_s", json!(1e300)),
+            ("imu_hz", json!(1e-30)),
+            ("physics_hz", json!(1e30)),
+            ("state_hz", json!(0.0)),
+            ("process_noise_m_s", json!(1e300)),
+            ("write_every", json!(0)),
+        ] {
+            let error = check(&params(json!({ field: bad }))).unwrap_err();
+            assert_eq!(error.path(), field, "{bad}: {error}");
+        }
+        for (field, bad) in [
+            ("rate_hz", json!(1e-30)),
+            ("width", json!(0)),
+            ("height", json!(100_000)),
+            ("fx", json!(-1.0)),
+            ("pitch_down_deg", json!(400.0)),
+        ] {
+            let error = check(&params(json!({ "camera": { field: bad } }))).unwrap_err();
+            assert_eq!(error.path(), format!("camera.{field}"), "{bad}: {error}");
+        }
+        // Values JSON cannot carry (NaN, the infinities) reach params from YAML.
+        type Spoil = fn(&mut Params);
+        let spoilt: [(&str, Spoil); 4] = [
+            ("camera.cx", |p| p.camera.cx = Some(f64::INFINITY)),
+            ("image.blur_px", |p| p.image.blur_px = 1e300),
+            ("image.noise", |p| p.image.noise = -1.0),
+            ("image.light_variation", |p| {
+                p.image.light_variation = f64::NAN
+            }),
+        ];
+        for (field, spoil) in spoilt {
+            let mut p = params(json!({}));
+            spoil(&mut p);
+            let error = check(&p).unwrap_err();
+            assert_eq!(error.path(), field, "{error}");
         }
     }
 }
