@@ -11,9 +11,9 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::{
     camera::Camera,
+    flight::stamped,
     frames,
     render::{Lighting, Scene},
-    run::stamped,
     validate, Params, SimError, World,
 };
 

@@ -2,8 +2,9 @@
 //! held by the watchdog when commands stop, and overridden by the e-stop. Pure: the caller
 //! passes the time, so every rule is testable without a clock.
 //!
-//! - A command with a non-finite component is refused and counted; it counts as no command, so
-//!   the previous one ages and the watchdog applies.
+//! - A command with a non-finite component is refused (the caller counts it); it counts as no
+//!   command, so the previous one ages and the watchdog applies. Any finite command is clamped
+//!   to the vehicle's limits, 1e300 included.
 //! - E-stop: land in place and ignore every command until reset. After the reset the vehicle
 //!   keeps landing (or stays landed) until a command *received after the reset* arrives — the
 //!   command in force before the e-stop is never resumed.
@@ -14,7 +15,7 @@ use hitl_schemas::{ControlSource, FlightMode, VehicleCommand};
 use nalgebra::Vector3;
 
 use crate::{
-    vehicle::Setpoint,
+    vehicle::{finite_limit, Setpoint},
     watchdog::{Hold, Watchdog},
     world::VehicleLimits,
 };
@@ -49,9 +50,9 @@ impl Control {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Accepted {
     Yes,
-    /// A NaN or infinite component: refused; `count` such commands so far.
+    /// A NaN or infinite component (the first such, named as in the message): refused.
     NonFinite {
-        count: u64,
+        component: &'static str,
     },
     /// Ignored because of the e-stop; `count` commands ignored since it began.
     EStopped {
@@ -78,7 +79,6 @@ pub struct CommandGate {
     /// The watchdog's clock: the last accepted command, or the episode's start.
     last_at: Instant,
     stop: Stopping,
-    non_finite: u64,
     ignored: u64,
 }
 
@@ -91,7 +91,6 @@ impl CommandGate {
             last: None,
             last_at: now,
             stop: Stopping::Normal,
-            non_finite: 0,
             ignored: 0,
         }
     }
@@ -99,17 +98,17 @@ impl CommandGate {
     /// Offers a command received at `now`.
     pub fn command(&mut self, command: &VehicleCommand, now: Instant) -> Accepted {
         let v = &command.velocity;
-        if ![v.vx_m_s, v.vy_m_s, v.vz_m_s, v.yaw_rate_rad_s]
-            .iter()
-            .all(|c| c.is_finite())
-        {
-            self.non_finite += 1;
-            return Accepted::NonFinite {
-                count: self.non_finite,
-            };
+        let components = [
+            ("velocity.vx_m_s", v.vx_m_s),
+            ("velocity.vy_m_s", v.vy_m_s),
+            ("velocity.vz_m_s", v.vz_m_s),
+            ("velocity.yaw_rate_rad_s", v.yaw_rate_rad_s),
+        ];
+        if let Some(&(component, _)) = components.iter().find(|(_, c)| !c.is_finite()) {
+            return Accepted::NonFinite { component };
         }
         if self.stop == Stopping::Stopped {
-            self.ignored += 1;
+            self.ignored = self.ignored.saturating_add(1);
             return Accepted::EStopped {
                 count: self.ignored,
             };
@@ -191,21 +190,6 @@ impl CommandGate {
             (_, None) => ControlSource::None,
         }
     }
-
-    /// Non-finite commands refused so far.
-    pub fn non_finite(&self) -> u64 {
-        self.non_finite
-    }
-}
-
-/// A limit the world file made non-finite or negative clamps to nothing moving (the world is
-/// checked on load; this keeps `clamp` from panicking whatever it holds).
-fn finite_limit(limit: f64) -> f64 {
-    if limit.is_finite() && limit > 0.0 {
-        limit
-    } else {
-        0.0
-    }
 }
 
 #[cfg(test)]
@@ -273,27 +257,20 @@ mod tests {
         let t0 = Instant::now();
         let mut g = gate(t0);
         g.command(&fly(1.0, 0.0, 0.0, 0.0), t0);
-        for (i, bad) in [
-            fly(f64::NAN, 0.0, 0.0, 0.0),
-            fly(0.0, f64::INFINITY, 0.0, 0.0),
-            fly(0.0, 0.0, f64::NEG_INFINITY, 0.0),
-            fly(0.0, 0.0, 0.0, f64::NAN),
-        ]
-        .iter()
-        .enumerate()
-        {
-            let at = t0 + ms(100 * (i as u64 + 1));
+        for (at, (bad, component)) in (1..).zip([
+            (fly(f64::NAN, 0.0, 0.0, 0.0), "velocity.vx_m_s"),
+            (fly(0.0, f64::INFINITY, 0.0, 0.0), "velocity.vy_m_s"),
+            (fly(0.0, 0.0, f64::NEG_INFINITY, 0.0), "velocity.vz_m_s"),
+            (fly(0.0, 0.0, 0.0, f64::NAN), "velocity.yaw_rate_rad_s"),
+        ]) {
             assert_eq!(
-                g.command(bad, at),
-                Accepted::NonFinite {
-                    count: i as u64 + 1
-                }
+                g.command(&bad, t0 + ms(100 * at)),
+                Accepted::NonFinite { component }
             );
         }
         // The last good command still ages: the watchdog hovers 300 ms after it.
         assert!(matches!(g.control(t0 + ms(250)), Control::Execute(_)));
         assert_eq!(g.control(t0 + ms(400)), Control::Hover);
-        assert_eq!(g.non_finite(), 4);
     }
 
     #[test]
@@ -355,6 +332,13 @@ mod tests {
     }
 
     proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 10_000,
+            // Proptest's default ChaCha generator is slow in a debug build.
+            rng_algorithm: proptest::test_runner::RngAlgorithm::XorShift,
+            ..ProptestConfig::default()
+        })]
+
         /// Whatever arrives, in whatever order with e-stops between: the setpoint the vehicle
         /// model gets is finite and within the limits.
         #[test]

@@ -11,6 +11,7 @@ pub mod camera;
 mod camera_loop;
 pub mod collision;
 mod error;
+mod flight;
 mod frames;
 pub mod gate;
 pub mod render;

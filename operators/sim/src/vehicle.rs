@@ -68,7 +68,9 @@ impl Vehicle {
         noise_m_s: f64,
         rng: &mut impl Rng,
     ) {
-        let (target_velocity, target_yaw_rate, mode) = self.target(setpoint, limits);
+        // The caller's dt comes from a clock; a NaN or negative one is no time at all.
+        let dt = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
+        let (target_velocity, target_yaw_rate, mode) = self.target(setpoint);
         self.mode = mode;
         if mode == FlightMode::Landed || mode == FlightMode::Kill {
             self.velocity_body = Vector3::zeros();
@@ -76,15 +78,20 @@ impl Vehicle {
             self.accel_body = Vector3::zeros();
             return;
         }
+        let max_velocity = Vector3::from(limits.max_velocity_m_s).map(finite_limit);
+        let max_yaw_rate = finite_limit(limits.max_yaw_rate_deg_s.to_radians());
+        // The vehicle's limits bound everything it does: the landing speed, and a gust too.
+        let within = |v: Vector3<f64>| Vector3::from_fn(|k, _| clamp(v[k], max_velocity[k]));
+        let target_velocity = within(target_velocity);
         // First-order lag, exact for a constant setpoint over the step.
         let alpha = 1.0 - (-dt / limits.response_time_s).exp();
         let before = self.velocity_body;
         self.velocity_body += (target_velocity - self.velocity_body) * alpha;
-        self.yaw_rate += (target_yaw_rate - self.yaw_rate) * alpha;
+        self.yaw_rate += (clamp(target_yaw_rate, max_yaw_rate) - self.yaw_rate) * alpha;
         if noise_m_s > 0.0 {
             if let Ok(normal) = Normal::new(0.0, noise_m_s * dt.sqrt()) {
                 let gust = Vector3::new(normal.sample(rng), normal.sample(rng), 0.0);
-                self.velocity_body += gust;
+                self.velocity_body = within(self.velocity_body + gust);
             }
         }
         self.accel_body = (self.velocity_body - before) / dt.max(1e-9);
@@ -100,13 +107,8 @@ impl Vehicle {
         }
     }
 
-    /// The clamped velocity, yaw rate and the mode that result from a setpoint.
-    fn target(
-        &self,
-        setpoint: &Setpoint,
-        limits: &VehicleLimits,
-    ) -> (Vector3<f64>, f64, FlightMode) {
-        let max_yaw = limits.max_yaw_rate_deg_s.to_radians();
+    /// The velocity, yaw rate and mode a setpoint asks for (`step` clamps them).
+    fn target(&self, setpoint: &Setpoint) -> (Vector3<f64>, f64, FlightMode) {
         match (self.mode, setpoint.mode) {
             // Kill is final until the episode resets the vehicle.
             (FlightMode::Kill, _) | (_, FlightMode::Kill) => {
@@ -126,21 +128,27 @@ impl Vehicle {
             (_, FlightMode::Hover | FlightMode::TakingOff) => {
                 (Vector3::zeros(), 0.0, FlightMode::Hover)
             }
-            (_, FlightMode::Velocity) => {
-                let max = Vector3::from(limits.max_velocity_m_s);
-                let v = setpoint.velocity_body;
-                let clamped = Vector3::new(
-                    finite(v.x).clamp(-max.x, max.x),
-                    finite(v.y).clamp(-max.y, max.y),
-                    finite(v.z).clamp(-max.z, max.z),
-                );
-                (
-                    clamped,
-                    finite(setpoint.yaw_rate).clamp(-max_yaw, max_yaw),
-                    FlightMode::Velocity,
-                )
-            }
+            (_, FlightMode::Velocity) => (
+                setpoint.velocity_body,
+                setpoint.yaw_rate,
+                FlightMode::Velocity,
+            ),
         }
+    }
+}
+
+/// `value` within ±`limit`; a NaN means "no motion", never a NaN pose.
+fn clamp(value: f64, limit: f64) -> f64 {
+    finite(value).clamp(-limit, limit)
+}
+
+/// A limit the world file made non-finite or negative clamps to nothing moving (the world is
+/// checked on load; this keeps `clamp` from panicking whatever it holds).
+pub(crate) fn finite_limit(limit: f64) -> f64 {
+    if limit.is_finite() && limit > 0.0 {
+        limit
+    } else {
+        0.0
     }
 }
 
@@ -228,6 +236,30 @@ mod tests {
         // A landed vehicle ignores velocity setpoints.
         fly(&mut v, velocity(1.0, 0.0, 0.0, 0.0), 1.0);
         assert_eq!(v.position.x, 0.0);
+    }
+
+    #[test]
+    fn gusts_and_the_landing_speed_stay_within_the_limits() {
+        let slow = VehicleLimits {
+            max_velocity_m_s: [0.2, 0.2, 0.3],
+            ..limits()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut v = Vehicle::hovering(Vector3::new(0.0, 0.0, 1.0), 0.0);
+        let land = Setpoint {
+            mode: FlightMode::Landing,
+            ..Setpoint::HOVER
+        };
+        for _ in 0..200 {
+            // Gusts of 10 m/s per √s: far beyond the limits unless clamped.
+            v.step(&land, &slow, 0.005, 10.0, &mut rng);
+            for k in 0..3 {
+                assert!(
+                    v.velocity_body[k].abs() <= slow.max_velocity_m_s[k],
+                    "{v:?}"
+                );
+            }
+        }
     }
 
     proptest! {

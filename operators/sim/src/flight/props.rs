@@ -1,0 +1,303 @@
+//! Whatever the peers send, in any order and at any time — NaN, ±inf, 1e300 and subnormal
+//! commands, every flight mode, stamps and sequence numbers at 0 and `u64::MAX`, e-stops and
+//! resets, episode events, the clock jumping back or days ahead — the vehicle side never
+//! panics, everything it would publish is finite, the vehicle stays within its limits, and an
+//! e-stopped vehicle only lands.
+
+use std::{
+    sync::LazyLock,
+    time::{Duration, Instant},
+};
+
+use hitl_schemas::{
+    first_non_finite, ControlSource, EpisodeEventKind, EpisodeKind, Header, Velocity,
+};
+use proptest::prelude::*;
+
+use super::*;
+
+static WORLD: LazyLock<World> = LazyLock::new(crate::world::shipped_world);
+
+#[derive(Debug, Clone)]
+enum Input {
+    Command(VehicleCommand),
+    Estop,
+    Reset,
+    Episode(EpisodeEvent),
+    Step,
+    /// The operator is stopping: a landing step.
+    LandStep,
+    Imu,
+}
+
+fn wild_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        6 => -3.0..3.0f64,
+        1 => Just(f64::NAN),
+        1 => Just(f64::INFINITY),
+        1 => Just(f64::NEG_INFINITY),
+        1 => Just(1e300),
+        1 => Just(-1e300),
+        1 => Just(f64::MAX),
+        // Subnormal.
+        1 => Just(f64::MIN_POSITIVE / 4.0),
+        1 => Just(-0.0),
+        2 => any::<f64>(),
+    ]
+}
+
+fn wild_u64() -> impl Strategy<Value = u64> {
+    prop_oneof![Just(0), Just(u64::MAX), Just(u64::MAX - 1), any::<u64>()]
+}
+
+fn header() -> impl Strategy<Value = Header> {
+    (wild_u64(), wild_u64()).prop_map(|(seq, stamp_ns)| Header { seq, stamp_ns })
+}
+
+fn mode() -> impl Strategy<Value = FlightMode> {
+    prop_oneof![
+        1 => Just(FlightMode::Landed),
+        1 => Just(FlightMode::TakingOff),
+        1 => Just(FlightMode::Hover),
+        3 => Just(FlightMode::Velocity),
+        1 => Just(FlightMode::Landing),
+        // Rare: a kill ends the episode's flight.
+        1 => Just(FlightMode::Kill),
+    ]
+}
+
+fn source() -> impl Strategy<Value = ControlSource> {
+    prop_oneof![
+        Just(ControlSource::None),
+        Just(ControlSource::Human),
+        Just(ControlSource::Policy),
+        Just(ControlSource::Failsafe),
+        Just(ControlSource::Estop),
+        Just(ControlSource::Script),
+    ]
+}
+
+fn command() -> impl Strategy<Value = VehicleCommand> {
+    (
+        header(),
+        mode(),
+        [wild_f64(), wild_f64(), wild_f64(), wild_f64()],
+        source(),
+    )
+        .prop_map(|(header, mode, [vx, vy, vz, yaw], source)| VehicleCommand {
+            header,
+            mode,
+            velocity: Velocity {
+                vx_m_s: vx,
+                vy_m_s: vy,
+                vz_m_s: vz,
+                yaw_rate_rad_s: yaw,
+            },
+            source,
+        })
+}
+
+fn episode_event() -> impl Strategy<Value = EpisodeEvent> {
+    let kind = prop_oneof![
+        3 => Just(EpisodeEventKind::Started),
+        1 => Just(EpisodeEventKind::Ended),
+        1 => Just(EpisodeEventKind::Discarded),
+        1 => Just(EpisodeEventKind::InterventionStarted),
+        1 => Just(EpisodeEventKind::InterventionEnded),
+        1 => Just(EpisodeEventKind::Saved),
+    ];
+    let episode_kind = prop_oneof![Just(EpisodeKind::Demonstration), Just(EpisodeKind::Rollout)];
+    (
+        header(),
+        prop_oneof![0u64..4, wild_u64()],
+        kind,
+        episode_kind,
+    )
+        .prop_map(|(header, episode_id, kind, episode_kind)| EpisodeEvent {
+            header,
+            episode_id,
+            kind,
+            episode_kind,
+            ..EpisodeEvent::default()
+        })
+}
+
+fn input() -> impl Strategy<Value = Input> {
+    prop_oneof![
+        6 => command().prop_map(Input::Command),
+        1 => Just(Input::Estop),
+        1 => Just(Input::Reset),
+        1 => episode_event().prop_map(Input::Episode),
+        8 => Just(Input::Step),
+        1 => Just(Input::LandStep),
+        1 => Just(Input::Imu),
+    ]
+}
+
+/// How far the clock moves before an input (ms): mostly ahead a little, sometimes back, and
+/// sometimes by days either way.
+fn clock_step() -> impl Strategy<Value = i64> {
+    prop_oneof![
+        8 => 0i64..60,
+        2 => -5_000i64..5_000,
+        1 => Just(1_000_000_000),
+        1 => Just(-1_000_000_000),
+    ]
+}
+
+/// `base` moved by `ms`, or `base` where the platform's clock cannot go that far.
+fn at(base: Instant, ms: i64) -> Instant {
+    let d = Duration::from_millis(ms.unsigned_abs());
+    if ms >= 0 {
+        base.checked_add(d)
+    } else {
+        base.checked_sub(d)
+    }
+    .unwrap_or(base)
+}
+
+fn settings(process_noise_m_s: f64) -> Settings {
+    Settings {
+        watchdog: Watchdog {
+            command_timeout: Duration::from_millis(300),
+            land_timeout: Duration::from_secs(5),
+        },
+        spawn_set: SpawnSet::Eval,
+        seed: 7,
+        light_variation: 0.25,
+        process_noise_m_s,
+    }
+}
+
+/// What must hold after every input; `Err` says what broke.
+fn invariants(flight: &Flight, stamp_ns: u64, now: Instant) -> Result<(), String> {
+    let limits = &flight.world.vehicle;
+    let v = &flight.episode.vehicle;
+    let state = flight.state(stamp_ns, now);
+    let pose = flight.pose(stamp_ns);
+    let published = [
+        first_non_finite(&state),
+        first_non_finite(&pose),
+        first_non_finite(&flight.target(stamp_ns)),
+        flight.obstacle(stamp_ns).and_then(|o| first_non_finite(&o)),
+    ];
+    if let Some(field) = published.into_iter().flatten().next() {
+        return Err(format!("{field} is not finite: {state:?} {pose:?}"));
+    }
+    if state.header.stamp_ns != stamp_ns {
+        return Err("the stamp is not the step's".into());
+    }
+    for k in 0..3 {
+        if state.velocity_body_m_s[k].abs() > limits.max_velocity_m_s[k] + 1e-9 {
+            return Err(format!(
+                "velocity {:?} over the limits",
+                state.velocity_body_m_s
+            ));
+        }
+    }
+    if v.yaw_rate.abs() > limits.max_yaw_rate_deg_s.to_radians() + 1e-9 || !v.yaw.is_finite() {
+        return Err(format!("yaw rate {} or yaw {}", v.yaw_rate, v.yaw));
+    }
+    if state.altitude_m < 0.0 {
+        return Err(format!("below the floor: {}", state.altitude_m));
+    }
+    let norm = pose.orientation.iter().map(|c| c * c).sum::<f64>().sqrt();
+    if (norm - 1.0).abs() > 1e-9 {
+        return Err(format!("orientation norm {norm}"));
+    }
+    let view = flight.view(stamp_ns);
+    if !(view.position.iter().all(|c| c.is_finite()) && view.yaw.is_finite()) {
+        return Err(format!("the camera's view {view:?}"));
+    }
+    Ok(())
+}
+
+/// 10 000 cases, on proptest's fast generator (its default ChaCha is slow in a debug build).
+fn config() -> ProptestConfig {
+    ProptestConfig {
+        cases: 10_000,
+        rng_algorithm: proptest::test_runner::RngAlgorithm::XorShift,
+        ..ProptestConfig::default()
+    }
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn whatever_arrives_the_vehicle_stays_finite_and_within_its_limits(
+        inputs in prop::collection::vec((input(), clock_step(), wild_u64()), 0..60),
+        noise in prop_oneof![Just(0.0), Just(0.05), Just(10.0)],
+    ) {
+        let base = Instant::now();
+        let mut now = base;
+        let mut flight = Flight::new(WORLD.clone(), settings(noise), now).unwrap();
+        for (input, ms, stamp_ns) in inputs {
+            now = at(now, ms);
+            match &input {
+                Input::Command(c) => {
+                    let accepted = flight.command(c, now);
+                    let v = &c.velocity;
+                    let finite = [v.vx_m_s, v.vy_m_s, v.vz_m_s, v.yaw_rate_rad_s]
+                        .iter()
+                        .all(|c| c.is_finite());
+                    prop_assert_eq!(finite, !matches!(accepted, Accepted::NonFinite { .. }));
+                }
+                Input::Estop => {
+                    flight.estop();
+                    let v = &flight.episode.vehicle.velocity_body;
+                    prop_assert!(v.x == 0.0 && v.y == 0.0, "still moving: {v:?}");
+                }
+                Input::Reset => { flight.reset(); }
+                Input::Episode(e) => { flight.episode(e, now); }
+                Input::Step => flight.step(now),
+                Input::LandStep => flight.land_step(now),
+                Input::Imu => {
+                    let imu = flight.imu(stamp_ns);
+                    prop_assert_eq!(first_non_finite(&imu), None, "{:?}", imu);
+                }
+            }
+            if let Err(broken) = invariants(&flight, stamp_ns, now) {
+                return Err(TestCaseError::fail(format!("after {input:?}: {broken}")));
+            }
+            if flight.is_estopped() {
+                prop_assert_eq!(flight.setpoint(now).mode, FlightMode::Landing);
+                if matches!(input, Input::Step) {
+                    let mode = flight.episode.vehicle.mode;
+                    prop_assert!(
+                        matches!(mode, FlightMode::Landing | FlightMode::Landed | FlightMode::Kill),
+                        "e-stopped but {:?}", mode
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The vehicle side's answer to a flood: a million NaN commands leave it hovering where it was.
+#[test]
+fn a_million_non_finite_commands_are_no_command() {
+    let t0 = Instant::now();
+    let mut flight = Flight::new(WORLD.clone(), settings(0.0), t0).unwrap();
+    let start = flight.pose(1).position_m;
+    let nan = VehicleCommand {
+        mode: FlightMode::Velocity,
+        velocity: Velocity {
+            vx_m_s: f64::NAN,
+            ..Velocity::default()
+        },
+        ..VehicleCommand::default()
+    };
+    for i in 0..1_000_000u64 {
+        let now = t0 + Duration::from_micros(i);
+        assert!(matches!(
+            flight.command(&nan, now),
+            Accepted::NonFinite { .. }
+        ));
+        if i % 5_000 == 0 {
+            flight.step(now);
+        }
+    }
+    assert_eq!(flight.state(1, t0).velocity_body_m_s, [0.0; 3]);
+    assert_eq!(flight.pose(1).position_m, start);
+}
