@@ -3,13 +3,12 @@
 
 use std::path::Path;
 
-use hitl_runtime::NodeError;
-
 use crate::{
+    error::TeleopError,
     mapping::Mapping,
     publish::Updates,
     shape::Shaping,
-    terminal::{self, Terminal, TerminalError},
+    terminal::{self, Terminal},
     Device,
 };
 
@@ -36,7 +35,7 @@ pub fn open<R>(
     tty: &Path,
     updates: &Updates,
     running: R,
-) -> Result<Source, NodeError>
+) -> Result<Source, TeleopError>
 where
     R: Fn() -> bool + Clone + Send + 'static,
 {
@@ -45,14 +44,10 @@ where
         source
     };
     match device {
-        Device::Keyboard => keyboard(shaping, tty, updates, running)
-            .map(keyboard_help)
-            .map_err(|e| NodeError::Failed(e.to_string())),
+        Device::Keyboard => keyboard(shaping, tty, updates, running).map(keyboard_help),
         Device::Gamepad => match gamepad(mapping, shaping, true, updates, running)? {
             Probe::Found(source) => Ok(source),
-            Probe::Missing(why) => Err(NodeError::Failed(format!(
-                "device: gamepad: {why}. `device: keyboard` flies with the terminal keyboard"
-            ))),
+            Probe::Missing(why) => Err(TeleopError::NoGamepad { why }),
         },
         Device::Auto => match gamepad(mapping, shaping, false, updates, running.clone())? {
             Probe::Found(source) => Ok(source),
@@ -64,23 +59,13 @@ where
                     );
                     Ok(keyboard_help(source))
                 }
-                Err(KeyboardError::Terminal(e)) => Err(NodeError::Failed(format!(
-                    "device: auto found no gamepad ({why}) and no terminal for the keyboard \
-                     ({}). Connect a gamepad, or start `hitl-flow up` from a terminal",
-                    e.why()
-                ))),
-                Err(e) => Err(NodeError::Failed(e.to_string())),
+                Err(TeleopError::Terminal(terminal)) => {
+                    Err(TeleopError::NothingToFly { why, terminal })
+                }
+                Err(e) => Err(e),
             },
         },
     }
-}
-
-#[derive(Debug, thiserror::Error)]
-enum KeyboardError {
-    #[error(transparent)]
-    Terminal(#[from] TerminalError),
-    #[error("cannot start the keyboard reader thread: {0}")]
-    Thread(std::io::Error),
 }
 
 fn keyboard<R>(
@@ -88,12 +73,17 @@ fn keyboard<R>(
     tty: &Path,
     updates: &Updates,
     running: R,
-) -> Result<Source, KeyboardError>
+) -> Result<Source, TeleopError>
 where
     R: Fn() -> bool + Send + 'static,
 {
     let terminal = Terminal::open(tty)?;
-    terminal::spawn_reader(updates.clone(), running, shaping).map_err(KeyboardError::Thread)?;
+    terminal::spawn_reader(updates.clone(), running, shaping).map_err(|source| {
+        TeleopError::Thread {
+            what: "keyboard",
+            source,
+        }
+    })?;
     Ok(Source {
         kind: "keyboard",
         _terminal: Some(terminal),
@@ -117,7 +107,7 @@ fn gamepad<R>(
     wait_for_pad: bool,
     updates: &Updates,
     running: R,
-) -> Result<Probe, NodeError>
+) -> Result<Probe, TeleopError>
 where
     R: Fn() -> bool + Send + 'static,
 {
@@ -130,7 +120,10 @@ where
         updates.clone(),
         running,
     )
-    .map_err(|e| NodeError::Failed(format!("cannot start the gamepad reader thread: {e}")))?;
+    .map_err(|source| TeleopError::Thread {
+        what: "gamepad",
+        source,
+    })?;
     let found = found.recv().unwrap_or_else(|_| {
         Found::Unavailable("the gamepad reader ended before it could look".into())
     });
@@ -162,7 +155,7 @@ fn gamepad<R>(
     _wait_for_pad: bool,
     _updates: &Updates,
     _running: R,
-) -> Result<Probe, NodeError> {
+) -> Result<Probe, TeleopError> {
     Ok(Probe::Missing(crate::NO_GAMEPAD_SUPPORT.into()))
 }
 
@@ -172,7 +165,7 @@ mod tests {
 
     use super::*;
 
-    fn open_with(device: Device, tty: &str) -> Result<Source, NodeError> {
+    fn open_with(device: Device, tty: &str) -> Result<Source, TeleopError> {
         let (tx, _rx) = sync_channel(8);
         let updates = Updates::Channel(tx);
         // Readers that do start end at once.

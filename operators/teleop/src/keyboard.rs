@@ -152,7 +152,10 @@ impl<K: Copy + PartialEq> HeldKeys<K> {
         self.holds
             .iter()
             .filter(|h| h.is_held(now, self.windows))
-            .map(|h| h.window(self.windows) - now.saturating_duration_since(h.last))
+            .map(|h| {
+                h.window(self.windows)
+                    .saturating_sub(now.saturating_duration_since(h.last))
+            })
             .min()
     }
 }
@@ -426,5 +429,62 @@ mod tests {
         let input = keyboard.input(t0, &Shaping::default());
         assert!(input.button(HumanInput::END_EPISODE));
         assert!(!input.button(HumanInput::START_EPISODE));
+    }
+
+    const KEYS: [Key; 12] = [
+        Key::Forward,
+        Key::Back,
+        Key::Left,
+        Key::Right,
+        Key::Climb,
+        Key::Descend,
+        Key::YawLeft,
+        Key::YawRight,
+        Key::Deadman,
+        Key::StartEpisode,
+        Key::EndEpisode,
+        Key::Estop,
+    ];
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(10_000))]
+
+        /// Any presses, repeats and releases, at times that stall, jump or run backwards (as
+        /// events read out of order would): no panic, axes finite in -1..1, both buttons, and
+        /// no state lasting longer than the first hold window without a key.
+        #[test]
+        fn any_keys_at_any_times_give_a_sane_input(
+            events in proptest::collection::vec((0u8..3, 0usize..12, -2_000i64..2_000), 1..100),
+            gain in proptest::prelude::any::<f32>(),
+        ) {
+            let t0 = Instant::now() + ms(10_000);
+            let shaping = Shaping { dead_zone: 0.1, gain };
+            let mut keyboard = Keyboard::default();
+            let (mut t, mut latest) = (t0, t0);
+            for (kind, key, step_ms) in events {
+                let step = ms(step_ms.unsigned_abs());
+                t = if step_ms >= 0 { t + step } else { t.checked_sub(step).unwrap_or(t) };
+                latest = latest.max(t);
+                let key = KEYS[key];
+                let action = match kind {
+                    0 => KeyAction::Press(key),
+                    1 => KeyAction::Release(key),
+                    _ => KeyAction::Interrupt,
+                };
+                keyboard.handle(action, t);
+                let input = keyboard.input(t, &shaping);
+                proptest::prop_assert_eq!(input.axes.len(), 4);
+                proptest::prop_assert_eq!(input.buttons.len(), 2);
+                for a in &input.axes {
+                    proptest::prop_assert!(a.is_finite() && (-1.0..=1.0).contains(a), "{}", a);
+                }
+                if let Some(expiry) = keyboard.next_expiry(t) {
+                    proptest::prop_assert!(expiry <= HoldWindows::default().first);
+                }
+            }
+            let later = latest + HoldWindows::default().first;
+            let input = keyboard.input(later, &shaping);
+            proptest::prop_assert_eq!(input.axes, vec![0.0; 4], "every key times out");
+        }
     }
 }

@@ -10,6 +10,7 @@
 //! layouts, keys, params and behaviour.
 
 mod device;
+mod error;
 #[cfg(feature = "gamepad")]
 mod gamepad;
 pub mod keyboard;
@@ -31,6 +32,7 @@ use hitl_schemas::HumanInput;
 use schemars::JsonSchema;
 use serde::Deserialize;
 
+pub use error::TeleopError;
 pub use mapping::{Mapping, MappingError, PadAxis, PadButton, PadSnapshot};
 pub use shape::Shaping;
 
@@ -166,8 +168,8 @@ impl Operator for Teleop {
         params.load_mapping(base).map(drop)
     }
 
+    /// The SDK calls this before `run` too, so `run` takes its params as checked.
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        params.validate()?;
         // The launcher runs the operator in the dataflow's directory.
         let mapping = params.load_mapping(Path::new("."))?;
         let period = params.period()?;
@@ -186,7 +188,8 @@ impl Operator for Teleop {
             Path::new(terminal::DEV_TTY),
             &updates_tx,
             running.clone(),
-        )?;
+        )
+        .map_err(NodeError::operator)?;
         tracing::debug!("publishing from the {}", source.kind);
 
         let mut publish = |input: &HumanInput| human.send(input.clone()).map(drop);
@@ -199,11 +202,8 @@ impl Operator for Teleop {
             // the flow, and keep publishing released sticks until it stops this operator too.
             drop(source);
             tracing::info!("Ctrl-C: asking the launcher to stop the flow");
-            terminal::interrupt_launcher().map_err(|e| {
-                NodeError::Failed(format!(
-                    "Ctrl-C: cannot ask the launcher to stop the flow: {e}"
-                ))
-            })?;
+            terminal::interrupt_launcher()
+                .map_err(|e| NodeError::operator(TeleopError::Interrupt(e)))?;
             publisher.latest = shape::released();
             publish_loop(&mut events, &mut publisher)?;
         }

@@ -223,14 +223,17 @@ impl Mapping {
             let (at, message) = describe(&e);
             invalid(at, message)
         })?;
-        mapping
-            .check()
-            .map_err(|message| invalid(String::new(), message))?;
+        mapping.check(path)?;
         Ok(mapping)
     }
 
-    /// What serde cannot see: clashes between controls.
-    fn check(&self) -> Result<(), String> {
+    /// What serde cannot see: clashes between controls (`path` names the file).
+    fn check(&self, path: &Path) -> Result<(), MappingError> {
+        let clash = |message: String| MappingError::Invalid {
+            path: path.to_path_buf(),
+            at: String::new(),
+            message,
+        };
         let a = &self.axes;
         let axes = [
             ("forward", a.forward.axis),
@@ -240,19 +243,21 @@ impl Mapping {
         ];
         for (i, (name, axis)) in axes.iter().enumerate() {
             if let Some((other, _)) = axes[..i].iter().find(|(_, o)| o == axis) {
-                return Err(format!(
+                return Err(clash(format!(
                     "axes.{name}: `{axis}` already drives axes.{other}; each axis needs its own \
                      stick axis"
-                ));
+                )));
             }
         }
         let b = &self.buttons;
         if b.estop.is_empty() {
-            return Err("buttons.estop: the e-stop chord needs at least one button".into());
+            return Err(clash(
+                "buttons.estop: the e-stop chord needs at least one button".into(),
+            ));
         }
         for (i, button) in b.estop.iter().enumerate() {
             if b.estop[..i].contains(button) {
-                return Err(format!("buttons.estop: `{button}` is listed twice"));
+                return Err(clash(format!("buttons.estop: `{button}` is listed twice")));
             }
         }
         let singles = [
@@ -262,17 +267,17 @@ impl Mapping {
         ];
         for (i, (name, button)) in singles.iter().enumerate() {
             if let Some((other, _)) = singles[..i].iter().find(|(_, o)| o == button) {
-                return Err(format!(
+                return Err(clash(format!(
                     "buttons.{name}: `{button}` is already buttons.{other}"
-                ));
+                )));
             }
         }
         for (name, button) in &singles[1..] {
             if b.estop.contains(button) {
-                return Err(format!(
+                return Err(clash(format!(
                     "buttons.{name}: `{button}` is part of the e-stop chord, so every e-stop \
                      would also press it"
-                ));
+                )));
             }
         }
         Ok(())
@@ -502,9 +507,23 @@ mod tests {
         assert!(error.contains("pad.yaml"), "{error}");
     }
 
+    /// A device's raw value: often a plausible deflection, often garbage.
+    fn device_value() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            -1.0f32..=1.0,
+            Just(f32::NAN),
+            Just(f32::INFINITY),
+            Just(f32::NEG_INFINITY),
+            Just(f32::MAX),
+            Just(1e30f32),
+            Just(f32::from_bits(1)),
+            any::<f32>(),
+        ]
+    }
+
     fn any_snapshot() -> impl Strategy<Value = PadSnapshot> {
         (
-            proptest::array::uniform8(any::<f32>()),
+            proptest::array::uniform8(device_value()),
             proptest::collection::vec(any::<bool>(), PadButton::ALL.len()),
         )
             .prop_map(|(axes, buttons)| {
@@ -520,11 +539,16 @@ mod tests {
     }
 
     proptest! {
+        #![proptest_config(ProptestConfig::with_cases(10_000))]
+
+        /// Whatever a device reports (NaN, ±inf, subnormals, huge values, any bits) and
+        /// whatever the shaping (params are checked, but the core does not rely on it): every
+        /// published axis is finite and within -1..1, and the shape is always the same.
         #[test]
         fn any_snapshot_gives_finite_axes_in_range(
             pad in any_snapshot(),
-            dead_zone in 0.0f32..1.0,
-            gain in 0.0f32..=1.0,
+            dead_zone in prop_oneof![0.0f32..1.0, any::<f32>()],
+            gain in prop_oneof![0.0f32..=1.0, any::<f32>()],
         ) {
             let input = Mapping::default().apply(&pad, &Shaping { dead_zone, gain });
             prop_assert_eq!(input.axes.len(), HumanInput::AXES.len());

@@ -5,8 +5,10 @@
 use hitl_runtime::{EventSender, Events, NodeError};
 use hitl_schemas::HumanInput;
 
+use crate::error::TeleopError;
+
 /// What the loop hears about.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug)]
 pub enum Update {
     /// Time to publish (the loop's timer).
     Tick,
@@ -15,7 +17,7 @@ pub enum Update {
     /// Ctrl-C on the keyboard: stop the flow.
     Interrupted,
     /// The device reader failed and ended: why.
-    Failed(String),
+    Failed(TeleopError),
 }
 
 /// Where device readers send what they read: the operator's event loop, or a plain channel
@@ -74,7 +76,7 @@ impl Publisher<'_> {
                 }
             }
             Update::Interrupted => return Ok(Some(LoopEnd::Interrupted)),
-            Update::Failed(why) => return Err(NodeError::Failed(why)),
+            Update::Failed(why) => return Err(NodeError::operator(why)),
         }
         Ok(None)
     }
@@ -177,7 +179,9 @@ pub(crate) mod tests {
         let (end, published) = run(vec![Update::Interrupted, Update::Tick]);
         assert_eq!(end.unwrap(), LoopEnd::Interrupted);
         assert!(published.is_empty());
-        let (end, _) = run(vec![Update::Failed("keyboard gone".into())]);
-        assert!(end.unwrap_err().to_string().contains("keyboard gone"));
+        let gone = std::io::Error::other("keyboard gone");
+        let (end, _) = run(vec![Update::Failed(TeleopError::ReadKeys(gone))]);
+        let error = end.unwrap_err().to_string();
+        assert_eq!(error, "reading the keyboard: keyboard gone");
     }
 }

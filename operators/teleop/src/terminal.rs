@@ -23,6 +23,7 @@ use rustix::{
 };
 
 use crate::{
+    error::TeleopError,
     keyboard::{action_of, KeyAction, Keyboard},
     publish::{Update, Updates},
     shape::Shaping,
@@ -191,7 +192,7 @@ fn read_keys(
     running: &dyn Fn() -> bool,
     shaping: &Shaping,
 ) -> Result<(), Update> {
-    let failed = |e: io::Error| Update::Failed(format!("reading the keyboard: {e}"));
+    let failed = |e: io::Error| Update::Failed(TeleopError::ReadKeys(e));
     let mut keyboard = Keyboard::default();
     let mut sent = None;
     while running() {
