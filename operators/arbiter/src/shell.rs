@@ -123,7 +123,14 @@ impl Operator for Arbiter {
                         Some((request, reset)),
                     )
                 }
-                Event::Human(h) => (inputs::human(&h, now), None),
+                Event::Human(h) => match inputs::human(&h, now) {
+                    Ok(input) => (input, None),
+                    Err(why) => {
+                        let seq = h.header.seq;
+                        rejects.reject("human", format_args!("input {seq}: {why}"));
+                        continue;
+                    }
+                },
                 Event::Policy(action) => match inputs::policy(&action, now) {
                     Ok(input) => (input, None),
                     Err(why) => {

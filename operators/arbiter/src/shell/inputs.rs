@@ -3,10 +3,12 @@
 //!
 //! Peers may send anything well-typed. The machine copes with any number (axes are sanitised,
 //! times saturate), so most messages pass as they are: stamps and traces are only passed on,
-//! extra axes and buttons are not read. A human input is never dropped, however odd — its
-//! e-stop and deadman must be heard; a non-finite stick reads as centred. A policy action the
-//! machine cannot turn into axes is dropped with the reason ([`RefusedAction`]), which the shell
-//! counts.
+//! extra buttons are not read. An absurd human input — not four axes, or one not finite — is
+//! dropped ([`RefusedHuman`]): a controller that sends such things is broken, and its input
+//! going stale puts the vehicle in Failsafe, where a NaN read as "centred" would let the policy
+//! fly on under a deadman nobody may be holding. Its e-stop is heard all the same: an e-stop
+//! only ever makes the vehicle safer. A policy action the machine cannot turn into axes is
+//! dropped with the reason ([`RefusedAction`]). The shell counts both.
 
 use std::fmt;
 
@@ -40,8 +42,41 @@ impl fmt::Display for RefusedAction {
     }
 }
 
-pub fn human(input: &HumanInput, received_ns: u64) -> Input {
-    Input::Human(HumanSample::from_input(input, received_ns))
+/// Why a human input is no input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RefusedHuman {
+    /// Not one value per [`HumanInput::AXES`].
+    Axes(usize),
+    NotFinite {
+        index: usize,
+        value: f32,
+    },
+}
+
+impl fmt::Display for RefusedHuman {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            RefusedHuman::Axes(len) => write!(
+                f,
+                "{len} axes ({}: {})",
+                HumanInput::AXES.len(),
+                HumanInput::AXES.join(", ")
+            ),
+            RefusedHuman::NotFinite { index, value } => write!(f, "axes[{index}] is {value}"),
+        }
+    }
+}
+
+pub fn human(input: &HumanInput, received_ns: u64) -> Result<Input, RefusedHuman> {
+    if !input.estop {
+        if let Some((index, &value)) = input.axes.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(RefusedHuman::NotFinite { index, value });
+        }
+        if input.axes.len() != HumanInput::AXES.len() {
+            return Err(RefusedHuman::Axes(input.axes.len()));
+        }
+    }
+    Ok(Input::Human(HumanSample::from_input(input, received_ns)))
 }
 
 pub fn policy(action: &PolicyAction, received_ns: u64) -> Result<Input, RefusedAction> {

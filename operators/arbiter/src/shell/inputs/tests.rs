@@ -48,8 +48,8 @@ fn policy_actions_of_three_or_four_finite_values_pass() {
 }
 
 #[test]
-fn a_human_input_is_never_dropped() {
-    let input = HumanInput {
+fn an_absurd_human_input_is_dropped_but_its_estop_is_heard() {
+    let odd = HumanInput {
         header: Header {
             seq: u64::MAX,
             stamp_ns: u64::MAX,
@@ -57,19 +57,46 @@ fn a_human_input_is_never_dropped() {
         axes: vec![f32::NAN; 1_000_000],
         buttons: vec![true; 1_000_000],
         deadman: true,
-        estop: true,
+        estop: false,
     };
-    let Input::Human(sample) = human(&input, 7) else {
-        panic!("not a human input");
+    assert_eq!(
+        human(&odd, 7).unwrap_err().to_string(),
+        "axes[0] is NaN",
+        "a NaN stick is no centred stick"
+    );
+    let short = HumanInput {
+        axes: vec![0.0; 3],
+        deadman: true,
+        ..HumanInput::default()
+    };
+    assert_eq!(
+        human(&short, 7).unwrap_err().to_string(),
+        "3 axes (4: forward, left, up, yaw)"
+    );
+    assert!(human(&HumanInput::default(), 7).is_err(), "no axes at all");
+
+    // The same nonsense with the e-stop pressed: heard, sticks centred.
+    let Ok(Input::Human(sample)) = human(&HumanInput { estop: true, ..odd }, 7) else {
+        panic!("an e-stop must be heard");
     };
     assert_eq!(sample.axes, [0.0; 4], "non-finite sticks read as centred");
     assert!(sample.estop && sample.deadman && sample.start && sample.end);
     assert_eq!((sample.received_ns, sample.stamp_ns), (7, u64::MAX));
-    let Input::Human(empty) = human(&HumanInput::default(), 7) else {
-        panic!("not a human input");
+
+    let Ok(Input::Human(fine)) = human(
+        &HumanInput {
+            axes: vec![0.5, -2.0, 0.0, 0.0],
+            ..HumanInput::default()
+        },
+        7,
+    ) else {
+        panic!("four finite axes are an input");
     };
-    assert_eq!(empty.axes, [0.0; 4]);
-    assert!(!empty.start && !empty.end);
+    assert_eq!(
+        fine.axes,
+        [0.5, -2.0, 0.0, 0.0],
+        "the machine clamps, not this layer"
+    );
 }
 
 #[test]
@@ -300,7 +327,12 @@ proptest! {
         for ((clock, dt), raw) in messages {
             now = decode_clock(clock, dt, now);
             let input = match decode_message(raw) {
-                Message::Human(h) => Some(human(&h, now)),
+                Message::Human(h) => {
+                    let sane = h.axes.len() == 4 && h.axes.iter().all(|v| v.is_finite());
+                    let input = human(&h, now);
+                    prop_assert_eq!(input.is_ok(), sane || h.estop, "{:?}", input);
+                    input.ok()
+                }
                 Message::Policy(a) => {
                     let answerable = matches!(a.action.len(), 3 | 4)
                         && a.action.iter().all(|v| v.is_finite());
