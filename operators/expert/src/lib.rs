@@ -4,16 +4,14 @@
 //! would, so whatever listens treats it as a person. In a rollout it holds the deadman and
 //! takes over when the policy drifts (`supervisor`), as the thesis's pilots did.
 
+mod error;
+mod params;
 mod pilot;
 mod supervisor;
 
-use std::{collections::VecDeque, path::Path, time::Duration};
+use std::{collections::VecDeque, path::Path};
 
-use hitl_runtime::{
-    now_ns,
-    sdk::{rate_param, seconds_param, ParamsError},
-    Node, NodeError, Operator, PortSpec,
-};
+use hitl_runtime::{now_ns, sdk::ParamsError, Node, NodeError, Operator, PortSpec};
 use hitl_schemas::{EpisodeEvent, EpisodeEventKind, EpisodeKind, Header, HumanInput, Pose};
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use rand::SeedableRng;
@@ -21,6 +19,8 @@ use rand_distr::{Distribution, Normal};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
+pub use error::ExpertError;
+pub use params::Config;
 pub use pilot::{bearing, decide, Situation, Sticks, Style};
 pub use supervisor::{Supervisor, Thresholds};
 
@@ -111,72 +111,24 @@ impl Operator for Expert {
         vec![PortSpec::of::<HumanInput>("human")]
     }
 
+    /// Every range and consistency rule of the params (`params.rs`).
     fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
-        let invalid = |path: &str, message: String| ParamsError::Invalid {
-            path: path.into(),
-            message,
-        };
-        stick_period(params)?;
-        seconds("reaction_s", params.reaction_s)?;
-        seconds("handback_s", params.handback_s)?;
-        if !(params.gain > 0.0 && params.gain <= 1.0) {
-            return Err(invalid(
-                "gain",
-                format!("must be in (0, 1], got {}", params.gain),
-            ));
-        }
-        for (field, value) in [
-            ("bearing_noise_deg", params.bearing_noise_deg),
-            ("lateral_noise_m", params.lateral_noise_m),
-            ("yaw_deadband_deg", params.yaw_deadband_deg),
-            ("forward_cone_deg", params.forward_cone_deg),
-            ("lateral_deadband_m", params.lateral_deadband_m),
-            ("takeover_bearing_deg", params.takeover_bearing_deg),
-            ("handback_bearing_deg", params.handback_bearing_deg),
-            ("takeover_obstacle_m", params.takeover_obstacle_m),
-        ] {
-            if !(value.is_finite() && (0.0..=1e6).contains(&value)) {
-                return Err(invalid(
-                    field,
-                    format!("must be a finite number ≥ 0, got {value}"),
-                ));
-            }
-        }
-        if params.handback_bearing_deg >= params.takeover_bearing_deg {
-            return Err(invalid(
-                "handback_bearing_deg",
-                format!(
-                    "must be smaller than takeover_bearing_deg ({}), or the pilot would hand back \
-                     as soon as it took over",
-                    params.takeover_bearing_deg
-                ),
-            ));
-        }
-        Ok(())
+        params::config(params).map(|_| ())
     }
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        Self::check(&params, Path::new("."))?;
-        let style = Style {
-            gain: params.gain,
-            yaw_deadband: params.yaw_deadband_deg.to_radians(),
-            forward_cone: params.forward_cone_deg.to_radians(),
-            lateral_deadband: params.lateral_deadband_m,
+        // The SDK ran the same check; this is where the settings come from.
+        let (config, stick_period) = params::config(&params)?;
+        let style = config.style;
+        let noise = |field: &'static str, std: f64| {
+            Normal::new(0.0, std)
+                .map_err(|source| NodeError::operator(ExpertError::Noise { field, source }))
         };
-        let noise = |std: f64| {
-            Normal::new(0.0, std.max(0.0))
-                .map_err(|e| NodeError::Failed(format!("params: bad noise level {std}: {e}")))
-        };
-        let bearing_noise = noise(params.bearing_noise_deg.to_radians())?;
-        let lateral_noise = noise(params.lateral_noise_m)?;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(params.seed);
-        let reaction_ns = seconds("reaction_s", params.reaction_s)?;
-        let mut supervisor = Supervisor::new(Thresholds {
-            takeover_bearing: params.takeover_bearing_deg.to_radians(),
-            handback_bearing: params.handback_bearing_deg.to_radians(),
-            handback_after_ns: seconds("handback_s", params.handback_s)?,
-            takeover_obstacle_m: params.takeover_obstacle_m,
-        });
+        let bearing_noise = noise("bearing_noise_deg", config.bearing_noise_rad)?;
+        let lateral_noise = noise("lateral_noise_m", config.lateral_noise_m)?;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
+        let reaction_ns = config.reaction_ns;
+        let mut supervisor = Supervisor::new(config.thresholds);
 
         let mut events = node.events::<Event>();
         if node.has_input("episode") {
@@ -187,7 +139,7 @@ impl Operator for Expert {
         if node.has_input("obstacle") {
             events.input("obstacle", Event::Obstacle)?;
         }
-        events.timer(stick_period(&params)?, || Event::Stick)?;
+        events.timer(stick_period, || Event::Stick)?;
         let mut human_out = node.output::<HumanInput>("human")?;
 
         let mut seen: VecDeque<Pose> = VecDeque::new();
@@ -242,7 +194,7 @@ impl Operator for Expert {
                     let (sticks, deadman) = match (episode, perceived) {
                         (Some(EpisodeKind::Demonstration), Some(s)) => (fly(&s), false),
                         (Some(EpisodeKind::Rollout), Some(s)) => {
-                            if params.supervise && supervisor.update(&s, obstacle_m, now) {
+                            if config.supervise && supervisor.update(&s, obstacle_m, now) {
                                 (fly(&s), false)
                             } else {
                                 ([0.0; 3], true)
@@ -263,15 +215,6 @@ impl Operator for Expert {
         }
         Ok(())
     }
-}
-
-fn stick_period(params: &Params) -> Result<Duration, ParamsError> {
-    rate_param("rate_hz", params.rate_hz, 1000.0)
-}
-
-fn seconds(field: &str, value: f64) -> Result<u64, ParamsError> {
-    let hour = Duration::ZERO..Duration::from_secs(3600);
-    Ok(seconds_param(field, value, hour)?.as_nanos() as u64)
 }
 
 fn situation(pose: &Pose, target: &Pose) -> Situation {

@@ -1,0 +1,12 @@
+//! What can go wrong in the expert, as one type. A running expert returns it through
+//! `NodeError::operator`, so the cause's chain reaches the log.
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExpertError {
+    /// A noise level `check` should have refused (`field` is the param).
+    #[error("param '{field}': not a noise level: {source}")]
+    Noise {
+        field: &'static str,
+        source: rand_distr::NormalError,
+    },
+}
