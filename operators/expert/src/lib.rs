@@ -2,24 +2,29 @@
 //! from ground truth the way a person does — reacting late, pushing sticks all-or-nothing
 //! (`sgn(a)·0.5`, §5.2.6), misjudging a little — and reports `HumanInput` exactly as a gamepad
 //! would, so whatever listens treats it as a person. In a rollout it holds the deadman and
-//! takes over when the policy drifts (`supervisor`), as the thesis's pilots did.
+//! takes over when the policy drifts (`supervisor`), as the thesis's pilots did. Ground truth
+//! it cannot make sense of (non-finite, absurdly far, not a rotation, stamped in the future) is
+//! dropped and counted; whatever arrives, its sticks are finite.
 
 mod error;
+mod human;
 mod params;
 mod pilot;
 mod supervisor;
 
-use std::{collections::VecDeque, path::Path};
+use std::path::Path;
 
-use hitl_runtime::{now_ns, sdk::ParamsError, Node, NodeError, Operator, PortSpec};
-use hitl_schemas::{EpisodeEvent, EpisodeEventKind, EpisodeKind, Header, HumanInput, Pose};
-use nalgebra::{UnitQuaternion, Vector2, Vector3};
-use rand::SeedableRng;
-use rand_distr::{Distribution, Normal};
+use hitl_runtime::{
+    now_ns,
+    sdk::{ParamsError, Rejects},
+    Events, Node, NodeError, Operator, Output, PortSpec,
+};
+use hitl_schemas::{EpisodeEvent, EpisodeKind, HumanInput, Pose};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
 pub use error::ExpertError;
+pub use human::{Absurd, ScriptedHuman};
 pub use params::Config;
 pub use pilot::{bearing, decide, Situation, Sticks, Style};
 pub use supervisor::{Supervisor, Thresholds};
@@ -119,16 +124,10 @@ impl Operator for Expert {
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
         // The SDK ran the same check; this is where the settings come from.
         let (config, stick_period) = params::config(&params)?;
-        let style = config.style;
-        let noise = |field: &'static str, std: f64| {
-            Normal::new(0.0, std)
-                .map_err(|source| NodeError::operator(ExpertError::Noise { field, source }))
-        };
-        let bearing_noise = noise("bearing_noise_deg", config.bearing_noise_rad)?;
-        let lateral_noise = noise("lateral_noise_m", config.lateral_noise_m)?;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
-        let reaction_ns = config.reaction_ns;
-        let mut supervisor = Supervisor::new(config.thresholds);
+        // Without episode events the pilot simply flies; with them, it flies each episode the
+        // way its kind asks and keeps its hands off between episodes.
+        let flying = (!node.has_input("episode")).then_some(EpisodeKind::Demonstration);
+        let mut human = ScriptedHuman::new(&config, flying).map_err(NodeError::operator)?;
 
         let mut events = node.events::<Event>();
         if node.has_input("episode") {
@@ -142,92 +141,40 @@ impl Operator for Expert {
         events.timer(stick_period, || Event::Stick)?;
         let mut human_out = node.output::<HumanInput>("human")?;
 
-        let mut seen: VecDeque<Pose> = VecDeque::new();
-        let mut target: Option<Pose> = None;
-        let mut obstacle: Option<Pose> = None;
-        // Without episode events the pilot simply flies; with them, it flies each episode the
-        // way its kind asks and keeps its hands off between episodes.
-        let mut episode: Option<EpisodeKind> =
-            (!node.has_input("episode")).then_some(EpisodeKind::Demonstration);
-        while let Some(event) = events.next() {
-            match event.value {
-                Event::Episode(e) => {
-                    match e.kind {
-                        EpisodeEventKind::Started => episode = Some(e.episode_kind),
-                        EpisodeEventKind::Ended | EpisodeEventKind::Discarded => episode = None,
-                        _ => continue,
-                    }
-                    supervisor.reset();
-                    seen.clear();
-                }
-                Event::Pose(pose) => {
-                    seen.push_back(pose);
-                    // At most a few seconds of history, whatever the pose rate.
-                    if seen.len() > 1000 {
-                        seen.pop_front();
-                    }
-                }
-                Event::Target(t) => target = Some(t),
-                Event::Obstacle(o) => obstacle = Some(o),
-                Event::Stick => {
-                    // What the pilot perceives: the newest pose at least `reaction_s` old.
-                    let now = now_ns();
-                    let old_enough =
-                        |p: &Pose| p.header.stamp_ns.saturating_add(reaction_ns) <= now;
-                    while seen.len() > 1 && seen.get(1).is_some_and(old_enough) {
-                        seen.pop_front();
-                    }
-                    let perceived_pose = seen.front().filter(|p| old_enough(p));
-                    let obstacle_m = perceived_pose.zip(obstacle.as_ref()).map(|(p, o)| {
-                        (Vector3::from(o.position_m) - Vector3::from(p.position_m)).norm()
-                    });
-                    let perceived = perceived_pose
-                        .zip(target.as_ref())
-                        .map(|(pose, target)| situation(pose, target));
-                    let mut fly = |s: &Situation| {
-                        let noise = (
-                            bearing_noise.sample(&mut rng),
-                            lateral_noise.sample(&mut rng),
-                        );
-                        decide(&style, s, noise)
-                    };
-                    let (sticks, deadman) = match (episode, perceived) {
-                        (Some(EpisodeKind::Demonstration), Some(s)) => (fly(&s), false),
-                        (Some(EpisodeKind::Rollout), Some(s)) => {
-                            if config.supervise && supervisor.update(&s, obstacle_m, now) {
-                                (fly(&s), false)
-                            } else {
-                                ([0.0; 3], true)
-                            }
-                        }
-                        (Some(EpisodeKind::Rollout), None) => ([0.0; 3], true),
-                        _ => ([0.0; 3], false),
-                    };
-                    human_out.send(HumanInput {
-                        header: Header::default(),
-                        axes: vec![sticks[0], sticks[1], 0.0, sticks[2]],
-                        buttons: vec![],
-                        deadman,
-                        estop: false,
-                    })?;
-                }
-            }
+        let mut rejects = Rejects::default();
+        let served = serve(&mut events, &mut human, &mut human_out, &mut rejects);
+        if let Some(summary) = rejects.summary() {
+            tracing::warn!("{summary}");
         }
-        Ok(())
+        served
     }
 }
 
-fn situation(pose: &Pose, target: &Pose) -> Situation {
-    let yaw_of = |q: [f64; 4]| {
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
-            .euler_angles()
-            .2
-    };
-    let facing = yaw_of(target.orientation);
-    Situation {
-        position: Vector3::from(pose.position_m),
-        yaw: yaw_of(pose.orientation),
-        tag_position: Vector3::from(target.position_m),
-        tag_normal: Vector2::new(facing.cos(), facing.sin()),
+/// The operator's loop: every input into the pilot (absurd ones counted in `rejects`), its
+/// sticks out on every tick.
+fn serve(
+    events: &mut Events<Event>,
+    human: &mut ScriptedHuman,
+    human_out: &mut Output<HumanInput>,
+    rejects: &mut Rejects,
+) -> Result<(), NodeError> {
+    while let Some(event) = events.next() {
+        let refused = match event.value {
+            Event::Episode(e) => {
+                human.episode(&e);
+                Ok(())
+            }
+            Event::Pose(pose) => human.pose(pose, event.received_ns).map_err(|e| ("pose", e)),
+            Event::Target(t) => human.target(t).map_err(|e| ("target", e)),
+            Event::Obstacle(o) => human.obstacle(o).map_err(|e| ("obstacle", e)),
+            Event::Stick => {
+                human_out.send(human.tick(now_ns()))?;
+                Ok(())
+            }
+        };
+        if let Err((input, why)) = refused {
+            rejects.reject(input, why);
+        }
     }
+    Ok(())
 }

@@ -59,7 +59,12 @@ impl Supervisor {
                 self.lined_up_since = None;
             }
         } else if off < t.handback_bearing && !close {
-            let since = *self.lined_up_since.get_or_insert(now_ns);
+            // A clock gone back restarts the wait: counting from a time still ahead would keep
+            // the pilot flying until the clock caught up.
+            let since = match self.lined_up_since {
+                Some(since) if since <= now_ns => since,
+                _ => *self.lined_up_since.insert(now_ns),
+            };
             if now_ns.saturating_sub(since) >= t.handback_after_ns {
                 self.intervening = false;
                 self.lined_up_since = None;
@@ -150,6 +155,21 @@ mod tests {
         assert!(
             !s.update(&facing(1.0), None, 530 * MS),
             "lined up 0.5 s: hands back"
+        );
+    }
+
+    #[test]
+    fn a_clock_gone_back_restarts_the_handback_wait() {
+        let mut s = supervisor();
+        s.update(&facing(40.0), None, u64::MAX - 10);
+        s.update(&facing(2.0), None, u64::MAX - 5);
+        assert!(
+            s.update(&facing(2.0), None, 1000 * MS),
+            "the wait restarted at 1 s"
+        );
+        assert!(
+            !s.update(&facing(2.0), None, 1500 * MS),
+            "lined up 0.5 s since"
         );
     }
 
