@@ -170,7 +170,8 @@ fn settings(process_noise_m_s: f64) -> Settings {
 }
 
 /// What must hold after every input; `Err` says what broke.
-fn invariants(flight: &Flight, stamp_ns: u64, now: Instant) -> Result<(), String> {
+fn invariants(flight: &Flight, stamp_ns: u64, now: Instant) -> Result<(), TestCaseError> {
+    let broken = |why: String| Err(TestCaseError::fail(why));
     let limits = &flight.world.vehicle;
     let v = &flight.episode.vehicle;
     let state = flight.state(stamp_ns, now);
@@ -182,32 +183,32 @@ fn invariants(flight: &Flight, stamp_ns: u64, now: Instant) -> Result<(), String
         flight.obstacle(stamp_ns).and_then(|o| first_non_finite(&o)),
     ];
     if let Some(field) = published.into_iter().flatten().next() {
-        return Err(format!("{field} is not finite: {state:?} {pose:?}"));
+        return broken(format!("{field} is not finite: {state:?} {pose:?}"));
     }
     if state.header.stamp_ns != stamp_ns {
-        return Err("the stamp is not the step's".into());
+        return broken("the stamp is not the step's".into());
     }
     for k in 0..3 {
         if state.velocity_body_m_s[k].abs() > limits.max_velocity_m_s[k] + 1e-9 {
-            return Err(format!(
+            return broken(format!(
                 "velocity {:?} over the limits",
                 state.velocity_body_m_s
             ));
         }
     }
     if v.yaw_rate.abs() > limits.max_yaw_rate_deg_s.to_radians() + 1e-9 || !v.yaw.is_finite() {
-        return Err(format!("yaw rate {} or yaw {}", v.yaw_rate, v.yaw));
+        return broken(format!("yaw rate {} or yaw {}", v.yaw_rate, v.yaw));
     }
     if state.altitude_m < 0.0 {
-        return Err(format!("below the floor: {}", state.altitude_m));
+        return broken(format!("below the floor: {}", state.altitude_m));
     }
     let norm = pose.orientation.iter().map(|c| c * c).sum::<f64>().sqrt();
     if (norm - 1.0).abs() > 1e-9 {
-        return Err(format!("orientation norm {norm}"));
+        return broken(format!("orientation norm {norm}"));
     }
     let view = flight.view(stamp_ns);
     if !(view.position.iter().all(|c| c.is_finite()) && view.yaw.is_finite()) {
-        return Err(format!("the camera's view {view:?}"));
+        return broken(format!("the camera's view {view:?}"));
     }
     Ok(())
 }
