@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::Params;
+use crate::{detector, Params};
 
 /// The C detector configured like the operator with `params`.
 pub struct CDetector {
@@ -12,18 +12,23 @@ pub struct CDetector {
 }
 
 impl CDetector {
-    /// Only tag36h11 (the family the benchmarks use).
+    /// The C detector with every setting of `params` (which should pass
+    /// [`Params::check`]: the C library exits the process on a decode table it cannot allocate),
+    /// written by the same code as the operator's.
     pub fn new(params: &Params) -> Self {
+        use apriltag::families::ApriltagFamily;
+        let family = params.family.create().into_raw();
         #[expect(unsafe_code, reason = "the anchor is the C library called directly")]
-        // SAFETY: plain C constructors; the detector owns the family until destroyed (the
-        // family itself is leaked: a few hundred bytes per benchmark).
+        // SAFETY: plain C constructors; the detector frees the family's decode table when
+        // destroyed (the family itself is leaked: a few kB per benchmark).
         unsafe {
             let td = apriltag_sys::apriltag_detector_create();
-            apriltag_sys::apriltag_detector_add_family_bits(td, apriltag_sys::tag36h11_create(), 1);
-            (*td).quad_decimate = params.decimate;
-            (*td).quad_sigma = params.sigma;
-            (*td).nthreads = i32::from(params.threads);
-            (*td).refine_edges = i32::from(params.refine);
+            apriltag_sys::apriltag_detector_add_family_bits(
+                td,
+                family,
+                i32::from(params.bits_corrected),
+            );
+            detector::configure(td, params);
             CDetector { td }
         }
     }

@@ -1,10 +1,10 @@
 //! The operator's extraction against tags rendered by the AprilTag C library itself
 //! (`apriltag_to_image`): corners where the rendering put them, features normalised, "not
-//! visible" on an empty image, clear errors on malformed images.
+//! visible" on an empty image, typed refusals of malformed images.
 
 #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
 
-use hitl_op_apriltag::{render, Extractor, Params, TagFamily};
+use hitl_op_apriltag::{render, AprilTagError, Extractor, Params, RefusedImage};
 use hitl_schemas::{Header, Image, ImageEncoding};
 
 const WIDTH: usize = 640;
@@ -23,7 +23,7 @@ fn rendered_tag(id: i32, left: usize, top: usize) -> (Image, usize) {
 
 fn extractor() -> Extractor {
     Extractor::new(&Params {
-        decimate: 1.0,
+        quad_decimate: 1.0,
         ..Params::default()
     })
     .unwrap()
@@ -81,7 +81,7 @@ fn no_tag_gives_invalid_zero_features_not_silence() {
 fn target_id_selects_which_tag_the_features_describe() {
     let (image, _) = rendered_tag(5, 100, 100);
     let mut other = Extractor::new(&Params {
-        decimate: 1.0,
+        quad_decimate: 1.0,
         target_id: Some(9),
         ..Params::default()
     })
@@ -92,16 +92,28 @@ fn target_id_selects_which_tag_the_features_describe() {
 }
 
 #[test]
-fn malformed_images_are_errors_not_panics() {
+fn malformed_images_are_refused_with_the_reason() {
     let (mut image, _) = rendered_tag(3, 0, 0);
     image.data = vec![0u8; 100].into();
-    assert!(extractor()
-        .extract(&image)
-        .unwrap_err()
-        .contains("needs 307200 bytes, got 100"));
+    let refused = extractor().extract(&image).unwrap_err();
+    assert!(
+        matches!(
+            refused,
+            AprilTagError::Refused(RefusedImage::DataLength {
+                expected: 307_200,
+                got: 100,
+                ..
+            })
+        ),
+        "{refused:?}"
+    );
+    assert!(refused.to_string().contains("needs 307200 bytes, got 100"));
     image.encoding = ImageEncoding::Jpeg;
-    assert!(extractor().extract(&image).unwrap_err().contains("jpeg"));
-    let _ = TagFamily::Tag36h11.name();
+    let refused = extractor().extract(&image).unwrap_err();
+    assert!(
+        refused.to_string().contains("jpeg images are not decoded"),
+        "{refused}"
+    );
 }
 
 /// Well-formed but absurd images from any peer: empty (0×N, N×0, 0×0), tiny, one row or one
@@ -161,9 +173,10 @@ fn tiny_and_empty_images_never_panic() {
                     features.values.iter().all(|v| v.is_finite()),
                     "{width}×{height} {encoding:?}: {features:?}"
                 ),
-                Err(why) if width < 8 || height < 8 => {
-                    assert!(why.contains("too small to hold a tag"), "{why}")
-                }
+                Err(why) if width < 8 || height < 8 => assert!(
+                    matches!(why, AprilTagError::Refused(RefusedImage::TooSmall { .. })),
+                    "{why}"
+                ),
                 Err(_) => {}
             }
         }

@@ -1,0 +1,64 @@
+//! The operator: images in, features and detections out, absurd images counted and dropped.
+
+use std::path::Path;
+
+use hitl_runtime::{
+    sdk::{ParamsError, Rejects},
+    Node, NodeError, Operator, PortSpec,
+};
+use hitl_schemas::{Features, Image, TagDetections};
+
+use crate::{AprilTagError, Extractor, Params};
+
+pub struct AprilTag;
+
+impl Operator for AprilTag {
+    const KIND: &'static str = "apriltag";
+    const SUMMARY: &'static str =
+        "AprilTag detections and the tag feature vector from camera images";
+    type Params = Params;
+
+    fn inputs() -> Vec<PortSpec> {
+        vec![PortSpec::of::<Image>("image")]
+    }
+
+    fn outputs() -> Vec<PortSpec> {
+        vec![
+            PortSpec::of::<TagDetections>("detections"),
+            PortSpec::of::<Features>("features"),
+        ]
+    }
+
+    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
+        params.check()
+    }
+
+    fn run(node: Node, params: Params) -> Result<(), NodeError> {
+        let mut extractor = Extractor::new(&params).map_err(NodeError::operator)?;
+        let mut images = node.input::<Image>("image")?;
+        let mut detections_out = node.output::<TagDetections>("detections")?;
+        let mut features_out = node.output::<Features>("features")?;
+        let mut rejects = Rejects::default();
+        while let Some(event) = images.next_event() {
+            // Stamped on arrival, as every other stage is, not after the wake-up and decode.
+            let (image, received_ns) = (event.value, event.received_ns);
+            match extractor.extract(&image) {
+                Ok((detections, mut features)) => {
+                    // Features first: they are on the way to a vehicle command.
+                    features.trace.image_received_ns = received_ns;
+                    features.trace.features_ns = hitl_runtime::now_ns();
+                    features_out.send(features)?;
+                    detections_out.send(detections)?;
+                }
+                Err(AprilTagError::Refused(why)) => {
+                    rejects.reject("image", format_args!("image {}: {why}", image.header.seq));
+                }
+                Err(error) => return Err(NodeError::operator(error)),
+            }
+        }
+        if let Some(summary) = rejects.summary() {
+            tracing::info!("{summary}");
+        }
+        Ok(())
+    }
+}
