@@ -42,6 +42,32 @@ fn operator_guide_shows_the_rust_event_loop_example_that_ci_builds() {
 }
 
 #[test]
+fn operator_guide_shows_the_rejects_example_that_the_doc_tests_run() {
+    let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
+    let source = std::fs::read_to_string(repo().join("runtime/src/sdk/rejects.rs")).unwrap();
+    // The doc comment's example, without its `/// ` prefixes, indented as in the guide's list.
+    let example: String = source
+        .lines()
+        .skip_while(|l| *l != "/// ```")
+        .skip(1)
+        .take_while(|l| *l != "/// ```")
+        .map(|l| {
+            let code = l.strip_prefix("///").unwrap_or(l);
+            let code = code.strip_prefix(' ').unwrap_or(code);
+            if code.is_empty() {
+                "\n".to_owned()
+            } else {
+                format!("  {code}\n")
+            }
+        })
+        .collect();
+    assert!(
+        guide.contains(&example),
+        "docs/operators.md must show the example of runtime/src/sdk/rejects.rs:\n{example}"
+    );
+}
+
+#[test]
 fn operator_guide_shows_the_python_event_loop_example() {
     let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
     let example = std::fs::read_to_string(repo().join("examples/python/events.py")).unwrap();

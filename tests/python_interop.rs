@@ -136,6 +136,8 @@ fn cases() -> Vec<Case> {
             watchdog_active: false,
             episode_id: U64_MAX,
             collided: true,
+            command_stamp_ns: 41,
+            command_handled_ns: U64_MAX,
         }),
         case(VehicleCommand {
             header: Header::default(),
@@ -354,7 +356,9 @@ fn every_type_travels_between_python_and_rust_both_ways_with_nan_and_infinities(
     // The Python SDK's output refused a NaN message; had it sent one, it would be here by now
     // (same session, same key, sent before the process ended).
     if let Ok((name, _)) = arrived.try_recv() {
-        problems.push(format!("{name}: a third message arrived: the SDK sent a non-finite one"));
+        problems.push(format!(
+            "{name}: a third message arrived: the SDK sent a non-finite one"
+        ));
     }
     assert!(problems.is_empty(), "{}\n{text}", problems.join("\n"));
     assert!(output.status.success(), "{text}");

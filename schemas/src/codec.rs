@@ -27,7 +27,24 @@ pub fn encode<M: Message>(message: &M) -> Result<Vec<u8>, EncodeError> {
 }
 
 pub fn decode<M: Message>(bytes: &[u8]) -> Result<M, DecodeError> {
+    within_limit::<M>(bytes.len())?;
     decode_as(M::TYPE_NAME, bytes)
+}
+
+/// Refuses, unread, an encoding longer than the type may be ([`Message::MAX_BYTES`]).
+fn within_limit<M: Message>(len: usize) -> Result<(), DecodeError> {
+    if len <= M::MAX_BYTES {
+        return Ok(());
+    }
+    Err(DecodeError {
+        type_name: M::TYPE_NAME,
+        len,
+        reason: format!(
+            "longer than a {} may be ({} bytes), not read",
+            M::TYPE_NAME,
+            M::MAX_BYTES
+        ),
+    })
 }
 
 /// Encodes `message` as segments: large [`Blob`](crate::Blob)s are not copied into the encoding
@@ -53,6 +70,7 @@ pub fn encode_segments<M: Message>(
 /// being copied; one that spans buffers is copied once.
 pub fn decode_parts<M: Message>(parts: &[bytes::Bytes]) -> Result<M, DecodeError> {
     let len = parts.iter().map(bytes::Bytes::len).sum();
+    within_limit::<M>(len)?;
     crate::blob::with_owners(parts, || {
         let mut deserializer =
             cbor4ii::serde::Deserializer::new(crate::blob::PartsReader::new(parts));

@@ -20,6 +20,10 @@ pub trait Message: Serialize + DeserializeOwned + JsonSchema + Send + 'static {
     const TYPE_NAME: &'static str;
     /// Transport treatment of this type.
     const DELIVERY: Delivery = Delivery::Reliable;
+    /// The largest encoding a receiver decodes; a bigger one is refused unread. Decoding a
+    /// megabyte of floats takes the receiver's loop milliseconds, so a peer sending a
+    /// million-element human input could otherwise stall the control loop it feeds.
+    const MAX_BYTES: usize = 1 << 20;
 
     fn header(&self) -> &Header;
     fn header_mut(&mut self) -> &mut Header;
@@ -31,9 +35,13 @@ macro_rules! message {
         $crate::message::message!($ty, $crate::Delivery::Reliable);
     };
     ($ty:ident, $delivery:expr) => {
+        $crate::message::message!($ty, $delivery, 1 << 20);
+    };
+    ($ty:ident, $delivery:expr, $max_bytes:expr) => {
         impl $crate::Message for $ty {
             const TYPE_NAME: &'static str = stringify!($ty);
             const DELIVERY: $crate::Delivery = $delivery;
+            const MAX_BYTES: usize = $max_bytes;
             fn header(&self) -> &$crate::Header {
                 &self.header
             }

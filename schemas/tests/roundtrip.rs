@@ -88,6 +88,8 @@ fn every_type_roundtrips() {
         watchdog_active: false,
         episode_id: 4,
         collided: true,
+        command_stamp_ns: 41,
+        command_handled_ns: u64::MAX,
     });
     roundtrip(VehicleCommand {
         header: header(),
@@ -218,4 +220,28 @@ proptest! {
         let cut = cut.min(bytes.len() - 1);
         prop_assert!(decode::<VehicleCommand>(&bytes[..cut]).is_err());
     }
+}
+
+#[test]
+fn a_message_longer_than_its_type_may_be_is_refused_unread() {
+    let huge = HumanInput {
+        axes: vec![0.0; 1_000_000],
+        ..HumanInput::default()
+    };
+    let bytes = encode(&huge).unwrap();
+    let error = decode::<HumanInput>(&bytes).unwrap_err();
+    assert!(
+        error.reason.contains("longer than a HumanInput may be"),
+        "{error}"
+    );
+    let parts = [bytes::Bytes::from(bytes)];
+    assert!(decode_parts::<HumanInput>(&parts).is_err());
+    // Images may be large.
+    let image = Image {
+        width: 2000,
+        height: 1000,
+        data: vec![0; 2_000_000].into(),
+        ..Image::default()
+    };
+    assert_eq!(decode::<Image>(&encode(&image).unwrap()).unwrap(), image);
 }

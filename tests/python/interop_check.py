@@ -51,6 +51,8 @@ MESSAGES = {
         "watchdog_active": False,
         "episode_id": U64_MAX,
         "collided": True,
+        "command_stamp_ns": 41,
+        "command_handled_ns": U64_MAX,
     },
     "VehicleCommand": {"mode": "velocity", "velocity": velocity(0.5, 1.5, -1.5, 0.25), "source": "human"},
     "TagDetections": {

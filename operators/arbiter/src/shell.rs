@@ -139,7 +139,17 @@ impl Operator for Arbiter {
                         continue;
                     }
                 },
-                Event::Vehicle(state) => (inputs::vehicle(&state, now), None),
+                Event::Vehicle(state) => match inputs::vehicle(&state, now) {
+                    Ok(input) => (input, None),
+                    Err(field) => {
+                        let seq = state.header.seq;
+                        rejects.reject(
+                            "vehicle",
+                            format_args!("state {seq}: {field} is not finite"),
+                        );
+                        continue;
+                    }
+                },
                 Event::Task(status) => (inputs::task(&status), None),
                 Event::Saved(e) => match inputs::saved(&e) {
                     Some(input) => (input, None),

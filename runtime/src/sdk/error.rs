@@ -46,9 +46,6 @@ pub enum NodeError {
     /// The SIGINT/SIGTERM handlers could not be installed.
     #[error("cannot install signal handlers: {0}")]
     Signals(#[source] std::io::Error),
-    /// Being replaced by [`NodeError::Operator`] crate by crate; goes once none is left.
-    #[error("{0}")]
-    Failed(String),
     /// A timer of period zero would fire without end.
     #[error("a timer's period must be positive")]
     ZeroPeriod,

@@ -9,14 +9,18 @@ use crate::sdk::Throttle;
 
 /// Per-input counts of dropped messages, with the rate-limited warning.
 ///
+/// (docs/operators.md shows this example; a test keeps the two equal.)
+///
 /// ```
 /// use hitl_runtime::sdk::Rejects;
 ///
 /// let mut rejects = Rejects::default();
-/// rejects.reject("image", "0×0 pixels");
-/// rejects.reject("image", "0×0 pixels");
-/// assert_eq!(rejects.total(), 2);
-/// assert_eq!(rejects.summary().as_deref(), Some("dropped 2 absurd messages: 2 on image"));
+/// let values = [0.5_f32, f32::NAN];
+/// if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
+///     // input 'features': dropped a message, values[1] is not finite (1 dropped so far)
+///     rejects.reject("features", format!("values[{bad}] is not finite"));
+/// }
+/// assert_eq!(rejects.summary().as_deref(), Some("dropped 1 absurd messages: 1 on features"));
 /// ```
 #[derive(Debug, Default, Clone)]
 pub struct Rejects {

@@ -13,4 +13,5 @@ pub struct Tick {
     #[serde(default)]
     pub payload: Blob,
 }
-message!(Tick);
+// The ticker pads up to 256 MiB (its `payload_bytes`).
+message!(Tick, crate::Delivery::Reliable, 512 << 20);

@@ -15,7 +15,7 @@ pub struct HumanInput {
     pub deadman: bool,
     pub estop: bool,
 }
-message!(HumanInput, Delivery::Control);
+message!(HumanInput, Delivery::Control, 64 << 10);
 
 impl HumanInput {
     /// What each entry of `axes` commands, in order (body frame, FLU).

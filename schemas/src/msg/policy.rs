@@ -18,7 +18,7 @@ pub struct PolicyAction {
     #[serde(default)]
     pub trace: Trace,
 }
-message!(PolicyAction);
+message!(PolicyAction, crate::Delivery::Reliable, 64 << 10);
 
 /// What model a policy operator is running, published on every change.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -32,4 +32,4 @@ pub struct PolicyInfo {
     /// Candidate running in shadow mode beside the active model, if any.
     pub shadow_model_id: Option<String>,
 }
-message!(PolicyInfo);
+message!(PolicyInfo, crate::Delivery::Reliable, 64 << 10);

@@ -38,7 +38,7 @@ pub struct TaskStatus {
     pub elapsed_s: f64,
     pub detail: String,
 }
-message!(TaskStatus);
+message!(TaskStatus, Delivery::Reliable, 64 << 10);
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -86,4 +86,4 @@ pub struct EpisodeEvent {
     #[serde(default)]
     pub cause: InterventionCause,
 }
-message!(EpisodeEvent, Delivery::Control);
+message!(EpisodeEvent, Delivery::Control, 64 << 10);

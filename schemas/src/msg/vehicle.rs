@@ -45,7 +45,7 @@ pub struct VehicleCommand {
     pub velocity: Velocity,
     pub source: ControlSource,
 }
-message!(VehicleCommand, Delivery::Control);
+message!(VehicleCommand, Delivery::Control, 64 << 10);
 
 /// What the vehicle reports about itself.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -65,5 +65,11 @@ pub struct VehicleState {
     /// True once the vehicle touched an obstacle, a wall or the arena's edge this episode.
     #[serde(default)]
     pub collided: bool,
+    /// `header.stamp_ns` of the last command the vehicle acted on (0: none yet), and when it
+    /// did, ns since the Unix epoch: the end of the human → vehicle latency chain.
+    #[serde(default)]
+    pub command_stamp_ns: u64,
+    #[serde(default)]
+    pub command_handled_ns: u64,
 }
-message!(VehicleState);
+message!(VehicleState, Delivery::Reliable, 64 << 10);

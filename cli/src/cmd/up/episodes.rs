@@ -18,8 +18,10 @@ pub fn watch(
     logs: Logs,
 ) -> anyhow::Result<tokio::sync::oneshot::Receiver<String>> {
     let session = super::super::tool_session(port)?;
-    // Every status output feeds one channel, in arrival order.
-    let (statuses, arrived) = std::sync::mpsc::channel();
+    // Every status output feeds one channel, in arrival order. Statuses come a few per second
+    // and are drained at once; a flood from a misbehaving peer beyond the bound is dropped
+    // rather than stalling Zenoh's thread.
+    let (statuses, arrived) = std::sync::mpsc::sync_channel(1024);
     let subscribers = keys
         .iter()
         .map(|key| {
@@ -30,7 +32,7 @@ pub fn watch(
                     if let Ok(status) =
                         hitl_schemas::decode::<TaskStatus>(&sample.payload().to_bytes())
                     {
-                        let _ = statuses.send(status);
+                        let _ = statuses.try_send(status);
                     }
                 })
                 .wait()
@@ -38,28 +40,31 @@ pub fn watch(
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| anyhow::anyhow!("cannot follow the task's status: {e}"))?;
     let (done, summary) = tokio::sync::oneshot::channel();
-    std::thread::spawn(move || {
-        let _keep = (session, subscribers);
-        let mut outcomes: Vec<TaskOutcome> = Vec::new();
-        while (outcomes.len() as u64) < count {
-            let Ok(status) = arrived.recv() else {
-                return;
-            };
-            if status.outcome == TaskOutcome::Running {
-                continue;
+    std::thread::Builder::new()
+        .name("episodes".into())
+        .spawn(move || {
+            let _keep = (session, subscribers);
+            let mut outcomes: Vec<TaskOutcome> = Vec::new();
+            while (outcomes.len() as u64) < count {
+                let Ok(status) = arrived.recv() else {
+                    return;
+                };
+                if status.outcome == TaskOutcome::Running {
+                    continue;
+                }
+                outcomes.push(status.outcome);
+                logs.launcher(&format!(
+                    "episode {} ({}/{count}): {} after {:.1} s — {}",
+                    status.episode_id,
+                    outcomes.len(),
+                    status.outcome.name(),
+                    status.elapsed_s,
+                    status.detail
+                ));
             }
-            outcomes.push(status.outcome);
-            logs.launcher(&format!(
-                "episode {} ({}/{count}): {} after {:.1} s — {}",
-                status.episode_id,
-                outcomes.len(),
-                status.outcome.name(),
-                status.elapsed_s,
-                status.detail
-            ));
-        }
-        let _ = done.send(summary_of(&outcomes));
-    });
+            let _ = done.send(summary_of(&outcomes));
+        })
+        .map_err(|e| anyhow::anyhow!("cannot start the episode watcher thread: {e}"))?;
     Ok(summary)
 }
 

@@ -92,12 +92,26 @@ pub fn policy(action: &PolicyAction, received_ns: u64) -> Result<Input, RefusedA
     }))
 }
 
-pub fn vehicle(state: &VehicleState, received_ns: u64) -> Input {
-    Input::Vehicle {
+/// A vehicle state with a non-finite value is no state: a vehicle that reports NaN is broken,
+/// and what it says about its mode and episode cannot be trusted either (its state going stale
+/// puts the vehicle in failsafe). The field at fault is the error.
+pub fn vehicle(state: &VehicleState, received_ns: u64) -> Result<Input, &'static str> {
+    let [vx, vy, vz] = state.velocity_body_m_s;
+    let values = [
+        ("velocity_body_m_s[0]", vx),
+        ("velocity_body_m_s[1]", vy),
+        ("velocity_body_m_s[2]", vz),
+        ("altitude_m", state.altitude_m),
+        ("battery_fraction", f64::from(state.battery_fraction)),
+    ];
+    if let Some(&(field, _)) = values.iter().find(|(_, v)| !v.is_finite()) {
+        return Err(field);
+    }
+    Ok(Input::Vehicle {
         received_ns,
         mode: state.mode,
         episode_id: state.episode_id,
-    }
+    })
 }
 
 pub fn task(status: &TaskStatus) -> Input {

@@ -343,7 +343,14 @@ proptest! {
                     }
                     input.ok()
                 }
-                Message::Vehicle(state) => Some(vehicle(&state, now)),
+                Message::Vehicle(state) => {
+                    let finite = state.velocity_body_m_s.iter().all(|v| v.is_finite())
+                        && state.altitude_m.is_finite()
+                        && state.battery_fraction.is_finite();
+                    let input = vehicle(&state, now);
+                    prop_assert_eq!(input.is_ok(), finite, "{:?}", input);
+                    input.ok()
+                }
                 Message::Task(status) => Some(task(&status)),
                 Message::Saved(event) => saved(&event),
                 Message::Link(peer, true) => Some(Input::PeerAlive(peer)),
