@@ -72,10 +72,12 @@ pub trait Operator {
     /// One line for `hitl-flow op --list` and the docs.
     const SUMMARY: &'static str;
     type Params: DeserializeOwned + schemars::JsonSchema;
-    /// On the path from the human to the vehicle (arbiter, teleop, a scripted human): `up`
-    /// runs it with real-time scheduling where the machine allows, so a takeover is not kept
-    /// waiting behind rendering and detection on a busy machine. Only light, never-spinning
-    /// operators may say so: every thread of the process gets the priority.
+    /// On the path from the human to the vehicle (arbiter, teleop, a scripted human, the
+    /// vehicle): `up` runs it with real-time scheduling where the machine allows, so a takeover
+    /// is not kept waiting behind rendering and detection on a busy machine. Only light,
+    /// never-spinning operators may say so: every thread of the process gets the priority, and
+    /// a thread that computes for long must give it up ([`crate::sdk::leave_real_time`], as
+    /// the sim's renderer does).
     const CONTROL_PATH: bool = false;
 
     fn inputs() -> Vec<PortSpec>;

@@ -44,6 +44,11 @@ pub(crate) fn spawn(
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
     let thread = std::thread::Builder::new().name("sim-camera".into());
     let camera = thread.spawn(move || {
+        // `up` runs the sim at real-time priority for its commands' sake; rendering is long
+        // compute that must not starve the machine, so this thread runs as any other.
+        if let Err(e) = hitl_runtime::sdk::leave_real_time() {
+            tracing::warn!("the camera thread keeps the sim's real-time priority: {e}");
+        }
         let mut pixels = Vec::new();
         let mut frames_failed = false;
         while running.is_running() {

@@ -6,7 +6,8 @@
 use std::time::Instant;
 
 use hitl_schemas::{
-    EpisodeEvent, EpisodeEventKind, FlightMode, Header, Imu, Pose, VehicleCommand, VehicleState,
+    ControlSource, EpisodeEvent, EpisodeEventKind, FlightMode, Header, Imu, Pose, VehicleCommand,
+    VehicleState,
 };
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
@@ -103,6 +104,11 @@ impl Flight {
 
     pub fn is_estopped(&self) -> bool {
         self.gate.is_estopped()
+    }
+
+    /// Who the last command came from (`Estop` while e-stopped).
+    pub fn source(&self) -> ControlSource {
+        self.gate.source()
     }
 
     /// An episode event received at `now`; true when it began a new episode.
@@ -226,6 +232,9 @@ impl Flight {
             watchdog_active: self.gate.hold(now) != Hold::None,
             episode_id: self.episode.id,
             collided: self.episode.collided,
+            // The shell knows which command it acted on, and when.
+            command_stamp_ns: 0,
+            command_handled_ns: 0,
         }
     }
 

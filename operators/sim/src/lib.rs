@@ -122,6 +122,9 @@ impl Operator for Sim {
     const SUMMARY: &'static str =
         "simulated quadrotor: velocity commands in; camera, IMU, state and ground truth out";
     type Params = Params;
+    /// The vehicle is where a takeover ends: its commands are served at real-time priority.
+    /// The one thread that computes for long, the camera's renderer, gives the priority up.
+    const CONTROL_PATH: bool = true;
 
     fn inputs() -> Vec<PortSpec> {
         vec![

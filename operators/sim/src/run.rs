@@ -82,6 +82,7 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
         stepped_ns,
         last_hold: Hold::None,
         rejects: Rejects::default(),
+        acted: (0, 0),
     };
 
     let served = sim.serve(&mut events);
@@ -117,13 +118,15 @@ struct Sim {
     last_hold: Hold,
     /// Commands refused as absurd (a NaN or infinite component).
     rejects: Rejects,
+    /// The last command acted on: its stamp, and when (ns since the epoch), for the state.
+    acted: (u64, u64),
 }
 
 impl Sim {
     fn serve(&mut self, events: &mut Events<Event>) -> Result<(), NodeError> {
         while let Some(event) = events.next() {
             match event.value {
-                Event::Command(command) => self.command(&command, event.received),
+                Event::Command(command) => self.command(&command, event.received)?,
                 Event::Estop(request) => self.estop(request),
                 Event::Episode(e) => self.episode(&e, event.received),
                 Event::Physics => {
@@ -141,9 +144,19 @@ impl Sim {
         Ok(())
     }
 
-    fn command(&mut self, command: &VehicleCommand, received: Instant) {
+    /// Acts on a command. When it changes who controls the vehicle (a takeover, a hand-back),
+    /// the state goes out at once: it says which command the vehicle acted on and when, the end
+    /// of the human → vehicle latency chain, and the arbiter sees the change without waiting.
+    fn command(&mut self, command: &VehicleCommand, received: Instant) -> Result<(), NodeError> {
+        let source = self.flight.source();
         match self.flight.command(command, received) {
-            Accepted::Yes => {}
+            Accepted::Yes => {
+                self.acted = (command.header.stamp_ns, now_ns());
+                if self.flight.source() != source {
+                    // With its pose, as always: receivers pair the two by stamp.
+                    self.publish_state(Instant::now())?;
+                }
+            }
             Accepted::NonFinite { component } => self.rejects.reject(
                 "command",
                 format_args!(
@@ -161,6 +174,7 @@ impl Sim {
             ),
             Accepted::EStopped { .. } => {}
         }
+        Ok(())
     }
 
     fn episode(&mut self, event: &EpisodeEvent, received: Instant) {
@@ -248,12 +262,19 @@ impl Sim {
     /// Vehicle state, ground-truth pose, the target's pose and the nearest obstacle point.
     fn publish_state(&mut self, now: Instant) -> Result<(), NodeError> {
         let stamp_ns = self.stepped_ns;
-        self.state_out.send(self.flight.state(stamp_ns, now))?;
+        self.send_state(now)?;
         self.pose_out.send(self.flight.pose(stamp_ns))?;
         self.target_out.send(self.flight.target(stamp_ns))?;
         if let Some(obstacle) = self.flight.obstacle(stamp_ns) {
             self.obstacle_out.send(obstacle)?;
         }
+        Ok(())
+    }
+
+    fn send_state(&mut self, now: Instant) -> Result<(), NodeError> {
+        let mut state = self.flight.state(self.stepped_ns, now);
+        (state.command_stamp_ns, state.command_handled_ns) = self.acted;
+        self.state_out.send(state)?;
         Ok(())
     }
 

@@ -54,6 +54,11 @@ struct OperatorFile {
     restart: Option<RestartFile>,
     /// When this operator is gone for good, stop the whole flow (in order).
     critical: Option<bool>,
+    /// On the path from the human to the vehicle (a teleop, a vehicle driver): run at real-time
+    /// priority (SCHED_FIFO 10) where the machine allows. Default: the kind's own (arbiter,
+    /// teleop, expert and sim are); a `run:` program is not unless it says so. Only for light
+    /// programs that never spin: every thread they start inherits the priority.
+    control_path: Option<bool>,
     /// A name from `machines:`.
     machine: Option<String>,
     /// Extra environment variables.

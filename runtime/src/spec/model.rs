@@ -61,6 +61,8 @@ pub struct OperatorSpec {
     pub param_locs: BTreeMap<String, Loc>,
     pub restart: Restart,
     pub critical: bool,
+    /// `control_path:` as written; unset, the kind's own ([`crate::Operator::CONTROL_PATH`]).
+    pub control_path: Option<bool>,
     pub machine: Option<(String, Loc)>,
     pub env: BTreeMap<String, String>,
 }

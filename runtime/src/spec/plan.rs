@@ -120,7 +120,9 @@ pub fn plan(
             },
             restart: op.restart,
             critical: op.critical,
-            realtime: kind_of(op).is_some_and(|k| k.control_path),
+            realtime: op
+                .control_path
+                .unwrap_or_else(|| kind_of(op).is_some_and(|k| k.control_path)),
         }
     });
     dependency_order(dataflow, planned.collect())
@@ -148,4 +150,48 @@ fn dependency_order(
         ordered.push(next);
     }
     ordered
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
+
+    use std::path::Path;
+
+    use crate::spec::load_str;
+
+    /// Which operators of `yaml` would run at real-time priority.
+    fn realtime(yaml: &str) -> Vec<(String, bool)> {
+        let dataflow = load_str(Path::new("test.yaml"), yaml, &[]).unwrap();
+        super::plan(
+            &dataflow,
+            &[],
+            Path::new("hitl-flow"),
+            &serde_json::json!({}),
+        )
+        .into_iter()
+        .map(|op| (op.id, op.realtime))
+        .collect()
+    }
+
+    #[test]
+    fn a_run_operator_is_on_the_control_path_only_when_it_says_so() {
+        let yaml = "\
+name: t
+operators:
+  driver: { run: /bin/true, control_path: true }
+  logger: { run: /bin/true }
+  quiet: { run: /bin/true, control_path: false }
+";
+        let mut got = realtime(yaml);
+        got.sort();
+        assert_eq!(
+            got,
+            [
+                ("driver".to_owned(), true),
+                ("logger".to_owned(), false),
+                ("quiet".to_owned(), false)
+            ]
+        );
+    }
 }

@@ -2,8 +2,8 @@
 //! received by the vehicle's side, through the arbiter, on an idle flow and with the camera,
 //! detector and policy at full rate; anchored on raw Zenoh's one hop in the same run.
 //!
-//! The benchmark's probe (a `run:` operator of a generated flow) plays the human and the
-//! vehicle: it publishes `VehicleState` at 20 Hz on its own key (never the sim's), the arbiter's
+//! The benchmark's probe (a `run:` operator of a generated flow, `control_path: true` as a
+//! teleop is) plays the human and the vehicle: it publishes `VehicleState` at 20 Hz on its own key (never the sim's), the arbiter's
 //! `vehicle` input, and `HumanInput` on the arbiter's `human` input. Once the arbiter flies a
 //! rollout with the policy in control, the inputs alternate: *release* (deadman up, forward
 //! stick at a value no other input had: the human takes over, the command's forward velocity is
@@ -17,7 +17,10 @@
 //! Idle flow: the probe is also the policy (a fixed action at 30 Hz). Under load: the shipped
 //! flow's sim, apriltag and policy operators run with it (30 Hz rendering, the real detector,
 //! ONNX Runtime on every frame; the sim is commanded by the arbiter), and raw Zenoh's hop is
-//! measured a second time while that load still runs.
+//! measured a second time while that load still runs. Last, the same load with the sim as the
+//! vehicle: the arbiter follows the sim's state, and the time ends when the sim acted on the
+//! command (`VehicleState.command_handled_ns` of the state that names the command's stamp; the
+//! sim publishes its state at once when the source of control changes).
 
 use std::{
     path::PathBuf,
@@ -91,6 +94,10 @@ pub struct ProbeArgs {
     /// After reporting, keep flying until REPORT.done exists, at most this many seconds.
     #[arg(long, default_value_t = 0.0)]
     linger_s: f64,
+    /// The sim is the vehicle (input `vehicle_state`): time each input to the sim acting on
+    /// its command, and publish no state of the probe's own.
+    #[arg(long)]
+    sim_vehicle: bool,
 }
 
 /// What the probe writes.
@@ -139,7 +146,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let idle = run_flow(&args, &scratch, None, || Ok(()))?;
         eprintln!("override, under load…");
         let mut raw_loaded = None;
-        let loaded = run_flow(&args, &scratch, Some(&shipped), || {
+        let loaded = run_flow(&args, &scratch, Some((&shipped, Vehicle::Probe)), || {
             eprintln!("raw Zenoh one hop, under the same load…");
             raw_loaded = Some(super::measure(
                 &anchor_args,
@@ -149,9 +156,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             )?);
             Ok(())
         })?;
-        anyhow::Ok((raw, idle, loaded, raw_loaded))
+        eprintln!("override, under load, the sim as the vehicle…");
+        let sim = run_flow(&args, &scratch, Some((&shipped, Vehicle::Sim)), || Ok(()))?;
+        anyhow::Ok((raw, idle, loaded, raw_loaded, sim))
     })();
-    let (raw, idle, loaded, raw_loaded) = match measured {
+    let (raw, idle, loaded, raw_loaded, sim) = match measured {
         Ok(m) => m,
         Err(e) => {
             scratch.keep();
@@ -161,6 +170,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 
     let a = Summary::of(&idle.total_us);
     let b = Summary::of(&loaded.total_us);
+    let c = Summary::of(&sim.total_us);
     println!("| measurement | p50 (µs) | p99 (µs) | max (µs) | p99 / raw p99 | budget |");
     println!("|---|---|---|---|---|---|");
     println!(
@@ -183,6 +193,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         b.p99 / raw.p99_us,
         mark(met)
     );
+    let met = c.p99 < BUDGET_P99_US && c.p99 <= BUDGET_RATIO * raw.p99_us;
+    println!(
+        "| (c) as (b), the sim is the vehicle: input → the sim acted on the command | {:.1} | {:.1} | {:.1} | {:.2} | p99 < {BUDGET_P99_US:.0} µs and ≤ {BUDGET_RATIO} × raw {} |",
+        c.p50,
+        c.p99,
+        c.max,
+        c.p99 / raw.p99_us,
+        mark(met)
+    );
     if let Some(r) = &raw_loaded {
         println!(
             "| raw Zenoh one hop, under the load of (b) | {:.1} | {:.1} | — | {:.2} | |",
@@ -194,7 +213,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     println!();
     println!("| flow | inputs | missed | input → command sent p50 / p99 (µs) | command sent → vehicle p50 / p99 (µs) | frames/s | with tag | inferences/s |");
     println!("|---|---|---|---|---|---|---|---|");
-    for (name, r) in [("(a) idle", &idle), ("(b) load", &loaded)] {
+    for (name, r) in [
+        ("(a) idle", &idle),
+        ("(b) load", &loaded),
+        ("(c) sim", &sim),
+    ] {
         let (up, down) = (Summary::of(&r.up_us), Summary::of(&r.down_us));
         let per_s = |n: u64| n as f64 / r.seconds.max(1e-9);
         println!(
@@ -213,15 +236,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Who plays the vehicle under load: the arbiter follows its state, and its receipt ends the
+/// time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Vehicle {
+    Probe,
+    Sim,
+}
+
 /// Runs one generated flow until the probe reports; `meanwhile` runs after the report, while
 /// the flow still runs (the probe lingers until it returns).
 fn run_flow(
     args: &Args,
     scratch: &Scratch,
-    load: Option<&hitl_runtime::spec::Dataflow>,
+    load: Option<(&hitl_runtime::spec::Dataflow, Vehicle)>,
     meanwhile: impl FnOnce() -> anyhow::Result<()>,
 ) -> anyhow::Result<ProbeReport> {
-    let name = if load.is_some() { "loaded" } else { "idle" };
+    let name = match load {
+        None => "idle",
+        Some((_, Vehicle::Probe)) => "loaded",
+        Some((_, Vehicle::Sim)) => "sim",
+    };
     let report = scratch.path(&format!("{name}.json"));
     let done = report.with_extension("done");
     let exe = std::env::current_exe()?.display().to_string();
@@ -242,13 +277,14 @@ fn run_flow(
         "episode": flows::input("arbiter/episode", every, None),
     });
     let mut probe_outputs = json!({ "human": "HumanInput", "state": "VehicleState" });
+    let mut vehicle_state = format!("{PROBE}/state");
     let policy_action = match load {
         None => {
             probe_run.push("--fake-policy".into());
             probe_outputs["action"] = json!("PolicyAction");
             format!("{PROBE}/action")
         }
-        Some(shipped) => {
+        Some((shipped, vehicle)) => {
             probe_run.extend(["--linger-s".into(), "120".into()]);
             let base = shipped.base_dir();
             let sim = flows::of_kind(shipped, "sim")?;
@@ -266,12 +302,24 @@ fn run_flow(
             probe_inputs["features"] = flows::input(&format!("{}/features", tags.id), every, None);
             probe_inputs["policy_action"] =
                 flows::input(&format!("{}/action", policy.id), every, None);
+            if vehicle == Vehicle::Sim {
+                probe_run.push("--sim-vehicle".into());
+                vehicle_state = format!("{}/state", ids[0]);
+                probe_inputs["vehicle_state"] = flows::input(&vehicle_state, every, Some(1024));
+            }
             format!("{}/action", policy.id)
         }
     };
+    // The probe stands in for the teleop (and, but for (c), the vehicle driver): on the
+    // control path, as `up` runs those.
     operators.insert(
         PROBE.into(),
-        json!({ "run": probe_run, "inputs": probe_inputs, "outputs": probe_outputs }),
+        json!({
+            "run": probe_run,
+            "inputs": probe_inputs,
+            "outputs": probe_outputs,
+            "control_path": true,
+        }),
     );
     operators.insert(
         "arbiter".into(),
@@ -280,7 +328,7 @@ fn run_flow(
             "critical": true,
             "inputs": {
                 "human": format!("{PROBE}/human"),
-                "vehicle": format!("{PROBE}/state"),
+                "vehicle": vehicle_state,
                 "policy": policy_action,
             },
             "params": {
@@ -300,7 +348,11 @@ fn run_flow(
         + Duration::from_millis(100) * u32::try_from(args.samples).unwrap_or(u32::MAX);
     let mut up = Up::start(&file, args.port, PROBE, budget + Duration::from_secs(180))?;
     if let Some(priority) = args.control_priority {
-        for operator in ["arbiter", PROBE] {
+        let vehicle = match load {
+            Some((shipped, Vehicle::Sim)) => flows::of_kind(shipped, "sim")?.id.clone(),
+            _ => PROBE.to_owned(),
+        };
+        for operator in ["arbiter", PROBE, vehicle.as_str()] {
             let pid = up.pid_of(operator, Duration::from_secs(10))?;
             flows::real_time(pid, priority)?;
         }
@@ -316,6 +368,7 @@ fn run_flow(
 /// Everything the probe's loop waits for, in priority order.
 enum Ev {
     Command(VehicleCommand),
+    Vehicle(VehicleState),
     Tick(ControlTick),
     Episode(EpisodeEvent),
     Features(Features),
@@ -349,6 +402,10 @@ struct Probe {
     human: Output<HumanInput>,
     state: Output<VehicleState>,
     action: Option<Output<PolicyAction>>,
+    /// The sim plays the vehicle: its states say when it acted on which command.
+    sim_vehicle: bool,
+    /// The latest states' (command stamp, when the sim acted on it), newest last.
+    acted: std::collections::VecDeque<(u64, u64)>,
     /// The arbiter's state in its latest tick.
     arbiter_state: String,
     episode_id: u64,
@@ -361,6 +418,9 @@ pub fn probe(args: ProbeArgs) -> anyhow::Result<ExitCode> {
     let mut events = node.events::<Ev>();
     // The command first: it is what is timed.
     events.input("command", Ev::Command)?;
+    if node.has_input("vehicle_state") {
+        events.input("vehicle_state", Ev::Vehicle)?;
+    }
     events.input("tick", Ev::Tick)?;
     events.input("episode", Ev::Episode)?;
     if node.has_input("features") {
@@ -369,7 +429,9 @@ pub fn probe(args: ProbeArgs) -> anyhow::Result<ExitCode> {
     if node.has_input("policy_action") {
         events.input("policy_action", Ev::Action)?;
     }
-    events.timer(Duration::from_millis(50), || Ev::State)?;
+    if !args.sim_vehicle {
+        events.timer(Duration::from_millis(50), || Ev::State)?;
+    }
     if args.fake_policy {
         events.timer(Duration::from_micros(33_333), || Ev::Policy)?;
     }
@@ -381,6 +443,8 @@ pub fn probe(args: ProbeArgs) -> anyhow::Result<ExitCode> {
         } else {
             None
         },
+        sim_vehicle: args.sim_vehicle,
+        acted: std::collections::VecDeque::new(),
         arbiter_state: String::new(),
         episode_id: 0,
         counting: false,
@@ -422,6 +486,13 @@ impl Probe {
     fn handle(&mut self, event: Ev) -> anyhow::Result<Option<VehicleCommand>> {
         match event {
             Ev::Command(command) => return Ok(Some(command)),
+            Ev::Vehicle(state) => {
+                if self.acted.len() == 64 {
+                    self.acted.pop_front();
+                }
+                self.acted
+                    .push_back((state.command_stamp_ns, state.command_handled_ns));
+            }
             Ev::Tick(tick) => self.arbiter_state = tick.state,
             Ev::Episode(e) => {
                 if e.kind == EpisodeEventKind::Started {
@@ -566,8 +637,38 @@ impl Probe {
             };
             if let Some(command) = self.handle(event.value)? {
                 if expect.answered_by(&command) {
-                    return Ok(Some((now_ns(), command.header.stamp_ns)));
+                    let received_ns = now_ns();
+                    let stamp = command.header.stamp_ns;
+                    if !self.sim_vehicle {
+                        return Ok(Some((received_ns, stamp)));
+                    }
+                    return self.acted_on(events, stamp, until);
                 }
+            }
+        }
+    }
+
+    /// When the sim acted on the command stamped `stamp`, from the state that says so (it may
+    /// have come before the command itself reached the probe).
+    fn acted_on(
+        &mut self,
+        events: &mut Events<Ev>,
+        stamp: u64,
+        until: Instant,
+    ) -> anyhow::Result<Option<(u64, u64)>> {
+        loop {
+            if let Some(&(_, handled_ns)) = self.acted.iter().find(|(s, _)| *s == stamp) {
+                return Ok(Some((handled_ns, stamp)));
+            }
+            let left = until.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            match events.next_timeout(left) {
+                Some(event) => {
+                    self.handle(event.value)?;
+                }
+                None => anyhow::ensure!(events.is_running(), "stopped"),
             }
         }
     }

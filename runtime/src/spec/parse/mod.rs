@@ -20,7 +20,16 @@ use values::{is_null, self_string};
 pub const TOP_KEYS: &[&str] = &["name", "machines", "operators", "zenoh"];
 /// Fields allowed in an operator.
 pub const OPERATOR_KEYS: &[&str] = &[
-    "op", "run", "inputs", "outputs", "params", "restart", "critical", "machine", "env",
+    "op",
+    "run",
+    "inputs",
+    "outputs",
+    "params",
+    "restart",
+    "critical",
+    "control_path",
+    "machine",
+    "env",
 ];
 pub(crate) const INPUT_KEYS: &[&str] = &["from", "mode", "queue", "type"];
 pub(crate) const RESTART_KEYS: &[&str] = &["policy", "max_restarts", "backoff_ms"];
@@ -243,6 +252,9 @@ impl Parser {
         let critical = map
             .get_node("critical")
             .is_some_and(|n| self.boolean(n, "`critical:`"));
+        let control_path = map
+            .get_node("control_path")
+            .map(|n| self.boolean(n, "`control_path:`"));
         let machine = map
             .get_node("machine")
             .and_then(|n| Some((self.string(n, "`machine:`")?, node_loc(n))));
@@ -259,6 +271,7 @@ impl Parser {
             param_locs,
             restart,
             critical,
+            control_path,
             machine,
             env,
         })
