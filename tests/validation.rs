@@ -90,7 +90,7 @@ fn every_invalid_fixture_reports_exactly_its_expected_errors() {
         }
         assert!(report.contains("= see: docs/errors/"), "{report}");
     }
-    for code in (1..=14).map(|n| format!("DF{n:03}")) {
+    for code in (1..=15).map(|n| format!("DF{n:03}")) {
         assert!(codes.contains(&code), "no fixture covers {code}");
         assert!(
             repo().join(format!("docs/errors/{code}.md")).is_file(),

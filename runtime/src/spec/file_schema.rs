@@ -45,7 +45,8 @@ struct OperatorFile {
     op: Option<String>,
     /// Any executable: `./my_op` or `[python3, my_op.py]`, relative to this file's directory.
     run: Option<Run>,
-    /// Input name → `operator/output`, or the long form.
+    /// Input name → `operator/output`, or the long form. `"**"` wires every output of the
+    /// flow (but this operator's own), one input each named `operator/output` (a recorder).
     inputs: Option<BTreeMap<String, InputFile>>,
     /// Outputs of a `run:` operator: a list of names, or name → message type.
     outputs: Option<Outputs>,
@@ -94,7 +95,7 @@ enum Outputs {
 #[derive(JsonSchema)]
 #[serde(untagged)]
 enum InputFile {
-    /// `operator/output`
+    /// `operator/output`, or `"**"`: every output of the flow
     Short(String),
     Long(InputLong),
 }
@@ -106,7 +107,7 @@ enum InputFile {
 #[derive(JsonSchema)]
 #[schemars(deny_unknown_fields)]
 struct InputLong {
-    /// `operator/output`
+    /// `operator/output`, or `"**"`: every output of the flow
     from: String,
     mode: Option<crate::sdk::InputMode>,
     /// Queue length for `mode: every` (default 1024).

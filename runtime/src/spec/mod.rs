@@ -5,6 +5,7 @@
 //! file:line:column and a hint where one is known.
 
 mod diagnostic;
+mod expand;
 mod file_schema;
 mod graph;
 mod model;
@@ -16,6 +17,7 @@ mod yaml;
 use std::path::Path;
 
 pub use diagnostic::{Code, Diagnostic, Diagnostics, Loc};
+pub use expand::ALL_OUTPUTS;
 pub use file_schema::dataflow_json_schema;
 pub use graph::{to_dot, to_mermaid};
 pub use model::{
@@ -44,12 +46,22 @@ pub fn load(path: &Path, kinds: &[BuiltinKind]) -> Result<Dataflow, Diagnostics>
 
 /// Parses and validates dataflow text; `path` names it in errors and anchors relative paths.
 pub fn load_str(path: &Path, text: &str, kinds: &[BuiltinKind]) -> Result<Dataflow, Diagnostics> {
-    let (dataflow, mut errors) = parse::parse(path, text);
-    if let Some(dataflow) = &dataflow {
+    let (mut dataflow, mut errors) = parse::parse(path, text);
+    if let Some(dataflow) = &mut dataflow {
+        expand::expand_all_outputs(dataflow, kinds);
         errors.extend(validate::validate(dataflow, kinds));
     }
     match dataflow {
         Some(dataflow) if errors.is_empty() => Ok(dataflow),
         _ => Err(Diagnostics::new(path, text, errors)),
+    }
+}
+
+/// Parses dataflow text without validating it against any kinds: what an operator reads of the
+/// flow it runs in (the recorder keeps every operator's params), knowing no kinds.
+pub fn parse_str(path: &Path, text: &str) -> Result<Dataflow, Diagnostics> {
+    match parse::parse(path, text) {
+        (Some(dataflow), errors) if errors.is_empty() => Ok(dataflow),
+        (_, errors) => Err(Diagnostics::new(path, text, errors)),
     }
 }

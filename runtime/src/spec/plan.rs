@@ -10,7 +10,7 @@ use super::model::*;
 use crate::{
     keys,
     sdk::InputMode,
-    wiring::{InputWiring, OutputWiring, Wiring},
+    wiring::{InputWiring, OutputWiring, Wiring, DATAFLOW_ENV_VAR},
     BuiltinKind,
 };
 
@@ -69,6 +69,7 @@ pub fn plan(
     // Absolute: operators run with the dataflow's directory as their working directory, so a
     // relative program path must not be resolved against it twice.
     let base = std::path::absolute(dataflow.base_dir()).unwrap_or_else(|_| dataflow.base_dir());
+    let file = std::path::absolute(&dataflow.path).unwrap_or_else(|_| dataflow.path.clone());
     let planned = dataflow.operators.iter().map(|op| {
         let kind = kind_of(op);
         let inputs = op
@@ -109,7 +110,11 @@ pub fn plan(
             id: op.id.clone(),
             command,
             cwd: base.clone(),
-            env: op.env.clone(),
+            env: {
+                let mut env = op.env.clone();
+                env.insert(DATAFLOW_ENV_VAR.into(), file.display().to_string());
+                env
+            },
             wiring: Wiring {
                 flow: dataflow.name.clone(),
                 operator: op.id.clone(),

@@ -42,6 +42,29 @@ pub(crate) fn validate(dataflow: &Dataflow, kinds: &[BuiltinKind]) -> Vec<Diagno
             check_type_name(decl.r#type.as_deref(), decl.loc, &mut errors);
         }
         if let Some((machine, at)) = &op.machine {
+            let agent = dataflow
+                .machines
+                .iter()
+                .find(|m| &m.name == machine)
+                .and_then(|m| m.agent.as_deref());
+            if let Some(agent) = agent {
+                // Never a silent local run of what the file says runs elsewhere.
+                errors.push(
+                    Diagnostic::new(
+                        Code::PlacementUnsupported,
+                        *at,
+                        format!(
+                            "operator '{}' is placed on machine '{machine}' (agent '{agent}'), \
+                             but operators cannot run on another machine yet",
+                            op.id
+                        ),
+                    )
+                    .hint(
+                        "remove `machine:` to run it on this machine; `hitl-flow agent` does \
+                         not exist yet",
+                    ),
+                );
+            }
             if !dataflow.machines.iter().any(|m| &m.name == machine) {
                 let known: Vec<&str> = dataflow.machines.iter().map(|m| m.name.as_str()).collect();
                 errors.push(
@@ -98,7 +121,7 @@ fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, base: &Path, errors: &mu
     }
     let ports = (kind.inputs)();
     for input in &op.inputs {
-        if !ports.iter().any(|p| p.name == input.name) {
+        if !kind.any_inputs && !ports.iter().any(|p| p.name == input.name) {
             errors.push(
                 Diagnostic::new(
                     Code::UnknownInput,
@@ -223,6 +246,25 @@ fn check_source(
         );
         return;
     };
+    if own_kind.is_some_and(|kind| kind.any_inputs) && produced.is_none() && input.r#type.is_none()
+    {
+        errors.push(
+            Diagnostic::new(
+                Code::UnknownType,
+                input.loc,
+                format!(
+                    "input '{}' of operator '{}' takes '{source}', whose message type is not declared",
+                    input.name, op.id
+                ),
+            )
+            .hint(format!(
+                "a {} decodes what it takes: declare it (`outputs: {{ {}: TYPE }}` on '{}') or give the input a `type:`",
+                own_kind.map_or("kind", |k| k.kind),
+                input.from_output,
+                producer.id
+            )),
+        );
+    }
     let expected = own_kind
         .and_then(|kind| {
             (kind.inputs)()
@@ -233,7 +275,9 @@ fn check_source(
         .or_else(|| input.r#type.clone());
     // What the input receives: its declared (or the kind's) type, else what its source produces.
     let received = expected.as_deref().or(produced.as_deref());
-    if received == Some(hitl_schemas::VehicleCommand::TYPE_NAME) {
+    // An any-inputs kind (a recorder) only listens to commands; it drives nothing.
+    let listens = own_kind.is_some_and(|kind| kind.any_inputs);
+    if received == Some(hitl_schemas::VehicleCommand::TYPE_NAME) && !listens {
         check_command_source(dataflow, op, input, producer, &source, errors);
     }
     if let (Some(produced), Some(expected)) = (produced, expected) {
@@ -414,12 +458,76 @@ mod tests {
         inputs: vec![PortSpec::of::<PolicyAction>("policy"), PortSpec::of::<VehicleCommand>("fallback").optional()],
         outputs: vec![PortSpec::of::<VehicleCommand>("command")]);
 
+    struct Recorder;
+    impl Operator for Recorder {
+        const KIND: &'static str = "recorder";
+        const SUMMARY: &'static str = "test kind";
+        const ANY_INPUTS: bool = true;
+        type Params = NoParams;
+        fn inputs() -> Vec<PortSpec> {
+            vec![]
+        }
+        fn outputs() -> Vec<PortSpec> {
+            vec![PortSpec::of::<PolicyAction>("saved")]
+        }
+        fn run(_: Node, _: NoParams) -> Result<(), NodeError> {
+            Ok(())
+        }
+    }
+
     fn kinds() -> Vec<BuiltinKind> {
         vec![
             crate::builtin::<Vehicle>(),
             crate::builtin::<Pilot>(),
             crate::builtin::<Arbiter>(),
+            crate::builtin::<Recorder>(),
         ]
+    }
+
+    #[test]
+    fn all_outputs_expands_to_every_other_operators_outputs_each_typed() {
+        let yaml = "\
+name: t
+operators:
+  pilot: { op: pilot }
+  logger: { run: [sh, -c, 'true'], outputs: { line: Tick } }
+  rec: { op: recorder, inputs: { all: \"**\", mine: pilot/action } }
+";
+        let dataflow = load_str(Path::new("t.yaml"), yaml, &kinds()).unwrap();
+        let rec = dataflow.operator("rec").unwrap();
+        let mut wired: Vec<(&str, &str)> = rec
+            .inputs
+            .iter()
+            .map(|i| (i.name.as_str(), i.from_output.as_str()))
+            .collect();
+        wired.sort();
+        // Its own `saved` is not among them; an explicit input keeps its name.
+        assert_eq!(
+            wired,
+            [
+                ("logger/line", "line"),
+                ("mine", "action"),
+                ("pilot/command", "command")
+            ]
+        );
+    }
+
+    #[test]
+    fn an_any_inputs_kind_refuses_an_input_of_unknown_type() {
+        let yaml = "\
+name: t
+operators:
+  logger: { run: [sh, -c, 'true'], outputs: [line] }
+  rec: { op: recorder, inputs: { all: \"**\" } }
+";
+        assert_eq!(errors(yaml), [(Code::UnknownType, 4)]);
+        let typed = "\
+name: t
+operators:
+  logger: { run: [sh, -c, 'true'], outputs: [line] }
+  rec: { op: recorder, inputs: { line: { from: logger/line, type: Tick } } }
+";
+        assert_eq!(errors(typed), []);
     }
 
     /// The (code, line) of every error in `yaml`.

@@ -13,7 +13,11 @@ use super::{
     },
     is_null, self_string, Parser, INPUT_KEYS, RESTART_KEYS,
 };
-use crate::{keys::is_valid_name, sdk::InputMode, spec::Loc};
+use crate::{
+    keys::is_valid_name,
+    sdk::InputMode,
+    spec::{Loc, ALL_OUTPUTS},
+};
 
 impl Parser {
     pub(super) fn inputs(&mut self, node: &Node, what: &str) -> Vec<InputSpec> {
@@ -62,6 +66,14 @@ impl Parser {
                 other => self.string(other, &format!("input '{}'", input.name)),
             };
             let Some(source) = source else { continue };
+            if source == ALL_OUTPUTS {
+                // Expanded into one input per output once every operator is known
+                // (`spec::expand_all_outputs`).
+                input.from_operator = ALL_OUTPUTS.into();
+                input.from_output = ALL_OUTPUTS.into();
+                inputs.push(input);
+                continue;
+            }
             match source.split_once('/') {
                 Some((op, out)) if is_valid_name(op) && is_valid_name(out) => {
                     input.from_operator = op.into();
@@ -77,7 +89,9 @@ impl Parser {
                             input.name
                         ),
                     )
-                    .hint("for example `image: camera/image`"),
+                    .hint(
+                        "for example `image: camera/image`, or \"**\" for every output of the flow",
+                    ),
                 ),
             }
         }
