@@ -79,6 +79,10 @@ pub trait Operator {
     /// a thread that computes for long must give it up ([`crate::sdk::leave_real_time`], as
     /// the sim's renderer does).
     const CONTROL_PATH: bool = false;
+    /// Takes inputs of any name and any known type (a recorder): `check` does not hold its
+    /// inputs to [`Operator::inputs`], but refuses one whose type nothing declares, since the
+    /// operator could not decode it. `"**"` in the YAML wires it to every output of the flow.
+    const ANY_INPUTS: bool = false;
 
     fn inputs() -> Vec<PortSpec>;
     fn outputs() -> Vec<PortSpec>;
@@ -106,6 +110,8 @@ pub struct BuiltinKind {
     pub params_schema: fn() -> serde_json::Value,
     /// See [`Operator::CONTROL_PATH`].
     pub control_path: bool,
+    /// See [`Operator::ANY_INPUTS`].
+    pub any_inputs: bool,
     /// Runs the operator in this process (the `hitl-flow op KIND` entry point).
     pub main: fn() -> ExitCode,
 }
@@ -123,6 +129,7 @@ pub fn builtin<O: Operator>() -> BuiltinKind {
         },
         main: run_main::<O>,
         control_path: O::CONTROL_PATH,
+        any_inputs: O::ANY_INPUTS,
     }
 }
 

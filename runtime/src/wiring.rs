@@ -10,6 +10,11 @@ use crate::sdk::InputMode;
 /// Environment variable that carries a [`Wiring`] as JSON.
 pub const ENV_VAR: &str = "HITL_NODE";
 
+/// Environment variable with the absolute path of the dataflow file an operator was started
+/// from (`hitl-flow up` sets it for every operator), so a recorder can keep the flow with its
+/// data. The one way an operator learns its flow file.
+pub const DATAFLOW_ENV_VAR: &str = "HITL_DATAFLOW";
+
 /// Everything an operator needs to join its flow.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]

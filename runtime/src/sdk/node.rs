@@ -85,6 +85,12 @@ impl Node {
         keys::parse_data(key).map(|(_, operator, _)| operator)
     }
 
+    /// Everything the launcher wired: every input and output with its key and type (for an
+    /// operator whose inputs the YAML chooses, such as the recorder).
+    pub fn wiring(&self) -> &Wiring {
+        &self.wiring
+    }
+
     /// True if the dataflow wires an input called `name` (for optional inputs).
     pub fn has_input(&self, name: &str) -> bool {
         self.wiring.inputs.contains_key(name)
