@@ -24,6 +24,8 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_runtime::builtin::<hitl_op_arbiter::ArbiterOperator>(),
         #[cfg(feature = "teleop")]
         hitl_runtime::builtin::<hitl_op_teleop::Teleop>(),
+        #[cfg(feature = "recorder")]
+        hitl_runtime::builtin::<hitl_op_recorder::Recorder>(),
     ]
     .into()
 }

@@ -1,0 +1,227 @@
+//! What a message becomes in a recording: JSON with its type's JSON Schema (from the schemas
+//! registry), or — for images — Foxglove's `foxglove.RawImage` / `foxglove.CompressedImage`, so
+//! Foxglove shows a recording as it is (it cannot decode CBOR). Runs on the writer thread, not
+//! in the operator's loop.
+
+use std::sync::Arc;
+
+use hitl_schemas::{Header, Image, ImageEncoding, Message};
+use serde::Serialize;
+
+/// One recorded channel: an input of the recorder and the output it comes from.
+#[derive(Debug)]
+pub struct Topic {
+    /// The recorder's input name (`operator/output` when wired by `"**"`).
+    pub input: String,
+    /// `/operator/output`: the MCAP topic.
+    pub topic: String,
+    pub type_name: String,
+    /// The Zenoh key it was published on.
+    pub key: String,
+    /// `hitl.<Type>`'s JSON Schema (unused for images).
+    pub schema: Arc<Vec<u8>>,
+}
+
+/// A message on its way to the writer, still typed: encoding it is the writer's work.
+pub enum Body {
+    Json(Box<dyn ToJson>),
+    Image(Image),
+}
+
+/// A message that serialises to JSON, type-erased.
+pub trait ToJson: Send {
+    fn to_json(&self) -> serde_json::Result<Vec<u8>>;
+    fn seq(&self) -> u64;
+}
+
+impl<M: Message> ToJson for M {
+    fn to_json(&self) -> serde_json::Result<Vec<u8>> {
+        serde_json::to_vec(self)
+    }
+
+    fn seq(&self) -> u64 {
+        self.header().seq
+    }
+}
+
+/// An encoded message: its schema's name and JSON Schema, and its bytes.
+pub struct Encoded<'a> {
+    pub schema_name: String,
+    pub schema: &'a [u8],
+    pub data: Vec<u8>,
+}
+
+pub const RAW_IMAGE: &str = "foxglove.RawImage";
+pub const COMPRESSED_IMAGE: &str = "foxglove.CompressedImage";
+
+/// Foxglove's schemas, as JSON Schema (the fields Foxglove reads; extra fields are allowed).
+const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","description":"A raw image (hitl Image; header and sent_ns kept beside Foxglove's fields)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}}},"frame_id":{"type":"string"},"width":{"type":"integer","minimum":0},"height":{"type":"integer","minimum":0},"encoding":{"type":"string"},"step":{"type":"integer","minimum":0},"data":{"type":"string","contentEncoding":"base64"}}}"#;
+const COMPRESSED_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.CompressedImage","description":"A compressed image (hitl Image; header and sent_ns kept beside Foxglove's fields)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}}},"frame_id":{"type":"string"},"format":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
+
+#[derive(Serialize)]
+struct Timestamp {
+    sec: u64,
+    nsec: u64,
+}
+
+#[derive(Serialize)]
+struct FoxgloveImage<'a> {
+    timestamp: Timestamp,
+    frame_id: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    width: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    height: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    encoding: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    step: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    format: Option<&'static str>,
+    data: String,
+    header: Header,
+    sent_ns: u64,
+}
+
+impl Body {
+    /// The bytes to record; `frame_id` names the camera (the producing operator).
+    pub fn encode<'a>(&self, topic: &'a Topic) -> serde_json::Result<Encoded<'a>> {
+        let image = match self {
+            Body::Json(message) => {
+                return Ok(Encoded {
+                    schema_name: format!("hitl.{}", topic.type_name),
+                    schema: &topic.schema,
+                    data: message.to_json()?,
+                })
+            }
+            Body::Image(image) => image,
+        };
+        let frame_id = topic
+            .topic
+            .trim_start_matches('/')
+            .split('/')
+            .next()
+            .unwrap_or("");
+        let stamp = image.header.stamp_ns;
+        let mut json = FoxgloveImage {
+            timestamp: Timestamp {
+                sec: stamp / 1_000_000_000,
+                nsec: stamp % 1_000_000_000,
+            },
+            frame_id,
+            width: None,
+            height: None,
+            encoding: None,
+            step: None,
+            format: None,
+            data: base64(&image.data),
+            header: image.header,
+            sent_ns: image.sent_ns,
+        };
+        let (schema_name, schema) = match image.encoding {
+            ImageEncoding::Jpeg => {
+                json.format = Some("jpeg");
+                (COMPRESSED_IMAGE, COMPRESSED_IMAGE_SCHEMA)
+            }
+            raw => {
+                let (encoding, channels) = match raw {
+                    ImageEncoding::Rgb8 => ("rgb8", 3),
+                    _ => ("mono8", 1),
+                };
+                json.width = Some(image.width);
+                json.height = Some(image.height);
+                json.encoding = Some(encoding);
+                json.step = Some(u64::from(image.width).saturating_mul(channels));
+                (RAW_IMAGE, RAW_IMAGE_SCHEMA)
+            }
+        };
+        Ok(Encoded {
+            schema_name: schema_name.into(),
+            schema: schema.as_bytes(),
+            data: serde_json::to_vec(&json)?,
+        })
+    }
+}
+
+/// Standard base64 with padding (RFC 4648), as JSON Schema's `contentEncoding: base64` means.
+pub fn base64(bytes: &[u8]) -> String {
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
+        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
+        for (i, shift) in [18, 12, 6, 0].into_iter().enumerate() {
+            if i <= chunk.len() {
+                out.push(char::from(ALPHABET[(n >> shift) as usize & 63]));
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
+
+    use super::*;
+
+    #[test]
+    fn base64_is_rfc_4648() {
+        let cases = [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foobar", "Zm9vYmFy"),
+        ];
+        for (plain, encoded) in cases {
+            assert_eq!(base64(plain.as_bytes()), encoded);
+        }
+    }
+
+    #[test]
+    fn an_image_becomes_a_foxglove_raw_image() {
+        let topic = Topic {
+            input: "sim/image".into(),
+            topic: "/sim/image".into(),
+            type_name: "Image".into(),
+            key: "hitl/f/sim/image".into(),
+            schema: Arc::default(),
+        };
+        let image = Image {
+            header: Header {
+                seq: 4,
+                stamp_ns: 3_000_000_007,
+            },
+            width: 2,
+            height: 1,
+            encoding: ImageEncoding::Rgb8,
+            data: vec![1u8, 2, 3, 4, 5, 6].into(),
+            ..Image::default()
+        };
+        let encoded = Body::Image(image).encode(&topic).unwrap();
+        assert_eq!(encoded.schema_name, RAW_IMAGE);
+        let json: serde_json::Value = serde_json::from_slice(&encoded.data).unwrap();
+        assert_eq!(
+            json["timestamp"],
+            serde_json::json!({ "sec": 3, "nsec": 7 })
+        );
+        assert_eq!(
+            (json["step"].as_u64(), json["encoding"].as_str()),
+            (Some(6), Some("rgb8"))
+        );
+        assert_eq!(
+            (json["frame_id"].as_str(), json["data"].as_str()),
+            (Some("sim"), Some("AQIDBAUG"))
+        );
+        assert_eq!(json["header"]["seq"], 4);
+        let schema: serde_json::Value = serde_json::from_slice(encoded.schema).unwrap();
+        assert_eq!(schema["title"], RAW_IMAGE);
+    }
+}

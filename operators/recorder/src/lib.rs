@@ -1,0 +1,66 @@
+//! `recorder`: every message it is given, written to MCAP — one directory per run, one file per
+//! episode and one for what happens between episodes, a run manifest — readable by Foxglove as
+//! it is; what it could not write is counted and reported, never silently dropped. Once an
+//! episode's file is closed and on disk it says so (`saved`), which the arbiter's `Sleep` waits
+//! for. Format and layout: docs/recording.md.
+//!
+//! The pure core is [`ledger`] (files, episodes, manifest) and [`gaps`] (sequence gaps); the
+//! disk is only touched by the writer thread ([`writer`]).
+
+pub mod encode;
+mod extras;
+pub mod gaps;
+pub mod ledger;
+pub mod manifest;
+mod params;
+mod shell;
+mod subscribe;
+pub mod writer;
+
+use std::path::Path;
+
+use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, PortSpec};
+use hitl_schemas::EpisodeEvent;
+
+pub use params::Params;
+
+/// Why the recorder stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RecorderError {
+    #[error("cannot create the run directory under {dir}: {source}")]
+    RunDir { dir: String, source: std::io::Error },
+    #[error("cannot start the writer thread: {0}")]
+    Thread(std::io::Error),
+    #[error("the writer thread is gone")]
+    WriterGone,
+    #[error("input '{input}' carries {type_name}, which the recorder cannot decode")]
+    UnknownType { input: String, type_name: String },
+    #[error("input '{0}' has no declared message type; declare it on the output it comes from")]
+    Untyped(String),
+}
+
+pub struct Recorder;
+
+impl Operator for Recorder {
+    const KIND: &'static str = "recorder";
+    const SUMMARY: &'static str =
+        "writes every message it is given to MCAP files per episode, with a run manifest";
+    const ANY_INPUTS: bool = true;
+    type Params = Params;
+
+    fn inputs() -> Vec<PortSpec> {
+        Vec::new()
+    }
+
+    fn outputs() -> Vec<PortSpec> {
+        vec![PortSpec::of::<EpisodeEvent>("saved")]
+    }
+
+    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
+        params::settings(params).map(drop)
+    }
+
+    fn run(node: Node, params: Params) -> Result<(), NodeError> {
+        shell::run(&node, &params)
+    }
+}

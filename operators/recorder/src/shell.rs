@@ -1,0 +1,295 @@
+//! The recorder's loop: typed inputs in, [`Ledger`] steps carried out by handing commands to
+//! the writer thread, acknowledgements out. The loop never waits for the disk: a message that
+//! finds the writer's queue full is dropped and counted.
+
+use std::{
+    collections::BTreeMap,
+    path::Path,
+    sync::{atomic::Ordering, mpsc::SyncSender, Arc},
+};
+
+use hitl_runtime::{now_ns, sdk::Throttle, Node, NodeError, Output};
+use hitl_schemas::{EpisodeEvent, EpisodeEventKind, Header};
+
+use crate::{
+    encode::Topic,
+    extras,
+    ledger::{Fact, Ledger, Step},
+    manifest::Manifest,
+    params::{settings, Params},
+    subscribe::{subscribe, Arrival, Ev},
+    writer::{self, Command, Report, Shared},
+    RecorderError,
+};
+
+pub fn run(node: &Node, params: &Params) -> Result<(), NodeError> {
+    let settings = settings(params)?;
+    let started_ns = now_ns();
+    let (dir, run) = extras::create_run_dir(
+        Path::new(&params.dir),
+        &extras::run_name(started_ns, node.flow()),
+    )
+    .map_err(|source| {
+        NodeError::operator(RecorderError::RunDir {
+            dir: params.dir.clone(),
+            source,
+        })
+    })?;
+    let (extras, warnings) = extras::collect(node.flow(), &run, node.name());
+    for warning in warnings {
+        tracing::warn!("{warning}");
+    }
+
+    let mut events = node.events::<Ev>();
+    let mut topics = Vec::new();
+    let (mut ledger, first) = Ledger::new(node.flow(), &run, node.name(), started_ns);
+    for (name, input) in &node.wiring().inputs {
+        let type_name = input
+            .r#type
+            .clone()
+            .ok_or_else(|| NodeError::operator(RecorderError::Untyped(name.clone())))?;
+        if !subscribe(&mut events, name, &type_name, topics.len())? {
+            let input = name.clone();
+            return Err(NodeError::operator(RecorderError::UnknownType {
+                input,
+                type_name,
+            }));
+        }
+        let schema = hitl_schemas::registry::lookup(&type_name)
+            .map(|entry| serde_json::to_vec(&entry.json_schema()).unwrap_or_default())
+            .unwrap_or_default();
+        let topic = match hitl_runtime::keys::parse_data(&input.key) {
+            Some((_, operator, output)) => format!("/{operator}/{output}"),
+            None => format!("/{name}"),
+        };
+        ledger.declare(name, &type_name);
+        topics.push(Arc::new(Topic {
+            input: name.clone(),
+            topic,
+            type_name,
+            key: input.key.clone(),
+            schema: Arc::new(schema),
+        }));
+    }
+    let reports = events.channel();
+    let (commands, receiver) = writer::channel(settings.queue);
+    let shared = Arc::new(Shared::default());
+    let writer_settings = writer::Settings {
+        dir: dir.clone(),
+        flush_every: settings.flush_every,
+        zstd_level: settings.zstd_level,
+        extras: Arc::new(extras),
+    };
+    let thread = writer::spawn(writer_settings, receiver, Arc::clone(&shared), move |r| {
+        reports.send(Ev::Writer(r))
+    })
+    .map_err(|e| NodeError::operator(RecorderError::Thread(e)))?;
+    tracing::info!("recording {} inputs into {}", topics.len(), dir.display());
+
+    let mut shell = Shell {
+        commands,
+        shared,
+        queue: settings.queue,
+        saved: node.output::<EpisodeEvent>("saved")?,
+        ledger,
+        ends: BTreeMap::new(),
+        full: BTreeMap::new(),
+        gaps: BTreeMap::new(),
+    };
+    shell.apply(first, None)?;
+    while let Some(event) = events.next() {
+        match event.value {
+            Ev::Message(arrival) => shell.message(&topics, arrival, event.received_ns)?,
+            Ev::Writer(Report::Closed(closed)) => shell.closed(closed)?,
+            Ev::Writer(Report::Trouble(trouble)) => {
+                tracing::warn!("writing failed: {trouble} (nothing more goes into that file)");
+            }
+        }
+    }
+    let Shell {
+        commands, ledger, ..
+    } = shell;
+    finish(commands, ledger, thread, &dir)
+}
+
+struct Shell {
+    commands: SyncSender<Command>,
+    shared: Arc<Shared>,
+    queue: usize,
+    saved: Output<EpisodeEvent>,
+    ledger: Ledger,
+    /// The event that ended each episode not yet acknowledged (its outcome goes into `Saved`).
+    ends: BTreeMap<u64, EpisodeEvent>,
+    /// Per input: drops because the writer's queue was full (warned at powers of two).
+    full: BTreeMap<String, Throttle>,
+    /// Per input: seq gaps (warned at powers of two).
+    gaps: BTreeMap<String, Throttle>,
+}
+
+impl Shell {
+    fn message(
+        &mut self,
+        topics: &[Arc<Topic>],
+        arrival: Arrival,
+        received_ns: u64,
+    ) -> Result<(), NodeError> {
+        let Some(topic) = topics.get(arrival.index) else {
+            return Ok(());
+        };
+        let seq = arrival.header.seq;
+        let lost_before = self.lost(&topic.input);
+        let steps = self
+            .ledger
+            .message(&topic.input, seq, received_ns, &arrival.fact);
+        let missing = self.lost(&topic.input).saturating_sub(lost_before);
+        if missing > 0 {
+            let gaps = self.gaps.entry(topic.input.clone()).or_default();
+            for _ in 0..missing.min(64) {
+                if let Some(count) = gaps.hit() {
+                    tracing::warn!(
+                        "input '{}': {missing} messages missing before seq {seq} ({count} gaps so far)",
+                        topic.input
+                    );
+                }
+            }
+        }
+        if let Fact::Episode(event) = &arrival.fact {
+            if matches!(
+                event.kind,
+                EpisodeEventKind::Ended | EpisodeEventKind::Discarded
+            ) {
+                self.ends.insert(event.episode_id, event.clone());
+            }
+        }
+        self.apply(steps, Some((topic, arrival, received_ns)))
+    }
+
+    fn lost(&self, input: &str) -> u64 {
+        self.ledger
+            .manifest()
+            .inputs
+            .get(input)
+            .map_or(0, |i| i.seqs.lost)
+    }
+
+    fn apply(
+        &mut self,
+        steps: Vec<Step>,
+        mut message: Option<(&Arc<Topic>, Arrival, u64)>,
+    ) -> Result<(), NodeError> {
+        for step in steps {
+            let command = match step {
+                Step::Open {
+                    file,
+                    role,
+                    episode_id,
+                } => {
+                    let mut metadata = BTreeMap::from([
+                        ("file".to_owned(), file.clone()),
+                        ("role".to_owned(), format!("{role:?}").to_lowercase()),
+                    ]);
+                    if let Some(id) = episode_id {
+                        metadata.insert("episode_id".into(), id.to_string());
+                    }
+                    Command::Open { file, metadata }
+                }
+                Step::Write { file } => {
+                    let Some((topic, arrival, received_ns)) = message.take() else {
+                        continue;
+                    };
+                    if self.shared.in_flight.load(Ordering::Acquire) >= self.queue {
+                        self.ledger.dropped(&topic.input, &file);
+                        let full = self.full.entry(topic.input.clone()).or_default();
+                        if let Some(count) = full.hit() {
+                            tracing::warn!(
+                                "input '{}': the writer is behind (slow disk?), message dropped ({count} so far)",
+                                topic.input
+                            );
+                        }
+                        continue;
+                    }
+                    self.shared.in_flight.fetch_add(1, Ordering::AcqRel);
+                    Command::Write {
+                        topic: Arc::clone(topic),
+                        log_time: received_ns,
+                        publish_time: arrival.header.stamp_ns,
+                        body: arrival.body,
+                    }
+                }
+                Step::Close { file, ack } => Command::Close { file, ack },
+                Step::Manifest => Command::Manifest(manifest_json(self.ledger.manifest())),
+            };
+            self.commands
+                .send(command)
+                .map_err(|_| NodeError::operator(RecorderError::WriterGone))?;
+        }
+        Ok(())
+    }
+
+    /// The writer closed a file: acknowledge its episode, if any, and rewrite the manifest.
+    fn closed(&mut self, closed: writer::Closed) -> Result<(), NodeError> {
+        if let Some(error) = &closed.error {
+            tracing::warn!("{}: not saved: {error}", closed.file);
+        }
+        let acked = self
+            .ledger
+            .closed(&closed.file, closed.written, closed.error)
+            .map(|episode| episode.id);
+        if let Some(id) = acked.filter(|id| closed.ack == Some(*id)) {
+            let end = self.ends.remove(&id).unwrap_or_default();
+            self.saved.send(EpisodeEvent {
+                header: Header::default(),
+                episode_id: id,
+                kind: EpisodeEventKind::Saved,
+                outcome: end.outcome,
+                episode_kind: end.episode_kind,
+                cause: end.cause,
+            })?;
+            tracing::info!("episode {id} saved ({})", closed.file);
+        }
+        self.apply(vec![Step::Manifest], None)
+    }
+}
+
+/// Closes what is open, waits for the writer and writes the final manifest.
+fn finish(
+    commands: SyncSender<Command>,
+    mut ledger: Ledger,
+    thread: std::thread::JoinHandle<Vec<writer::Closed>>,
+    dir: &Path,
+) -> Result<(), NodeError> {
+    for step in ledger.finish() {
+        if let Step::Close { file, ack } = step {
+            commands
+                .send(Command::Close { file, ack })
+                .map_err(|_| NodeError::operator(RecorderError::WriterGone))?;
+        }
+    }
+    drop(commands);
+    let closed = thread.join().unwrap_or_default();
+    for file in closed {
+        ledger.closed(&file.file, file.written, file.error);
+    }
+    let manifest = ledger.manifest();
+    if let Err(e) = writer::replace(&dir.join("manifest.json"), &manifest_json(manifest)) {
+        tracing::warn!("cannot write the manifest: {e}");
+    }
+    let total = |f: fn(&crate::manifest::InputEntry) -> u64| -> u64 {
+        manifest.inputs.values().map(f).sum()
+    };
+    tracing::info!(
+        "done: {} messages in {} files ({} episodes) in {}; {} missing (seq gaps), {} dropped (writer behind)",
+        total(|i| i.seqs.received),
+        manifest.files.len(),
+        manifest.episodes.len(),
+        dir.display(),
+        total(|i| i.seqs.lost),
+        total(|i| i.dropped),
+    );
+    Ok(())
+}
+
+fn manifest_json(manifest: &Manifest) -> Vec<u8> {
+    // A manifest holds strings, numbers and maps with string keys: it always serialises.
+    serde_json::to_vec_pretty(manifest).unwrap_or_default()
+}

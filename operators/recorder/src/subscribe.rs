@@ -1,0 +1,113 @@
+//! From an input's message type to a typed subscription: each type decodes as itself, and the
+//! few that the manifest learns from (episode events, control ticks, policy actions and infos)
+//! also say what they mean ([`Fact`]).
+
+use hitl_runtime::{Events, NodeError};
+use hitl_schemas::*;
+
+use crate::{encode::Body, ledger::Fact, writer::Report};
+
+/// One message that arrived on the recorder's input number `index`.
+pub struct Arrival {
+    pub index: usize,
+    pub header: Header,
+    pub fact: Fact,
+    pub body: Body,
+}
+
+/// What the recorder's loop waits on.
+pub enum Ev {
+    Message(Arrival),
+    Writer(Report),
+}
+
+/// Every type [`subscribe`] knows; a test keeps it equal to the schemas registry.
+#[cfg(test)]
+pub const RECORDABLE: &[&str] = &[
+    Tick::TYPE_NAME,
+    Image::TYPE_NAME,
+    Imu::TYPE_NAME,
+    Pose::TYPE_NAME,
+    Gaze::TYPE_NAME,
+    VehicleState::TYPE_NAME,
+    VehicleCommand::TYPE_NAME,
+    TagDetections::TYPE_NAME,
+    Features::TYPE_NAME,
+    PolicyAction::TYPE_NAME,
+    PolicyInfo::TYPE_NAME,
+    HumanInput::TYPE_NAME,
+    TaskStatus::TYPE_NAME,
+    EpisodeEvent::TYPE_NAME,
+    ControlTick::TYPE_NAME,
+];
+
+/// Subscribes input `name` as `type_name`; false for a type the recorder does not know.
+pub fn subscribe(
+    events: &mut Events<Ev>,
+    name: &str,
+    type_name: &str,
+    index: usize,
+) -> Result<bool, NodeError> {
+    fn nothing<M>(_: &M) -> Fact {
+        Fact::Nothing
+    }
+    match type_name {
+        "Image" => {
+            events.input(name, move |image: Image| {
+                Ev::Message(Arrival {
+                    index,
+                    header: image.header,
+                    fact: Fact::Nothing,
+                    body: Body::Image(image),
+                })
+            })?;
+        }
+        "EpisodeEvent" => json::<EpisodeEvent>(events, name, index, |e| Fact::Episode(e.clone()))?,
+        "ControlTick" => json::<ControlTick>(events, name, index, Fact::tick)?,
+        "PolicyAction" => json::<PolicyAction>(events, name, index, Fact::action)?,
+        "PolicyInfo" => json::<PolicyInfo>(events, name, index, |info| Fact::Model {
+            model_id: info.model_id.clone(),
+            name: info.model_name.clone(),
+        })?,
+        "Tick" => json::<Tick>(events, name, index, nothing)?,
+        "Imu" => json::<Imu>(events, name, index, nothing)?,
+        "Pose" => json::<Pose>(events, name, index, nothing)?,
+        "Gaze" => json::<Gaze>(events, name, index, nothing)?,
+        "VehicleState" => json::<VehicleState>(events, name, index, nothing)?,
+        "VehicleCommand" => json::<VehicleCommand>(events, name, index, nothing)?,
+        "TagDetections" => json::<TagDetections>(events, name, index, nothing)?,
+        "Features" => json::<Features>(events, name, index, nothing)?,
+        "HumanInput" => json::<HumanInput>(events, name, index, nothing)?,
+        "TaskStatus" => json::<TaskStatus>(events, name, index, nothing)?,
+        _ => return Ok(false),
+    }
+    Ok(true)
+}
+
+fn json<M: Message>(
+    events: &mut Events<Ev>,
+    name: &str,
+    index: usize,
+    fact: fn(&M) -> Fact,
+) -> Result<(), NodeError> {
+    events.input(name, move |message: M| {
+        Ev::Message(Arrival {
+            index,
+            header: *message.header(),
+            fact: fact(&message),
+            body: Body::Json(Box::new(message)),
+        })
+    })?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_registry_type_is_recordable() {
+        assert_eq!(
+            super::RECORDABLE,
+            hitl_schemas::registry::names().as_slice()
+        );
+    }
+}

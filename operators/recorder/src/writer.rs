@@ -1,0 +1,320 @@
+//! The writer thread: the only code that touches the disk. It takes [`Command`]s from a bounded
+//! queue, encodes each message (JSON, images as base64), writes MCAP files (chunked, zstd) and
+//! flushes the open one every `flush_every`, closing its chunk, so a killed recorder loses at
+//! most the last chunk. A slow disk fills the queue, never the operator's loop: the loop drops
+//! and counts what does not fit (see `Shared::in_flight`).
+
+use std::{
+    collections::BTreeMap,
+    fs::File,
+    io::{BufWriter, Write},
+    path::{Path, PathBuf},
+    sync::{
+        atomic::{AtomicUsize, Ordering},
+        mpsc::{Receiver, RecvTimeoutError, SyncSender},
+        Arc,
+    },
+    thread::JoinHandle,
+    time::{Duration, Instant},
+};
+
+use mcap::{records::MessageHeader, Attachment, Compression, WriteOptions, Writer};
+
+use crate::encode::{Body, Topic};
+
+/// What travels inside every file: the flow, its params, its models.
+#[derive(Debug, Default)]
+pub struct Extras {
+    /// MCAP metadata records: name → string map.
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// MCAP attachments: name, media type, bytes.
+    pub attachments: Vec<(String, String, Arc<Vec<u8>>)>,
+}
+
+pub enum Command {
+    Open {
+        file: String,
+        /// This file's own metadata (role, episode), beside the shared extras.
+        metadata: BTreeMap<String, String>,
+    },
+    Write {
+        topic: Arc<Topic>,
+        log_time: u64,
+        publish_time: u64,
+        body: Body,
+    },
+    Close {
+        file: String,
+        ack: Option<u64>,
+    },
+    /// Replace `manifest.json` (written beside, then renamed: never half a manifest).
+    Manifest(Vec<u8>),
+}
+
+/// A file the writer closed.
+#[derive(Debug, Clone)]
+pub struct Closed {
+    pub file: String,
+    pub written: BTreeMap<String, u64>,
+    pub error: Option<String>,
+    pub ack: Option<u64>,
+}
+
+/// What the writer tells the operator's loop.
+#[derive(Debug)]
+pub enum Report {
+    Closed(Closed),
+    /// A write failed (the first failure of a file, or of the manifest).
+    Trouble(String),
+}
+
+/// Messages (not commands) the loop may have queued and the writer not yet taken.
+#[derive(Debug, Default)]
+pub struct Shared {
+    pub in_flight: AtomicUsize,
+}
+
+pub struct Settings {
+    pub dir: PathBuf,
+    pub flush_every: Duration,
+    pub zstd_level: u32,
+    pub extras: Arc<Extras>,
+}
+
+/// Starts the writer thread. It runs until every sender is dropped, then closes what is open
+/// and returns everything it closed.
+pub fn spawn(
+    settings: Settings,
+    commands: Receiver<Command>,
+    shared: Arc<Shared>,
+    report: impl Fn(Report) + Send + 'static,
+) -> std::io::Result<JoinHandle<Vec<Closed>>> {
+    std::thread::Builder::new()
+        .name("recorder-writer".into())
+        .spawn(move || run(&settings, &commands, &shared, &report))
+}
+
+/// Commands beyond the message queue's length the queue holds, so that opening and closing
+/// files never waits behind messages (a hundred episode boundaries during one stalled write).
+pub const COMMAND_ROOM: usize = 256;
+
+pub fn channel(queue: usize) -> (SyncSender<Command>, Receiver<Command>) {
+    std::sync::mpsc::sync_channel(queue.saturating_add(COMMAND_ROOM))
+}
+
+struct OpenFile {
+    name: String,
+    writer: Option<Writer<BufWriter<File>>>,
+    channels: BTreeMap<(String, String), u16>,
+    written: BTreeMap<String, u64>,
+    error: Option<String>,
+}
+
+fn run(
+    settings: &Settings,
+    commands: &Receiver<Command>,
+    shared: &Shared,
+    report: &dyn Fn(Report),
+) -> Vec<Closed> {
+    let mut open: Vec<OpenFile> = Vec::new();
+    let mut closed = Vec::new();
+    let mut deadline = Instant::now() + settings.flush_every;
+    loop {
+        let wait = deadline.saturating_duration_since(Instant::now());
+        match commands.recv_timeout(wait) {
+            Ok(Command::Open { file, metadata }) => {
+                open.push(OpenFile::create(settings, &file, metadata, report));
+            }
+            Ok(Command::Write {
+                topic,
+                log_time,
+                publish_time,
+                body,
+            }) => {
+                shared.in_flight.fetch_sub(1, Ordering::AcqRel);
+                if let Some(file) = open.last_mut() {
+                    file.write(&topic, log_time, publish_time, &body, report);
+                }
+            }
+            Ok(Command::Close { file, ack }) => {
+                if let Some(at) = open.iter().position(|f| f.name == file) {
+                    let done = open.remove(at).close(ack);
+                    report(Report::Closed(done.clone()));
+                    closed.push(done);
+                }
+            }
+            Ok(Command::Manifest(json)) => {
+                if let Err(error) = replace(&settings.dir.join("manifest.json"), &json) {
+                    report(Report::Trouble(format!("manifest.json: {error}")));
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+        if Instant::now() >= deadline {
+            for file in &mut open {
+                file.flush(report);
+            }
+            deadline = Instant::now() + settings.flush_every;
+        }
+    }
+    closed.extend(open.into_iter().map(|f| f.close(None)));
+    closed
+}
+
+impl OpenFile {
+    fn create(
+        settings: &Settings,
+        name: &str,
+        metadata: BTreeMap<String, String>,
+        report: &dyn Fn(Report),
+    ) -> Self {
+        let mut file = OpenFile {
+            name: name.into(),
+            writer: None,
+            channels: BTreeMap::new(),
+            written: BTreeMap::new(),
+            error: None,
+        };
+        let result = (|| -> Result<_, mcap::McapError> {
+            let out = BufWriter::new(File::create(settings.dir.join(name))?);
+            let mut writer = WriteOptions::new()
+                .compression(Some(Compression::Zstd))
+                .compression_level(settings.zstd_level)
+                .chunk_size(Some(4 << 20))
+                .library(concat!("hitl-flow recorder ", env!("CARGO_PKG_VERSION")))
+                .create(out)?;
+            writer.write_metadata(&mcap::records::Metadata {
+                name: "hitl.file".into(),
+                metadata,
+            })?;
+            for (name, map) in &settings.extras.metadata {
+                writer.write_metadata(&mcap::records::Metadata {
+                    name: name.clone(),
+                    metadata: map.clone(),
+                })?;
+            }
+            for (name, media_type, data) in &settings.extras.attachments {
+                writer.attach(&Attachment {
+                    log_time: hitl_runtime::now_ns(),
+                    create_time: hitl_runtime::now_ns(),
+                    name: name.clone(),
+                    media_type: media_type.clone(),
+                    data: std::borrow::Cow::Borrowed(data.as_slice()),
+                })?;
+            }
+            writer.flush()?;
+            Ok(writer)
+        })();
+        match result {
+            Ok(writer) => file.writer = Some(writer),
+            Err(error) => file.fail(error.to_string(), report),
+        }
+        file
+    }
+
+    fn write(
+        &mut self,
+        topic: &Topic,
+        log_time: u64,
+        publish_time: u64,
+        body: &Body,
+        report: &dyn Fn(Report),
+    ) {
+        let Some(writer) = self.writer.as_mut() else {
+            return; // failed before: counted as not written when the file closes
+        };
+        let result = (|| -> Result<(), String> {
+            let encoded = body.encode(topic).map_err(|e| e.to_string())?;
+            let key = (topic.topic.clone(), encoded.schema_name.clone());
+            let channel = match self.channels.get(&key) {
+                Some(id) => *id,
+                None => {
+                    let schema = writer
+                        .add_schema(&encoded.schema_name, "jsonschema", encoded.schema)
+                        .map_err(|e| e.to_string())?;
+                    let metadata = BTreeMap::from([
+                        ("hitl.type".to_owned(), topic.type_name.clone()),
+                        ("hitl.key".to_owned(), topic.key.clone()),
+                        ("hitl.input".to_owned(), topic.input.clone()),
+                    ]);
+                    let id = writer
+                        .add_channel(schema, &topic.topic, "json", &metadata)
+                        .map_err(|e| e.to_string())?;
+                    self.channels.insert(key, id);
+                    id
+                }
+            };
+            let header = MessageHeader {
+                channel_id: channel,
+                // MCAP's sequence is 32 bits; the full seq is in the message's header.
+                sequence: u32::try_from(body_seq(body)).unwrap_or(u32::MAX),
+                log_time,
+                publish_time,
+            };
+            writer
+                .write_to_known_channel(&header, &encoded.data)
+                .map_err(|e| e.to_string())
+        })();
+        match result {
+            Ok(()) => {
+                let count = self.written.entry(topic.input.clone()).or_default();
+                *count = count.saturating_add(1);
+            }
+            Err(error) => self.fail(error, report),
+        }
+    }
+
+    fn flush(&mut self, report: &dyn Fn(Report)) {
+        if let Some(Err(error)) = self.writer.as_mut().map(Writer::flush) {
+            self.fail(error.to_string(), report);
+        }
+    }
+
+    fn fail(&mut self, error: String, report: &dyn Fn(Report)) {
+        if self.error.is_none() {
+            report(Report::Trouble(format!("{}: {error}", self.name)));
+            self.error = Some(error);
+        }
+        // Dropping a failed writer tries to finish it; nothing more is written.
+        self.writer = None;
+    }
+
+    fn close(mut self, ack: Option<u64>) -> Closed {
+        if let Some(mut writer) = self.writer.take() {
+            let result = writer.finish().map_err(|e| e.to_string()).and_then(|_| {
+                let file = writer
+                    .into_inner()
+                    .into_inner()
+                    .map_err(|e| e.to_string())?;
+                // Saved means on disk: the acknowledgement waits for this.
+                file.sync_all().map_err(|e| e.to_string())
+            });
+            if let Err(error) = result {
+                self.error.get_or_insert(error);
+            }
+        }
+        Closed {
+            file: self.name,
+            written: self.written,
+            error: self.error,
+            ack,
+        }
+    }
+}
+
+/// The seq of the message's own header, for MCAP's sequence field.
+fn body_seq(body: &Body) -> u64 {
+    match body {
+        Body::Image(image) => image.header.seq,
+        Body::Json(message) => message.seq(),
+    }
+}
+
+pub fn replace(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let partial = path.with_extension("json.partial");
+    let mut file = File::create(&partial)?;
+    file.write_all(bytes)?;
+    file.sync_all()?;
+    std::fs::rename(partial, path)
+}
