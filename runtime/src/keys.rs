@@ -19,6 +19,22 @@ pub fn alive(flow: &str, operator: &str) -> String {
 /// Liveliness of every operator of every flow.
 pub const ALL_ALIVE: &str = "hitl/*/@alive/*";
 
+/// `hitl/<flow>/@up/<owner>`: the liveliness token of the `hitl-flow up` that owns the flow;
+/// `owner` is `<host>-<pid>`. One flow has one owner at a time.
+pub fn owner(flow: &str, owner: &str) -> String {
+    format!("{ROOT}/{flow}/@up/{owner}")
+}
+
+/// Every owner token of `flow`.
+pub fn owners(flow: &str) -> String {
+    format!("{ROOT}/{flow}/@up/*")
+}
+
+/// Every operator's liveliness token of `flow`.
+pub fn all_alive(flow: &str) -> String {
+    format!("{ROOT}/{flow}/@alive/*")
+}
+
 /// `hitl/<flow>/@ctl/<operator>/<verb>`: an operator's control queryable.
 pub fn control(flow: &str, operator: &str, verb: &str) -> String {
     format!("{ROOT}/{flow}/@ctl/{operator}/{verb}")

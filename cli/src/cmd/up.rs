@@ -1,4 +1,5 @@
 mod episodes;
+mod owner;
 
 use std::{path::PathBuf, process::ExitCode, time::Duration};
 
@@ -88,6 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let logs = Logs::new(&operators.iter().map(|op| op.id.clone()).collect::<Vec<_>>());
     let router = launch::host_router(args.port.port)
         .map_err(|e| anyhow::anyhow!("cannot start the discovery router: {e}"))?;
+    let _claim = owner::claim(&dataflow.name, args.port)?;
     match &router {
         Some(_) => logs.launcher(&format!(
             "flow '{}': {} operators, router on 127.0.0.1:{}",

@@ -1,0 +1,91 @@
+//! One flow, one owner: before it starts anything, `up` claims the flow's name on the network
+//! (a liveliness token `hitl/<flow>/@up/<host>-<pid>`) and refuses to go on when someone else
+//! holds it — another `up` of the same flow, or operators of it still alive. Two flows of one
+//! name would otherwise mix their messages, and two ground stations could both command one
+//! vehicle.
+//!
+//! The claim is made first and checked second, so of two `up`s started at the same instant
+//! neither misses the other: at worst both refuse, which is the safe way to be wrong.
+
+use std::time::Duration;
+
+use hitl_runtime::keys;
+use zenoh::{liveliness::LivelinessToken, Session, Wait};
+
+use super::super::PortArg;
+
+/// How long the network may take to answer who holds the flow (the local router answers at
+/// once; the bound is for routers further away).
+const ASK_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// The flow's name, held for as long as this lives.
+pub struct Claim {
+    _token: LivelinessToken,
+    _session: Session,
+}
+
+/// Claims `flow`, or explains who holds it and what to do.
+pub fn claim(flow: &str, port: PortArg) -> anyhow::Result<Claim> {
+    let session = super::super::tool_session(port)?;
+    let me = format!("{}-{}", hostname(), std::process::id());
+    let token = session
+        .liveliness()
+        .declare_token(keys::owner(flow, &me))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("cannot claim flow '{flow}': {e}"))?;
+    let others: Vec<String> = holders(&session, &keys::owners(flow))?
+        .into_iter()
+        .filter(|owner| *owner != me)
+        .collect();
+    let operators = holders(&session, &keys::all_alive(flow))?;
+    if others.is_empty() && operators.is_empty() {
+        return Ok(Claim {
+            _token: token,
+            _session: session,
+        });
+    }
+    let owner = match others.first().map(|o| o.rsplit_once('-')) {
+        Some(Some((host, pid))) => format!("`hitl-flow up` on host '{host}', pid {pid}"),
+        Some(None) => format!("`hitl-flow up` '{}'", others.join("', '")),
+        None => "operators left running by an earlier `up`".to_owned(),
+    };
+    let alive = if operators.is_empty() {
+        String::new()
+    } else {
+        format!(" (operators alive: {})", operators.join(", "))
+    };
+    anyhow::bail!(
+        "flow '{flow}' is already running: {owner}{alive}. One flow has one owner: stop that one \
+         first (Ctrl-C in its terminal), or give this file another `name:` to run both"
+    )
+}
+
+/// The last chunk of every liveliness token on `key` (owners, or operator names).
+fn holders(session: &Session, key: &str) -> anyhow::Result<Vec<String>> {
+    let replies = session
+        .liveliness()
+        .get(key)
+        .timeout(ASK_TIMEOUT)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("cannot ask who runs {key}: {e}"))?;
+    let mut found = Vec::new();
+    while let Ok(reply) = replies.recv() {
+        if let Ok(sample) = reply.result() {
+            if let Some(last) = sample.key_expr().as_str().rsplit('/').next() {
+                found.push(last.to_owned());
+            }
+        }
+    }
+    found.sort();
+    found.dedup();
+    Ok(found)
+}
+
+/// This machine's name, for the other side's error message.
+fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .map(|name| name.trim().replace(['/', '*', '$', '?', '#', '@'], "_"))
+        .filter(|name| !name.is_empty())
+        .unwrap_or_else(|| "localhost".to_owned())
+}
