@@ -1,0 +1,167 @@
+//! The recorder end to end: a simulated flight with the expert demonstrating, recorded with
+//! `"**"`, then read back by the independent Python `mcap` package (tests/python/
+//! recording_check.py): channels, schemas, message counts against the manifest, every seq, the
+//! metadata and attachments — and a SIGKILLed recorder leaves a file readable up to its last
+//! flush (at most about a second missing).
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests: a panic is a failure"
+)]
+
+use std::{
+    path::{Path, PathBuf},
+    process::Command,
+    time::{Duration, Instant},
+};
+
+use hitl_flow_e2e::*;
+
+/// The expert flies demonstrations; the policy runs beside it (so a model is attached); the
+/// arbiter waits for the recorder's acknowledgement in Sleep.
+fn recorded_flight(name: &str) -> String {
+    format!(
+        r#"
+name: {name}
+operators:
+  sim:
+    op: sim
+    inputs: {{ command: arbiter/command, episode: arbiter/episode }}
+    params: {{ world: {world}, command_timeout_s: 0.1, land_timeout_s: 3.0, seed: 3 }}
+  apriltag:
+    op: apriltag
+    inputs: {{ image: sim/image }}
+  policy:
+    op: policy
+    inputs: {{ features: apriltag/features }}
+    params: {{ model: {model} }}
+  expert:
+    op: expert
+    inputs: {{ pose: sim/pose, target: sim/target, episode: arbiter/episode }}
+  task:
+    op: task
+    inputs: {{ episode: arbiter/episode, features: apriltag/features, state: sim/state }}
+  arbiter:
+    op: arbiter
+    critical: true
+    inputs: {{ human: expert/human, vehicle: sim/state, task: task/status, saved: recorder/saved }}
+    params: {{ episode_kind: demonstration, auto_start_s: 0.5 }}
+  recorder:
+    op: recorder
+    inputs: {{ all: "**" }}
+    params: {{ dir: rec }}
+"#,
+        world = world().display(),
+        model = model().display(),
+    )
+}
+
+fn model() -> PathBuf {
+    repo().join("policies/goto-tag.onnx")
+}
+
+/// The one run directory the recorder made under `dir/rec`.
+fn run_dir(dir: &Path) -> PathBuf {
+    let runs: Vec<PathBuf> = std::fs::read_dir(dir.join("rec"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    runs.into_iter().next().unwrap()
+}
+
+fn check(run: &Path, flow: &Path, extra: &[&str]) -> String {
+    let output = Command::new(python())
+        .arg(repo().join("tests/python/recording_check.py"))
+        .arg(run)
+        .arg(flow)
+        .args(extra)
+        .output()
+        .unwrap();
+    let text = output_text(&output);
+    assert!(output.status.success(), "recording_check failed:\n{text}");
+    eprintln!("{text}");
+    text
+}
+
+#[test]
+fn a_recorded_flight_reads_back_in_python_as_the_manifest_says() {
+    let dir = temp_dir("recording");
+    let flow = write(&dir, "flow.yaml", &recorded_flight("rec-flight"));
+    let mut up = Running::start(&[
+        "up",
+        flow.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--timeout",
+        "200",
+    ]);
+    let status = up.wait_exit(Duration::from_secs(230));
+    assert!(status.success(), "{}", up.output());
+    // The second episode began only once the first was acknowledged (Sleep waits for it).
+    up.wait_for("saved (episode-", Duration::ZERO);
+    let model = model();
+    check(
+        &run_dir(&dir),
+        &flow,
+        &["--episodes", "2", "--model", model.to_str().unwrap()],
+    );
+}
+
+#[test]
+fn a_killed_recorder_leaves_a_readable_file_missing_at_most_its_last_flush() {
+    let dir = temp_dir("recording-killed");
+    let flow = write(&dir, "flow.yaml", &recorded_flight("rec-killed"));
+    let mut up = Running::start(&["up", flow.to_str().unwrap(), "--timeout", "120"]);
+    let recorder = up.pid_of("recorder", Duration::from_secs(30));
+    up.wait_for("recording ", Duration::from_secs(30));
+    // Mid-episode, once the episode's file has been flushed a few times.
+    let episode = wait_for_growth(&run_dir(&dir), Duration::from_secs(90));
+    let kill_ns = now_ns();
+    send_signal(recorder, libc::SIGKILL);
+    wait_all_gone(&[recorder], Duration::from_secs(10));
+    up.signal(libc::SIGINT);
+    up.wait_exit(Duration::from_secs(60));
+    let text = check(&run_dir(&dir), &flow, &["--killed", &kill_ns.to_string()]);
+    assert!(
+        text.contains(&episode),
+        "{episode} not among the open files: {text}"
+    );
+}
+
+/// Waits until an episode file exists and has still been growing 3 s after it appeared (the
+/// recorder flushed it about three times); its name.
+fn wait_for_growth(run: &Path, timeout: Duration) -> String {
+    let deadline = Instant::now() + timeout;
+    let mut seen: Option<(String, Instant, u64)> = None;
+    loop {
+        assert!(Instant::now() < deadline, "no episode file grew in {run:?}");
+        std::thread::sleep(Duration::from_millis(50)); // polling a file, not timing the flow
+        match &mut seen {
+            None => {
+                let name = std::fs::read_dir(run)
+                    .unwrap()
+                    .filter_map(|e| e.ok()?.file_name().into_string().ok())
+                    .find(|n| n.starts_with("episode-"));
+                seen = name.map(|n| (n, Instant::now(), 0));
+            }
+            Some((name, since, size)) => {
+                let now = std::fs::metadata(run.join(&*name)).map_or(0, |m| m.len());
+                if now > *size {
+                    *size = now;
+                    if since.elapsed() > Duration::from_secs(3) {
+                        return name.clone();
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn now_ns() -> u64 {
+    let since_epoch = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap();
+    u64::try_from(since_epoch.as_nanos()).unwrap()
+}
