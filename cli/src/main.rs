@@ -36,6 +36,7 @@ enum Command {
     #[command(subcommand)]
     Policy(cmd::policy::Command),
     Estop(cmd::estop::Args),
+    Logs(cmd::logs::Args),
     Schema(cmd::schema::Args),
     Bench(cmd::bench::Args),
     #[command(hide = true)]
@@ -58,6 +59,7 @@ fn main() -> ExitCode {
         Command::Op(args) => return cmd::op::run(args),
         Command::Policy(command) => cmd::policy::run(command),
         Command::Estop(args) => cmd::estop::run(args),
+        Command::Logs(args) => cmd::logs::run(args),
         Command::Schema(args) => cmd::schema::run(args),
         Command::Bench(args) => cmd::bench::run(args),
         Command::BenchPeer(args) => cmd::bench::peer::run(args),

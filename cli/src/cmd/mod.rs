@@ -2,6 +2,7 @@ pub mod bench;
 pub mod check;
 pub mod estop;
 pub mod graph;
+pub mod logs;
 pub mod op;
 pub mod policy;
 pub mod ps;

@@ -40,6 +40,10 @@ pub struct Args {
     /// Print each operator's command and environment instead of running the flow.
     #[arg(long)]
     print_env: bool,
+    /// Where each run's log files go: DIR/<flow>/<run>/<operator>.log, DIR/<flow>/latest the
+    /// newest run (`hitl-flow logs` reads them).
+    #[arg(long, value_name = "DIR", env = "HITL_LOG_DIR")]
+    log_dir: Option<PathBuf>,
     #[command(flatten)]
     port: super::PortArg,
 }
@@ -90,6 +94,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let router = launch::host_router(args.port.port)
         .map_err(|e| anyhow::anyhow!("cannot start the discovery router: {e}"))?;
     let _claim = owner::claim(&dataflow.name, args.port)?;
+    // Only once the flow is ours: a refused `up` must not move `latest` off the running one.
+    let log_root = args
+        .log_dir
+        .clone()
+        .unwrap_or_else(launch::default_log_root);
+    let (logs, log_dir) = match launch::LogFiles::create(&log_root, &dataflow.name) {
+        Ok(files) => {
+            let dir = files.dir().to_owned();
+            (logs.with_files(files), Some(dir))
+        }
+        Err(error) => {
+            logs.launcher(&format!(
+                "cannot keep log files in {}: {error}; logging to the terminal only \
+                 (--log-dir or HITL_LOG_DIR to choose another place)",
+                log_root.display()
+            ));
+            (logs, None)
+        }
+    };
     match &router {
         Some(_) => logs.launcher(&format!(
             "flow '{}': {} operators, router on 127.0.0.1:{}",
@@ -103,6 +126,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             operators.len(),
             args.port.port
         )),
+    }
+    if let Some(dir) = &log_dir {
+        logs.launcher(&format!(
+            "logs in {} (`hitl-flow logs {}/OPERATOR`)",
+            dir.display(),
+            dataflow.name
+        ));
     }
     let options = UpOptions {
         timeout: args

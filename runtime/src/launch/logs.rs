@@ -1,6 +1,8 @@
 //! One line per event, prefixed with the operator's name in its own colour.
 
-use std::io::Write;
+use std::{io::Write, sync::Arc};
+
+use super::log_files::LogFiles;
 
 use anstyle::{AnsiColor, Style};
 
@@ -18,6 +20,8 @@ const PALETTE: [AnsiColor; 6] = [
 pub struct Logs {
     width: usize,
     names: Vec<String>,
+    /// The run's log files, when it has them ([`Logs::with_files`]).
+    files: Option<Arc<LogFiles>>,
 }
 
 /// The prefix of the launcher's own lines.
@@ -34,7 +38,15 @@ impl Logs {
         Logs {
             width,
             names: names.to_vec(),
+            files: None,
         }
+    }
+
+    /// Also writes every line to the run's log files: each operator's to its own file, the
+    /// launcher's to `hitl-flow.log`.
+    pub fn with_files(mut self, files: LogFiles) -> Self {
+        self.files = Some(Arc::new(files));
+        self
     }
 
     /// A line an operator printed.
@@ -50,6 +62,9 @@ impl Logs {
     }
 
     fn print(&self, style: Style, name: &str, line: &str) {
+        if let Some(files) = &self.files {
+            files.write(name, line);
+        }
         let mut out = anstream::stdout().lock();
         let _ = writeln!(
             out,

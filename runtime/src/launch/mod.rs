@@ -4,6 +4,7 @@
 //! Start order is consumers first (so their subscriptions exist when producers start); stop order
 //! is producers first (so consumers — the recorder above all — drain what was sent).
 
+mod log_files;
 mod logs;
 mod process;
 mod restart;
@@ -14,6 +15,7 @@ use std::time::Duration;
 
 use tokio::sync::{mpsc, watch};
 
+pub use log_files::{default_root as default_log_root, LogFiles, LOG_DIR_VAR};
 pub use logs::Logs;
 pub use restart::{decide, Decision};
 pub use router::host_router;
