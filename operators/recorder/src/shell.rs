@@ -275,7 +275,8 @@ fn finish(
         tracing::warn!("cannot write the manifest: {e}");
     }
     let total = |f: fn(&crate::manifest::InputEntry) -> u64| -> u64 {
-        manifest.inputs.values().map(f).sum()
+        // Counts from peers' seqs may be anything: a sum must saturate, not overflow.
+        manifest.inputs.values().map(f).fold(0, u64::saturating_add)
     };
     tracing::info!(
         "done: {} messages in {} files ({} episodes) in {}; {} missing (seq gaps), {} dropped (writer behind)",
