@@ -2,7 +2,9 @@
 # AprilTag detector and the real ONNX Runtime working on every frame (thesis §5.2.3), through the
 # arbiter: the policy drives only while the scripted human (expert) holds the deadman, and the
 # human takes over when the policy drifts and hands back once lined up (thesis §5.3). Episodes
-# start from the evaluation poses, which the shipped policy never saw in training.
+# start from the evaluation poses, which the shipped policy never saw in training. Every run is
+# recorded (docs/recording.md): dataflows/recordings/<date-time>-sim-goto-tag/, one MCAP file per
+# episode, open them in Foxglove.
 #   hitl-flow up dataflows/sim-goto-tag.yaml --episodes 20
 #   hitl-flow policy load sim-goto-tag/policy my-model.onnx   # hot-swap while it flies
 #   hitl-flow estop sim-goto-tag                               # land it now (--reset to resume)
@@ -49,6 +51,13 @@ operators:
       policy: policy/action
       vehicle: sim/state
       task: task/status
+      # The recorder's acknowledgement: Sleep waits until the last episode is on disk.
+      saved: recorder/saved
     params:
       episode_kind: rollout
       auto_start_s: 0.5
+  recorder:
+    op: recorder
+    inputs: { all: "**" }      # every output of the flow
+    restart: on-failure
+    params: { dir: recordings }

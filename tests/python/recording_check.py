@@ -139,7 +139,9 @@ def main():
     check(len(ended) >= args.episodes, f"{len(ended)} episodes ended, expected {args.episodes}")
     for episode in ended:
         check(episode["saved"], f"episode {episode['id']} not saved")
-        check(episode["ticks"] > 0 and episode["human_samples"] > 0, f"episode {episode['id']}: no human ticks")
+        check(episode["ticks"] > 0, f"episode {episode['id']}: no control ticks")
+        if episode["kind"] == "demonstration":
+            check(episode["human_samples"] > 0, f"demonstration {episode['id']}: no human ticks")
         check(episode["duration_s"] > 0, f"episode {episode['id']}: no duration")
     all_seqs = {}
     for entry in manifest["files"]:
