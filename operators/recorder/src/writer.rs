@@ -318,3 +318,6 @@ pub fn replace(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     file.sync_all()?;
     std::fs::rename(partial, path)
 }
+
+#[cfg(test)]
+mod tests;
