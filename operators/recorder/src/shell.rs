@@ -98,13 +98,14 @@ pub fn run(node: &Node, params: &Params) -> Result<(), NodeError> {
     };
     shell.apply(first, None)?;
     while let Some(event) = events.next() {
-        match event.value {
-            Ev::Message(arrival) => shell.message(&topics, arrival, event.received_ns)?,
-            Ev::Writer(Report::Closed(closed)) => shell.closed(closed)?,
-            Ev::Writer(Report::Trouble(trouble)) => {
-                tracing::warn!("writing failed: {trouble} (nothing more goes into that file)");
-            }
-        }
+        shell.event(&topics, event)?;
+    }
+    // Shutdown: what already arrived was given to the recorder, so it is written too (bounded:
+    // a peer may go on sending until the node is gone).
+    let mut drained = 0usize;
+    while let Some(event) = events.pending().filter(|_| drained < DRAIN_LIMIT) {
+        drained += 1;
+        shell.event(&topics, event)?;
     }
     let Shell {
         commands, ledger, ..
@@ -126,7 +127,25 @@ struct Shell {
     gaps: BTreeMap<String, Throttle>,
 }
 
+/// Events taken after shutdown at most: the inputs' queues, many times over.
+const DRAIN_LIMIT: usize = 1 << 20;
+
 impl Shell {
+    fn event(
+        &mut self,
+        topics: &[Arc<Topic>],
+        event: hitl_runtime::Event<Ev>,
+    ) -> Result<(), NodeError> {
+        match event.value {
+            Ev::Message(arrival) => self.message(topics, arrival, event.received_ns),
+            Ev::Writer(Report::Closed(closed)) => self.closed(closed),
+            Ev::Writer(Report::Trouble(trouble)) => {
+                tracing::warn!("writing failed: {trouble} (nothing more goes into that file)");
+                Ok(())
+            }
+        }
+    }
+
     fn message(
         &mut self,
         topics: &[Arc<Topic>],

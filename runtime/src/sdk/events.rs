@@ -454,6 +454,25 @@ impl<E: Send + 'static> Events<E> {
             .sum()
     }
 
+    /// The next event already waiting, without waiting and even after shutdown was requested:
+    /// what a recorder calls once [`Self::next`] returned `None`, to write what it was given
+    /// before it stops. `None` once nothing is ready. Messages keep arriving until the node is
+    /// dropped, so drain a bounded number.
+    pub fn pending(&mut self) -> Option<Event<E>> {
+        loop {
+            let (index, arrival) = {
+                let mut slots = self.shared.lock();
+                first_ready(&mut self.sources, &mut slots, Instant::now())?
+            };
+            if matches!(arrival, Taken::Value(_)) {
+                self.shared.space.notify_all();
+            }
+            if let Some(event) = self.make_event(index, arrival) {
+                return Some(event);
+            }
+        }
+    }
+
     /// False once shutdown was requested.
     pub fn is_running(&self) -> bool {
         !self.shutdown.is_requested()
