@@ -130,6 +130,43 @@ fn a_killed_recorder_leaves_a_readable_file_missing_at_most_its_last_flush() {
     );
 }
 
+/// A producer far faster than the recorder can encode, with a short writer queue: the producer
+/// is never held back (it sends all its ticks and the flow ends when it does), and every tick
+/// is in a file or counted — lost from seq gaps, or dropped because the writer was behind.
+#[test]
+fn a_writer_that_falls_behind_drops_and_counts_and_never_stalls_the_flow() {
+    const TICKS: u64 = 20_000;
+    let dir = temp_dir("recording-behind");
+    let flow = write(
+        &dir,
+        "flow.yaml",
+        &format!(
+            r#"
+name: rec-behind
+operators:
+  ticker: {{ op: ticker, params: {{ rate_hz: 20000, count: {TICKS}, payload_bytes: 2048 }} }}
+  recorder:
+    op: recorder
+    inputs: {{ all: "**" }}
+    params: {{ dir: rec, queue: 16, zstd_level: 19 }}
+"#
+        ),
+    );
+    let mut up = Running::start(&["up", flow.to_str().unwrap(), "--until", "ticker"]);
+    let status = up.wait_exit(Duration::from_secs(150));
+    assert!(status.success(), "{}", up.output());
+    let text = check(&run_dir(&dir), &flow, &[]);
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run_dir(&dir).join("manifest.json")).unwrap())
+            .unwrap();
+    let tick = &manifest["inputs"]["ticker/tick"];
+    let count = |field: &str| tick[field].as_u64().unwrap();
+    assert_eq!(count("first_seq"), 0, "{tick}");
+    assert_eq!(count("received") + count("lost"), TICKS, "{tick}");
+    assert!(count("dropped") > 0, "the writer never fell behind: {tick}");
+    eprintln!("{text}");
+}
+
 /// Waits until an episode file exists and has still been growing 3 s after it appeared (the
 /// recorder flushed it about three times); its name.
 fn wait_for_growth(run: &Path, timeout: Duration) -> String {
