@@ -149,8 +149,10 @@ impl Ledger {
         Some(episode)
     }
 
-    /// The run ends: the open file is closed, an open episode marked unfinished.
-    pub fn finish(&mut self) -> Vec<Step> {
+    /// The run ends: the open file is closed, an open episode marked unfinished. `undecodable`:
+    /// what arrived and could not be decoded (the SDK counts it).
+    pub fn finish(&mut self, undecodable: u64) -> Vec<Step> {
+        self.manifest.undecodable = undecodable;
         if let Some(index) = self.open_episode.take() {
             self.manifest.episodes[index].end = "unfinished".into();
         }

@@ -30,6 +30,10 @@ pub struct Manifest {
     pub inputs: BTreeMap<String, InputEntry>,
     /// Models the flow reported (PolicyInfo): model id → name.
     pub models: BTreeMap<String, String>,
+    /// Messages that arrived but did not decode as their input's type (all inputs; known when
+    /// the recorder stops).
+    #[serde(default)]
+    pub undecodable: u64,
 }
 
 /// What a file holds: an episode, or what happened between episodes.

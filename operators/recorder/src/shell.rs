@@ -110,7 +110,7 @@ pub fn run(node: &Node, params: &Params) -> Result<(), NodeError> {
     let Shell {
         commands, ledger, ..
     } = shell;
-    finish(commands, ledger, thread, &dir)
+    finish(commands, ledger, events.decode_errors(), thread, &dir)
 }
 
 struct Shell {
@@ -274,10 +274,11 @@ impl Shell {
 fn finish(
     commands: SyncSender<Command>,
     mut ledger: Ledger,
+    undecodable: u64,
     thread: std::thread::JoinHandle<Vec<writer::Closed>>,
     dir: &Path,
 ) -> Result<(), NodeError> {
-    for step in ledger.finish() {
+    for step in ledger.finish(undecodable) {
         if let Step::Close { file, ack } = step {
             commands
                 .send(Command::Close { file, ack })
@@ -298,7 +299,7 @@ fn finish(
         manifest.inputs.values().map(f).fold(0, u64::saturating_add)
     };
     tracing::info!(
-        "done: {} messages in {} files ({} episodes) in {}; {} missing (seq gaps), {} dropped (writer behind)",
+        "done: {} messages in {} files ({} episodes) in {}; {} missing (seq gaps), {} dropped (writer behind), {undecodable} undecodable",
         total(|i| i.seqs.received),
         manifest.files.len(),
         manifest.episodes.len(),

@@ -160,7 +160,7 @@ fn a_failed_file_is_not_acknowledged_and_a_repeated_id_gets_a_new_name() {
         .closed("episode-000001.mcap", BTreeMap::new(), error)
         .is_none());
     assert_eq!(ledger.manifest().episodes[0].end, "discarded");
-    let finish = ledger.finish();
+    let finish = ledger.finish(0);
     assert_eq!(
         finish[0],
         Step::Close {
@@ -234,7 +234,7 @@ proptest! {
                 kept += 1;
             }
         }
-        apply(&ledger.finish(), &mut open)?;
+        apply(&ledger.finish(0), &mut open)?;
         prop_assert!(open.is_empty());
         let manifest = ledger.manifest();
         let queued: u64 = manifest.files.iter().flat_map(|f| f.queued.values()).sum();
