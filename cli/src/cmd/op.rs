@@ -36,10 +36,12 @@ pub fn run(args: Args) -> ExitCode {
 /// One kind for `--list`: summary, ports with their types, one param per line.
 fn print_kind(kind: &hitl_runtime::BuiltinKind) {
     println!("{} — {}", kind.kind, kind.summary);
-    println!(
-        "    inputs:  {}",
+    let inputs = if kind.any_inputs {
+        "any name, any known type (\"**\": every output of the flow)".to_owned()
+    } else {
         hitl_runtime::PortSpec::describe(&(kind.inputs)())
-    );
+    };
+    println!("    inputs:  {inputs}");
     println!(
         "    outputs: {}",
         hitl_runtime::PortSpec::describe(&(kind.outputs)())
