@@ -84,6 +84,41 @@ fn tools_see_the_live_flow() {
         .unwrap();
     assert!((50.0..150.0).contains(&rate), "{hz}");
 
+    // The same flow through an explicit endpoint, as a tool on another machine reaches it
+    // (the port it would otherwise use points nowhere).
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let far = tool(
+        free_port(),
+        &["ps", "--seconds", "1", "--connect", &endpoint],
+    );
+    assert!(
+        far.lines()
+            .any(|l| l.starts_with("example") && l.contains("relay")),
+        "{far}"
+    );
+    let echo = tool(
+        free_port(),
+        &[
+            "topic",
+            "echo",
+            "example/relay/tick",
+            "--count",
+            "1",
+            "--connect",
+            &endpoint,
+        ],
+    );
+    assert_eq!(echo.lines().count(), 1, "{echo}");
+    let bad = Command::new(bin())
+        .args(["ps", "--connect", "not an endpoint"])
+        .output()
+        .unwrap();
+    let text = output_text(&bad);
+    assert!(
+        !bad.status.success() && text.contains("--connect not an endpoint"),
+        "{text}"
+    );
+
     up.signal(libc::SIGINT);
     assert!(up.wait_exit(Duration::from_secs(30)).success());
 }

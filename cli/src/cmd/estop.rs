@@ -36,7 +36,7 @@ pub struct Args {
     #[arg(long, default_value_t = 2.0)]
     timeout: f64,
     #[command(flatten)]
-    port: super::PortArg,
+    port: super::RemoteArg,
 }
 
 /// One operator's answer, as far as it could be read.
@@ -56,7 +56,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .filter(|t| !t.is_zero())
         .context("--timeout must be a positive number of seconds")?;
     let what = if args.reset { "reset" } else { "e-stop" };
-    let session = super::tool_session(args.port)?;
+    let session = super::remote_session(&args.port)?;
     let key = keys::control(flow, "*", keys::ESTOP);
     let payload =
         serde_json::to_string(&hitl_runtime::control::EstopRequest { reset: args.reset })?;
@@ -98,7 +98,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!(
             "no operator of flow '{flow}' answered the {what} within {} s: is the flow running, and \
              does it have an arbiter or a vehicle operator? (`hitl-flow ps` lists running flows; \
-             other router port: --port)",
+             another router: --port, or --connect ENDPOINT)",
             timeout.as_secs_f64()
         );
     }

@@ -30,6 +30,49 @@ pub fn load(path: &Path) -> Option<Dataflow> {
     }
 }
 
+/// How a tool reaches a running flow: the router `up` hosts on 127.0.0.1:--port, or, with
+/// `--connect`, any Zenoh endpoint — a flow on another machine.
+#[derive(Debug, clap::Args, Clone)]
+pub struct RemoteArg {
+    #[command(flatten)]
+    pub port: PortArg,
+    /// Reach the flow through this Zenoh endpoint instead of 127.0.0.1:--port, e.g.
+    /// tcp/192.168.1.20:7450 for a flow whose `up` runs on that machine.
+    #[arg(long, value_name = "ENDPOINT", env = "HITL_CONNECT")]
+    pub connect: Option<String>,
+}
+
+impl RemoteArg {
+    /// Where the tool looks, for messages: `127.0.0.1:7450` or the endpoint.
+    pub fn describe(&self) -> String {
+        self.connect
+            .clone()
+            .unwrap_or_else(|| format!("127.0.0.1:{}", self.port.port))
+    }
+}
+
+/// A client session on the flow `remote` names.
+pub fn remote_session(remote: &RemoteArg) -> anyhow::Result<zenoh::Session> {
+    use anyhow::Context;
+    use zenoh::Wait;
+    let Some(endpoint) = &remote.connect else {
+        return tool_session(remote.port);
+    };
+    let mut config = hitl_runtime::zenoh_config::tool(remote.port.port);
+    config["connect"]["endpoints"] = serde_json::json!([endpoint]);
+    let config = hitl_runtime::zenoh_config::to_config(&config).map_err(|e| {
+        anyhow::anyhow!(
+            "--connect {endpoint}: not a Zenoh endpoint ({e}); e.g. tcp/192.168.1.20:7450"
+        )
+    })?;
+    zenoh::open(config)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .with_context(|| {
+            format!("no flow found: nothing answers at {endpoint} (is `hitl-flow up` running there, and the port open?)")
+        })
+}
+
 /// Shared `--port` option of every command that talks to a flow.
 #[derive(Debug, clap::Args, Clone, Copy)]
 pub struct PortArg {

@@ -24,14 +24,14 @@ pub enum Command {
         #[arg(long, default_value_t = 30.0)]
         timeout: f64,
         #[command(flatten)]
-        port: super::PortArg,
+        port: super::RemoteArg,
     },
     /// Print the model the operator runs (id, name, source), its contract, swaps and refusals.
     Info {
         /// FLOW/OPERATOR, as `hitl-flow ps` lists it.
         target: String,
         #[command(flatten)]
-        port: super::PortArg,
+        port: super::RemoteArg,
     },
 }
 
@@ -83,13 +83,13 @@ fn ask(
     verb: &str,
     payload: Option<Vec<u8>>,
     timeout: f64,
-    port: super::PortArg,
+    port: super::RemoteArg,
 ) -> anyhow::Result<serde_json::Value> {
     let (flow, operator) = target
         .split_once('/')
         .filter(|(f, o)| !f.is_empty() && !o.is_empty() && !o.contains('/'))
         .with_context(|| format!("'{target}' is not FLOW/OPERATOR (e.g. sim-goto-tag/policy)"))?;
-    let session = super::tool_session(port)?;
+    let session = super::remote_session(&port)?;
     let key = hitl_runtime::keys::control(flow, operator, verb);
     let timeout = Duration::try_from_secs_f64(timeout).context("--timeout must be positive")?;
     let mut get = session.get(&key).timeout(timeout);

@@ -16,11 +16,11 @@ pub struct Args {
     #[arg(long, default_value_t = 1.0)]
     seconds: f64,
     #[command(flatten)]
-    port: super::PortArg,
+    port: super::RemoteArg,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let session = super::tool_session(args.port)?;
+    let session = super::remote_session(&args.port)?;
     let zerr = |e: zenoh::Error| anyhow::anyhow!("{e}");
     let counts = std::sync::Arc::new(std::sync::Mutex::new(BTreeMap::<String, u64>::new()));
     let counter = std::sync::Arc::clone(&counts);
@@ -53,7 +53,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let counts = counts.lock().map(|c| c.clone()).unwrap_or_default();
     alive.sort();
     if alive.is_empty() {
-        println!("no live operators on 127.0.0.1:{}", args.port.port);
+        println!("no live operators at {}", args.port.describe());
         return Ok(ExitCode::SUCCESS);
     }
     println!(

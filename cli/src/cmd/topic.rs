@@ -18,7 +18,7 @@ pub enum Command {
         #[arg(long)]
         full: bool,
         #[command(flatten)]
-        port: super::PortArg,
+        port: super::RemoteArg,
     },
     /// Print the message rate once a second.
     Hz {
@@ -27,7 +27,7 @@ pub enum Command {
         #[arg(long)]
         count: Option<u64>,
         #[command(flatten)]
-        port: super::PortArg,
+        port: super::RemoteArg,
     },
 }
 
@@ -89,9 +89,9 @@ fn echo(
     key: &str,
     count: Option<u64>,
     full: bool,
-    port: super::PortArg,
+    port: super::RemoteArg,
 ) -> anyhow::Result<ExitCode> {
-    let session = super::tool_session(port)?;
+    let session = super::remote_session(&port)?;
     let subscriber = session
         .declare_subscriber(key)
         .wait()
@@ -105,8 +105,8 @@ fn echo(
     Ok(ExitCode::SUCCESS)
 }
 
-fn hz(key: &str, count: Option<u64>, port: super::PortArg) -> anyhow::Result<ExitCode> {
-    let session = super::tool_session(port)?;
+fn hz(key: &str, count: Option<u64>, port: super::RemoteArg) -> anyhow::Result<ExitCode> {
+    let session = super::remote_session(&port)?;
     let subscriber = session
         .declare_subscriber(key)
         .wait()
