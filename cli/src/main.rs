@@ -37,6 +37,10 @@ enum Command {
     Policy(cmd::policy::Command),
     Estop(cmd::estop::Args),
     Logs(cmd::logs::Args),
+    #[cfg(feature = "recorder")]
+    Episodes(cmd::episodes::Args),
+    #[cfg(feature = "recorder")]
+    Metrics(cmd::metrics::Args),
     Schema(cmd::schema::Args),
     Bench(cmd::bench::Args),
     #[command(hide = true)]
@@ -60,6 +64,10 @@ fn main() -> ExitCode {
         Command::Policy(command) => cmd::policy::run(command),
         Command::Estop(args) => cmd::estop::run(args),
         Command::Logs(args) => cmd::logs::run(args),
+        #[cfg(feature = "recorder")]
+        Command::Episodes(args) => cmd::episodes::run(args),
+        #[cfg(feature = "recorder")]
+        Command::Metrics(args) => cmd::metrics::run(args),
         Command::Schema(args) => cmd::schema::run(args),
         Command::Bench(args) => cmd::bench::run(args),
         Command::BenchPeer(args) => cmd::bench::peer::run(args),

@@ -1,11 +1,17 @@
 pub mod bench;
 pub mod check;
+#[cfg(feature = "recorder")]
+pub mod episodes;
 pub mod estop;
 pub mod graph;
 pub mod logs;
+#[cfg(feature = "recorder")]
+pub mod metrics;
 pub mod op;
 pub mod policy;
 pub mod ps;
+#[cfg(feature = "recorder")]
+pub mod runs;
 pub mod schema;
 pub mod topic;
 pub mod up;
