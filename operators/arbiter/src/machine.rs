@@ -106,6 +106,8 @@ pub enum Trigger {
     NotSaved,
     /// The last episode's data is saved.
     Saved,
+    /// The last episode's acknowledgement did not come within `save_timeout_s`.
+    SaveTimedOut,
     /// No human input for `human_timeout_ns`, or the human's peer is lost.
     HumanStale,
     /// No vehicle state for `vehicle_timeout_ns`, or the vehicle's peer is lost.
@@ -121,7 +123,7 @@ pub enum Trigger {
 }
 
 impl Trigger {
-    pub const ALL: [Trigger; 19] = [
+    pub const ALL: [Trigger; 20] = [
         Trigger::StartPressed,
         Trigger::AutoStart,
         Trigger::Airborne,
@@ -135,6 +137,7 @@ impl Trigger {
         Trigger::EndHoldElapsed,
         Trigger::NotSaved,
         Trigger::Saved,
+        Trigger::SaveTimedOut,
         Trigger::HumanStale,
         Trigger::VehicleStale,
         Trigger::HumanTookOver,
@@ -159,6 +162,7 @@ impl Trigger {
             Trigger::EndHoldElapsed => "end_hold_elapsed",
             Trigger::NotSaved => "not_saved",
             Trigger::Saved => "saved",
+            Trigger::SaveTimedOut => "save_timed_out",
             Trigger::HumanStale => "human_stale",
             Trigger::VehicleStale => "vehicle_stale",
             Trigger::HumanTookOver => "human_took_over",
@@ -213,6 +217,7 @@ pub const TRANSITIONS: &[(State, Trigger, State)] = {
         (Repositioning, VehicleStale, Failsafe),
         (Repositioning, Estop, EStop),
         (Sleep, Saved, TakingOff),
+        (Sleep, SaveTimedOut, TakingOff),
         (Sleep, HumanStale, Failsafe),
         (Sleep, VehicleStale, Failsafe),
         (Sleep, Estop, EStop),

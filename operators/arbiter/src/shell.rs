@@ -19,7 +19,7 @@ use hitl_schemas::{
     VehicleCommand, VehicleState,
 };
 
-use crate::machine::{Arbiter as Machine, Input, Peer, Step};
+use crate::machine::{Arbiter as Machine, Input, Peer, Step, Trigger};
 pub use params::Params;
 use params::{config, tick_period};
 
@@ -215,6 +215,12 @@ impl Outputs {
         }
         if let Some((from, trigger, to)) = step.transition {
             tracing::info!("{} → {} ({})", from.name(), to.name(), trigger.name());
+            if trigger == Trigger::SaveTimedOut {
+                tracing::warn!(
+                    "the recorder never acknowledged the last episode (save_timeout_s): going \
+                     on, but that episode may not be on disk — is the recorder running?"
+                );
+            }
         }
         for event in step.events {
             log_event(&event);

@@ -128,6 +128,8 @@ fn scenario(row: (State, Trigger, State)) -> Step {
         }
         (Repositioning, NotSaved, Sleep) => after_unsaved_episode(config(DEMO)).press_start(),
         (Sleep, Saved, TakingOff) => sleeping(config(DEMO)).send(Input::Saved { episode_id: 1 }),
+        // No acknowledgement at all: the default 10 s after the episode's end.
+        (Sleep, SaveTimedOut, TakingOff) => sleeping(config(DEMO)).until_transition(),
         (Failsafe, HumanTookOver, Repositioning) => {
             let mut world = failsafe(config(DEMO));
             world.vehicle(FlightMode::Hover);

@@ -35,8 +35,10 @@ impl Limits {
 /// How the arbiter learns that an episode's data is saved (what `Sleep` waits for).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SaveAck {
-    /// Wait for [`Input::Saved`](super::Input::Saved) with the episode's id.
-    Input,
+    /// Wait for [`Input::Saved`](super::Input::Saved) with the episode's id, at most
+    /// `timeout_ns` after the episode ended: a recorder that died for good must not hold the
+    /// experiment in `Sleep` for ever (`SaveTimedOut`, warned about by the shell).
+    Input { timeout_ns: u64 },
     /// Assume the data saved this long (ns) after the episode ended.
     Delay(u64),
 }
@@ -90,7 +92,9 @@ impl Default for Config {
             end_hold_ns: 500 * MS,
             auto_start_after_ns: None,
             restart_after_ns: 1_000 * MS,
-            save_ack: SaveAck::Input,
+            save_ack: SaveAck::Input {
+                timeout_ns: 10_000_000_000,
+            },
             limits: Limits::default(),
             first_episode: 1,
         }

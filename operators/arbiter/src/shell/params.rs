@@ -42,6 +42,10 @@ pub struct Params {
     /// Without a `saved` input: assume an episode's data is saved this long (seconds) after
     /// its end.
     pub save_delay_s: f64,
+    /// With a `saved` input: go on this long (seconds) after an episode's end even without its
+    /// acknowledgement, with a warning — a recorder gone for good must not stall the experiment
+    /// in `Sleep`.
+    pub save_timeout_s: f64,
     /// Full stick in m/s (forward, left, up): the vehicle's limits.
     pub max_velocity_m_s: [f64; 3],
     /// Full yaw stick in degrees per second.
@@ -65,6 +69,7 @@ impl Default for Params {
             auto_start_s: None,
             restart_after_s: 1.0,
             save_delay_s: 0.5,
+            save_timeout_s: 10.0,
             max_velocity_m_s: [1.5, 1.5, 1.0],
             max_yaw_rate_deg_s: 90.0,
             first_episode: 1,
@@ -120,6 +125,9 @@ pub(super) fn config(params: &Params, saved_input: bool) -> Result<Config, Param
     if human_timeout_ns == 0 {
         return Err(invalid("human_timeout_s", "must be positive".into()));
     }
+    // Both checked whichever applies, so a bad one is reported before it would matter.
+    let save_delay_ns = ns("save_delay_s", params.save_delay_s)?;
+    let save_timeout_ns = ns("save_timeout_s", params.save_timeout_s)?;
     Ok(Config {
         episode_kind: params.episode_kind,
         human_timeout_ns,
@@ -135,9 +143,11 @@ pub(super) fn config(params: &Params, saved_input: bool) -> Result<Config, Param
             .transpose()?,
         restart_after_ns: ns("restart_after_s", params.restart_after_s)?,
         save_ack: if saved_input {
-            SaveAck::Input
+            SaveAck::Input {
+                timeout_ns: save_timeout_ns,
+            }
         } else {
-            SaveAck::Delay(ns("save_delay_s", params.save_delay_s)?)
+            SaveAck::Delay(save_delay_ns)
         },
         limits: Limits {
             max_velocity_m_s: params.max_velocity_m_s,
@@ -158,7 +168,7 @@ mod tests {
     fn every_range_rule_names_its_param() {
         let check = |params: &Params| config(params, false).and(tick_period(params).map(drop));
         check(&Params::default()).unwrap();
-        let bad: [(Spoil, &str); 9] = [
+        let bad: [(Spoil, &str); 10] = [
             (|p| p.control_hz = 0.0, "control_hz"),
             (|p| p.control_hz = f64::NAN, "control_hz"),
             (|p| p.human_timeout_s = 0.0, "human_timeout_s"),
@@ -171,6 +181,7 @@ mod tests {
             (|p| p.max_yaw_rate_deg_s = -1.0, "max_yaw_rate_deg_s"),
             (|p| p.auto_start_s = Some(-1.0), "auto_start_s"),
             (|p| p.save_delay_s = f64::NAN, "save_delay_s"),
+            (|p| p.save_timeout_s = -1.0, "save_timeout_s"),
         ];
         for (spoil, path) in bad {
             let mut params = Params::default();

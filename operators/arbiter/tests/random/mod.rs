@@ -229,7 +229,10 @@ pub fn config() -> impl Strategy<Value = Config> {
         3 => Just(EpisodeKind::Rollout)
     ];
     let threshold = prop_oneof![8 => 0.05f32..0.8, 1 => Just(f32::NAN), 1 => any::<f32>()];
-    let save_ack = prop_oneof![Just(SaveAck::Input), (0..3 * S).prop_map(SaveAck::Delay)];
+    let save_ack = prop_oneof![
+        (1..20 * S).prop_map(|timeout_ns| SaveAck::Input { timeout_ns }),
+        (0..3 * S).prop_map(SaveAck::Delay)
+    ];
     let limits = ([0.0f64..5.0, 0.0..5.0, 0.0..5.0], 0.0f64..4.0).prop_map(|(v, yaw)| Limits {
         max_velocity_m_s: v,
         max_yaw_rate_rad_s: yaw,

@@ -99,7 +99,17 @@ impl Arbiter {
         match (self.unsaved, self.config.save_ack) {
             (None, _) => true,
             (Some((_, ended)), SaveAck::Delay(d)) => self.clock_ns.saturating_sub(ended) >= d,
-            (Some(_), SaveAck::Input) => false,
+            (Some(_), SaveAck::Input { .. }) => false,
+        }
+    }
+
+    /// The acknowledgement did not come within its timeout.
+    pub(super) fn save_timed_out(&self) -> bool {
+        match (self.unsaved, self.config.save_ack) {
+            (Some((_, ended)), SaveAck::Input { timeout_ns }) => {
+                self.clock_ns.saturating_sub(ended) >= timeout_ns
+            }
+            _ => false,
         }
     }
 

@@ -94,7 +94,8 @@ impl Arbiter {
                     Some((Trigger::NotSaved, Sleep))
                 }
             }
-            Sleep => pass(self.saved(), Trigger::Saved, TakingOff),
+            Sleep if self.saved() => Some((Trigger::Saved, TakingOff)),
+            Sleep => pass(self.save_timed_out(), Trigger::SaveTimedOut, TakingOff),
         }
     }
 
@@ -162,6 +163,10 @@ impl Arbiter {
                 }
                 _ => {}
             }
+        }
+        if trigger == Trigger::SaveTimedOut {
+            // Given up on: the next episode does not wait for this one again.
+            self.unsaved = None;
         }
         match to {
             State::TakingOff if trigger == Trigger::StartPressed => {
