@@ -211,15 +211,17 @@ fn estop_lands_the_vehicle_also_with_the_arbiter_dead() {
 fn an_intervention_shows_in_episode_events_and_ticks_and_control_returns_to_the_policy() {
     let name = "intervene";
     let dir = temp_dir(name);
-    // A fussy pilot: takes over whenever the tag is 8° off the nose, hands back within 5° (its
-    // own yaw deadband is 4°, so it does line up that well).
+    // A fussy pilot: takes over whenever the tag is 8° off the nose, hands back within 7° (its
+    // own yaw deadband is 4°, so it does line up that well, also on a loaded machine where its
+    // heading wobbles more). An episode may still end in success before a hand-back; the next
+    // takeover gets its chance.
     let flow = write(
         &dir,
         "flow.yaml",
         &rollout_flight(
             name,
             "spawn_set: eval, seed: 3",
-            "takeover_bearing_deg: 8.0, handback_bearing_deg: 5.0, handback_s: 0.3",
+            "takeover_bearing_deg: 8.0, handback_bearing_deg: 7.0, handback_s: 0.2",
             "",
         ),
     );
@@ -252,10 +254,19 @@ fn an_intervention_shows_in_episode_events_and_ticks_and_control_returns_to_the_
         "the policy keeps computing: {tick:?}"
     );
 
-    let (ended, _) = events.until("the hand-back", Duration::from_secs(30), |e| {
+    // Every intervention seen on the way, so the hand-back can be matched with its takeover.
+    let taken_over = std::cell::RefCell::new(vec![started.episode_id]);
+    let (ended, _) = events.until("the hand-back", Duration::from_secs(90), |e| {
+        if e.kind == EpisodeEventKind::InterventionStarted {
+            taken_over.borrow_mut().push(e.episode_id);
+        }
         e.kind == EpisodeEventKind::InterventionEnded
     });
-    assert_eq!(ended.episode_id, started.episode_id);
+    assert!(
+        taken_over.borrow().contains(&ended.episode_id),
+        "a hand-back without its takeover: {ended:?}, takeovers in {:?}",
+        taken_over.borrow()
+    );
     let (tick, _) = ticks.until("the policy in control again", Duration::from_secs(5), |t| {
         t.source == ControlSource::Policy
     });

@@ -158,9 +158,11 @@ def main():
         check(len(found) == stats["received"] - stats["dropped"], f"{name}: {len(found)} in files, {stats}")
         check(len(set(found)) == len(found) or stats["restarts"] > 0, f"{name}: a seq recorded twice")
         if found and stats["restarts"] == 0:
-            span = max(found) - min(found) + 1
+            # Over the seqs the recorder saw, not the ones it wrote: a drop may be the very
+            # first or last message, which then lies outside what the files hold.
+            span = stats["last_seq"] - stats["first_seq"] + 1
             check(span - len(found) == stats["lost"] + stats["dropped"], f"{name}: gaps {span - len(found)} vs {stats}")
-            check(min(found) == stats["first_seq"] and max(found) == stats["last_seq"], f"{name}: first/last seq")
+            check(min(found) >= stats["first_seq"] and max(found) <= stats["last_seq"], f"{name}: seqs outside first/last")
     print(json.dumps({
         "files": len(manifest["files"]),
         "episodes": len(ended),
