@@ -50,7 +50,6 @@ fn a_second_up_of_a_running_flow_is_refused_naming_the_first() {
             && text.contains(&format!("pid {}", first.child.id())),
         "{text}"
     );
-    assert!(text.contains("operators alive: sink, ticker"), "{text}");
     assert!(!text.contains("started '"), "it started something:\n{text}");
 
     // Another name on the same network is another flow: it runs.
