@@ -1,7 +1,7 @@
 mod episodes;
 mod owner;
 
-use std::{path::PathBuf, process::ExitCode, time::Duration};
+use std::{io::Write, path::PathBuf, process::ExitCode, time::Duration};
 
 use anyhow::Context;
 use hitl_runtime::{
@@ -79,14 +79,32 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .context("cannot find the hitl-flow executable to start built-in operators")?;
     let operators = spec::plan(&dataflow, &crate::builtins::all(), &exe, &zenoh);
     if args.print_env {
+        // One shell line per operator, as `up` would start it: its directory, its whole
+        // environment (the flow file, the `env:` entries, the wiring) and its command.
+        let quote = |text: &str| format!("'{}'", text.replace('\'', r"'\''"));
+        let mut out = std::io::stdout().lock();
         for op in &operators {
-            println!(
-                "# {}\n{}='{}' {}\n",
+            let env: Vec<String> = op
+                .env
+                .iter()
+                .map(|(name, value)| format!("{name}={} ", quote(value)))
+                .collect();
+            let command: Vec<String> = op.command.iter().map(|word| quote(word)).collect();
+            let written = writeln!(
+                out,
+                "# {}\ncd {} && {}{}={} {}\n",
                 op.id,
+                quote(&op.cwd.display().to_string()),
+                env.concat(),
                 hitl_runtime::wiring::ENV_VAR,
-                op.wiring.to_json(),
-                op.command.join(" ")
+                quote(&op.wiring.to_json()),
+                command.join(" ")
             );
+            match written {
+                // The reader went away (`| head`): done, as any Unix tool.
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => break,
+                other => other?,
+            }
         }
         return Ok(ExitCode::SUCCESS);
     }
