@@ -31,24 +31,9 @@ fn the_shipped_policy_reaches_the_tag_from_evaluation_starts() {
     let status = up.wait_exit(Duration::from_secs(330));
     let output = up.output();
     assert!(status.success(), "{output}");
-    let summary = output
-        .lines()
-        .find(|l| l.contains("stopped cleanly (") && l.contains(" episodes: "))
-        .unwrap_or_else(|| panic!("no episode summary:\n{output}"));
-    // "... stopped cleanly (10 episodes: 9 success (90 %), 1 timeout)"
-    let after = summary.split("stopped cleanly (").nth(1).unwrap();
-    let total: f64 = after.split(' ').next().unwrap().parse().unwrap();
-    let successes: f64 = after
-        .split("episodes: ")
-        .nth(1)
-        .unwrap()
-        .split(' ')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert_eq!(total, EPISODES as f64, "{summary}");
-    let rate = successes / total;
+    let (summary, total, successes) = episode_summary(&output);
+    assert_eq!(total, EPISODES, "{summary}");
+    let rate = successes as f64 / total as f64;
     eprintln!("success rate {rate:.2} on the evaluation set ({summary})");
     assert!(
         rate >= SUCCESS_FLOOR,

@@ -350,20 +350,8 @@ fn a_hostile_peer_flooding_every_key_does_not_take_the_flight_down() {
         );
     }
     // The episodes flew (the shipped policy reaches the tag in ≥ 90 % without an attacker).
-    let summary = output
-        .lines()
-        .find(|l| l.contains("stopped cleanly (") && l.contains(" episodes: "))
-        .unwrap_or_else(|| panic!("no episode summary:\n{output}"));
-    assert!(
-        summary.contains(&format!("({EPISODES} episodes: ")),
-        "{summary}"
-    );
-    let successes: u64 = summary
-        .split("episodes: ")
-        .nth(1)
-        .and_then(|s| s.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0);
+    let (summary, total, successes) = episode_summary(&output);
+    assert_eq!(total, EPISODES, "{summary}");
     assert!(successes + 1 >= EPISODES, "{summary}\n{output}");
     // And each receiver said what it dropped, rather than acting on it or staying silent.
     for operator in ["apriltag", "policy", "arbiter", "sim", "task", "expert"] {

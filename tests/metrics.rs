@@ -52,18 +52,7 @@ fn episodes_and_metrics_read_a_real_recording() {
         "{}",
         up.output()
     );
-    let summary = up
-        .output()
-        .lines()
-        .find(|l| l.contains("stopped cleanly ("))
-        .unwrap()
-        .to_owned();
-    let successes: u64 = summary
-        .split("episodes: ")
-        .nth(1)
-        .and_then(|s| s.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap();
+    let (summary, _, successes) = episode_summary(&up.output());
 
     let table = tool(&["episodes", recordings.to_str().unwrap()]);
     let rows: Vec<&str> = table

@@ -385,6 +385,25 @@ pub fn fixture_models(dir: &Path) -> PathBuf {
 }
 
 /// A finished command's stdout then stderr, as text (for assertions and failure messages).
+/// `up --episodes N`'s closing line — "… stopped cleanly (10 episodes: 9 success (90 %), 1
+/// timeout)" — and its episode and success counts.
+pub fn episode_summary(output: &str) -> (String, u64, u64) {
+    let line = output
+        .lines()
+        .find(|l| l.contains("stopped cleanly (") && l.contains(" episodes: "))
+        .unwrap_or_else(|| panic!("no episode summary:\n{output}"));
+    let after = line.split("stopped cleanly (").nth(1).unwrap_or_default();
+    let number = |text: &str| -> u64 {
+        text.split(' ')
+            .next()
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no count in the episode summary: {line}"))
+    };
+    let total = number(after);
+    let successes = number(after.split("episodes: ").nth(1).unwrap_or_default());
+    (line.to_owned(), total, successes)
+}
+
 pub fn output_text(output: &std::process::Output) -> String {
     format!(
         "{}{}",
