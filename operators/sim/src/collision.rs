@@ -66,11 +66,12 @@ mod tests {
     #[test]
     fn every_start_is_clear() {
         use crate::spawn::{start, SpawnSet};
-        let w = world();
-        for episode in 0..500 {
-            for set in [SpawnSet::Train, SpawnSet::Eval] {
-                let s = start(&w, set, 1, episode);
-                assert_eq!(collision(&w, &s.position, false), None, "{s:?}");
+        for w in [world(), crate::world::hard_world()] {
+            for episode in 0..500 {
+                for set in [SpawnSet::Train, SpawnSet::Eval] {
+                    let s = start(&w, set, 1, episode);
+                    assert_eq!(collision(&w, &s.position, false), None, "{s:?}");
+                }
             }
         }
     }

@@ -18,6 +18,7 @@ use crate::{
     camera_loop::View,
     collision::collision,
     gate::{Accepted, CommandGate, Control},
+    gusts::Wind,
     render::Lighting,
     spawn::{self, SpawnSet},
     vehicle::{Setpoint, Vehicle},
@@ -60,6 +61,8 @@ struct Episode {
     id: u64,
     vehicle: Vehicle,
     lighting: Lighting,
+    /// The world's gusts for this episode; `None` in still air.
+    wind: Option<Wind>,
     collided: bool,
     /// Ended by the task: hold still until the next start.
     over: bool,
@@ -197,6 +200,18 @@ impl Flight {
             self.settings.process_noise_m_s,
             &mut self.rng,
         );
+        if let Some(wind) = &mut episode.wind {
+            let blowing = wind.advance(dt);
+            // Wind moves a vehicle in the air that is still flying its episode: not one on the
+            // ground, crashed, landing, or done.
+            let flying = matches!(
+                episode.vehicle.mode,
+                FlightMode::Hover | FlightMode::Velocity
+            );
+            if flying && !episode.collided && !episode.over {
+                episode.vehicle.position += blowing * dt;
+            }
+        }
         if !episode.collided {
             let landing = matches!(
                 episode.vehicle.mode,
@@ -304,6 +319,10 @@ impl Episode {
             id,
             vehicle: Vehicle::hovering(start.position, start.yaw),
             lighting: Lighting::random(settings.light_variation, rng),
+            wind: world
+                .gusts
+                .as_ref()
+                .map(|g| Wind::new(g, settings.seed, id)),
             collided: false,
             over: false,
         }

@@ -14,6 +14,7 @@ mod error;
 mod flight;
 mod frames;
 pub mod gate;
+pub mod gusts;
 pub mod render;
 pub mod spawn;
 mod tag_pattern;

@@ -3,7 +3,9 @@
 //!
 //! The spawn rectangle is cut into square cells coloured like a checkerboard; training starts
 //! lie in the "even" cells, evaluation starts in the "odd" ones. Yaw faces the tag, give or take
-//! the world's jitter, so the tag starts in view.
+//! the world's jitter, so the tag starts in view — unless the world turns starts away from it by
+//! `yaw_offset_deg`, drawn after everything else so a world without it starts where it always
+//! did.
 
 use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
@@ -99,7 +101,19 @@ pub fn start(world: &World, set: SpawnSet, seed: u64, episode: u64) -> Start {
     } else {
         0.0
     };
-    let yaw = wrap_angle(world.bearing_to_tag(Vector2::new(x, y)) + offset);
+    let turned = match s.yaw_offset_deg {
+        Some([lo, hi]) if hi > 0.0 => {
+            let magnitude = if lo < hi {
+                rng.random_range(lo..=hi)
+            } else {
+                lo
+            };
+            let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            side * magnitude.to_radians()
+        }
+        _ => 0.0,
+    };
+    let yaw = wrap_angle(world.bearing_to_tag(Vector2::new(x, y)) + offset + turned);
     Start {
         position: Vector3::new(x, y, s.z_m),
         yaw,
@@ -151,5 +165,40 @@ mod tests {
                 prop_assert!(off.abs() <= w.spawn.yaw_jitter_deg.to_radians() + 1e-9);
             }
         }
+
+        /// With `yaw_offset_deg`, every start is turned away from the tag by the offset, give
+        /// or take the jitter, to either side.
+        #[test]
+        fn offset_starts_look_away_by_the_offset(
+            seed in any::<u64>(), episode in 0u64..10_000, lo in 0.0..90.0f64, width in 0.0..60.0f64,
+        ) {
+            let mut w = world();
+            w.spawn.yaw_offset_deg = Some([lo, lo + width]);
+            let jitter = w.spawn.yaw_jitter_deg;
+            let s = start(&w, SpawnSet::Eval, seed, episode);
+            let off = wrap_angle(s.yaw - w.bearing_to_tag(s.position.xy())).to_degrees().abs();
+            prop_assert!(off >= lo - jitter - 1e-6 && off <= lo + width + jitter + 1e-6, "{off}");
+        }
+    }
+
+    #[test]
+    fn an_offset_moves_no_start_and_turns_both_ways() {
+        let plain = world();
+        let mut turned = world();
+        turned.spawn.yaw_offset_deg = Some([40.0, 50.0]);
+        let (mut left, mut right) = (0, 0);
+        for episode in 0..200 {
+            let (a, b) = (
+                start(&plain, SpawnSet::Train, 3, episode),
+                start(&turned, SpawnSet::Train, 3, episode),
+            );
+            assert_eq!(a.position, b.position);
+            if wrap_angle(b.yaw - a.yaw) > 0.0 {
+                left += 1;
+            } else {
+                right += 1;
+            }
+        }
+        assert!(left > 60 && right > 60, "{left} left, {right} right");
     }
 }

@@ -12,6 +12,10 @@ use crate::SimError;
 /// At most this many spawn cells: `spawn::cells` lists them all, so a tiny `cell_m` over a large
 /// rectangle must not ask for billions.
 const MAX_SPAWN_CELLS: f64 = 1_000_000.0;
+/// Gusts: at most this many onsets per second, this fast (m/s), this long (s).
+const MAX_GUST_RATE_HZ: f64 = 10.0;
+const MAX_GUST_M_S: f64 = 10.0;
+const MAX_GUST_S: f64 = 60.0;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -22,6 +26,9 @@ pub struct World {
     pub obstacles: Vec<Obstacle>,
     pub spawn: SpawnRegion,
     pub vehicle: VehicleLimits,
+    /// Wind gusts; absent, the air is still (and nothing random is drawn for it).
+    #[serde(default)]
+    pub gusts: Option<Gusts>,
 }
 
 /// The box the vehicle must stay in; leaving it counts as a collision.
@@ -64,6 +71,23 @@ pub struct SpawnRegion {
     pub cell_m: f64,
     /// Start yaw: facing the tag, give or take this much.
     pub yaw_jitter_deg: f64,
+    /// Turned further away from the tag by an angle drawn from `[min, max]` degrees, to the
+    /// left or the right at random (on top of the jitter), so the tag can start out of view.
+    /// Absent: no offset.
+    #[serde(default)]
+    pub yaw_offset_deg: Option<[f64; 2]>,
+}
+
+/// Gusts (`gusts:`, see `gusts.rs`): a seeded random wind pushing the vehicle over the ground.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gusts {
+    /// Gust onsets per second, on average (a Poisson process).
+    pub rate_hz: f64,
+    /// Each gust's peak speed (m/s over the ground), drawn uniformly from `[min, max]`.
+    pub peak_m_s: [f64; 2],
+    /// Each gust's duration (s), drawn uniformly from `[min, max]`.
+    pub duration_s: [f64; 2],
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -150,6 +174,9 @@ impl World {
         for (i, m) in v.max_velocity_m_s.iter().enumerate() {
             positive(&format!("vehicle.max_velocity_m_s[{i}]"), *m)?;
         }
+        if let Some(gusts) = &self.gusts {
+            check_gusts(gusts)?;
+        }
         for (i, o) in self.obstacles.iter().enumerate() {
             finite(&format!("obstacles[{i}].min_m"), &o.min_m)?;
             finite(&format!("obstacles[{i}].max_m"), &o.max_m)?;
@@ -176,6 +203,9 @@ impl World {
                 "spawn.yaw_jitter_deg",
                 format!("must be degrees in [0, 180], got {}", s.yaw_jitter_deg),
             ));
+        }
+        if let Some(offset) = s.yaw_offset_deg {
+            range("spawn.yaw_offset_deg", offset, 0.0, 180.0, "degrees")?;
         }
         if !(s.x_m[0] < s.x_m[1] && s.y_m[0] < s.y_m[1]) {
             return Err(Invalid::new(
@@ -244,6 +274,47 @@ impl World {
     }
 }
 
+/// Gusts the sim can blow: a few per second at most, no faster than a strong breeze, each
+/// lasting a moment to a minute.
+fn check_gusts(g: &Gusts) -> Result<(), Invalid> {
+    if !(0.0..=MAX_GUST_RATE_HZ).contains(&g.rate_hz) {
+        return Err(Invalid::new(
+            "gusts.rate_hz",
+            format!(
+                "must be onsets per second in [0, {MAX_GUST_RATE_HZ}], got {}",
+                g.rate_hz
+            ),
+        ));
+    }
+    range("gusts.peak_m_s", g.peak_m_s, 0.0, MAX_GUST_M_S, "m/s")?;
+    range("gusts.duration_s", g.duration_s, 0.0, MAX_GUST_S, "seconds")?;
+    if g.duration_s[0] <= 0.0 {
+        return Err(Invalid::new(
+            "gusts.duration_s",
+            format!("a gust must last some time, got {}", g.duration_s[0]),
+        ));
+    }
+    Ok(())
+}
+
+/// `[min, max]` with `lo <= min <= max <= hi`.
+fn range(field: &str, [min, max]: [f64; 2], lo: f64, hi: f64, unit: &str) -> Result<(), Invalid> {
+    // Written so that NaN fails too.
+    if !((lo..=hi).contains(&min) && (lo..=hi).contains(&max)) {
+        return Err(Invalid::new(
+            field,
+            format!("must be {unit} in [{lo}, {hi}], got [{min}, {max}]"),
+        ));
+    }
+    if min > max {
+        return Err(Invalid::new(
+            field,
+            format!("[{min}, {max}] is empty; write [min, max]"),
+        ));
+    }
+    Ok(())
+}
+
 /// A world value the sim cannot fly in: its dotted path and why.
 struct Invalid {
     field: String,
@@ -298,6 +369,18 @@ pub(crate) const SHIPPED: &str = concat!(
 #[cfg(test)]
 pub(crate) fn shipped_world() -> World {
     World::load(Path::new(SHIPPED)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The hard world (`configs/worlds/goto-tag-hard.yaml`), for unit tests.
+#[cfg(test)]
+pub(crate) const HARD: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../configs/worlds/goto-tag-hard.yaml"
+);
+
+#[cfg(test)]
+pub(crate) fn hard_world() -> World {
+    World::load(Path::new(HARD)).unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[cfg(test)]
@@ -361,6 +444,89 @@ mod tests {
                 .unwrap_err()
                 .to_string();
             assert!(error.contains(field), "{to}: {error}");
+        }
+    }
+
+    #[test]
+    fn the_easy_world_has_no_gusts_or_offset_and_the_hard_one_both() {
+        let easy = World::parse(Path::new("goto-tag.yaml"), &shipped()).unwrap();
+        assert!(easy.gusts.is_none() && easy.spawn.yaw_offset_deg.is_none());
+        let hard = hard_world();
+        assert!(hard.gusts.is_some_and(|g| g.rate_hz > 0.0));
+        assert!(hard.spawn.yaw_offset_deg.is_some());
+    }
+
+    #[test]
+    fn bad_gusts_and_offsets_are_refused_with_their_field() {
+        let hard = std::fs::read_to_string(HARD).unwrap();
+        for (from, to, field) in [
+            ("rate_hz: 0.3", "rate_hz: -1", "gusts.rate_hz"),
+            ("rate_hz: 0.3", "rate_hz: .nan", "gusts.rate_hz"),
+            ("rate_hz: 0.3", "rate_hz: 1000", "gusts.rate_hz"),
+            (
+                "peak_m_s: [0.3, 0.7]",
+                "peak_m_s: [0.7, 0.3]",
+                "gusts.peak_m_s",
+            ),
+            (
+                "peak_m_s: [0.3, 0.7]",
+                "peak_m_s: [0.3, .inf]",
+                "gusts.peak_m_s",
+            ),
+            (
+                "peak_m_s: [0.3, 0.7]",
+                "peak_m_s: [-0.3, 0.7]",
+                "gusts.peak_m_s",
+            ),
+            (
+                "duration_s: [0.8, 2.0]",
+                "duration_s: [0, 2.0]",
+                "gusts.duration_s",
+            ),
+            (
+                "duration_s: [0.8, 2.0]",
+                "duration_s: [0.8, 1e9]",
+                "gusts.duration_s",
+            ),
+            (
+                "yaw_offset_deg: [15, 40]",
+                "yaw_offset_deg: [40, 15]",
+                "spawn.yaw_offset_deg",
+            ),
+            (
+                "yaw_offset_deg: [15, 40]",
+                "yaw_offset_deg: [15, 200]",
+                "spawn.yaw_offset_deg",
+            ),
+            (
+                "yaw_offset_deg: [15, 40]",
+                "yaw_offset_deg: [.nan, 40]",
+                "spawn.yaw_offset_deg",
+            ),
+        ] {
+            assert!(hard.contains(from), "{from}");
+            let text = hard.replacen(from, to, 1);
+            let error = World::parse(Path::new("w.yaml"), &text)
+                .unwrap_err()
+                .to_string();
+            assert!(error.contains(field), "{to}: {error}");
+        }
+    }
+
+    #[test]
+    fn an_unknown_gust_key_or_a_missing_one_names_it() {
+        let hard = std::fs::read_to_string(HARD).unwrap();
+        for (text, word) in [
+            (
+                hard.replacen("rate_hz: 0.3", "rate_hz: 0.3\n  gustiness: 2", 1),
+                "gustiness",
+            ),
+            (hard.replacen("  rate_hz: 0.3", "", 1), "rate_hz"),
+        ] {
+            let error = World::parse(Path::new("w.yaml"), &text)
+                .unwrap_err()
+                .to_string();
+            assert!(error.contains("w.yaml") && error.contains(word), "{error}");
         }
     }
 

@@ -17,6 +17,8 @@ use proptest::prelude::*;
 use super::*;
 
 static WORLD: LazyLock<World> = LazyLock::new(crate::world::shipped_world);
+/// With a pillar, turned starts and gusts.
+static HARD: LazyLock<World> = LazyLock::new(crate::world::hard_world);
 
 #[derive(Debug, Clone)]
 enum Input {
@@ -229,10 +231,12 @@ proptest! {
     fn whatever_arrives_the_vehicle_stays_finite_and_within_its_limits(
         inputs in prop::collection::vec((input(), clock_step(), wild_u64()), 0..60),
         noise in prop_oneof![Just(0.0), Just(0.05), Just(10.0)],
+        hard in any::<bool>(),
     ) {
         let base = Instant::now();
         let mut now = base;
-        let mut flight = Flight::new(WORLD.clone(), settings(noise), now).unwrap();
+        let world = if hard { HARD.clone() } else { WORLD.clone() };
+        let mut flight = Flight::new(world, settings(noise), now).unwrap();
         for (input, ms, stamp_ns) in inputs {
             now = at(now, ms);
             match &input {
@@ -301,4 +305,32 @@ fn a_million_non_finite_commands_are_no_command() {
     }
     assert_eq!(flight.state(1, t0).velocity_body_m_s, [0.0; 3]);
     assert_eq!(flight.pose(1).position_m, start);
+}
+
+/// Gusts push a hovering vehicle over the ground, and the same way for the same seed and
+/// episode; in the easy world (no gusts, no process noise) it stays exactly where it was.
+#[test]
+fn gusts_push_a_hovering_vehicle_the_same_way_every_run() {
+    let drift = |world: &World| {
+        let t0 = Instant::now();
+        let mut flight = Flight::new(world.clone(), settings(0.0), t0).unwrap();
+        let hover = VehicleCommand {
+            mode: FlightMode::Hover,
+            ..VehicleCommand::default()
+        };
+        let start = Vector3::from(flight.pose(1).position_m);
+        let mut furthest = 0.0f64;
+        // 30 s at 200 Hz.
+        for i in 1..=6_000u64 {
+            let now = t0 + Duration::from_millis(5 * i);
+            flight.command(&hover, now);
+            flight.step(now);
+            furthest = furthest.max((Vector3::from(flight.pose(1).position_m) - start).norm());
+        }
+        (flight.pose(1).position_m, furthest)
+    };
+    let (end, furthest) = drift(&HARD);
+    assert!(furthest > 0.1, "gusts moved the vehicle only {furthest} m");
+    assert_eq!(end, drift(&HARD).0);
+    assert_eq!(drift(&WORLD).1, 0.0);
 }
