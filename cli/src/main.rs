@@ -41,6 +41,10 @@ enum Command {
     Episodes(cmd::episodes::Args),
     #[cfg(feature = "recorder")]
     Metrics(cmd::metrics::Args),
+    #[cfg(feature = "recorder")]
+    Export(cmd::export::Args),
+    #[cfg(feature = "recorder")]
+    Recover(cmd::recover::Args),
     Schema(cmd::schema::Args),
     Bench(cmd::bench::Args),
     #[command(hide = true)]
@@ -68,6 +72,10 @@ fn main() -> ExitCode {
         Command::Episodes(args) => cmd::episodes::run(args),
         #[cfg(feature = "recorder")]
         Command::Metrics(args) => cmd::metrics::run(args),
+        #[cfg(feature = "recorder")]
+        Command::Export(args) => cmd::export::run(args),
+        #[cfg(feature = "recorder")]
+        Command::Recover(args) => cmd::recover::run(args),
         Command::Schema(args) => cmd::schema::run(args),
         Command::Bench(args) => cmd::bench::run(args),
         Command::BenchPeer(args) => cmd::bench::peer::run(args),

@@ -3,6 +3,8 @@ pub mod check;
 #[cfg(feature = "recorder")]
 pub mod episodes;
 pub mod estop;
+#[cfg(feature = "recorder")]
+pub mod export;
 pub mod graph;
 pub mod logs;
 #[cfg(feature = "recorder")]
@@ -10,6 +12,8 @@ pub mod metrics;
 pub mod op;
 pub mod policy;
 pub mod ps;
+#[cfg(feature = "recorder")]
+pub mod recover;
 #[cfg(feature = "recorder")]
 pub mod runs;
 pub mod schema;

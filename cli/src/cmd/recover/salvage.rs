@@ -1,0 +1,170 @@
+//! Reading an MCAP file record by record up to where it is damaged — the way to read a file
+//! whose writer died (a SIGKILLed recorder leaves its open chunk half written and no summary).
+//! `recover` copies what this reads into a whole file; `export` reads episodes with it.
+//!
+//! The framing (opcode, length, body) is walked here so that the offset of the damage is known
+//! exactly; each record is parsed by the `mcap` crate. A chunk counts only when all of it
+//! decompresses and parses: its records are handed on then, or not at all.
+
+use mcap::{read::ChunkReader, records::Record};
+
+/// What reading a file found.
+#[derive(Debug, Default)]
+pub struct Walked {
+    /// The file ended in order: a footer, then the closing magic.
+    pub whole: bool,
+    /// Chunks read whole (their messages were handed on).
+    pub chunks: u64,
+    /// Messages handed on, from chunks and outside them.
+    pub messages: u64,
+    /// The file's length.
+    pub len: u64,
+    /// Where reading stopped: the end of the last record read whole.
+    pub readable: u64,
+    /// Why reading stopped before the end (`None` for a whole file, or one that ends exactly
+    /// between two records).
+    pub damage: Option<String>,
+}
+
+impl Walked {
+    /// Bytes past the last record read whole.
+    pub fn unreadable(&self) -> u64 {
+        self.len - self.readable
+    }
+}
+
+const RECORD_PREFIX: usize = 1 + 8; // opcode, then the body's length (u64 LE)
+
+/// Reads `bytes` as an MCAP file up to its end or its first damage, handing `visit` every
+/// record of the data section (chunks replaced by the records inside them; message indexes,
+/// which a reader rebuilds, left out). `progress` is told the file offset as reading goes.
+pub fn walk(
+    bytes: &[u8],
+    visit: &mut dyn FnMut(Record<'_>) -> anyhow::Result<()>,
+    progress: &mut dyn FnMut(u64),
+) -> anyhow::Result<Walked> {
+    let magic = mcap::MAGIC;
+    anyhow::ensure!(
+        bytes.starts_with(magic),
+        "not an MCAP file: it does not start with MCAP's magic bytes"
+    );
+    let mut walked = Walked {
+        len: bytes.len() as u64,
+        readable: magic.len() as u64,
+        ..Walked::default()
+    };
+    let mut pos = magic.len();
+    let mut in_summary = false;
+    while pos < bytes.len() {
+        let (opcode, body, end) = match frame(bytes, pos) {
+            Ok(framed) => framed,
+            Err(damage) => {
+                walked.damage = Some(damage);
+                break;
+            }
+        };
+        let record = match mcap::parse_record(opcode, body) {
+            Ok(record) => record,
+            Err(e) => {
+                walked.damage = Some(format!("record at byte {pos} does not parse: {e}"));
+                break;
+            }
+        };
+        match record {
+            Record::Footer(_) => {
+                walked.readable = end as u64;
+                // The closing magic, and nothing after it.
+                walked.whole = &bytes[end..] == magic;
+                if !walked.whole {
+                    walked.damage = Some(format!(
+                        "the footer at byte {pos} is not followed by MCAP's closing magic"
+                    ));
+                }
+                break;
+            }
+            Record::DataEnd(_) => in_summary = true,
+            // Repeated schemas and channels, indexes and statistics: the data section had them.
+            _ if in_summary => {}
+            Record::MessageIndex(_) => {}
+            Record::Chunk { header, data } => {
+                let records = match unchunk(header, &data) {
+                    Ok(records) => records,
+                    Err(e) => {
+                        walked.damage = Some(format!("chunk at byte {pos} is damaged: {e}"));
+                        break;
+                    }
+                };
+                walked.chunks += 1;
+                for record in records {
+                    walked.messages += u64::from(matches!(record, Record::Message { .. }));
+                    visit(record)?;
+                }
+            }
+            record => {
+                walked.messages += u64::from(matches!(record, Record::Message { .. }));
+                visit(record)?;
+            }
+        }
+        pos = end;
+        walked.readable = end as u64;
+        progress(walked.readable);
+    }
+    Ok(walked)
+}
+
+/// The record at `pos`: opcode, body and where the next record starts; or why it is cut off.
+fn frame(bytes: &[u8], pos: usize) -> Result<(u8, &[u8], usize), String> {
+    let left = bytes.len() - pos;
+    let Some(prefix) = bytes.get(pos..pos + RECORD_PREFIX) else {
+        return Err(format!(
+            "the file ends inside a record's opcode and length at byte {pos} ({left} bytes left)"
+        ));
+    };
+    let opcode = prefix[0];
+    let mut len = [0u8; 8];
+    len.copy_from_slice(&prefix[1..]);
+    let len = u64::from_le_bytes(len);
+    let body_start = pos + RECORD_PREFIX;
+    let end = usize::try_from(len)
+        .ok()
+        .and_then(|len| body_start.checked_add(len))
+        .filter(|end| *end <= bytes.len());
+    match end {
+        Some(end) => Ok((opcode, &bytes[body_start..end], end)),
+        None if len == u64::MAX => Err(format!(
+            "the {} at byte {pos} was never finished: its writer stopped while writing it \
+             ({left} bytes from there to the end)",
+            record_name(opcode)
+        )),
+        None => Err(format!(
+            "the {} at byte {pos} is cut off: it needs {len} bytes, {} are left",
+            record_name(opcode),
+            left - RECORD_PREFIX
+        )),
+    }
+}
+
+/// What a damage message calls a record.
+fn record_name(opcode: u8) -> String {
+    use mcap::records::op;
+    match opcode {
+        op::CHUNK => "chunk".into(),
+        op::MESSAGE => "message".into(),
+        op::SCHEMA => "schema".into(),
+        op::CHANNEL => "channel".into(),
+        op::ATTACHMENT => "attachment".into(),
+        op::METADATA => "metadata record".into(),
+        op::MESSAGE_INDEX => "message index".into(),
+        other => format!("record (opcode 0x{other:02x})"),
+    }
+}
+
+/// A chunk's records, owned, or the first error decompressing or parsing it.
+fn unchunk(
+    header: mcap::records::ChunkHeader,
+    data: &[u8],
+) -> mcap::McapResult<Vec<Record<'static>>> {
+    ChunkReader::new(header, data)?
+        .map(|record| record.map(Record::into_owned))
+        .collect()
+}
