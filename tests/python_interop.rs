@@ -186,6 +186,13 @@ fn cases() -> Vec<Case> {
             loaded_at_ns: U64_MAX,
             shadow_model_id: None,
         }),
+        case(ModelFile {
+            header: Header::default(),
+            model_id: "0123456789ab".into(),
+            model_name: "model.onnx".into(),
+            source: "models/model.onnx".into(),
+            onnx: vec![8u8, 1, 0, 0xff].into(),
+        }),
         case(HumanInput {
             header: Header::default(),
             axes: vec![0.5, 1.5, -1.5, 0.0],

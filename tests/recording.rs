@@ -97,15 +97,31 @@ fn a_recorded_flight_reads_back_in_python_as_the_manifest_says() {
         "--timeout",
         "200",
     ]);
+    // Once the first episode is on disk, a model is hot-swapped in: from then on it flies, so
+    // it travels inside the recording although the flow file names another.
+    up.wait_for("saved (episode-", Duration::from_secs(120));
+    let swapped = fixture_models(&dir).join("b.onnx");
+    let load = Command::new(bin())
+        .args(["policy", "load", "rec-flight/policy"])
+        .arg(&swapped)
+        .env("HITL_ROUTER_PORT", up.port.to_string())
+        .output()
+        .unwrap();
+    assert!(load.status.success(), "{}", output_text(&load));
     let status = up.wait_exit(Duration::from_secs(230));
     assert!(status.success(), "{}", up.output());
-    // The second episode began only once the first was acknowledged (Sleep waits for it).
-    up.wait_for("saved (episode-", Duration::ZERO);
     let model = model();
     check(
         &run_dir(&dir),
         &flow,
-        &["--episodes", "2", "--model", model.to_str().unwrap()],
+        &[
+            "--episodes",
+            "2",
+            "--model",
+            model.to_str().unwrap(),
+            "--swapped",
+            swapped.to_str().unwrap(),
+        ],
     );
 }
 

@@ -60,6 +60,7 @@ fn catalogue() -> Vec<TypeEntry> {
         entry::<Features>(),
         entry::<PolicyAction>(),
         entry::<PolicyInfo>(),
+        entry::<ModelFile>(),
         entry::<HumanInput>(),
         entry::<TaskStatus>(),
         entry::<EpisodeEvent>(),

@@ -142,6 +142,13 @@ fn every_type_roundtrips() {
         loaded_at_ns: 5,
         shadow_model_id: None,
     });
+    roundtrip(ModelFile {
+        header: header(),
+        model_id: "0123456789ab".into(),
+        model_name: "goto-tag".into(),
+        source: "policies/goto-tag.onnx".into(),
+        onnx: vec![8u8, 1, 18, 0, 255].into(),
+    });
     roundtrip(HumanInput {
         header: header(),
         axes: vec![0.0, 0.5, -0.5, 1.0],
@@ -194,7 +201,7 @@ fn registry_covers_every_type_once() {
     unique.sort_unstable();
     unique.dedup();
     assert_eq!(unique.len(), names.len(), "duplicate type names: {names:?}");
-    assert_eq!(names.len(), 15);
+    assert_eq!(names.len(), 16);
     assert!(registry::lookup("Nope").is_none());
 }
 

@@ -92,6 +92,12 @@ MESSAGES = {
         "loaded_at_ns": U64_MAX,
         "shadow_model_id": None,
     },
+    "ModelFile": {
+        "model_id": "0123456789ab",
+        "model_name": "model.onnx",
+        "source": "models/model.onnx",
+        "onnx": bytes([8, 1, 0, 0xFF]),
+    },
     "HumanInput": {"axes": [0.5, 1.5, -1.5, 0.0], "buttons": [True, False], "deadman": True, "estop": False},
     "TaskStatus": {"episode_id": 9, "outcome": "target_lost", "elapsed_s": 1.5, "detail": "lost the tag"},
     "EpisodeEvent": {

@@ -1,13 +1,14 @@
 """Reads a recorder's run directory back with the independent Python `mcap` package and checks it
 against the manifest: channels, schemas, message counts, seqs, metadata and attachments.
 
-    recording_check.py RUN_DIR FLOW_FILE [--model PATH] [--episodes N]
+    recording_check.py RUN_DIR FLOW_FILE [--model PATH] [--swapped PATH] [--episodes N]
     recording_check.py RUN_DIR FLOW_FILE --killed KILL_NS   # the recorder was SIGKILLed then
 
 Prints one JSON summary line; exits non-zero (with the reason) when anything does not hold.
 """
 
 import argparse
+import hashlib
 import json
 import os
 import sys
@@ -95,11 +96,34 @@ def read_killed(path):
     return counts, last_log_ns, end
 
 
+def check_swapped(run_dir, manifest, path):
+    """A model loaded with `policy load` after episode 1 was saved: the last episode's file and
+    every file after it carry it as `models/<id>.onnx`, the id being its sha256 prefix, and the
+    manifest knows it."""
+    with open(path, "rb") as f:
+        data = f.read()
+    model_id = hashlib.sha256(data).hexdigest()[:12]
+    name = f"models/{model_id}.onnx"
+    check(model_id in manifest["models"], f"the manifest lacks the swapped model {model_id}: {manifest['models']}")
+    last_episode = max(i for i, e in enumerate(manifest["files"]) if e["role"] == "episode")
+    for entry in manifest["files"][last_episode:]:
+        with open(os.path.join(run_dir, entry["name"]), "rb") as f:
+            reader = make_reader(f)
+            attachments = {a.name: a for a in reader.iter_attachments()}
+            check(name in attachments, f"{entry['name']}: swapped model {name} not attached (has {sorted(attachments)})")
+            check(attachments[name].data == data, f"{entry['name']}: {name} differs from {path}")
+            check(attachments[name].media_type == "application/x-onnx", f"{name}: media type")
+            records = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=["/policy/model"])]
+            for record in records:
+                check(record["attachment"] == f"models/{record['model_id']}.onnx", f"{entry['name']}: {record}")
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("run_dir")
     parser.add_argument("flow")
     parser.add_argument("--model")
+    parser.add_argument("--swapped", help="a model hot-swapped in after the first episode was saved")
     parser.add_argument("--episodes", type=int, default=0)
     parser.add_argument("--killed", type=int)
     args = parser.parse_args()
@@ -163,6 +187,8 @@ def main():
             span = stats["last_seq"] - stats["first_seq"] + 1
             check(span - len(found) == stats["lost"] + stats["dropped"], f"{name}: gaps {span - len(found)} vs {stats}")
             check(min(found) >= stats["first_seq"] and max(found) <= stats["last_seq"], f"{name}: seqs outside first/last")
+    if args.swapped:
+        check_swapped(args.run_dir, manifest, args.swapped)
     print(json.dumps({
         "files": len(manifest["files"]),
         "episodes": len(ended),

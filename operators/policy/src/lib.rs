@@ -28,7 +28,7 @@ use hitl_runtime::{
     sdk::{ParamsError, Rejects},
     Events, Node, NodeError, Operator, Output, PortSpec, Request,
 };
-use hitl_schemas::{Features, Header, PolicyAction, PolicyInfo};
+use hitl_schemas::{Features, Header, ModelFile, PolicyAction, PolicyInfo};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -79,6 +79,8 @@ impl Operator for Policy {
         vec![
             PortSpec::of::<PolicyAction>("action"),
             PortSpec::of::<PolicyInfo>("info"),
+            // Each model as it takes over, file and all: the recorder attaches it.
+            PortSpec::of::<ModelFile>("model"),
         ]
     }
 
@@ -156,6 +158,7 @@ impl Operator for Policy {
             current: None,
             action_out: node.output::<PolicyAction>("action")?,
             info_out: node.output::<PolicyInfo>("info")?,
+            model_out: node.output::<ModelFile>("model")?,
             offers,
             params,
             answering,
@@ -223,6 +226,7 @@ struct Serving {
     current: Option<Model>,
     action_out: Output<PolicyAction>,
     info_out: Output<PolicyInfo>,
+    model_out: Output<ModelFile>,
     offers: mpsc::SyncSender<swap::Offer>,
     answering: Answering,
     /// Feature vectors that got no action ([`Unanswered`]): a peer or a bad model can make
@@ -351,6 +355,13 @@ impl Serving {
             output_names: vec![contract.output.name.clone()],
             loaded_at_ns: model.loaded_at_ns,
             shadow_model_id: None,
+        })?;
+        self.model_out.send(ModelFile {
+            header: Header::default(),
+            model_id: model.id.clone(),
+            model_name: model.name.clone(),
+            source: model.source.clone(),
+            onnx: model.bytes.clone(),
         })?;
         self.current = Some(model);
         Ok(())

@@ -20,6 +20,8 @@ pub struct Model {
     pub name: String,
     pub source: String,
     pub loaded_at_ns: u64,
+    /// The file itself, published with every take-over so what flew is recorded.
+    pub bytes: hitl_schemas::Blob,
     input_shape: Vec<i64>,
     output_len: usize,
 }
@@ -68,6 +70,7 @@ impl Model {
             name,
             source: source.to_owned(),
             loaded_at_ns: hitl_runtime::now_ns(),
+            bytes: bytes.into(),
             input_shape: contract.input_shape(),
             output_len: contract.output_len(),
         };

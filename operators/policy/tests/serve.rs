@@ -23,7 +23,7 @@ use hitl_runtime::{
     wiring::{InputWiring, OutputWiring, Wiring},
     InputMode, Node, Operator,
 };
-use hitl_schemas::{encode, Features, Header, PolicyAction};
+use hitl_schemas::{encode, Features, Header, ModelFile, PolicyAction};
 use serde_json::{json, Value};
 use zenoh::{Session, Wait};
 
@@ -77,6 +77,7 @@ fn wiring(flow: &str, port: u16, model: &Path) -> Wiring {
         outputs: BTreeMap::from([
             output("action", "PolicyAction"),
             output("info", "PolicyInfo"),
+            output("model", "ModelFile"),
         ]),
         params: json!({ "model": model }),
         zenoh: json!({
@@ -135,6 +136,14 @@ fn actions_carry_the_trace_and_a_load_is_answered_after_the_swap() {
         })
         .wait()
         .unwrap();
+    let (model_tx, model_files) = mpsc::sync_channel::<ModelFile>(4);
+    let _models = session
+        .declare_subscriber(keys::data(&flow, "policy", "model"))
+        .callback(move |s| {
+            let _ = model_tx.send(hitl_schemas::decode(&s.payload().to_bytes()).unwrap());
+        })
+        .wait()
+        .unwrap();
     let features = session
         .declare_publisher(keys::data(&flow, "detector", "features"))
         .wait()
@@ -177,7 +186,7 @@ fn actions_carry_the_trace_and_a_load_is_answered_after_the_swap() {
 
     // A load: answered once the new model runs, so the very next action is its.
     let b = std::fs::read(models.join("b.onnx")).unwrap();
-    let reply = ask(&session, &flow, keys::POLICY_LOAD, Some(b));
+    let reply = ask(&session, &flow, keys::POLICY_LOAD, Some(b.clone()));
     assert_eq!(reply["ok"], true, "{reply}");
     let b_id = reply["model_id"].as_str().unwrap().to_owned();
     assert_ne!(b_id, first.model_id);
@@ -185,6 +194,14 @@ fn actions_carry_the_trace_and_a_load_is_answered_after_the_swap() {
     let info = ask(&session, &flow, keys::POLICY_INFO, None);
     assert_eq!(info["model_id"], b_id.as_str(), "{info}");
     assert_eq!(info["swaps"], 1, "{info}");
+    // The model that took over went out file and all, for the recorder to attach.
+    // (The start model's may come first, if this test subscribed in time to see it.)
+    let file = std::iter::from_fn(|| model_files.recv_timeout(WAIT).ok())
+        .find(|file| file.model_id != first.model_id)
+        .expect("no ModelFile after the swap");
+    assert_eq!(file.model_id, b_id);
+    assert_eq!(&file.onnx[..], &b[..]);
+    assert_eq!(file.source, "hitl-flow policy load");
 
     // A bad model is refused with the reason; the running one stays.
     let bad = std::fs::read(models.join("wrong-shape.onnx")).unwrap();

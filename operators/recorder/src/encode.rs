@@ -1,11 +1,12 @@
 //! What a message becomes in a recording: JSON with its type's JSON Schema (from the schemas
 //! registry), or — for images — Foxglove's `foxglove.RawImage` / `foxglove.CompressedImage`, so
-//! Foxglove shows a recording as it is (it cannot decode CBOR). Runs on the writer thread, not
-//! in the operator's loop.
+//! Foxglove shows a recording as it is (it cannot decode CBOR). A model file becomes an MCAP
+//! attachment (see [`model_attachment`]) and its message a small JSON record naming it. Runs on
+//! the writer thread, not in the operator's loop.
 
 use std::sync::Arc;
 
-use hitl_schemas::{Header, Image, ImageEncoding, Message};
+use hitl_schemas::{Blob, Header, Image, ImageEncoding, Message, ModelFile};
 use serde::Serialize;
 
 /// One recorded channel: an input of the recorder and the output it comes from.
@@ -26,6 +27,8 @@ pub struct Topic {
 pub enum Body {
     Json(Box<dyn ToJson>),
     Image(Image),
+    /// A policy's model as it took over: attached, and recorded as a [`ModelRecord`].
+    Model(ModelFile),
 }
 
 /// A message that serialises to JSON, type-erased.
@@ -57,6 +60,28 @@ pub const COMPRESSED_IMAGE: &str = "foxglove.CompressedImage";
 /// Foxglove's schemas, as JSON Schema (the fields Foxglove reads; extra fields are allowed).
 const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","description":"A raw image (hitl Image; header and sent_ns kept beside Foxglove's fields)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}}},"frame_id":{"type":"string"},"width":{"type":"integer","minimum":0},"height":{"type":"integer","minimum":0},"encoding":{"type":"string"},"step":{"type":"integer","minimum":0},"data":{"type":"string","contentEncoding":"base64"}}}"#;
 const COMPRESSED_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.CompressedImage","description":"A compressed image (hitl Image; header and sent_ns kept beside Foxglove's fields)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}}},"frame_id":{"type":"string"},"format":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
+
+/// What a recording's `/…/model` channel holds: the model's message without its bytes, which
+/// are in the attachment it names.
+const MODEL_RECORD_SCHEMA: &str = r#"{"title":"hitl.ModelFile","description":"A model that took over (hitl ModelFile); the ONNX file is the MCAP attachment `attachment`","type":"object","properties":{"header":{"type":"object","properties":{"seq":{"type":"integer","minimum":0},"stamp_ns":{"type":"integer","minimum":0}}},"model_id":{"type":"string"},"model_name":{"type":"string"},"source":{"type":"string"},"attachment":{"type":"string"},"bytes":{"type":"integer","minimum":0}}}"#;
+
+#[derive(Serialize)]
+struct ModelRecord<'a> {
+    header: Header,
+    model_id: &'a str,
+    model_name: &'a str,
+    source: &'a str,
+    attachment: String,
+    bytes: usize,
+}
+
+/// The attachment a model file becomes: its name in the recording and its bytes.
+pub fn model_attachment(model: &ModelFile) -> (String, Blob) {
+    (
+        format!("models/{}.onnx", model.model_id),
+        model.onnx.clone(),
+    )
+}
 
 #[derive(Serialize)]
 struct Timestamp {
@@ -95,6 +120,21 @@ impl Body {
                 })
             }
             Body::Image(image) => image,
+            Body::Model(model) => {
+                let record = ModelRecord {
+                    header: model.header,
+                    model_id: &model.model_id,
+                    model_name: &model.model_name,
+                    source: &model.source,
+                    attachment: model_attachment(model).0,
+                    bytes: model.onnx.len(),
+                };
+                return Ok(Encoded {
+                    schema_name: format!("hitl.{}", topic.type_name),
+                    schema: MODEL_RECORD_SCHEMA.as_bytes(),
+                    data: serde_json::to_vec(&record)?,
+                });
+            }
         };
         let frame_id = topic
             .topic

@@ -10,7 +10,7 @@ use std::{
 
 use hitl_runtime::wiring::DATAFLOW_ENV_VAR;
 
-use crate::writer::Extras;
+use crate::writer::{Extras, ONNX_MEDIA_TYPE};
 
 /// `2026-12-15T01-29-56Z-sim-goto-tag`: sortable, readable, no `:` (awkward in file names).
 pub fn run_name(now_ns: u64, flow: &str) -> String {
@@ -105,11 +105,9 @@ pub fn collect(flow: &str, run: &str, recorder: &str) -> (Extras, Vec<String>) {
     models.dedup();
     for model in models {
         match std::fs::read(base.join(&model)) {
-            Ok(bytes) => {
-                extras
-                    .attachments
-                    .push((model, "application/x-onnx".into(), Arc::new(bytes)))
-            }
+            Ok(bytes) => extras
+                .attachments
+                .push((model, ONNX_MEDIA_TYPE.into(), Arc::new(bytes))),
             Err(e) => warnings.push(format!("cannot read model {model}: {e}")),
         }
     }

@@ -35,6 +35,7 @@ pub const RECORDABLE: &[&str] = &[
     Features::TYPE_NAME,
     PolicyAction::TYPE_NAME,
     PolicyInfo::TYPE_NAME,
+    ModelFile::TYPE_NAME,
     HumanInput::TYPE_NAME,
     TaskStatus::TYPE_NAME,
     EpisodeEvent::TYPE_NAME,
@@ -59,6 +60,19 @@ pub fn subscribe(
                     header: image.header,
                     fact: Fact::Nothing,
                     body: Body::Image(image),
+                })
+            })?;
+        }
+        "ModelFile" => {
+            events.input(name, move |model: ModelFile| {
+                Ev::Message(Arrival {
+                    index,
+                    header: model.header,
+                    fact: Fact::Model {
+                        model_id: model.model_id.clone(),
+                        name: model.model_name.clone(),
+                    },
+                    body: Body::Model(model),
                 })
             })?;
         }

@@ -20,7 +20,9 @@ use std::{
 
 use mcap::{records::MessageHeader, Attachment, Compression, WriteOptions, Writer};
 
-use crate::encode::{Body, Topic};
+use hitl_schemas::Blob;
+
+use crate::encode::{model_attachment, Body, Topic};
 
 /// What travels inside every file: the flow, its params, its models.
 #[derive(Debug, Default)]
@@ -30,6 +32,18 @@ pub struct Extras {
     /// MCAP attachments: name, media type, bytes.
     pub attachments: Vec<(String, String, Arc<Vec<u8>>)>,
 }
+
+impl Extras {
+    /// Whether `bytes` are already one of the attachments (a start model named in the params
+    /// is also announced by its policy: attached once is enough).
+    fn carries(&self, bytes: &[u8]) -> bool {
+        self.attachments
+            .iter()
+            .any(|(_, _, data)| data.as_slice() == bytes)
+    }
+}
+
+pub const ONNX_MEDIA_TYPE: &str = "application/x-onnx";
 
 pub enum Command {
     Open {
@@ -118,12 +132,20 @@ fn run(
 ) -> Vec<Closed> {
     let mut open: Vec<OpenFile> = Vec::new();
     let mut closed = Vec::new();
+    // The model each policy flies now (by topic), attached to every file from its take-over on.
+    let mut flying: BTreeMap<String, (String, Blob)> = BTreeMap::new();
     let mut deadline = Instant::now() + settings.flush_every;
     loop {
         let wait = deadline.saturating_duration_since(Instant::now());
         match commands.recv_timeout(wait) {
             Ok(Command::Open { file, metadata }) => {
-                open.push(OpenFile::create(settings, &file, metadata, report));
+                open.push(OpenFile::create(
+                    settings,
+                    &file,
+                    metadata,
+                    flying.values(),
+                    report,
+                ));
             }
             Ok(Command::Write {
                 topic,
@@ -132,6 +154,15 @@ fn run(
                 body,
             }) => {
                 shared.in_flight.fetch_sub(1, Ordering::AcqRel);
+                if let Body::Model(model) = &body {
+                    let attachment = model_attachment(model);
+                    if !settings.extras.carries(&attachment.1) {
+                        if let Some(file) = open.last_mut() {
+                            file.attach(&attachment, report);
+                        }
+                        flying.insert(topic.topic.clone(), attachment);
+                    }
+                }
                 if let Some(file) = open.last_mut() {
                     file.write(&topic, log_time, publish_time, &body, report);
                 }
@@ -163,10 +194,11 @@ fn run(
 }
 
 impl OpenFile {
-    fn create(
+    fn create<'a>(
         settings: &Settings,
         name: &str,
         metadata: BTreeMap<String, String>,
+        models: impl Iterator<Item = &'a (String, Blob)>,
         report: &dyn Fn(Report),
     ) -> Self {
         let mut file = OpenFile {
@@ -195,13 +227,10 @@ impl OpenFile {
                 })?;
             }
             for (name, media_type, data) in &settings.extras.attachments {
-                writer.attach(&Attachment {
-                    log_time: hitl_runtime::now_ns(),
-                    create_time: hitl_runtime::now_ns(),
-                    name: name.clone(),
-                    media_type: media_type.clone(),
-                    data: std::borrow::Cow::Borrowed(data.as_slice()),
-                })?;
+                attach(&mut writer, name, media_type, data)?;
+            }
+            for (name, data) in models {
+                attach(&mut writer, name, ONNX_MEDIA_TYPE, data)?;
             }
             writer.flush()?;
             Ok(writer)
@@ -265,6 +294,16 @@ impl OpenFile {
         }
     }
 
+    /// Attaches a model that took over while this file is open.
+    fn attach(&mut self, (name, data): &(String, Blob), report: &dyn Fn(Report)) {
+        let Some(writer) = self.writer.as_mut() else {
+            return;
+        };
+        if let Err(error) = attach(writer, name, ONNX_MEDIA_TYPE, data) {
+            self.fail(error.to_string(), report);
+        }
+    }
+
     fn flush(&mut self, report: &dyn Fn(Report)) {
         if let Some(Err(error)) = self.writer.as_mut().map(Writer::flush) {
             self.fail(error.to_string(), report);
@@ -303,11 +342,28 @@ impl OpenFile {
     }
 }
 
+fn attach(
+    writer: &mut Writer<BufWriter<File>>,
+    name: &str,
+    media_type: &str,
+    data: &[u8],
+) -> Result<(), mcap::McapError> {
+    let now = hitl_runtime::now_ns();
+    writer.attach(&Attachment {
+        log_time: now,
+        create_time: now,
+        name: name.into(),
+        media_type: media_type.into(),
+        data: std::borrow::Cow::Borrowed(data),
+    })
+}
+
 /// The seq of the message's own header, for MCAP's sequence field.
 fn body_seq(body: &Body) -> u64 {
     match body {
         Body::Image(image) => image.header.seq,
         Body::Json(message) => message.seq(),
+        Body::Model(model) => model.header.seq,
     }
 }
 

@@ -13,7 +13,7 @@ pub use control::{ControlTick, InterventionCause, Trace};
 pub use example::Tick;
 pub use human::HumanInput;
 pub use perception::{Features, TagDetection, TagDetections};
-pub use policy::{PolicyAction, PolicyInfo};
+pub use policy::{ModelFile, PolicyAction, PolicyInfo};
 pub use sensors::{Gaze, Image, ImageEncoding, Imu, Pose};
 pub use task::{EpisodeEvent, EpisodeEventKind, EpisodeKind, TaskOutcome, TaskStatus};
 pub use vehicle::{ControlSource, FlightMode, VehicleCommand, VehicleState, Velocity};

@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Header, Trace};
+use crate::{message::message, Blob, Header, Trace};
 
 /// One inference of a policy.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -33,3 +33,20 @@ pub struct PolicyInfo {
     pub shadow_model_id: Option<String>,
 }
 message!(PolicyInfo, crate::Delivery::Reliable, 64 << 10);
+
+/// The model a policy operator has just made its running one, file and all: what flew travels
+/// with the data (the recorder attaches it to its files), also when it was hot-swapped in and
+/// exists on no disk of the ground station.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ModelFile {
+    pub header: Header,
+    /// First 12 hex digits of the file's sha256, as in [`PolicyAction::model_id`].
+    pub model_id: String,
+    pub model_name: String,
+    /// Where it came from: the params' path, `policy load`'s file, or the watched directory.
+    pub source: String,
+    /// The ONNX file's bytes.
+    pub onnx: Blob,
+}
+// Models are files, not control messages: room for a large network.
+message!(ModelFile, crate::Delivery::Reliable, 256 << 20);

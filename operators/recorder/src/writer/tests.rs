@@ -166,3 +166,80 @@ fn a_file_that_cannot_be_created_is_reported_and_never_acknowledged() {
     assert!(closed[0].error.is_some());
     assert!(closed[0].written.is_empty());
 }
+
+fn model(seq: u64, id: &str, bytes: &[u8]) -> Command {
+    Command::Write {
+        topic: topic("policy/model", "ModelFile"),
+        log_time: 10 + seq,
+        publish_time: seq,
+        body: Body::Model(hitl_schemas::ModelFile {
+            header: Header { seq, stamp_ns: seq },
+            model_id: id.into(),
+            model_name: "m".into(),
+            source: "hitl-flow policy load".into(),
+            onnx: bytes.to_vec().into(),
+        }),
+    }
+}
+
+/// Attachment name → bytes of one file.
+fn attachments(path: &Path) -> BTreeMap<String, Vec<u8>> {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    summary
+        .attachment_indexes
+        .iter()
+        .map(|index| {
+            let attachment = mcap::read::attachment(&bytes, index).unwrap();
+            (attachment.name, attachment.data.into_owned())
+        })
+        .collect()
+}
+
+#[test]
+fn a_model_that_takes_over_is_attached_to_its_file_and_every_later_one() {
+    let dir = std::env::temp_dir().join(format!("recorder-models-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let close = |file: &str| Command::Close {
+        file: file.into(),
+        ack: None,
+    };
+    let commands = vec![
+        open("a.mcap"),
+        // The flow file's bytes: already attached as `dataflow.yaml`, so not again.
+        model(0, "start", b"name: f"),
+        close("a.mcap"),
+        open("b.mcap"),
+        model(1, "first", b"first model"),
+        close("b.mcap"),
+        open("c.mcap"),
+        model(2, "second", b"second model"),
+        close("c.mcap"),
+        open("d.mcap"),
+    ];
+    write(&dir, commands);
+    let names = |file: &str| -> Vec<String> { attachments(&dir.join(file)).into_keys().collect() };
+    assert_eq!(names("a.mcap"), ["dataflow.yaml"]);
+    assert_eq!(names("b.mcap"), ["dataflow.yaml", "models/first.onnx"]);
+    // The first model flew in c until the second took over; d has only the second.
+    assert_eq!(
+        names("c.mcap"),
+        ["dataflow.yaml", "models/first.onnx", "models/second.onnx"]
+    );
+    assert_eq!(names("d.mcap"), ["dataflow.yaml", "models/second.onnx"]);
+    assert_eq!(
+        attachments(&dir.join("d.mcap"))["models/second.onnx"],
+        b"second model"
+    );
+    // The message itself is a small record naming its attachment, not the bytes.
+    let bytes = std::fs::read(dir.join("c.mcap")).unwrap();
+    let message = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .find(|m| m.channel.topic == "/policy/model")
+        .unwrap();
+    let record: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+    assert_eq!(record["attachment"], "models/second.onnx");
+    assert_eq!(record["bytes"], 12);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
