@@ -13,7 +13,8 @@ use rand_distr::{Distribution, Normal};
 
 use crate::{
     params::Config,
-    pilot::{decide, Situation, Sticks, Style},
+    pilot::{decide_around, Situation, Sticks, Style},
+    route::Router,
     supervisor::Supervisor,
     ExpertError,
 };
@@ -54,6 +55,8 @@ pub struct ScriptedHuman {
     reaction_ns: u64,
     supervise: bool,
     supervisor: Supervisor,
+    /// The way round obstacles.
+    router: Router,
     /// Poses in arrival order, stamps never decreasing.
     seen: VecDeque<Pose>,
     target: Option<Pose>,
@@ -76,6 +79,7 @@ impl ScriptedHuman {
             reaction_ns: config.reaction_ns,
             supervise: config.supervise,
             supervisor: Supervisor::new(config.thresholds),
+            router: Router::new(config.clearance_m),
             seen: VecDeque::new(),
             target: None,
             obstacle: None,
@@ -93,6 +97,7 @@ impl ScriptedHuman {
             | EpisodeEventKind::Saved => return,
         }
         self.supervisor.reset();
+        self.router.reset();
         self.seen.clear();
     }
 
@@ -159,11 +164,13 @@ impl ScriptedHuman {
             .as_ref()
             .zip(self.target.as_ref())
             .map(|(pose, target)| situation(pose, target));
-        let (style, rng) = (&self.style, &mut self.rng);
+        let obstacle = self.obstacle.as_ref().map(|o| Vector3::from(o.position_m));
+        let (style, rng, router) = (&self.style, &mut self.rng, &mut self.router);
         let (bearing_noise, lateral_noise) = (&self.bearing_noise, &self.lateral_noise);
         let mut fly = |s: &Situation| {
             let noise = (bearing_noise.sample(rng), lateral_noise.sample(rng));
-            decide(style, s, noise)
+            let detour = router.steer(s, obstacle);
+            decide_around(style, s, &detour, noise)
         };
         match (self.episode, perceived) {
             (Some(EpisodeKind::Demonstration), Some(s)) => (fly(&s), false),

@@ -10,6 +10,7 @@ mod error;
 mod human;
 mod params;
 mod pilot;
+mod route;
 mod supervisor;
 
 use std::path::Path;
@@ -26,7 +27,8 @@ use serde::Deserialize;
 pub use error::ExpertError;
 pub use human::{Absurd, ScriptedHuman};
 pub use params::Config;
-pub use pilot::{bearing, decide, Situation, Sticks, Style};
+pub use pilot::{bearing, decide, decide_around, Situation, Sticks, Style};
+pub use route::{Detour, Router};
 pub use supervisor::{Supervisor, Thresholds};
 
 #[derive(Debug, Deserialize, JsonSchema)]
@@ -60,6 +62,9 @@ pub struct Params {
     /// In rollouts: take over when an obstacle (input `obstacle`) is closer than this (metres),
     /// and hand back only once further.
     pub takeover_obstacle_m: f64,
+    /// When flying: keep this far (metres) from obstacles (input `obstacle`), going round one
+    /// that stands between the vehicle and the tag. 0: fly straight as if there were none.
+    pub clearance_m: f64,
     /// Seeds the misjudgement noise.
     pub seed: u64,
 }
@@ -80,6 +85,7 @@ impl Default for Params {
             handback_bearing_deg: 8.0,
             handback_s: 0.5,
             takeover_obstacle_m: 0.6,
+            clearance_m: 0.5,
             seed: 0,
         }
     }
@@ -107,7 +113,8 @@ impl Operator for Expert {
             PortSpec::of::<Pose>("pose").every(),
             PortSpec::of::<Pose>("target"),
             PortSpec::of::<EpisodeEvent>("episode").every().optional(),
-            // The nearest obstacle point (the sim's ground truth), for supervising.
+            // The nearest obstacle point (the sim's ground truth), for going round obstacles
+            // and supervising.
             PortSpec::of::<Pose>("obstacle").optional(),
         ]
     }

@@ -27,6 +27,8 @@ pub struct Config {
     /// In rollouts: take over when the policy drifts (else only watch).
     pub supervise: bool,
     pub thresholds: Thresholds,
+    /// Keep this far from obstacles (0: ignore them when flying).
+    pub clearance_m: f64,
 }
 
 /// Checks every rule; the pilot's settings and the stick period when all hold.
@@ -59,6 +61,7 @@ pub(crate) fn config(params: &Params) -> Result<(Config, Duration), ParamsError>
         ("lateral_noise_m", params.lateral_noise_m),
         ("lateral_deadband_m", params.lateral_deadband_m),
         ("takeover_obstacle_m", params.takeover_obstacle_m),
+        ("clearance_m", params.clearance_m),
     ] {
         if !(0.0..=MAX_DISTANCE_M).contains(&metres) {
             return Err(invalid(
@@ -95,6 +98,7 @@ pub(crate) fn config(params: &Params) -> Result<(Config, Duration), ParamsError>
             handback_after_ns,
             takeover_obstacle_m: params.takeover_obstacle_m,
         },
+        clearance_m: params.clearance_m,
     };
     Ok((config, stick_period))
 }
@@ -128,7 +132,7 @@ mod tests {
     #[test]
     fn every_bad_value_names_its_field() {
         type Spoil = fn(&mut Params);
-        let spoilt: [(&str, Spoil); 12] = [
+        let spoilt: [(&str, Spoil); 14] = [
             ("rate_hz", |p| p.rate_hz = 1e-30),
             ("rate_hz", |p| p.rate_hz = f64::NAN),
             ("reaction_s", |p| p.reaction_s = 1e20),
@@ -141,6 +145,8 @@ mod tests {
             ("takeover_obstacle_m", |p| p.takeover_obstacle_m = f64::NAN),
             ("handback_bearing_deg", |p| p.handback_bearing_deg = 30.0),
             ("takeover_bearing_deg", |p| p.takeover_bearing_deg = 200.0),
+            ("clearance_m", |p| p.clearance_m = -0.5),
+            ("clearance_m", |p| p.clearance_m = f64::NAN),
         ];
         for (field, spoil) in spoilt {
             let mut p = Params::default();

@@ -6,6 +6,8 @@
 
 use nalgebra::{Vector2, Vector3};
 
+use crate::route::Detour;
+
 /// Thresholds of the scripted pilot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Style {
@@ -35,6 +37,16 @@ pub type Sticks = [f32; 3];
 /// The sticks a person would hold in `situation`. `noise` is added to the perceived bearing
 /// (radians) and lateral offset (metres) before deciding, so choices near a threshold waver.
 pub fn decide(style: &Style, situation: &Situation, noise: (f64, f64)) -> Sticks {
+    decide_around(style, situation, &Detour::default(), noise)
+}
+
+/// [`decide`], with what an obstacle asks (`route`) overriding the forward and sideways sticks.
+pub fn decide_around(
+    style: &Style,
+    situation: &Situation,
+    detour: &Detour,
+    noise: (f64, f64),
+) -> Sticks {
     let to_tag = situation.tag_position.xy() - situation.position.xy();
     let bearing = bearing(situation) + noise.0;
     // Offset from the line through the tag along its normal, in the vehicle's body frame.
@@ -51,9 +63,21 @@ pub fn decide(style: &Style, situation: &Situation, noise: (f64, f64)) -> Sticks
             0.0
         }
     };
+    let lateral = match detour.slide {
+        // A side that is no number is no detour.
+        Some(side) if side.is_finite() => side,
+        _ if lateral_body.abs() > style.lateral_deadband => lateral_body,
+        _ => 0.0,
+    };
+    let towards_obstacle = detour
+        .not_towards
+        .is_some_and(|side| side.signum() == lateral.signum());
     [
-        push(bearing.abs() < style.forward_cone, 1.0),
-        push(lateral_body.abs() > style.lateral_deadband, lateral_body),
+        push(
+            bearing.abs() < style.forward_cone && !detour.hold_forward,
+            1.0,
+        ),
+        push(lateral != 0.0 && !towards_obstacle, lateral),
         push(bearing.abs() > style.yaw_deadband, bearing),
     ]
 }
@@ -111,6 +135,45 @@ mod tests {
             [0.0, -0.5, -0.5],
             "far off the nose: turn first, no forward"
         );
+    }
+
+    #[test]
+    fn a_detour_overrides_forward_and_sideways_but_not_the_turn() {
+        let s = at(2.0, 0.1, -10.0);
+        let hold = Detour {
+            slide: Some(1.0),
+            hold_forward: true,
+            ..Detour::default()
+        };
+        assert_eq!(
+            decide_around(&style(), &s, &hold, (0.0, 0.0)),
+            [0.0, 0.5, 0.5]
+        );
+        // Off the axis to the left, the pilot would slide right: not towards an obstacle there.
+        let s = at(4.0, 0.8, 0.0);
+        assert_eq!(decide(&style(), &s, (0.0, 0.0))[1], -0.5);
+        let beside = Detour {
+            not_towards: Some(-1.0),
+            ..Detour::default()
+        };
+        assert_eq!(decide_around(&style(), &s, &beside, (0.0, 0.0))[1], 0.0);
+    }
+
+    proptest::proptest! {
+        /// Any situation and detour (NaN and infinities too): every stick is 0 or ±gain.
+        #[test]
+        fn routed_sticks_are_always_quantised(
+            x in proptest::num::f64::ANY, y in proptest::num::f64::ANY,
+            yaw in proptest::num::f64::ANY, noise in proptest::num::f64::ANY,
+            slide in proptest::option::of(proptest::num::f64::ANY),
+            not_towards in proptest::option::of(proptest::num::f64::ANY),
+            hold_forward in proptest::bool::ANY,
+        ) {
+            let detour = Detour { slide, not_towards, hold_forward };
+            for stick in decide_around(&style(), &at(x, y, yaw), &detour, (noise, noise)) {
+                proptest::prop_assert!([-0.5, 0.0, 0.5].contains(&stick), "{stick}");
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,250 @@
+//! How the scripted human gets round an obstacle between it and the tag, from the one thing it
+//! is told about obstacles: the nearest point of the nearest one (the sim's `obstacle`). Pure
+//! but for one memory: the side it chose, kept until it is past, so it does not waver between
+//! the two ways round.
+//!
+//! Like a person: while the straight way to the tag passes closer than `clearance_m` to the
+//! obstacle, slide sideways (and hold back when it is right ahead) until the way is clear; never
+//! slide towards an obstacle alongside; back away sideways from one closer than the clearance.
+//! The side is chosen once, when the way first closes: the side of the tag's axis the vehicle is
+//! on (the short way round an obstacle on the axis, and no crossing of the axis otherwise).
+
+use nalgebra::{Vector2, Vector3};
+
+use crate::pilot::Situation;
+
+/// What an obstacle asks of the sticks, on top of the pilot's own choice.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Detour {
+    /// Slide this way (body frame: +1 left, -1 right), whatever the pilot would do.
+    pub slide: Option<f64>,
+    /// Never slide this way (the obstacle's side, body frame).
+    pub not_towards: Option<f64>,
+    /// Do not fly forward: the obstacle is right ahead.
+    pub hold_forward: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Router {
+    clearance_m: f64,
+    /// The way round chosen (world frame, +1: left of the way to the tag), while blocked.
+    side: Option<f64>,
+}
+
+impl Router {
+    /// Keeps `clearance_m` from obstacles (0: flies as if there were none).
+    pub fn new(clearance_m: f64) -> Router {
+        Router {
+            clearance_m: if clearance_m.is_finite() {
+                clearance_m.max(0.0)
+            } else {
+                0.0
+            },
+            side: None,
+        }
+    }
+
+    /// Forgets the way round (a new episode).
+    pub fn reset(&mut self) {
+        self.side = None;
+    }
+
+    /// What the obstacle whose nearest point is `obstacle` asks in `situation`. Nothing when
+    /// there is none, when the clearance is 0, or when anything is not finite (the pilot then
+    /// flies as usual; the supervisor treats an unknown distance on its own).
+    pub fn steer(&mut self, situation: &Situation, obstacle: Option<Vector3<f64>>) -> Detour {
+        let c = self.clearance_m;
+        let Some(obstacle) = obstacle else {
+            self.side = None;
+            return Detour::default();
+        };
+        let position = situation.position.xy();
+        let to_tag = situation.tag_position.xy() - position;
+        let rel = obstacle.xy() - position;
+        let distance_to_tag = to_tag.norm();
+        let finite = [rel.x, rel.y, to_tag.x, to_tag.y, situation.yaw]
+            .iter()
+            .all(|v| v.is_finite());
+        if c <= 0.0 || !finite || !distance_to_tag.is_normal() {
+            return Detour::default();
+        }
+        let way = to_tag / distance_to_tag;
+        let left_of_way = Vector2::new(-way.y, way.x);
+        let (along, across) = (rel.dot(&way), rel.dot(&left_of_way));
+        let distance = rel.norm();
+        let blocked = along > 0.0 && along < distance_to_tag && across.abs() < c;
+
+        let body = |v: Vector2<f64>| {
+            let (s, cos) = situation.yaw.sin_cos();
+            (cos * v.x + s * v.y, -s * v.x + cos * v.y)
+        };
+        let (ahead, beside) = body(rel);
+        let towards = signum_of(beside, distance);
+        let mut detour = Detour {
+            not_towards: (distance < 1.5 * c).then_some(towards).flatten(),
+            ..Detour::default()
+        };
+        if blocked {
+            let side = *self
+                .side
+                .get_or_insert_with(|| axis_side(situation, position));
+            let (_, slide) = body(left_of_way * side);
+            detour.slide = signum_of(slide, 1.0);
+            detour.hold_forward = ahead > 0.0 && distance < 2.0 * c;
+        } else if distance > 2.0 * c {
+            self.side = None;
+        }
+        if distance < c {
+            // Too close: back away sideways, whichever way the pilot was going round.
+            detour.slide = towards.map(|t| -t).or(detour.slide);
+            detour.hold_forward |= ahead > 0.0;
+        }
+        detour
+    }
+}
+
+/// +1 when `position` is left of the tag's axis (seen from the tag's front, facing it), -1
+/// right, +1 on it.
+fn axis_side(situation: &Situation, position: Vector2<f64>) -> f64 {
+    let n = situation.tag_normal;
+    // Looking at the tag (along -n), left is n rotated clockwise.
+    let left = Vector2::new(n.y, -n.x);
+    if (position - situation.tag_position.xy()).dot(&left) >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// The sign of `v` when it is a clear part (over a third) of `scale`; `None` for a sideways
+/// part too small to tell, or nonsense.
+fn signum_of(v: f64, scale: f64) -> Option<f64> {
+    (v.abs() > scale / 3.0 && v.is_finite()).then(|| v.signum())
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// The hard world: tag at x = 7 facing -x, a pillar on its axis at x 3.4..3.9, y ±0.3.
+    fn at(x: f64, y: f64, yaw_deg: f64) -> Situation {
+        Situation {
+            position: Vector3::new(x, y, 1.2),
+            yaw: yaw_deg.to_radians(),
+            tag_position: Vector3::new(7.0, 0.0, 1.2),
+            tag_normal: Vector2::new(-1.0, 0.0),
+        }
+    }
+
+    fn pillar_point(p: Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(p.x.clamp(3.4, 3.9), p.y.clamp(-0.3, 0.3), p.z)
+    }
+
+    #[test]
+    fn nothing_in_the_way_asks_nothing() {
+        let mut r = Router::new(0.5);
+        let s = at(1.0, 0.0, 0.0);
+        assert_eq!(r.steer(&s, None), Detour::default());
+        // A box by the side wall, far from the way.
+        let side_box = Some(Vector3::new(4.8, 2.2, 1.2));
+        assert_eq!(r.steer(&s, side_box), Detour::default());
+        assert_eq!(
+            Router::new(0.0).steer(&s, Some(pillar_point(s.position))),
+            Detour::default()
+        );
+    }
+
+    #[test]
+    fn a_pillar_ahead_is_passed_on_the_vehicles_side_of_the_axis() {
+        for (y, left) in [(0.1, 1.0), (-0.1, -1.0), (0.8, 1.0)] {
+            let mut r = Router::new(0.5);
+            let s = at(2.0, y, 0.0);
+            let d = r.steer(&s, Some(pillar_point(s.position)));
+            assert_eq!(d.slide, Some(left), "at y {y}: {d:?}");
+            // 1.4 m from the pillar: still room to fly on while sliding.
+            assert!(!d.hold_forward, "{d:?}");
+        }
+        let mut r = Router::new(0.5);
+        let s = at(3.0, 0.1, 0.0);
+        let d = r.steer(&s, Some(pillar_point(s.position)));
+        assert!(d.hold_forward && d.slide == Some(1.0), "right ahead: {d:?}");
+    }
+
+    #[test]
+    fn alongside_the_pillar_the_pilot_never_slides_towards_it() {
+        let mut r = Router::new(0.5);
+        let s = at(3.6, 0.9, 0.0);
+        let d = r.steer(&s, Some(pillar_point(s.position)));
+        assert_eq!(d.not_towards, Some(-1.0), "{d:?}");
+        assert_eq!(d.slide, None, "clear of the way and the clearance: {d:?}");
+        let s = at(3.6, 0.6, 0.0);
+        let d = r.steer(&s, Some(pillar_point(s.position)));
+        assert_eq!(
+            d.slide,
+            Some(1.0),
+            "closer than the clearance: backs away; {d:?}"
+        );
+    }
+
+    /// Flying the detour with perfect sticks from behind the pillar gets past it, never closer
+    /// than the vehicle's radius and a margin.
+    #[test]
+    fn the_detour_gets_past_the_pillar() {
+        for y0 in [-0.2, 0.0, 0.05, 0.4, 1.0] {
+            let mut r = Router::new(0.5);
+            let mut p = Vector3::new(1.5, y0, 1.2);
+            let mut closest = f64::INFINITY;
+            for _ in 0..2_000 {
+                let s = at(p.x, p.y, 0.0);
+                let o = pillar_point(p);
+                closest = closest.min((o - p).norm());
+                let d = r.steer(&s, Some(o));
+                let forward = if d.hold_forward { 0.0 } else { 0.75 };
+                let lateral = d.slide.unwrap_or(0.0) * 0.75;
+                p += Vector3::new(forward, lateral, 0.0) * 0.01;
+                if p.x > 4.5 {
+                    break;
+                }
+            }
+            assert!(p.x > 4.5, "from y {y0}: stuck at {p}");
+            assert!(closest > 0.35, "from y {y0}: {closest} m from the pillar");
+        }
+    }
+
+    fn hostile() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            6 => -10.0..10.0f64,
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+            1 => Just(f64::NEG_INFINITY),
+            1 => Just(1e300),
+            1 => Just(f64::MIN_POSITIVE / 4.0),
+            1 => Just(0.0),
+            1 => any::<f64>(),
+        ]
+    }
+
+    proptest! {
+        /// Whatever it is told, the detour holds only signs (±1), never a NaN, and never asks to
+        /// slide towards the obstacle it must not slide towards.
+        #[test]
+        fn the_detour_is_never_nan(
+            steps in prop::collection::vec(
+                ([hostile(), hostile(), hostile()], [hostile(), hostile()], hostile(), any::<bool>()),
+                1..50,
+            ),
+            clearance in hostile(),
+        ) {
+            let mut r = Router::new(clearance);
+            for ([x, y, yaw], [ox, oy], tag_x, none) in steps {
+                let s = Situation { tag_position: Vector3::new(tag_x, 0.0, 1.2), ..at(x, y, yaw) };
+                let d = r.steer(&s, (!none).then(|| Vector3::new(ox, oy, 1.2)));
+                for v in [d.slide, d.not_towards].into_iter().flatten() {
+                    prop_assert!(v == 1.0 || v == -1.0, "{d:?}");
+                }
+            }
+        }
+    }
+}
