@@ -1,8 +1,9 @@
 # Collect demonstrations: the scripted human (expert) flies the simulated quadrotor to the tag
-# from the training start poses, through the arbiter in demonstration episodes, while
-# training/collect.py pairs each tag feature vector with the sticks. `training/run` drives this
-# flow; by hand:
+# from the training start poses, through the arbiter in demonstration episodes, and the recorder
+# writes every run to dataflows/recordings/<date-time>-sim-collect/ (docs/recording.md).
+# `training/run` drives this flow and fits the policy on the run; by hand (docs/training.md):
 #   hitl-flow up dataflows/sim-collect.yaml --episodes 30
+#   hitl-train fit dataflows/recordings/<date-time>-sim-collect --out my-policy.onnx
 name: sim-collect
 operators:
   sim:
@@ -38,14 +39,13 @@ operators:
       human: expert/human
       vehicle: sim/state
       task: task/status
+      # The recorder's acknowledgement: Sleep waits until the last episode is on disk.
+      saved: recorder/saved
     params:
       episode_kind: demonstration
       auto_start_s: 0.5
-  collect:
-    run: [../.venv/bin/python, ../training/collect.py]
-    inputs:
-      features: apriltag/features
-      human: expert/human
-      episode: arbiter/episode
-    params:
-      out: ../target/demos/demos.npz
+  recorder:
+    op: recorder
+    inputs: { all: "**" }      # every output of the flow
+    restart: on-failure
+    params: { dir: recordings }

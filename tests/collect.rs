@@ -1,5 +1,7 @@
-//! Demonstration collection (training/collect.py) in a real flow: the scripted human flies two
-//! episodes and the dataset that comes out pairs 8 tag features with quantised sticks.
+//! Demonstration collection as `training/run` does it: the shipped dataflows/sim-collect.yaml,
+//! where the scripted human flies demonstrations and the recorder keeps them, then `hitl-train
+//! fit` on the run. The recording is read back by the Python `mcap` package, the model by ONNX
+//! Runtime.
 
 #![allow(
     clippy::unwrap_used,
@@ -7,28 +9,47 @@
     reason = "tests: a panic is a failure"
 )]
 
-use std::{process::Command, time::Duration};
+use std::{path::PathBuf, process::Command, time::Duration};
 
 use hitl_flow_e2e::*;
 
+/// Per episode file: its ControlTicks under human control, counted independently of the
+/// recorder from the MCAP file.
+const COUNT_HUMAN_TICKS: &str = r#"
+import json, sys
+from mcap.reader import make_reader
+for path in sys.argv[1:]:
+    with open(path, "rb") as f:
+        ticks = [json.loads(m.data) for _, c, m in make_reader(f).iter_messages()
+                 if c.metadata.get("hitl.type") == "ControlTick"]
+    print(sum(t["source"] == "human" for t in ticks), len(ticks), {t["episode_kind"] for t in ticks})
+"#;
+
+/// The model hitl-train wrote: its contract, and ONNX Runtime gives finite sticks.
+const CHECK_MODEL: &str = r#"
+import json, sys
+import numpy as np, onnxruntime
+session = onnxruntime.InferenceSession(sys.argv[1], providers=["CPUExecutionProvider"])
+meta = session.get_modelmeta().custom_metadata_map
+assert json.loads(meta["hitl.contract"]) == {"input": {"name": "features", "shape": [1, 8]}, "output": {"name": "action", "shape": [1, 3]}}, meta
+training = json.loads(meta["hitl.training"])
+assert training["flow"] == "sim-collect" and training["episodes"] == 2, training
+corners = np.array([[0.45, 0.45, 0.55, 0.45, 0.55, 0.55, 0.45, 0.55]], dtype=np.float32)
+action = session.run(["action"], {"features": corners})[0]
+assert action.shape == (1, 3) and np.isfinite(action).all(), action
+print(training["human_samples"])
+"#;
+
 #[test]
-fn collect_writes_features_paired_with_quantised_sticks() {
+fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
     let dir = temp_dir("collect");
-    let out = dir.join("demos.npz");
-    let collect = format!(
-        r#"  collect:
-    run: [{python}, {script}]
-    inputs: {{ features: apriltag/features, human: expert/human, episode: arbiter/episode }}
-    params: {{ out: {out} }}
-"#,
-        python = python().display(),
-        script = repo().join("training/collect.py").display(),
-        out = out.display()
-    );
+    // The shipped flow file, its ../ paths made absolute so it runs from `dir` and its
+    // recordings (`dir: recordings`, relative to the flow file) land there.
+    let shipped = std::fs::read_to_string(repo().join("dataflows/sim-collect.yaml")).unwrap();
     let flow = write(
         &dir,
-        "collect.yaml",
-        &expert_flight("collect", "spawn_set: train, seed: 5", &collect),
+        "sim-collect.yaml",
+        &shipped.replace("../", &format!("{}/", repo().display())),
     );
     let mut up = Running::start(&[
         "up",
@@ -43,25 +64,89 @@ fn collect_writes_features_paired_with_quantised_sticks() {
         "{}",
         up.output()
     );
-    let check = r#"
-import sys
-import numpy as np
-d = np.load(sys.argv[1])
-f, a, e = d["features"], d["actions"], d["episodes"]
-assert f.shape[1] == 8 and a.shape[1] == 3 and len(f) == len(a) == len(e), (f.shape, a.shape, e.shape)
-assert len(f) > 50, len(f)
-assert ((f >= 0) & (f <= 1)).all(), "corners are normalised"
-assert set(np.unique(a)) <= {-0.5, 0.0, 0.5}, np.unique(a)
-assert (a[:, 0] == 0.5).mean() > 0.5, "mostly flying forward"
-assert set(np.unique(e)) == {1, 2}, np.unique(e)
-print(f"{len(f)} samples, episodes {sorted(set(e.tolist()))}")
-"#;
-    let result = Command::new(python())
-        .args(["-c", check])
-        .arg(&out)
+
+    let run = std::fs::read_dir(dir.join("recordings"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.join("manifest.json").is_file())
+        .expect("the recorder wrote a run with a manifest");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["flow"], "sim-collect");
+    assert_eq!(manifest["complete"], true, "{manifest}");
+    // The two flown, and possibly a third the arbiter began while `up` stopped the flow (the sim
+    // already gone: aborted, with no observation, so nothing of it is trained on).
+    let episodes = manifest["episodes"].as_array().unwrap();
+    assert!((2..=3).contains(&episodes.len()), "{manifest}");
+    let mut files: Vec<PathBuf> = Vec::new();
+    for (i, episode) in episodes.iter().enumerate() {
+        assert_eq!(episode["kind"], "demonstration", "{episode}");
+        assert_eq!(episode["end"], "ended", "{episode}");
+        assert_eq!(episode["saved"], true, "{episode}");
+        if i < 2 {
+            assert_eq!(episode["outcome"], "success", "{episode}");
+            assert!(episode["human_samples"].as_u64().unwrap() > 50, "{episode}");
+        } else {
+            assert_eq!(episode["outcome"], "aborted", "{episode}");
+        }
+        files.push(run.join(episode["file"].as_str().unwrap()));
+    }
+
+    let counted = Command::new(python())
+        .args(["-c", COUNT_HUMAN_TICKS])
+        .args(&files)
         .output()
         .unwrap();
-    let text = output_text(&result);
+    let text = output_text(&counted);
+    assert!(counted.status.success(), "{text}");
+    for (episode, line) in episodes.iter().zip(text.lines()) {
+        let human: u64 = line.split(' ').next().unwrap().parse().unwrap();
+        assert_eq!(human, episode["human_samples"].as_u64().unwrap(), "{line}");
+        assert!(line.ends_with("{'demonstration'}"), "{line}");
+    }
+    let human_flown: u64 = episodes[..2]
+        .iter()
+        .map(|e| e["human_samples"].as_u64().unwrap())
+        .sum();
+
+    // hitl-train fit on the run directory, through hitl-flow export.
+    let hitl_train = repo().join(".venv-train/bin/hitl-train");
+    assert!(
+        hitl_train.exists(),
+        "{} not found: run training/setup (scripts/test does)",
+        hitl_train.display()
+    );
+    let model = dir.join("policy.onnx");
+    let fit = Command::new(&hitl_train)
+        .arg("fit")
+        .arg(&run)
+        .arg("--out")
+        .arg(&model)
+        .args(["--epochs", "50"])
+        .env("HITL_FLOW_BIN", bin())
+        .output()
+        .unwrap();
+    let text = output_text(&fit);
     eprintln!("{text}");
-    assert!(result.status.success(), "{text}");
+    assert!(fit.status.success(), "{text}");
+    assert!(
+        text.contains("from 2 episode(s) of 1 run(s) of flow 'sim-collect'"),
+        "{text}"
+    );
+    let checked = Command::new(python())
+        .args(["-c", CHECK_MODEL])
+        .arg(&model)
+        .output()
+        .unwrap();
+    let samples = output_text(&checked);
+    assert!(checked.status.success(), "{samples}");
+    // Every human tick of the two flown episodes has a valid observation but those before the
+    // tag was first detected, a few at each episode's start (the training starts see the tag).
+    let samples: u64 = samples.trim().parse().unwrap();
+    assert!(
+        samples <= human_flown && samples + 20 >= human_flown,
+        "trained on {samples} of {human_flown} human ticks"
+    );
+    // The recording is some 100 MB; keep it only when the test fails.
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -89,6 +89,8 @@ def parser() -> argparse.ArgumentParser:
     watch.add_argument("--models-dir", type=Path, help="where model-NNNN.onnx go (default RUN_DIR/models)")
     watch.add_argument("--max-retrains", type=int, default=0, metavar="N", help="stop after N retrains (default: when the run is complete)")
     watch.add_argument("--wait", action="store_true", help="RUN_DIR is a recordings directory: wait for the next run of --flow to start in it")
+    watch.add_argument("--port", type=int, help="the flow's router port on 127.0.0.1, as `hitl-flow up --port` (default: $HITL_ROUTER_PORT, else 7450)")
+    watch.add_argument("--connect", metavar="ENDPOINT", help="reach the flow through this Zenoh endpoint, as `hitl-flow policy load --connect` (default: $HITL_CONNECT)")
     add_fit_settings(watch)
     return top
 
@@ -131,8 +133,11 @@ def run_loop(args) -> int:
     )
     if args.max_retrains < 0:
         raise TrainError(f"--max-retrains must be 0 (no limit) or more, not {args.max_retrains}")
+    remote = (["--port", str(args.port)] if args.port is not None else []) + (
+        ["--connect", args.connect] if args.connect else []
+    )
     loop.handle_sigterm()
-    return loop.Loop(settings, HitlFlow()).run()
+    return loop.Loop(settings, HitlFlow(remote=remote)).run()
 
 
 def main(argv=None) -> int:

@@ -59,28 +59,34 @@ def find_binary() -> Path:
 class HitlFlow:
     """Runs hitl-flow subcommands with one binary, found once."""
 
-    def __init__(self, binary=None):
+    def __init__(self, binary=None, remote=()):
         self.binary = Path(binary) if binary else find_binary()
+        # --port / --connect for the commands that talk to a running flow (policy load); without
+        # them hitl-flow reads HITL_ROUTER_PORT / HITL_CONNECT from the environment we pass on.
+        self.remote = list(remote)
 
     def export(self, run_dirs, out: Path) -> None:
-        """``hitl-flow export RUN_DIR... --out OUT``; its warnings go to our stderr as they come,
-        its error becomes a TrainError carrying its message."""
+        """``hitl-flow export RUN_DIR... --out OUT``. Its warnings (a file cut short, messages that
+        do not decode) are passed on once it is done; its error becomes a TrainError carrying
+        its message."""
         command = [str(self.binary), "export", *map(str, run_dirs), "--out", str(out)]
         try:
-            process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            done = subprocess.run(command, capture_output=True, text=True)
         except OSError as e:
             raise TrainError(f"cannot run {self.binary}: {e}") from None
-        lines = []
-        for line in process.stderr:
-            sys.stderr.write(line)
-            lines.append(line.rstrip("\n"))
-        if process.wait() != 0:
-            said = "\n".join(lines[-20:]) or "(it printed nothing)"
-            raise TrainError(f"hitl-flow export could not read {', '.join(map(str, run_dirs))}:\n{said}")
+        said = done.stderr.strip()
+        if done.returncode != 0:
+            raise TrainError(
+                f"hitl-flow export could not read {', '.join(map(str, run_dirs))}:\n{said or '(it said nothing)'}"
+            )
+        if said:
+            print(said, file=sys.stderr, flush=True)
+        for line in done.stdout.splitlines():
+            log(f"hitl-flow {line}")
 
     def policy_load(self, target: str, model: Path, timeout_s: float = 30.0):
         """``hitl-flow policy load FLOW/OP MODEL``: (loaded, model id or None, what it said)."""
-        command = [str(self.binary), "policy", "load", target, str(model), "--timeout", str(timeout_s)]
+        command = [str(self.binary), "policy", "load", target, str(model), "--timeout", str(timeout_s), *self.remote]
         try:
             done = subprocess.run(command, capture_output=True, text=True, timeout=timeout_s + 30)
         except (OSError, subprocess.TimeoutExpired) as e:
