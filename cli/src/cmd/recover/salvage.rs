@@ -44,6 +44,14 @@ pub fn walk(
     progress: &mut dyn FnMut(u64),
 ) -> anyhow::Result<Walked> {
     let magic = mcap::MAGIC;
+    if bytes.len() < magic.len() && magic.starts_with(bytes) {
+        // Created, then killed before its first flush: nothing in it, but it is one of ours.
+        return Ok(Walked {
+            len: bytes.len() as u64,
+            damage: Some("the file ends inside MCAP's magic bytes: nothing was written".into()),
+            ..Walked::default()
+        });
+    }
     anyhow::ensure!(
         bytes.starts_with(magic),
         "not an MCAP file: it does not start with MCAP's magic bytes"
