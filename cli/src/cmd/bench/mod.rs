@@ -5,12 +5,14 @@
 //! out; the receiver counts over a fixed window. Reported as ratios SDK/raw (docs/benchmarks.md).
 //!
 //! Subcommands measure the rest of docs/benchmarks.md: `override` (human input → vehicle
-//! command through the arbiter), `chain` (camera → command per stage) and `wake` (the event
-//! loop against a bare blocking receive).
+//! command through the arbiter), `chain` (camera → command per stage), `wake` (the event
+//! loop against a bare blocking receive) and `record` (the recorder's soak and headroom).
 
 mod chain;
 mod flows;
 pub mod peer;
+#[cfg(feature = "recorder")]
+mod record;
 mod stats;
 mod takeover;
 mod wake;
@@ -25,8 +27,8 @@ pub use peer::PeerArgs;
 use serde::Deserialize;
 
 /// Measure the SDK's hop against raw Zenoh pub/sub (latency p50/p99, throughput); with a
-/// subcommand, the arbiter's override latency, the camera → command chain or the event loop's
-/// wake-up. Each prints a Markdown table (docs/benchmarks.md).
+/// subcommand, the arbiter's override latency, the camera → command chain, the event loop's
+/// wake-up or the recorder's soak and headroom. Each prints a Markdown table (docs/benchmarks.md).
 ///
 /// Build with `--release` first: `cargo run --release -p hitl-flow -- bench`.
 #[derive(Debug, clap::Args)]
@@ -43,12 +45,17 @@ enum What {
     Override(takeover::Args),
     Chain(chain::Args),
     Wake(wake::Args),
+    #[cfg(feature = "recorder")]
+    Record(record::Args),
     #[command(hide = true)]
     OverrideProbe(takeover::ProbeArgs),
     #[command(hide = true)]
     ChainProbe(chain::ProbeArgs),
     #[command(hide = true)]
     WakePeer(wake::PeerArgs),
+    #[cfg(feature = "recorder")]
+    #[command(hide = true)]
+    RecordLoad(record::LoadArgs),
 }
 
 /// The default benchmark's options: the SDK's hop against raw Zenoh.
@@ -103,6 +110,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some(What::OverrideProbe(args)) => takeover::probe(args),
         Some(What::ChainProbe(args)) => chain::probe(args),
         Some(What::WakePeer(args)) => wake::peer(args),
+        #[cfg(feature = "recorder")]
+        Some(What::Record(args)) => record::run(args),
+        #[cfg(feature = "recorder")]
+        Some(What::RecordLoad(args)) => record::load::run(args),
     }
 }
 

@@ -1,0 +1,163 @@
+//! `hitl-flow bench record`, briefly: a 20 s soak of the shipped flow and two 5 s headroom
+//! steps. Every count the report gives is the one in the run's real manifest, the accounting of
+//! each headroom step closes (published = written + lost + dropped + unseen), and the
+//! recordings read back by the Python `mcap` package (tests/python/recording_check.py) hold
+//! what the manifests say.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests: a panic is a failure"
+)]
+
+use std::{
+    path::{Path, PathBuf},
+    process::Command,
+    time::Duration,
+};
+
+use hitl_flow_e2e::*;
+use serde_json::Value;
+
+fn read_json(path: &Path) -> Value {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn path(value: &Value) -> PathBuf {
+    PathBuf::from(value.as_str().unwrap())
+}
+
+fn recording_check(run_dir: &Path, flow: &Path) {
+    let output = Command::new(python())
+        .arg(repo().join("tests/python/recording_check.py"))
+        .arg(run_dir)
+        .arg(flow)
+        .output()
+        .unwrap();
+    let text = output_text(&output);
+    assert!(output.status.success(), "recording_check failed:\n{text}");
+}
+
+/// Messages the manifest's files say were written, per input.
+fn written(manifest: &Value, input: &str) -> u64 {
+    manifest["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|f| f["written"].get(input).and_then(Value::as_u64))
+        .sum()
+}
+
+#[test]
+fn a_short_soak_and_headroom_report_what_the_manifests_say() {
+    let dir = temp_dir("bench-record");
+    let report_path = dir.join("report.json");
+    let port = free_port().to_string();
+    let flow = repo().join("dataflows/sim-goto-tag.yaml");
+    let mut bench = Running::start(&[
+        "bench",
+        "record",
+        "--flow",
+        flow.to_str().unwrap(),
+        "--duration",
+        "20s",
+        "--window",
+        "5s",
+        "--span",
+        "5s",
+        "--factors",
+        "1,2",
+        "--bisect",
+        "0",
+        "--port",
+        &port,
+        "--keep",
+        "--json",
+        report_path.to_str().unwrap(),
+    ]);
+    let status = bench.wait_exit(Duration::from_secs(300));
+    assert!(status.success(), "{}", bench.output());
+    bench.wait_for("| input | type | rate (Hz) |", Duration::ZERO);
+    bench.wait_for("| k | achieved |", Duration::ZERO);
+    let report = read_json(&report_path);
+    assert!(report["cores"].as_u64().unwrap() >= 1);
+    assert!(report["disk_write_mb_s"].as_f64().unwrap() > 0.0);
+
+    // The soak: each input's counts are its manifest's.
+    let soak = &report["soak"];
+    let run_dir = path(&soak["run_dir"]);
+    let manifest = read_json(&run_dir.join("manifest.json"));
+    assert_eq!(manifest["complete"], true);
+    assert_eq!(soak["undecodable"], manifest["undecodable"]);
+    let inputs = manifest["inputs"].as_object().unwrap();
+    assert_eq!(soak["inputs"].as_object().unwrap().len(), inputs.len());
+    for (name, input) in inputs {
+        let reported = &soak["inputs"][name];
+        for key in ["received", "lost", "dropped", "restarts"] {
+            assert_eq!(reported[key], input[key], "{name}: {key}");
+        }
+        assert_eq!(
+            reported["written"].as_u64(),
+            Some(written(&manifest, name)),
+            "{name}"
+        );
+    }
+    // The camera, the IMU and the control loop were recorded, near their rates.
+    for (input, at_least_hz) in [
+        ("sim/image", 10.0),
+        ("sim/imu", 50.0),
+        ("arbiter/tick", 25.0),
+    ] {
+        let rate = soak["inputs"][input]["rate_hz"].as_f64().unwrap();
+        assert!(rate >= at_least_hz, "{input}: {rate} Hz");
+    }
+    let cpu = soak["recorder"]["cpu_pct"].as_f64().unwrap();
+    assert!(cpu > 0.0 && cpu < 200.0, "recorder CPU {cpu} %");
+    assert!(soak["recorder"]["bytes_per_s"].as_f64().unwrap() > 0.0);
+    recording_check(&run_dir, &path(&soak["flow_file"]));
+
+    // The headroom: the load replayed the soak's recording; each step's counts are its
+    // manifest's, and nothing published is unaccounted for.
+    let headroom = &report["headroom"];
+    assert!(headroom["sample_file"]
+        .as_str()
+        .unwrap()
+        .starts_with(run_dir.to_str().unwrap()));
+    assert!(headroom["channels"]["/sim/image"].is_array(), "{headroom}");
+    let steps = headroom["steps"].as_array().unwrap();
+    assert!(!steps.is_empty() && steps[0]["factor"] == 1.0, "{headroom}");
+    for step in steps {
+        let manifest = read_json(&path(&step["run_dir"]).join("manifest.json"));
+        assert_eq!(manifest["complete"], true);
+        let mut published_total = 0;
+        for (input, reported) in step["inputs"].as_object().unwrap() {
+            let seen = &manifest["inputs"][input];
+            assert_eq!(reported["received"], seen["received"], "{input}");
+            assert_eq!(reported["lost"], seen["lost"], "{input}");
+            assert_eq!(reported["dropped"], seen["dropped"], "{input}");
+            assert_eq!(
+                reported["written"].as_u64(),
+                Some(written(&manifest, input)),
+                "{input}"
+            );
+            let count = |key: &str| reported[key].as_u64().unwrap();
+            assert!(count("published") > 0, "{input}: nothing published");
+            assert_eq!(
+                count("published"),
+                count("written") + count("lost") + count("dropped") + count("unseen"),
+                "{input}: {reported}"
+            );
+            published_total += count("published");
+        }
+        assert_eq!(step["published"].as_u64(), Some(published_total));
+        assert_eq!(
+            step["zero_loss"].as_bool(),
+            Some(step["written"] == step["published"] && step["undecodable"] == 0)
+        );
+    }
+    recording_check(&path(&steps[0]["run_dir"]), &path(&steps[0]["flow_file"]));
+    let _ = std::fs::remove_dir_all(report_path.parent().unwrap());
+    let scratch = path(&soak["flow_file"]);
+    let _ = std::fs::remove_dir_all(scratch.parent().unwrap());
+}
