@@ -85,7 +85,7 @@ impl Default for Params {
             handback_bearing_deg: 8.0,
             handback_s: 0.5,
             takeover_obstacle_m: 0.6,
-            clearance_m: 0.5,
+            clearance_m: 0.7,
             seed: 0,
         }
     }

@@ -13,6 +13,9 @@ use nalgebra::{Vector2, Vector3};
 
 use crate::pilot::Situation;
 
+/// Going round, the way counts as clear once it passes this many clearances from the obstacle.
+const HYSTERESIS: f64 = 1.3;
+
 /// What an obstacle asks of the sticks, on top of the pilot's own choice.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Detour {
@@ -72,7 +75,14 @@ impl Router {
         let left_of_way = Vector2::new(-way.y, way.x);
         let (along, across) = (rel.dot(&way), rel.dot(&left_of_way));
         let distance = rel.norm();
-        let blocked = along > 0.0 && along < distance_to_tag && across.abs() < c;
+        // Once going round, the way must be clear by a margin more before the pilot stops:
+        // otherwise it wavers on the edge, sliding out and back.
+        let needed = if self.side.is_some() {
+            c * HYSTERESIS
+        } else {
+            c
+        };
+        let blocked = along > 0.0 && along < distance_to_tag && across.abs() < needed;
 
         let body = |v: Vector2<f64>| {
             let (s, cos) = situation.yaw.sin_cos();
@@ -81,7 +91,11 @@ impl Router {
         let (ahead, beside) = body(rel);
         let towards = signum_of(beside, distance);
         let mut detour = Detour {
-            not_towards: (distance < 1.5 * c).then_some(towards).flatten(),
+            // Alongside or ahead (not once it is behind): no sliding towards it, so the pilot
+            // comes back onto the tag's axis only once past.
+            not_towards: (distance < 2.0 * c && along > -0.5 * c)
+                .then_some(towards)
+                .flatten(),
             ..Detour::default()
         };
         if blocked {
@@ -127,6 +141,7 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
+    use crate::pilot::{decide_around, Style};
 
     /// The hard world: tag at x = 7 facing -x, a pillar on its axis at x 3.4..3.9, y ±0.3.
     fn at(x: f64, y: f64, yaw_deg: f64) -> Situation {
@@ -188,28 +203,57 @@ mod tests {
         );
     }
 
-    /// Flying the detour with perfect sticks from behind the pillar gets past it, never closer
-    /// than the vehicle's radius and a margin.
+    /// The pilot's whole loop round the hard world's pillar: its sticks (`decide_around`) act
+    /// on what it saw 0.25 s ago, through the vehicle's 0.25 s velocity lag, from starts all
+    /// over the start area turned up to 45° away from the tag. It gets past the pillar to the
+    /// tag every time, never closer to the pillar than the vehicle's radius and a margin.
     #[test]
-    fn the_detour_gets_past_the_pillar() {
-        for y0 in [-0.2, 0.0, 0.05, 0.4, 1.0] {
-            let mut r = Router::new(0.5);
-            let mut p = Vector3::new(1.5, y0, 1.2);
-            let mut closest = f64::INFINITY;
-            for _ in 0..2_000 {
-                let s = at(p.x, p.y, 0.0);
-                let o = pillar_point(p);
-                closest = closest.min((o - p).norm());
-                let d = r.steer(&s, Some(o));
-                let forward = if d.hold_forward { 0.0 } else { 0.75 };
-                let lateral = d.slide.unwrap_or(0.0) * 0.75;
-                p += Vector3::new(forward, lateral, 0.0) * 0.01;
-                if p.x > 4.5 {
-                    break;
+    fn the_pilot_gets_round_the_pillar_despite_its_delay_and_lag() {
+        let style = Style {
+            gain: 0.5,
+            yaw_deadband: 4f64.to_radians(),
+            forward_cone: 20f64.to_radians(),
+            lateral_deadband: 0.25,
+        };
+        let dt = 0.01;
+        let lag = 1.0 - (-dt / 0.25f64).exp();
+        for x0 in [0.6, 1.5, 2.4] {
+            for y0 in [-1.9f64, -1.0, -0.6, -0.1, 0.0, 0.3, 0.8, 1.9] {
+                for turn in [-45.0f64, 0.0, 45.0] {
+                    let mut router = Router::new(crate::Params::default().clearance_m);
+                    let mut p = Vector3::new(x0, y0, 1.2);
+                    let mut yaw = (-y0).atan2(7.0 - x0) + turn.to_radians();
+                    let (mut velocity, mut yaw_rate) = (Vector2::zeros(), 0.0);
+                    let mut seen = std::collections::VecDeque::new();
+                    let mut closest = f64::INFINITY;
+                    for _ in 0..3_000 {
+                        seen.push_back((p, yaw));
+                        let (old_p, old_yaw) = if seen.len() > 25 {
+                            seen.pop_front().unwrap()
+                        } else {
+                            seen[0]
+                        };
+                        let s = at(old_p.x, old_p.y, old_yaw.to_degrees());
+                        // The sim sends its newest obstacle point; the pose seen is old.
+                        let detour = router.steer(&s, Some(pillar_point(p)));
+                        let sticks = decide_around(&style, &s, &detour, (0.0, 0.0));
+                        let wanted = Vector2::new(f64::from(sticks[0]), f64::from(sticks[1])) * 1.5;
+                        velocity += (wanted - velocity) * lag;
+                        yaw_rate += (f64::from(sticks[2]) * 90f64.to_radians() - yaw_rate) * lag;
+                        let (sin, cos) = yaw.sin_cos();
+                        p.x += (cos * velocity.x - sin * velocity.y) * dt;
+                        p.y += (sin * velocity.x + cos * velocity.y) * dt;
+                        yaw += yaw_rate * dt;
+                        closest = closest.min((pillar_point(p) - p).norm());
+                        if p.x > 5.3 {
+                            break;
+                        }
+                    }
+                    let from = format!("from ({x0}, {y0}) turned {turn}°");
+                    assert!(p.x > 5.3, "{from}: stuck at {p}");
+                    assert!(closest > 0.3, "{from}: {closest:.2} m from the pillar");
                 }
             }
-            assert!(p.x > 4.5, "from y {y0}: stuck at {p}");
-            assert!(closest > 0.35, "from y {y0}: {closest} m from the pillar");
         }
     }
 
