@@ -75,6 +75,7 @@ def parser() -> argparse.ArgumentParser:
     )
     fit.add_argument("data", nargs="+", metavar="DATA", help="run directories, directories of runs, or .npz exports")
     fit.add_argument("--out", required=True, type=Path, help="the .onnx file to write")
+    fit.add_argument("--flow", help="refuse data recorded from any other flow than this one")
     add_fit_settings(fit)
 
     watch = commands.add_parser(
@@ -111,7 +112,7 @@ def run_fit(args) -> int:
     if args.out.suffix != ".onnx":
         raise TrainError(f"--out {args.out}: the model is written as ONNX; name it something.onnx")
     with tempfile.TemporaryDirectory(prefix="hitl-train-") as workdir:
-        exports = fitting.load(args.data, HitlFlow, workdir)
+        exports = fitting.load(args.data, HitlFlow, workdir, only_flow=args.flow)
         fitting.train_and_export(
             exports, args.out, settings, features=args.features, gain=None if args.raw_targets else args.gain
         )

@@ -46,7 +46,7 @@ class TrainingSet:
 
     x: np.ndarray
     y: np.ndarray
-    flow: str
+    flows: list
     feature_names: list
     runs: list = field(default_factory=list)
     episodes: int = 0
@@ -56,8 +56,8 @@ class TrainingSet:
 
     def provenance(self) -> dict:
         return {
-            "flow": self.flow,
-            "runs": self.runs,
+            "flows": self.flows,
+            "runs": list(dict.fromkeys(self.runs)),
             "episodes": self.episodes,
             "human_samples": int(len(self.x)),
             "demonstration_samples": self.demonstration_samples,
@@ -124,24 +124,22 @@ def quantise(sticks: np.ndarray, gain: float) -> np.ndarray:
 
 def training_set(exports, features: int, gain=None) -> TrainingSet:
     """The human samples of every export: the first ``features`` observation columns and the
-    sticks (quantised with ``gain`` unless it is None). All exports must be of one flow and
-    observation layout."""
+    sticks (quantised with ``gain`` unless it is None). Exports of several flows combine (the
+    demonstrations of a collection flow with the interventions of a rollout flow, as in the
+    thesis) when they observe the same values; else the error names both."""
     if not exports:
         raise TrainError("no data given: pass run directories or .npz exports")
     first = exports[0]
     for other in exports[1:]:
-        if other.flow != first.flow:
-            raise TrainError(
-                f"{other.label} is a recording of flow '{other.flow}' but {first.label} is of '{first.flow}': "
-                "train on runs of one flow"
-            )
         if other.observation_names[:features] != first.observation_names[:features]:
             raise TrainError(
-                f"{other.label} observes {other.observation_names[:features]} but {first.label} observes "
-                f"{first.observation_names[:features]}: train on recordings of the same detector"
+                f"{other.label} (flow '{other.flow}') observes {other.observation_names[:features]} but "
+                f"{first.label} (flow '{first.flow}') observes {first.observation_names[:features]}: "
+                "a policy learns from one observation layout; train on recordings of the same detector"
             )
     xs, ys = [], []
-    result = TrainingSet(x=None, y=None, flow=first.flow, feature_names=first.observation_names[:features])
+    flows = list(dict.fromkeys(e.flow for e in exports))
+    result = TrainingSet(x=None, y=None, flows=flows, feature_names=first.observation_names[:features])
     for export in exports:
         width = len(export.observation_names)
         if width < features:

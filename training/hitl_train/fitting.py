@@ -34,7 +34,7 @@ def split_data(data) -> tuple:
 
 
 def export_runs(flow_cli, run_dirs, workdir, label=None) -> dataset.Export:
-    """All run directories in one ``hitl-flow export`` (which checks they share a flow)."""
+    """Run directories of one flow in one ``hitl-flow export``."""
     out = Path(tempfile.mkstemp(suffix=".npz", dir=workdir)[1])
     log(f"exporting {len(run_dirs)} run(s) with hitl-flow export: {', '.join(str(r) for r in run_dirs)}")
     flow_cli.export(run_dirs, out)
@@ -43,15 +43,19 @@ def export_runs(flow_cli, run_dirs, workdir, label=None) -> dataset.Export:
     return export
 
 
-def load(data, flow_cli_factory, workdir, flow=None) -> list:
-    """Every DATA argument as exports; run directories checked (manifest, one flow) before the
-    export runs. ``flow_cli_factory`` is called only when a run directory needs exporting."""
+def load(data, flow_cli_factory, workdir, only_flow=None) -> list:
+    """Every DATA argument as exports, one per flow of the run directories (their manifests
+    checked before any export runs) and one per .npz. ``flow_cli_factory`` is called only when
+    a run directory needs exporting. With ``only_flow``, data of another flow is an error."""
     run_dirs, files = split_data(data)
-    if run_dirs:
-        runs.check_one_flow(run_dirs, flow)
+    groups = runs.by_flow(run_dirs, only_flow)
     exports = [dataset.load_export(f) for f in files]
-    if run_dirs:
-        exports.insert(0, export_runs(flow_cli_factory(), run_dirs, workdir))
+    for export in exports:
+        if only_flow is not None and export.flow != only_flow:
+            raise TrainError(f"{export.path} is an export of flow '{export.flow}', not --flow '{only_flow}'")
+    if groups:
+        flow_cli = flow_cli_factory()
+        exports = [export_runs(flow_cli, group, workdir) for group in groups.values()] + exports
     return exports
 
 
@@ -69,7 +73,8 @@ def train_and_export(exports, out, settings, features=8, gain=0.5, name=None, sh
     net = model.mlp(data.x.shape[1], data.y.shape[1])
     log(
         f"{len(data.x)} human samples from {data.episodes} episode(s) of {len(set(data.runs))} run(s) "
-        f"of flow '{data.flow}' ({data.demonstration_samples} in demonstrations, "
+        f"of flow{'s' if len(data.flows) > 1 else ''} {', '.join(repr(f) for f in data.flows)} "
+        f"({data.demonstration_samples} in demonstrations, "
         f"{data.intervention_samples} in interventions)"
     )
     if data.skipped_non_finite:

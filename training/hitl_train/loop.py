@@ -60,9 +60,14 @@ class LoopSettings:
     gain: float = 0.5
 
 
-def wait_for_run(directory: Path, flow: str, stop) -> Path:
-    """The next run of ``flow`` to appear in the recordings directory ``directory``."""
-    before = set(directory.iterdir()) if directory.is_dir() else set()
+def listing(directory: Path) -> set:
+    return set(directory.iterdir()) if directory.is_dir() else set()
+
+
+def wait_for_run(directory: Path, flow: str, stop, before: set) -> Path:
+    """The next run of ``flow`` to appear in the recordings directory ``directory``: one that is
+    not among ``before`` (listed when the loop started)."""
+    before = set(before)
     log(f"waiting for the next run of flow '{flow}' to start in {directory}")
     while not stop.is_set():
         if directory.is_dir():
@@ -72,17 +77,18 @@ def wait_for_run(directory: Path, flow: str, stop) -> Path:
                     if runs.read_manifest(candidate)["flow"] == flow:
                         log(f"run {candidate.name} started")
                         return candidate
+                    log(f"run {candidate.name} is of another flow; still waiting for one of '{flow}'")
                     before.add(candidate)
         time.sleep(POLL_S)
     raise KeyboardInterrupt
 
 
-def resolve_run(settings: LoopSettings, stop) -> Path:
+def resolve_run(settings: LoopSettings, stop, before: set) -> Path:
     run_dir = settings.run_dir
     if (run_dir / runs.MANIFEST).is_file():
         return run_dir
     if settings.wait:
-        return wait_for_run(run_dir, settings.flow, stop)
+        return wait_for_run(run_dir, settings.flow, stop, before)
     runs.expand(run_dir)  # the precise error: missing, empty, or not a run
     raise TrainError(
         f"{run_dir} is a directory of runs, not one run: name the run directory, or pass --wait to "
@@ -100,13 +106,19 @@ class Loop:
         self.attempts = 0
         self.base = []
         self.run_dir = None
+        # This run's episodes exported so far (each retrain exports only the newly saved ones,
+        # so its cost does not grow with the run) and their files.
+        self.run_exports = []
+        self.exported_files = set()
 
     def run(self) -> int:
         s = self.settings
+        # Runs that start while the --data runs are exported are new runs too.
+        before = listing(s.run_dir)
         with tempfile.TemporaryDirectory(prefix="hitl-train-") as workdir:
             if s.data:
-                self.base = fitting.load(s.data, lambda: self.flow_cli, workdir, flow=s.flow)
-            self.run_dir = resolve_run(s, self.stop)
+                self.base = fitting.load(s.data, lambda: self.flow_cli, workdir)
+            self.run_dir = resolve_run(s, self.stop, before)
             self._check_flow(runs.read_manifest(self.run_dir))
             fitting.preload()
             watch = ManifestWatch(self.run_dir / runs.MANIFEST)
@@ -162,11 +174,13 @@ class Loop:
         number = self.attempts
         which = ", ".join(map(str, episodes))
         log(f"retrain {number}: after episode {which}, from scratch on all human data so far")
-        snapshot = runs.saved_snapshot(self.run_dir, manifest, workdir / f"snapshot-{number}")
-        this_run = fitting.export_runs(self.flow_cli, [snapshot], workdir, label=str(self.run_dir))
+        snapshot = runs.saved_snapshot(self.run_dir, manifest, workdir / f"snapshot-{number}", skip=self.exported_files)
+        if snapshot is not None:
+            self.run_exports.append(fitting.export_runs(self.flow_cli, [snapshot], workdir, label=str(self.run_dir)))
+            self.exported_files.update(e["file"] for e in runs.saved_episodes(manifest))
         out = models_dir / f"model-{number:04d}.onnx"
         trained = fitting.train_and_export(
-            [*self.base, this_run],
+            [*self.base, *self.run_exports],
             out,
             s.fit,
             features=s.features,
@@ -175,13 +189,13 @@ class Loop:
             should_stop=self.stop.is_set,
         )
         if self.latest is not None and self.latest.get("complete"):
-            return which, trained, None, "the run is complete, so it is not loaded"
+            return number, which, trained, None, "the run is complete, so it is not loaded"
         loaded, model_id, said = self.flow_cli.policy_load(f"{s.flow}/{s.policy}", trained.path)
-        return which, trained, model_id if loaded else None, said
+        return number, which, trained, model_id if loaded else None, said
 
     def _report(self, future):
         try:
-            which, trained, model_id, said = future.result()
+            number, which, trained, model_id, said = future.result()
         except Stopped:
             return
         except TrainError as e:
@@ -189,7 +203,7 @@ class Loop:
             return
         self.retrains += 1
         s = self.settings
-        head = f"retrain {self.retrains} (episode {which}): {trained.samples} samples, {trained.episodes} episodes"
+        head = f"retrain {number} (episode {which}): {trained.samples} samples, {trained.episodes} episodes"
         if model_id:
             log(f"{head}, model {model_id} ({trained.path.name}) loaded into {s.flow}/{s.policy}")
         else:

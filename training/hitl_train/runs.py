@@ -56,33 +56,35 @@ def expand(path) -> list:
     raise TrainError(f"{path}: not a run directory (no {MANIFEST}) nor a directory of runs; {LAYOUT}")
 
 
-def check_one_flow(run_dirs, flow=None) -> str:
-    """The flow every run was recorded from; a run of another flow is an error naming both."""
-    first = None
+def by_flow(run_dirs, only=None) -> dict:
+    """Run directories grouped by the flow they recorded (``hitl-flow export`` takes one flow at
+    a time), in the order given; with ``only``, a run of another flow is an error."""
+    groups = {}
     for run in run_dirs:
         recorded = read_manifest(run)["flow"]
-        if flow is None:
-            flow, first = recorded, run
-        elif recorded != flow:
-            against = f"{first} is of '{flow}'" if first else f"--flow is '{flow}'"
+        if only is not None and recorded != only:
             raise TrainError(
-                f"{run} is a recording of flow '{recorded}' but {against}: train on runs of one flow"
+                f"{run} is a recording of flow '{recorded}', not --flow '{only}': leave it out, or drop --flow"
             )
-    return flow
+        groups.setdefault(recorded, []).append(run)
+    return groups
 
 
 def saved_episodes(manifest: dict) -> list:
     return [e for e in manifest["episodes"] if e.get("saved") and e.get("end") == "ended"]
 
 
-def saved_snapshot(run_dir, manifest: dict, into) -> Path:
+def saved_snapshot(run_dir, manifest: dict, into, skip=()):
     """A run directory under ``into`` (same name) holding only the episodes the recorder has
-    acknowledged as saved: a manifest limited to them and links to their closed files. The run
-    is still being recorded; exporting the snapshot never reads a file still being written."""
+    acknowledged as saved, but those whose file is in ``skip``: a manifest limited to them and
+    links to their closed files; None when there are none. The run is still being recorded;
+    exporting the snapshot never reads a file still being written."""
     run_dir = Path(run_dir).absolute()
+    episodes = [e for e in saved_episodes(manifest) if e["file"] not in skip]
+    if not episodes:
+        return None
     snapshot = Path(into) / run_dir.name
     snapshot.mkdir(parents=True, exist_ok=True)
-    episodes = saved_episodes(manifest)
     files = {e["file"] for e in episodes}
     for name in files:
         link = snapshot / name

@@ -66,11 +66,15 @@ def test_missing_path(tmp_path):
     assert "nowhere.npz: no such file" in said
 
 
-def test_runs_of_another_flow(tmp_path):
+def test_runs_of_another_flow_than_fit_flow(tmp_path):
     a = run_dir(tmp_path, "2026-01-01T00-00-00Z-sim-collect", "sim-collect")
     b = run_dir(tmp_path, "2026-01-01T00-10-00Z-other", "other")
-    said = refused("fit", a, b, "--out", tmp_path / "m.onnx")
-    assert f"{b} is a recording of flow 'other' but {a} is of 'sim-collect': train on runs of one flow" in said
+    said = refused("fit", a, b, "--out", tmp_path / "m.onnx", "--flow", "sim-collect")
+    assert f"{b} is a recording of flow 'other', not --flow 'sim-collect': leave it out, or drop --flow" in said
+    export = tmp_path / "other.npz"
+    write_export(export, mixed_episodes(), flow="other")
+    said = refused("fit", export, "--out", tmp_path / "m.onnx", "--flow", "sim-collect")
+    assert f"{export} is an export of flow 'other', not --flow 'sim-collect'" in said
 
 
 def test_no_human_ticks(tmp_path):
@@ -110,13 +114,6 @@ def test_loop_refuses_a_run_of_another_flow(tmp_path, hitl_flow_bin):
     run = run_dir(tmp_path, "2026-01-01T00-00-00Z-sim-collect", "sim-collect")
     said = refused("loop", run, "--flow", "sim-goto-tag", env={"HITL_FLOW_BIN": hitl_flow_bin})
     assert f"{run} is a recording of flow 'sim-collect', not --flow 'sim-goto-tag'" in said
-
-
-def test_loop_refuses_data_of_another_flow(tmp_path, hitl_flow_bin):
-    run = run_dir(tmp_path, "run", "sim-goto-tag")
-    demos = run_dir(tmp_path, "demos", "sim-collect")
-    said = refused("loop", run, "--flow", "sim-goto-tag", "--data", demos, env={"HITL_FLOW_BIN": hitl_flow_bin})
-    assert f"{demos} is a recording of flow 'sim-collect' but --flow is 'sim-goto-tag'" in said
 
 
 def test_loop_on_a_directory_of_runs_says_to_name_one_or_wait(tmp_path, hitl_flow_bin):

@@ -81,7 +81,7 @@ def test_metadata_has_the_contract_and_the_provenance(tmp_path):
         "output": {"name": "action", "shape": [1, 3]},
     }
     training = json.loads(meta["hitl.training"])
-    assert training["flow"] == "sim-collect"
+    assert training["flows"] == ["sim-collect"]
     assert training["runs"] == ["2026-12-15T00-00-00Z-sim-collect"]
     assert training["episodes"] == 2 and training["human_samples"] == 42 == trained.samples
     assert training["demonstration_samples"] == 30 and training["intervention_samples"] == 12

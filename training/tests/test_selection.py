@@ -56,12 +56,21 @@ def test_no_human_ticks_is_a_clear_error(tmp_path):
         dataset.training_set([dataset.load_export(path)], features=8)
 
 
-def test_exports_of_different_flows_are_refused(tmp_path):
-    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+def test_flows_that_observe_the_same_combine_others_are_refused(tmp_path):
+    # Demonstrations of a collection flow and interventions of a rollout flow: one training set.
+    a, b, c = tmp_path / "a.npz", tmp_path / "b.npz", tmp_path / "c.npz"
     write_export(a, mixed_episodes(), flow="sim-collect")
-    write_export(b, mixed_episodes(), flow="other-flow")
-    with pytest.raises(TrainError, match=r"b.npz is a recording of flow 'other-flow' but .*a.npz is of 'sim-collect'"):
-        dataset.training_set([dataset.load_export(a), dataset.load_export(b)], features=8)
+    write_export(b, mixed_episodes(), flow="sim-goto-tag")
+    both = dataset.training_set([dataset.load_export(a), dataset.load_export(b)], features=8)
+    assert len(both.x) == 84 and both.flows == ["sim-collect", "sim-goto-tag"]
+    # A flow whose detector gives other values cannot train the same policy.
+    write_export(c, mixed_episodes(), flow="other-detector")
+    with np.load(c) as data:
+        arrays = dict(data)
+    arrays["observation_names"] = np.asarray([f"v{i}" for i in range(9)])
+    np.savez(c, **arrays)
+    with pytest.raises(TrainError, match=r"c.npz \(flow 'other-detector'\) observes \['v0', .* but .*a.npz \(flow 'sim-collect'\) observes \['corner0_x'"):
+        dataset.training_set([dataset.load_export(a), dataset.load_export(c)], features=8)
 
 
 def test_too_few_observation_values_is_refused(tmp_path):
