@@ -35,9 +35,9 @@ pub const FORMAT: i32 = 1;
 /// `hitl-flow recover FILE` makes a whole copy of it.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
-    hitl-flow export dataflows/recordings --out demos.npz        # every run in the directory\n  \
-    hitl-flow export runs/a runs/b --out both.npz                 # several (of the same flow)\n  \
-    python -c 'import numpy; d = numpy.load(\"demos.npz\"); print(d[\"observation\"].shape)'")]
+    hitl-flow export dataflows/recordings --out demos.npz   # every run in the directory\n  \
+    hitl-flow export runs/a runs/b --out both.npz            # several runs of one flow\n  \
+    python -c 'import numpy; d = numpy.load(\"demos.npz\", allow_pickle=False); print(d[\"observation\"].shape)'")]
 pub struct Args {
     /// Run directories (each with a manifest.json), or directories of runs; all of one flow.
     #[arg(required = true, value_name = "RUN_DIR")]
@@ -74,6 +74,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "no episode files in {described}: the manifests list none (an episode file is written \
          from the arbiter's Started event to its Ended event; `hitl-flow episodes DIR` lists them)"
     );
+    for (i, run) in runs.iter().enumerate() {
+        if !listed.iter().any(|(r, ..)| *r == i) {
+            eprintln!(
+                "warning: {}: no episode files; it gives no rows",
+                run.dir.display()
+            );
+        }
+    }
     let total: u64 = listed.iter().map(|(_, path, ..)| file_len(path)).sum();
     let bar = progress(total);
     let mut files = Vec::new();

@@ -83,7 +83,9 @@ pub fn walk(
                 walked.readable = end as u64;
                 // The closing magic, and nothing after it.
                 walked.whole = &bytes[end..] == magic;
-                if !walked.whole {
+                if walked.whole {
+                    walked.readable = walked.len;
+                } else {
                     walked.damage = Some(format!(
                         "the footer at byte {pos} is not followed by MCAP's closing magic"
                     ));
@@ -175,4 +177,79 @@ fn unchunk(
     ChunkReader::new(header, data)?
         .map(|record| record.map(Record::into_owned))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::{collections::BTreeMap, io::Cursor};
+
+    use super::*;
+
+    /// An MCAP of `chunks` chunks of 10 messages each, as the recorder writes them (zstd,
+    /// flushed between chunks).
+    fn file(chunks: u64) -> Vec<u8> {
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .create(Cursor::new(Vec::new()))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let schema = writer.add_schema("s", "jsonschema", b"{}").unwrap_or(0);
+        let channel = writer
+            .add_channel(schema, "/op/out", "json", &BTreeMap::new())
+            .unwrap_or(0);
+        for c in 0..chunks {
+            for i in 0..10 {
+                let header = mcap::records::MessageHeader {
+                    channel_id: channel,
+                    sequence: (c * 10 + i) as u32,
+                    log_time: c * 10 + i,
+                    publish_time: 0,
+                };
+                let _ = writer.write_to_known_channel(&header, br#"{"x":1}"#);
+            }
+            let _ = writer.flush(); // closes the chunk, as the recorder's flush does
+        }
+        let _ = writer.finish();
+        writer.into_inner().into_inner()
+    }
+
+    fn walked(bytes: &[u8]) -> (Walked, u64) {
+        let mut messages = 0;
+        let walked = walk(
+            bytes,
+            &mut |r| {
+                messages += u64::from(matches!(r, Record::Message { .. }));
+                Ok(())
+            },
+            &mut |_| {},
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        (walked, messages)
+    }
+
+    #[test]
+    fn a_whole_file_is_whole_and_a_cut_one_keeps_its_complete_chunks() {
+        let bytes = file(3);
+        let (whole, messages) = walked(&bytes);
+        assert!(whole.whole && whole.damage.is_none(), "{whole:?}");
+        assert_eq!((whole.chunks, whole.messages, messages), (3, 30, 30));
+        assert_eq!(whole.unreadable(), 0);
+
+        // Cut anywhere: only whole chunks count, never a part of one, and the numbers add up.
+        for cut in (8..bytes.len()).step_by(7) {
+            let (w, messages) = walked(&bytes[..cut]);
+            assert!(!w.whole, "cut at {cut}");
+            assert_eq!(w.messages, w.chunks * 10, "cut at {cut}: {w:?}");
+            assert_eq!(messages, w.messages);
+            assert_eq!(w.readable + w.unreadable(), cut as u64);
+            assert!(w.readable <= cut as u64);
+        }
+    }
+
+    #[test]
+    fn an_empty_file_is_cut_short_and_a_foreign_one_is_refused() {
+        let (empty, _) = walked(&[]);
+        assert!(!empty.whole && empty.damage.is_some() && empty.chunks == 0);
+        let foreign = walk(b"{\"format\": 1}", &mut |_| Ok(()), &mut |_| {});
+        assert!(foreign.is_err_and(|e| e.to_string().contains("not an MCAP file")));
+    }
 }
