@@ -170,6 +170,18 @@ pub struct Up {
 impl Up {
     /// `hitl-flow up FILE --until PROBE`, stopped by `up` itself after `timeout`.
     pub fn start(file: &Path, port: u16, until: &str, timeout: Duration) -> anyhow::Result<Up> {
+        Up::start_with_grace(file, port, until, timeout, 2)
+    }
+
+    /// [`Up::start`] giving each operator `grace_s` seconds to exit once stopped (a recorder
+    /// with a full queue needs more than 2 to write it out).
+    pub fn start_with_grace(
+        file: &Path,
+        port: u16,
+        until: &str,
+        timeout: Duration,
+        grace_s: u32,
+    ) -> anyhow::Result<Up> {
         let log = file.with_extension("log");
         let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
         let err = out.try_clone()?;
@@ -180,7 +192,7 @@ impl Up {
                 "--until",
                 until,
                 "--grace",
-                "2",
+                &grace_s.to_string(),
                 "--port",
                 &port.to_string(),
             ])

@@ -29,6 +29,8 @@ pub use load::LoadArgs;
 const NOMINAL_HZ: &[(&str, f64)] = &[("Image", 30.0), ("Imu", 100.0), ("ControlTick", 50.0)];
 /// The headroom the recorder should have (docs/benchmarks.md).
 const GOAL: f64 = 5.0;
+/// Seconds `up` gives the recorder to write out its queue once the flow stops.
+const GRACE_S: u32 = 30;
 /// MiB written for the disk's anchor.
 const DISK_ANCHOR_MIB: usize = 512;
 
@@ -170,6 +172,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 bisect: args.bisect,
                 window: args.window,
                 port: args.port,
+                disk_write_mb_s,
             };
             Some(headroom::run(
                 &plan, &recorder, &sample, args.span, &scratch,

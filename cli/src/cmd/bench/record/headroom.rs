@@ -36,6 +36,8 @@ pub struct Plan {
     pub bisect: usize,
     pub window: Duration,
     pub port: u16,
+    /// The disk's anchor (MB/s of a plain sequential write), to tell a slow disk from a busy CPU.
+    pub disk_write_mb_s: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -72,6 +74,8 @@ pub struct Step {
     /// Published but never seen by the recorder (before its first or after its last seq).
     pub unseen: u64,
     pub undecodable: u64,
+    /// Whether the recorder finished in order (its last manifest says `complete`).
+    pub complete: bool,
     pub late_max_ms: f64,
     pub recorder: Usage,
     pub load_cpu_pct: f64,
@@ -266,7 +270,7 @@ fn step(
     )?;
     eprintln!("headroom: {factor}× for {:.0} s…", window.as_secs_f64());
     let budget = window + Duration::from_secs(90);
-    let mut up = Up::start(&file, plan.port, LOAD, budget)?;
+    let mut up = Up::start_with_grace(&file, plan.port, LOAD, budget, super::GRACE_S)?;
     let recorder_pid = up.pid_of("recorder", Duration::from_secs(30))?;
     let load_pid = up.pid_of(LOAD, Duration::from_secs(30))?;
     let mut recorder_watch = Watch::new(recorder_pid, &dir);
@@ -329,7 +333,8 @@ fn step(
     let achieved = factor * window.as_secs_f64() / seconds.max(1e-9);
     let usage = recorder_watch.usage(load.started_ns, load.ended_ns);
     let load_cpu_pct = load_watch.usage(load.started_ns, load.ended_ns).cpu_pct;
-    let zero_loss = manifest.undecodable == 0 && published > 0 && written == published;
+    let zero_loss =
+        manifest.complete && manifest.undecodable == 0 && published > 0 && written == published;
     let mut step = Step {
         factor,
         achieved,
@@ -340,6 +345,7 @@ fn step(
         dropped: sum(|i| i.dropped),
         unseen: sum(|i| i.unseen),
         undecodable: manifest.undecodable,
+        complete: manifest.complete,
         late_max_ms: load.late_max_ms,
         recorder: usage,
         load_cpu_pct,
@@ -351,6 +357,7 @@ fn step(
         inputs,
     };
     step.causes = causes(
+        plan,
         &step,
         &std::fs::read_to_string(file.with_extension("log")).unwrap_or_default(),
     );
@@ -375,20 +382,43 @@ fn step(
     Ok(step)
 }
 
-/// Why a step lost what it lost, from its counts, its CPU figures and the warnings the
-/// recorder and the SDK logged (operators/recorder/src/shell.rs, runtime/src/sdk/events.rs).
-fn causes(step: &Step, log: &str) -> Vec<String> {
+/// Why a step lost what it lost, from its counts, its CPU figures against the machine's cores,
+/// its write rate against the disk's anchor, and the warnings the recorder and the SDK logged
+/// (operators/recorder/src/shell.rs, runtime/src/sdk/events.rs).
+fn causes(plan: &Plan, step: &Step, log: &str) -> Vec<String> {
     let lines = |needle: &str| log.lines().filter(|l| l.contains(needle)).count();
+    // The three inputs that lost the most, and how many inputs lost anything.
     let which = |count: fn(&StepInput) -> u64| -> String {
-        let named: Vec<String> = step
+        let mut named: Vec<(&String, u64)> = step
             .inputs
             .iter()
-            .filter(|(_, i)| count(i) > 0)
-            .map(|(name, i)| format!("{} of {name}", count(i)))
+            .map(|(name, i)| (name, count(i)))
+            .filter(|(_, n)| *n > 0)
             .collect();
-        named.join(", ")
+        named.sort_by(|a, b| b.1.cmp(&a.1));
+        let total: u64 = named.iter().map(|(_, n)| n).sum();
+        let top: Vec<String> = named
+            .iter()
+            .take(3)
+            .map(|(name, n)| format!("{name} {n}"))
+            .collect();
+        let more = if named.len() > 3 { ", …" } else { "" };
+        format!(
+            "{total} from {} inputs ({}{more})",
+            named.len(),
+            top.join(", ")
+        )
     };
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let r = &step.recorder;
     let mut causes = Vec::new();
+    if !step.complete {
+        causes.push(format!(
+            "the recorder did not finish writing within {} s of the stop (killed): the counts \
+             are its last manifest's",
+            super::GRACE_S
+        ));
+    }
     if step.achieved < step.factor * LOAD_KEPT_UP {
         causes.push(format!(
             "the load could not publish faster than {:.2}× (it used {:.0} % of a core)",
@@ -396,23 +426,32 @@ fn causes(step: &Step, log: &str) -> Vec<String> {
         ));
     }
     if step.dropped > 0 {
+        let why = if r.writer_pct >= 85.0 {
+            "the writer thread is CPU-bound (JSON, base64 and zstd of every message)".to_owned()
+        } else {
+            format!(
+                "the writer thread got {:.0} % of a core: the {cores} cores were taken (recorder \
+                 {:.0} %, load {:.0} %, load average {})",
+                r.writer_pct, r.cpu_pct, step.load_cpu_pct, step.loadavg
+            )
+        };
         causes.push(format!(
-            "the writer's queue was full: {} dropped (writer thread {:.0} % of a core, {:.1} MB/s \
-             to disk)",
+            "the writer's queue was full, {} dropped: {why}; the disk took {:.1} MB/s of the \
+             {:.0} MB/s it can",
             which(|i| i.dropped),
-            step.recorder.writer_pct,
-            step.recorder.bytes_per_s / 1e6
+            r.bytes_per_s / 1e6,
+            plan.disk_write_mb_s
         ));
     }
     if step.lost > 0 {
         if lines("queue full, dropped") > 0 {
             causes.push(format!(
-                "the recorder's input queues overflowed: {} lost (its loop fell behind; recorder \
-                 {:.0} % CPU, load {:.0} %, on {} cores)",
+                "the recorder's input queues overflowed, {} lost: its loop fell behind (loop \
+                 {:.0} %, recorder {:.0} %, load {:.0} % of a core, on {cores} cores)",
                 which(|i| i.lost),
-                step.recorder.cpu_pct,
+                r.main_pct,
+                r.cpu_pct,
                 step.load_cpu_pct,
-                std::thread::available_parallelism().map_or(0, |n| n.get())
             ));
         } else {
             causes.push(format!(

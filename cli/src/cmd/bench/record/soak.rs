@@ -101,7 +101,8 @@ pub fn run(
     port: u16,
 ) -> anyhow::Result<Soak> {
     let startup = Duration::from_secs(30);
-    let mut up = Up::start(file, port, recorder, duration + Duration::from_secs(3))?;
+    let timeout = duration + Duration::from_secs(3);
+    let mut up = Up::start_with_grace(file, port, recorder, timeout, super::GRACE_S)?;
     let pid = up.pid_of(recorder, startup)?;
     let started_ns = hitl_runtime::now_ns();
     let mut watch = Watch::new(pid, rec_dir);
