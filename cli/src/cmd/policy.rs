@@ -1,7 +1,11 @@
 //! `hitl-flow policy load|info FLOW/OPERATOR`: hot-swap a running policy operator's model, or ask
 //! which model it runs. Talks to the operator's control queryable over Zenoh.
 
-use std::{path::PathBuf, process::ExitCode, time::Duration};
+use std::{
+    path::PathBuf,
+    process::ExitCode,
+    time::{Duration, Instant},
+};
 
 use anyhow::Context;
 use zenoh::Wait;
@@ -92,11 +96,32 @@ fn ask(
     let session = super::remote_session(&port)?;
     let key = hitl_runtime::keys::control(flow, operator, verb);
     let timeout = Duration::try_from_secs_f64(timeout).context("--timeout must be positive")?;
-    let mut get = session.get(&key).timeout(timeout);
+    let zerr = |e: zenoh::Error| anyhow::anyhow!("{e}");
+    let querier = session
+        .declare_querier(&key)
+        .timeout(timeout)
+        .wait()
+        .map_err(zerr)?;
+    // A fresh session learns of the flow's queryables a moment after it opens, and an operator
+    // just started declares its own a moment after it runs: a query sent before either would
+    // find nobody. So it waits (within the timeout) until the operator is there to ask.
+    let changes = querier.matching_listener().wait().map_err(zerr)?;
+    let deadline = Instant::now() + timeout;
+    while !querier.matching_status().wait().map_err(zerr)?.matching() {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            anyhow::bail!(
+                "no operator answers at {key} within {:.0} s: is flow '{flow}' running, and '{operator}' a policy operator in it? (hitl-flow ps lists them)",
+                timeout.as_secs_f64()
+            );
+        }
+        changes.recv_timeout(left).map_err(zerr)?;
+    }
+    let mut get = querier.get();
     if let Some(bytes) = payload {
         get = get.payload(bytes);
     }
-    let replies = get.wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let replies = get.wait().map_err(zerr)?;
     let reply = replies.recv().map_err(|_| {
         anyhow::anyhow!(
             "no answer from {target} within {:.0} s: is the flow running and '{operator}' a policy operator? (hitl-flow ps lists them)",
