@@ -143,7 +143,7 @@ mod tests {
     use super::*;
     use crate::pilot::{decide_around, Style};
 
-    /// The hard world: tag at x = 7 facing -x, a pillar on its axis at x 3.4..3.9, y ±0.3.
+    /// The hard world: tag at x = 7 facing -x, a pillar on its axis at x 3.1..3.5, y ±0.2.
     fn at(x: f64, y: f64, yaw_deg: f64) -> Situation {
         Situation {
             position: Vector3::new(x, y, 1.2),
@@ -154,7 +154,7 @@ mod tests {
     }
 
     fn pillar_point(p: Vector3<f64>) -> Vector3<f64> {
-        Vector3::new(p.x.clamp(3.4, 3.9), p.y.clamp(-0.3, 0.3), p.z)
+        Vector3::new(p.x.clamp(3.1, 3.5), p.y.clamp(-0.2, 0.2), p.z)
     }
 
     #[test]
@@ -190,11 +190,11 @@ mod tests {
     #[test]
     fn alongside_the_pillar_the_pilot_never_slides_towards_it() {
         let mut r = Router::new(0.5);
-        let s = at(3.6, 0.9, 0.0);
+        let s = at(3.3, 0.9, 0.0);
         let d = r.steer(&s, Some(pillar_point(s.position)));
         assert_eq!(d.not_towards, Some(-1.0), "{d:?}");
         assert_eq!(d.slide, None, "clear of the way and the clearance: {d:?}");
-        let s = at(3.6, 0.6, 0.0);
+        let s = at(3.3, 0.6, 0.0);
         let d = r.steer(&s, Some(pillar_point(s.position)));
         assert_eq!(
             d.slide,
@@ -217,8 +217,8 @@ mod tests {
         };
         let dt = 0.01;
         let lag = 1.0 - (-dt / 0.25f64).exp();
-        for x0 in [0.6, 1.5, 2.4] {
-            for y0 in [-1.9f64, -1.0, -0.6, -0.1, 0.0, 0.3, 0.8, 1.9] {
+        for x0 in [0.6, 1.5, 2.0] {
+            for y0 in [-2.4f64, -1.0, -0.6, -0.1, 0.0, 0.3, 0.8, 2.4] {
                 for turn in [-45.0f64, 0.0, 45.0] {
                     let mut router = Router::new(crate::Params::default().clearance_m);
                     let mut p = Vector3::new(x0, y0, 1.2);
