@@ -83,6 +83,10 @@ pub trait Operator {
     /// inputs to [`Operator::inputs`], but refuses one whose type nothing declares, since the
     /// operator could not decode it. `"**"` in the YAML wires it to every output of the flow.
     const ANY_INPUTS: bool = false;
+    /// Its outputs are what the YAML's `outputs:` declares, each with its type (a player of a
+    /// recording publishes whatever it is told to replay), beside [`Operator::outputs`].
+    /// `check` then holds the declarations to [`Operator::check_outputs`].
+    const ANY_OUTPUTS: bool = false;
 
     fn inputs() -> Vec<PortSpec>;
     fn outputs() -> Vec<PortSpec>;
@@ -94,6 +98,28 @@ pub trait Operator {
     fn check(_params: &Self::Params, _base: &Path) -> Result<(), ParamsError> {
         Ok(())
     }
+
+    /// For an [`Operator::ANY_OUTPUTS`] kind: whether it can publish the outputs the YAML
+    /// declares (name, type), given params that passed [`Operator::check`]. Called by
+    /// `hitl-flow check` and again when the operator starts.
+    fn check_outputs(
+        _params: &Self::Params,
+        _base: &Path,
+        _outputs: &[(String, String)],
+    ) -> Result<(), OutputsError> {
+        Ok(())
+    }
+}
+
+/// Why an [`Operator::ANY_OUTPUTS`] kind cannot publish what the YAML declares.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum OutputsError {
+    /// The params are at fault (a file they name cannot be read, say).
+    #[error(transparent)]
+    Params(#[from] ParamsError),
+    /// One declared output is at fault.
+    #[error("output '{output}': {message}")]
+    Output { output: String, message: String },
 }
 
 /// A type-erased [`Operator`], as the CLI's registry holds it.
@@ -106,12 +132,17 @@ pub struct BuiltinKind {
     /// Validates `params:` exactly as the operator will parse them, then [`Operator::check`]
     /// with relative paths resolved against the given directory.
     pub check_params: fn(&serde_json::Value, &Path) -> Result<(), ParamsError>,
+    /// Parses `params:` and runs [`Operator::check_outputs`] on the declared outputs.
+    pub check_outputs:
+        fn(&serde_json::Value, &Path, &[(String, String)]) -> Result<(), OutputsError>,
     /// JSON Schema of the params, for docs and editor completion.
     pub params_schema: fn() -> serde_json::Value,
     /// See [`Operator::CONTROL_PATH`].
     pub control_path: bool,
     /// See [`Operator::ANY_INPUTS`].
     pub any_inputs: bool,
+    /// See [`Operator::ANY_OUTPUTS`].
+    pub any_outputs: bool,
     /// Runs the operator in this process (the `hitl-flow op KIND` entry point).
     pub main: fn() -> ExitCode,
 }
@@ -124,13 +155,26 @@ pub fn builtin<O: Operator>() -> BuiltinKind {
         inputs: O::inputs,
         outputs: O::outputs,
         check_params: |value, base| O::check(&parse_params::<O::Params>(value)?, base),
+        check_outputs: |value, base, outputs| {
+            O::check_outputs(&parse_params::<O::Params>(value)?, base, outputs)
+        },
         params_schema: || {
             serde_json::to_value(schemars::schema_for!(O::Params)).unwrap_or_default()
         },
         main: run_main::<O>,
         control_path: O::CONTROL_PATH,
         any_inputs: O::ANY_INPUTS,
+        any_outputs: O::ANY_OUTPUTS,
     }
+}
+
+/// The outputs the launcher wired, as (name, type); an untyped one (never past `check`) as "".
+fn declared_outputs(node: &Node) -> Vec<(String, String)> {
+    node.wiring()
+        .outputs
+        .iter()
+        .map(|(name, output)| (name.clone(), output.r#type.clone().unwrap_or_default()))
+        .collect()
 }
 
 fn run_main<O: Operator>() -> ExitCode {
@@ -139,6 +183,10 @@ fn run_main<O: Operator>() -> ExitCode {
         // The very check `hitl-flow check` ran, so the two cannot disagree; `up` starts every
         // operator in the dataflow's directory, against which relative paths resolve.
         O::check(&params, Path::new("."))?;
+        if O::ANY_OUTPUTS {
+            O::check_outputs(&params, Path::new("."), &declared_outputs(&node))
+                .map_err(NodeError::operator)?;
+        }
         tracing::debug!("{} starting", O::KIND);
         O::run(node, params)
     });

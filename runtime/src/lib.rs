@@ -9,7 +9,7 @@ pub mod spec;
 pub mod wiring;
 pub mod zenoh_config;
 
-pub use kind::{builtin, BuiltinKind, Operator, PortSpec};
+pub use kind::{builtin, BuiltinKind, Operator, OutputsError, PortSpec};
 pub use sdk::{
     now_ns, Event, EventSender, Events, Input, InputMode, Node, NodeError, Output, Rate, Request,
     RunningFlag,

@@ -3,7 +3,7 @@
 //! operator (and so every output) is known, and before validation, so each expanded input is
 //! checked like one written out by hand.
 
-use super::{model::*, validate::kind_of};
+use super::{model::*, validate::outputs_of};
 use crate::BuiltinKind;
 
 /// The source that stands for every output of the flow.
@@ -14,10 +14,11 @@ pub(crate) fn expand_all_outputs(dataflow: &mut Dataflow, kinds: &[BuiltinKind])
         .operators
         .iter()
         .map(|op| {
-            let names = match kind_of(kinds, op) {
-                Some(kind) => (kind.outputs)().iter().map(|p| p.name.to_owned()).collect(),
-                None => op.outputs.iter().map(|d| d.name.clone()).collect(),
-            };
+            let names = outputs_of(kinds, op)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|(name, _)| name)
+                .collect();
             (op.id.clone(), names)
         })
         .collect();

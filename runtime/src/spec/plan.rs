@@ -42,18 +42,8 @@ pub fn plan(
 ) -> Vec<PlannedOperator> {
     let kind_of = |op: &OperatorSpec| super::validate::kind_of(kinds, op);
     let outputs_of = |op: &OperatorSpec| -> BTreeMap<String, OutputWiring> {
-        let typed: Vec<(String, Option<String>)> = match kind_of(op) {
-            Some(kind) => (kind.outputs)()
-                .iter()
-                .map(|p| (p.name.into(), Some(p.type_name.into())))
-                .collect(),
-            None => op
-                .outputs
-                .iter()
-                .map(|d| (d.name.clone(), d.r#type.clone()))
-                .collect(),
-        };
-        typed
+        super::validate::outputs_of(kinds, op)
+            .unwrap_or_default()
             .into_iter()
             .map(|(name, ty)| {
                 (

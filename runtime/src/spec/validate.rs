@@ -104,8 +104,42 @@ pub(crate) fn kind_of<'k>(kinds: &'k [BuiltinKind], op: &OperatorSpec) -> Option
     }
 }
 
+/// Every output of an operator with its type where known — a kind's own, then what the YAML's
+/// `outputs:` declares for a `run:` operator or an [`crate::Operator::ANY_OUTPUTS`] kind.
+/// `None` for an unknown kind. The one answer `"**"`, the checks and the plan all use.
+pub(crate) fn outputs_of(
+    kinds: &[BuiltinKind],
+    op: &OperatorSpec,
+) -> Option<Vec<(String, Option<String>)>> {
+    let declared = || {
+        op.outputs
+            .iter()
+            .map(|d| (d.name.clone(), d.r#type.clone()))
+    };
+    let Some(kind) = kind_of(kinds, op) else {
+        return match op.exec {
+            Exec::Builtin(_) => None,
+            Exec::Run(_) => Some(declared().collect()),
+        };
+    };
+    let mut outputs: Vec<(String, Option<String>)> = (kind.outputs)()
+        .iter()
+        .map(|p| (p.name.to_owned(), Some(p.type_name.to_owned())))
+        .collect();
+    if kind.any_outputs {
+        for (name, ty) in declared() {
+            if !outputs.iter().any(|(own, _)| own == &name) {
+                outputs.push((name, ty));
+            }
+        }
+    }
+    Some(outputs)
+}
+
 fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, base: &Path, errors: &mut Vec<Diagnostic>) {
-    if let Some(decl) = op.outputs.first() {
+    if kind.any_outputs {
+        check_declared_outputs(op, kind, base, errors);
+    } else if let Some(decl) = op.outputs.first() {
         errors.push(
             Diagnostic::new(
                 Code::UnknownField,
@@ -157,13 +191,7 @@ fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, base: &Path, errors: &mu
         }
     }
     if let Err(error) = (kind.check_params)(&op.params, base) {
-        let path = error.path();
-        let at = op
-            .param_locs
-            .get(&format!("{path}#key"))
-            .or_else(|| op.param_locs.get(path))
-            .copied()
-            .unwrap_or(op.params_loc);
+        let at = param_loc(op, error.path());
         errors.push(
             Diagnostic::new(
                 Code::InvalidParams,
@@ -176,6 +204,71 @@ fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, base: &Path, errors: &mu
             )),
         );
     }
+}
+
+/// An [`crate::Operator::ANY_OUTPUTS`] kind publishes what its outputs declare: each needs a
+/// type, and the operator must be able to publish it ([`BuiltinKind::check_outputs`]).
+fn check_declared_outputs(
+    op: &OperatorSpec,
+    kind: &BuiltinKind,
+    base: &Path,
+    errors: &mut Vec<Diagnostic>,
+) {
+    let mut typed = Vec::new();
+    for decl in &op.outputs {
+        match &decl.r#type {
+            Some(ty) => typed.push((decl.name.clone(), ty.clone())),
+            None => errors.push(
+                Diagnostic::new(
+                    Code::UnknownType,
+                    decl.loc,
+                    format!(
+                        "output '{}' of operator '{}' (kind '{}') has no message type",
+                        decl.name, op.id, kind.kind
+                    ),
+                )
+                .hint(format!(
+                    "a {} publishes what its outputs declare: give each its type, e.g. `outputs: {{ {}: Image }}`",
+                    kind.kind, decl.name
+                )),
+            ),
+        }
+    }
+    let known = |ty: &str| hitl_schemas::registry::lookup(ty).is_some();
+    // Untyped or unknown types are reported already; params that do not parse will be too.
+    if typed.len() != op.outputs.len()
+        || !typed.iter().all(|(_, ty)| known(ty))
+        || (kind.check_params)(&op.params, base).is_err()
+    {
+        return;
+    }
+    if let Err(error) = (kind.check_outputs)(&op.params, base, &typed) {
+        let at = match &error {
+            crate::OutputsError::Output { output, .. } => op
+                .outputs
+                .iter()
+                .find(|d| &d.name == output)
+                .map_or(op.loc, |d| d.loc),
+            crate::OutputsError::Params(e) => param_loc(op, e.path()),
+        };
+        errors.push(
+            Diagnostic::new(
+                Code::InvalidParams,
+                at,
+                format!("operator '{}' (kind '{}'): {error}", op.id, kind.kind),
+            )
+            .hint(format!("see docs/operators.md#{}", kind.kind)),
+        );
+    }
+}
+
+/// Where param `path` is written (its key if known), else the `params:` map.
+fn param_loc(op: &OperatorSpec, path: &str) -> super::Loc {
+    op.param_locs
+        .get(&format!("{path}#key"))
+        .or_else(|| op.param_locs.get(path))
+        .copied()
+        .unwrap_or(op.params_loc)
 }
 
 fn check_source(
@@ -205,17 +298,9 @@ fn check_source(
         );
         return;
     };
-    let outputs: Vec<(String, Option<String>)> = match kind_of(kinds, producer) {
-        Some(kind) => (kind.outputs)()
-            .iter()
-            .map(|p| (p.name.to_owned(), Some(p.type_name.to_owned())))
-            .collect(),
-        None if matches!(producer.exec, Exec::Builtin(_)) => return, // unknown kind: reported already
-        None => producer
-            .outputs
-            .iter()
-            .map(|d| (d.name.clone(), d.r#type.clone()))
-            .collect(),
+    // An unknown kind is reported already.
+    let Some(outputs) = outputs_of(kinds, producer) else {
+        return;
     };
     let Some((_, produced)) = outputs.iter().find(|(name, _)| name == &input.from_output) else {
         let candidates: Vec<String> = outputs
@@ -475,13 +560,93 @@ mod tests {
         }
     }
 
+    /// Publishes what its YAML declares, but never `Pose`.
+    struct Player;
+    impl Operator for Player {
+        const KIND: &'static str = "player";
+        const SUMMARY: &'static str = "test kind";
+        const ANY_OUTPUTS: bool = true;
+        type Params = NoParams;
+        fn inputs() -> Vec<PortSpec> {
+            vec![]
+        }
+        fn outputs() -> Vec<PortSpec> {
+            vec![]
+        }
+        fn run(_: Node, _: NoParams) -> Result<(), NodeError> {
+            Ok(())
+        }
+        fn check_outputs(
+            _: &NoParams,
+            _: &Path,
+            outputs: &[(String, String)],
+        ) -> Result<(), crate::OutputsError> {
+            match outputs.iter().find(|(_, ty)| ty == "Pose") {
+                Some((name, _)) => Err(crate::OutputsError::Output {
+                    output: name.clone(),
+                    message: "no poses here".into(),
+                }),
+                None => Ok(()),
+            }
+        }
+    }
+
     fn kinds() -> Vec<BuiltinKind> {
         vec![
             crate::builtin::<Vehicle>(),
             crate::builtin::<Pilot>(),
             crate::builtin::<Arbiter>(),
             crate::builtin::<Recorder>(),
+            crate::builtin::<Player>(),
         ]
+    }
+
+    #[test]
+    fn an_any_outputs_kind_publishes_its_declared_outputs_each_typed() {
+        let yaml = "\
+name: t
+operators:
+  play: { op: player, outputs: { command: VehicleCommand, action: PolicyAction } }
+  arbiter: { op: arbiter, inputs: { policy: play/action } }
+  rec: { op: recorder, inputs: { all: \"**\" } }
+";
+        let dataflow = load_str(Path::new("t.yaml"), yaml, &kinds()).unwrap();
+        let rec = dataflow.operator("rec").unwrap();
+        let mut wired: Vec<&str> = rec.inputs.iter().map(|i| i.name.as_str()).collect();
+        wired.sort();
+        assert_eq!(wired, ["arbiter/command", "play/action", "play/command"]);
+        let plan = crate::spec::plan(&dataflow, &kinds(), Path::new("x"), &serde_json::json!({}));
+        let play = plan.iter().find(|p| p.id == "play").unwrap();
+        assert_eq!(
+            play.wiring.outputs["action"].r#type.as_deref(),
+            Some("PolicyAction")
+        );
+        // An untyped declaration, and one the operator refuses, each pointed at.
+        let untyped = "\
+name: t
+operators:
+  play:
+    op: player
+    outputs: [image]
+";
+        assert_eq!(errors(untyped), [(Code::UnknownType, 5)]);
+        let refused = "\
+name: t
+operators:
+  play:
+    op: player
+    outputs:
+      tick: Tick
+      pose: Pose
+";
+        assert_eq!(errors(refused), [(Code::InvalidParams, 7)]);
+        // A fixed kind still refuses `outputs:`.
+        let fixed = "\
+name: t
+operators:
+  pilot: { op: pilot, outputs: { x: Tick } }
+";
+        assert_eq!(errors(fixed), [(Code::UnknownField, 3)]);
     }
 
     #[test]
