@@ -43,10 +43,15 @@ examples:
 """
 
 
-def add_fit_settings(parser):
+# The loop retrains while the flow flies: 100 epochs come within 0.004 of 400 epochs' training
+# MSE on 470 to 8672 samples of sim-collect (measured) in a quarter of the time.
+LOOP_EPOCHS = 100
+
+
+def add_fit_settings(parser, epochs=FitSettings().epochs):
     group = parser.add_argument_group("training")
     defaults = FitSettings()
-    group.add_argument("--epochs", type=int, default=defaults.epochs, help="passes over the data (default %(default)s)")
+    group.add_argument("--epochs", type=int, default=epochs, help="passes over the data (default %(default)s)")
     group.add_argument("--lr", type=float, default=defaults.lr, help="Adam's learning rate (default %(default)s)")
     group.add_argument("--batch", type=int, default=defaults.batch, help="samples per step (default %(default)s)")
     group.add_argument("--seed", type=int, default=defaults.seed, help="initial weights and batch order (default %(default)s)")
@@ -92,7 +97,7 @@ def parser() -> argparse.ArgumentParser:
     watch.add_argument("--wait", action="store_true", help="RUN_DIR is a recordings directory: wait for the next run of --flow to start in it")
     watch.add_argument("--port", type=int, help="the flow's router port on 127.0.0.1, as `hitl-flow up --port` (default: $HITL_ROUTER_PORT, else 7450)")
     watch.add_argument("--connect", metavar="ENDPOINT", help="reach the flow through this Zenoh endpoint, as `hitl-flow policy load --connect` (default: $HITL_CONNECT)")
-    add_fit_settings(watch)
+    add_fit_settings(watch, epochs=LOOP_EPOCHS)
     return top
 
 
@@ -138,6 +143,8 @@ def run_loop(args) -> int:
         ["--connect", args.connect] if args.connect else []
     )
     loop.handle_sigterm()
+    # Training shares the machine with the flow it watches: the flow's operators come first.
+    os.nice(loop.NICENESS)
     return loop.Loop(settings, HitlFlow(remote=remote)).run()
 
 

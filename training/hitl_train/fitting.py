@@ -3,6 +3,7 @@ given as they are) → the human samples → a freshly trained MLP → ONNX. ``h
 once; the loop runs it after every intervention episode."""
 
 import tempfile
+import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -61,7 +62,10 @@ def load(data, flow_cli_factory, workdir, only_flow=None) -> list:
 
 def preload() -> None:
     """Imports PyTorch now (seconds), so the loop's first retrain does not wait for it."""
+    started = time.monotonic()
     from . import model, onnx_export  # noqa: F401
+
+    log(f"PyTorch ready ({time.monotonic() - started:.1f} s)")
 
 
 def train_and_export(exports, out, settings, features=8, gain=0.5, name=None, should_stop=None):
@@ -88,7 +92,9 @@ def train_and_export(exports, out, settings, features=8, gain=0.5, name=None, sh
     def progress(epoch, mse):
         log(f"epoch {epoch}/{settings.epochs}  mse {mse:.4f}")
 
+    started = time.monotonic()
     net, mse = model.fit(data.x, data.y, settings, progress=progress, should_stop=should_stop)
+    trained_s = time.monotonic() - started
     provenance = data.provenance()
     provenance.update(
         {
@@ -101,5 +107,5 @@ def train_and_export(exports, out, settings, features=8, gain=0.5, name=None, sh
     )
     out = Path(out)
     onnx_export.export(net, out, provenance, name or out.stem)
-    log(f"wrote {out} ({len(data.x)} samples, final mse {mse:.4f})")
+    log(f"wrote {out} ({len(data.x)} samples, final mse {mse:.4f}, trained in {trained_s:.1f} s)")
     return Trained(path=out, samples=len(data.x), episodes=data.episodes, mse=mse)

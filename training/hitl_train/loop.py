@@ -5,7 +5,8 @@ starts, ends or is saved; it is read every ``POLL_S``) and logs every event.
 After each saved episode with an intervention it retrains a fresh MLP on all human data so far —
 the ``--data`` runs plus this run's saved episodes — writes ``model-NNNN.onnx`` and hot-swaps it
 with ``hitl-flow policy load``. Training runs on a worker thread, so episodes that end meanwhile
-are still noticed and logged; they are covered together by the next retrain.
+are still noticed and logged; they are covered together by the next retrain. The process runs
+at niceness ``NICENESS`` so the flow it watches keeps the CPU it needs.
 """
 
 import signal
@@ -21,6 +22,8 @@ from .errors import Stopped, TrainError
 from .log import log
 
 POLL_S = 0.1
+# The loop's niceness: retraining (a CPU core for seconds) yields to the flow's operators.
+NICENESS = 5
 
 
 class ManifestWatch:
@@ -115,50 +118,56 @@ class Loop:
         s = self.settings
         # Runs that start while the --data runs are exported are new runs too.
         before = listing(s.run_dir)
-        with tempfile.TemporaryDirectory(prefix="hitl-train-") as workdir:
-            if s.data:
-                self.base = fitting.load(s.data, lambda: self.flow_cli, workdir)
-            self.run_dir = resolve_run(s, self.stop, before)
-            self._check_flow(runs.read_manifest(self.run_dir))
-            fitting.preload()
-            watch = ManifestWatch(self.run_dir / runs.MANIFEST)
-            models_dir = s.models_dir or self.run_dir / "models"
-            log(
-                f"watching {self.run_dir} (flow '{s.flow}'); models go to {models_dir}, "
-                f"hot-swapped into {s.flow}/{s.policy}"
-            )
-            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hitl-train-fit") as worker:
+        with tempfile.TemporaryDirectory(prefix="hitl-train-") as workdir, ThreadPoolExecutor(
+            max_workers=1, thread_name_prefix="hitl-train-fit"
+        ) as worker:
+            # PyTorch takes seconds to import: the worker does it first, while this thread exports
+            # the --data runs and starts watching; the first retrain queues behind it.
+            warming = worker.submit(fitting.preload)
+            try:
+                if s.data:
+                    self.base = fitting.load(s.data, lambda: self.flow_cli, workdir)
+                self.run_dir = resolve_run(s, self.stop, before)
+                self._check_flow(runs.read_manifest(self.run_dir))
+                return self._watch(worker, warming, Path(workdir))
+            except KeyboardInterrupt:
+                self.stop.set()
+                log(f"interrupted after {self.retrains} retrain(s)")
+                raise
+
+    def _watch(self, worker, warming, workdir: Path) -> int:
+        """Reads the manifest every POLL_S, logs its events, hands retrains to the worker."""
+        s = self.settings
+        models_dir = s.models_dir or self.run_dir / "models"
+        log(f"watching {self.run_dir} (flow '{s.flow}'); models go to {models_dir}, hot-swapped into {s.flow}/{s.policy}")
+        watch = ManifestWatch(self.run_dir / runs.MANIFEST)
+        handled, pending, future = set(), [], warming
+        while True:
+            manifest = watch.poll()
+            if manifest is not None:
+                self._check_flow(manifest)
+                for line in decide.events(self.latest, manifest):
+                    log(line)
+                decision = decide.decide(manifest, handled)
+                handled.update(k for k, _ in decision.retrain_for)
+                pending += [eid for _, eid in decision.retrain_for]
+                self.latest = manifest
+            if future is not None and future.done():
+                if future is warming:
+                    future.result()  # an import error surfaces here
+                else:
+                    self._report(future)
                 future = None
-                try:
-                    handled, pending = set(), []
-                    while True:
-                        manifest = watch.poll()
-                        if manifest is not None:
-                            self._check_flow(manifest)
-                            for line in decide.events(self.latest, manifest):
-                                log(line)
-                            decision = decide.decide(manifest, handled)
-                            handled.update(k for k, _ in decision.retrain_for)
-                            pending += [eid for _, eid in decision.retrain_for]
-                            self.latest = manifest
-                        if future is not None and future.done():
-                            self._report(future)
-                            future = None
-                            if s.max_retrains and self.retrains >= s.max_retrains:
-                                log(f"stopping after {self.retrains} retrain(s) (--max-retrains)")
-                                return 0
-                        if future is None and pending:
-                            future = worker.submit(self._retrain, pending, self.latest, Path(workdir), models_dir)
-                            pending = []
-                        if self.latest is not None and self.latest.get("complete") and future is None and not pending:
-                            log(f"done: {self.retrains} retrain(s)")
-                            return 0
-                        time.sleep(POLL_S)
-                except KeyboardInterrupt:
-                    self.stop.set()
-                    busy = future is not None and not future.done()
-                    log(f"interrupted after {self.retrains} retrain(s)" + ("; stopping the retrain under way" if busy else ""))
-                    raise
+                if s.max_retrains and self.retrains >= s.max_retrains:
+                    log(f"stopping after {self.retrains} retrain(s) (--max-retrains)")
+                    return 0
+            if future is None and pending:
+                future = worker.submit(self._retrain, pending, self.latest, workdir, models_dir)
+                pending = []
+            if self.latest is not None and self.latest.get("complete") and future is None and not pending:
+                log(f"done: {self.retrains} retrain(s)")
+                return 0
+            time.sleep(POLL_S)
 
     def _check_flow(self, manifest):
         if manifest["flow"] != self.settings.flow:
@@ -173,6 +182,7 @@ class Loop:
         self.attempts += 1
         number = self.attempts
         which = ", ".join(map(str, episodes))
+        started = time.monotonic()
         log(f"retrain {number}: after episode {which}, from scratch on all human data so far")
         snapshot = runs.saved_snapshot(self.run_dir, manifest, workdir / f"snapshot-{number}", skip=self.exported_files)
         if snapshot is not None:
@@ -188,14 +198,15 @@ class Loop:
             name=f"{s.flow}-{out.stem}",
             should_stop=self.stop.is_set,
         )
+        took = f"{time.monotonic() - started:.0f} s"
         if self.latest is not None and self.latest.get("complete"):
-            return number, which, trained, None, "the run is complete, so it is not loaded"
+            return number, which, trained, took, None, "the run is complete, so it is not loaded"
         loaded, model_id, said = self.flow_cli.policy_load(f"{s.flow}/{s.policy}", trained.path)
-        return number, which, trained, model_id if loaded else None, said
+        return number, which, trained, took, model_id if loaded else None, said
 
     def _report(self, future):
         try:
-            number, which, trained, model_id, said = future.result()
+            number, which, trained, took, model_id, said = future.result()
         except Stopped:
             return
         except TrainError as e:
@@ -203,7 +214,7 @@ class Loop:
             return
         self.retrains += 1
         s = self.settings
-        head = f"retrain {number} (episode {which}): {trained.samples} samples, {trained.episodes} episodes"
+        head = f"retrain {number} (episode {which}): {trained.samples} samples, {trained.episodes} episodes, {took}"
         if model_id:
             log(f"{head}, model {model_id} ({trained.path.name}) loaded into {s.flow}/{s.policy}")
         else:
