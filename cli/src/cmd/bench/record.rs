@@ -88,7 +88,8 @@ pub struct Args {
     /// Router port for the benchmark's flows.
     #[arg(long, default_value_t = 7464)]
     port: u16,
-    /// Keep the generated flows, the recordings, the reports and the logs.
+    /// Keep the generated flows, the recordings, the reports and the logs (mind the disk: a
+    /// headroom step at 10× writes about a GB).
     #[arg(long)]
     keep: bool,
 }
@@ -173,6 +174,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 window: args.window,
                 port: args.port,
                 disk_write_mb_s,
+                keep: args.keep,
             };
             Some(headroom::run(
                 &plan, &recorder, &sample, args.span, &scratch,

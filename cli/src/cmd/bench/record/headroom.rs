@@ -38,6 +38,9 @@ pub struct Plan {
     pub port: u16,
     /// The disk's anchor (MB/s of a plain sequential write), to tell a slow disk from a busy CPU.
     pub disk_write_mb_s: f64,
+    /// Keep each step's recording (`--keep`); else it is removed once counted, so that the
+    /// steps at high k (a GB or more each) do not fill the disk.
+    pub keep: bool,
 }
 
 #[derive(Debug, Serialize)]
@@ -361,6 +364,9 @@ fn step(
         &step,
         &std::fs::read_to_string(file.with_extension("log")).unwrap_or_default(),
     );
+    if !plan.keep {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
     eprintln!(
         "headroom: {factor}× (achieved {achieved:.2}×): {published} published, {written} written, \
          {} lost, {} dropped, {} unseen; recorder {:.0} % CPU (loop {:.0} %, writer {:.0} %), load \

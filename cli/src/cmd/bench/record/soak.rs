@@ -180,7 +180,8 @@ pub fn run(
         complete: manifest.complete,
         messages_per_s: received as f64 / seconds.max(1e-9),
         bytes: watch::dir_bytes(&run.dir),
-        recorder: watch.usage(started_ns + SETTLE.as_nanos() as u64, u64::MAX),
+        // Up to the last message: not the stop, when the writer thread is joined.
+        recorder: watch.usage(started_ns + SETTLE.as_nanos() as u64, manifest.updated_ns),
         inputs,
         zero_loss,
     })

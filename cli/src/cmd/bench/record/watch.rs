@@ -24,7 +24,8 @@ pub struct Sample {
     /// CPU seconds so far: the whole process, its writer thread, its main thread (the
     /// recorder's loop: taking messages from the SDK, the ledger, queueing for the writer).
     pub cpu_s: f64,
-    pub writer_s: f64,
+    /// `None` while the process has no writer thread (not yet, or no longer while it stops).
+    pub writer_s: Option<f64>,
     pub main_s: f64,
     /// Bytes under the recording directory.
     pub bytes: u64,
@@ -65,29 +66,38 @@ impl Watch {
         let Some(ticks) = stat_ticks(&format!("/proc/{}/stat", self.pid)) else {
             return false;
         };
-        let writer = thread_ticks(self.pid, WRITER_THREAD).unwrap_or(0);
+        let writer = thread_ticks(self.pid, WRITER_THREAD);
         let main = stat_ticks(&format!("/proc/{0}/task/{0}/stat", self.pid)).unwrap_or(0);
         self.samples.push(Sample {
             at_ns: now_ns(),
             cpu_s: ticks as f64 * self.tick_s,
-            writer_s: writer as f64 * self.tick_s,
+            writer_s: writer.map(|t| t as f64 * self.tick_s),
             main_s: main as f64 * self.tick_s,
             bytes: dir_bytes(&self.dir),
         });
         true
     }
 
-    /// Usage between the first sample at or after `from_ns` and the last at or before `to_ns`.
+    /// Usage between the first sample at or after `from_ns` and the last at or before `to_ns`
+    /// that saw the writer thread as the first did.
     pub fn usage(&self, from_ns: u64, to_ns: u64) -> Usage {
         let first = self.samples.iter().find(|s| s.at_ns >= from_ns);
-        let last = self.samples.iter().rev().find(|s| s.at_ns <= to_ns);
+        let last = first.and_then(|a| {
+            self.samples
+                .iter()
+                .rev()
+                .find(|s| s.at_ns <= to_ns && s.writer_s.is_some() == a.writer_s.is_some())
+        });
         match (first, last) {
             (Some(a), Some(b)) if b.at_ns > a.at_ns => {
                 let seconds = (b.at_ns - a.at_ns) as f64 / 1e9;
                 Usage {
                     seconds,
                     cpu_pct: (b.cpu_s - a.cpu_s) / seconds * 100.0,
-                    writer_pct: (b.writer_s - a.writer_s) / seconds * 100.0,
+                    writer_pct: match (a.writer_s, b.writer_s) {
+                        (Some(a), Some(b)) => (b - a) / seconds * 100.0,
+                        _ => 0.0,
+                    },
                     main_pct: (b.main_s - a.main_s) / seconds * 100.0,
                     bytes_per_s: b.bytes.saturating_sub(a.bytes) as f64 / seconds,
                 }
@@ -113,17 +123,18 @@ fn parse_stat_ticks(text: &str) -> Option<u64> {
     Some(utime + stime)
 }
 
-/// CPU ticks of the process's threads named `name`.
+/// CPU ticks of the process's threads named `name`; `None` if it has none.
 fn thread_ticks(pid: u32, name: &str) -> Option<u64> {
     let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).ok()?;
-    let mut total = 0;
+    let mut total = None;
     for task in tasks.filter_map(Result::ok) {
         let comm = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
         if comm.trim_end() == name {
-            total += stat_ticks(&task.path().join("stat").display().to_string()).unwrap_or(0);
+            let ticks = stat_ticks(&task.path().join("stat").display().to_string()).unwrap_or(0);
+            total = Some(total.unwrap_or(0) + ticks);
         }
     }
-    Some(total)
+    total
 }
 
 /// `getconf CLK_TCK` (the unit of /proc's CPU times); 100, Linux's value, if it cannot say.
