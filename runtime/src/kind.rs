@@ -99,12 +99,13 @@ pub trait Operator {
         Ok(())
     }
 
-    /// For an [`Operator::ANY_OUTPUTS`] kind: whether it can publish the outputs the YAML
-    /// declares (name, type), given params that passed [`Operator::check`]. Called by
-    /// `hitl-flow check` and again when the operator starts.
+    /// For an [`Operator::ANY_OUTPUTS`] kind: whether operator `operator` (its id in the flow)
+    /// can publish the outputs the YAML declares (name, type), given params that passed
+    /// [`Operator::check`]. Called by `hitl-flow check` and again when the operator starts.
     fn check_outputs(
         _params: &Self::Params,
         _base: &Path,
+        _operator: &str,
         _outputs: &[(String, String)],
     ) -> Result<(), OutputsError> {
         Ok(())
@@ -134,7 +135,7 @@ pub struct BuiltinKind {
     pub check_params: fn(&serde_json::Value, &Path) -> Result<(), ParamsError>,
     /// Parses `params:` and runs [`Operator::check_outputs`] on the declared outputs.
     pub check_outputs:
-        fn(&serde_json::Value, &Path, &[(String, String)]) -> Result<(), OutputsError>,
+        fn(&serde_json::Value, &Path, &str, &[(String, String)]) -> Result<(), OutputsError>,
     /// JSON Schema of the params, for docs and editor completion.
     pub params_schema: fn() -> serde_json::Value,
     /// See [`Operator::CONTROL_PATH`].
@@ -155,8 +156,8 @@ pub fn builtin<O: Operator>() -> BuiltinKind {
         inputs: O::inputs,
         outputs: O::outputs,
         check_params: |value, base| O::check(&parse_params::<O::Params>(value)?, base),
-        check_outputs: |value, base, outputs| {
-            O::check_outputs(&parse_params::<O::Params>(value)?, base, outputs)
+        check_outputs: |value, base, operator, outputs| {
+            O::check_outputs(&parse_params::<O::Params>(value)?, base, operator, outputs)
         },
         params_schema: || {
             serde_json::to_value(schemars::schema_for!(O::Params)).unwrap_or_default()
@@ -184,7 +185,7 @@ fn run_main<O: Operator>() -> ExitCode {
         // operator in the dataflow's directory, against which relative paths resolve.
         O::check(&params, Path::new("."))?;
         if O::ANY_OUTPUTS {
-            O::check_outputs(&params, Path::new("."), &declared_outputs(&node))
+            O::check_outputs(&params, Path::new("."), node.name(), &declared_outputs(&node))
                 .map_err(NodeError::operator)?;
         }
         tracing::debug!("{} starting", O::KIND);

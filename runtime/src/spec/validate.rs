@@ -242,7 +242,7 @@ fn check_declared_outputs(
     {
         return;
     }
-    if let Err(error) = (kind.check_outputs)(&op.params, base, &typed) {
+    if let Err(error) = (kind.check_outputs)(&op.params, base, &op.id, &typed) {
         let at = match &error {
             crate::OutputsError::Output { output, .. } => op
                 .outputs
@@ -579,6 +579,7 @@ mod tests {
         fn check_outputs(
             _: &NoParams,
             _: &Path,
+            _: &str,
             outputs: &[(String, String)],
         ) -> Result<(), crate::OutputsError> {
             match outputs.iter().find(|(_, ty)| ty == "Pose") {
