@@ -79,13 +79,45 @@ fn operator_guide_shows_the_python_event_loop_example() {
     );
 }
 
+/// The subcommands `hitl-flow --help` lists.
+fn subcommands() -> Vec<String> {
+    let output = Command::new(bin()).arg("--help").output().unwrap();
+    let help = String::from_utf8(output.stdout).unwrap();
+    let listed = help
+        .split("Commands:\n")
+        .nth(1)
+        .unwrap()
+        .split("\n\n")
+        .next()
+        .unwrap();
+    listed
+        .lines()
+        // A command's line starts with two spaces and its name; a wrapped summary with more.
+        .filter(|line| line.starts_with("  ") && !line.starts_with("   "))
+        .filter_map(|line| line.split_whitespace().next())
+        .filter(|name| *name != "help")
+        .map(str::to_owned)
+        .collect()
+}
+
 #[test]
-fn every_subcommand_in_the_docs_has_help() {
-    for sub in [
-        "up", "check", "graph", "ps", "topic", "op", "schema", "bench", "policy", "estop",
-    ] {
+fn every_subcommand_has_help_and_is_documented() {
+    let subs = subcommands();
+    assert!(subs.len() >= 10, "{subs:?}");
+    let mut docs = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    for entry in std::fs::read_dir(repo().join("docs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "md") {
+            docs.push_str(&std::fs::read_to_string(&path).unwrap());
+        }
+    }
+    for sub in &subs {
         let output = Command::new(bin()).args([sub, "--help"]).output().unwrap();
         assert!(output.status.success(), "hitl-flow {sub} --help failed");
+        assert!(
+            docs.contains(&format!("hitl-flow {sub}")),
+            "`hitl-flow {sub}` is in no page of docs/ nor in the README: document it"
+        );
     }
 }
 

@@ -2,10 +2,12 @@
 //! it could have flown, from the ground-truth poses the sim publishes (`/<sim>/pose`, type
 //! `Pose`). A file whose writer died is read up to where it ends.
 
-use std::path::Path;
+use std::{collections::BTreeSet, path::Path};
 
 use anyhow::Context;
-use mcap::read::Options;
+use mcap::records::Record;
+
+use crate::cmd::recover::salvage;
 
 /// The flown path length and the straight-line distance from the first pose to the last.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -17,22 +19,33 @@ pub struct Flown {
 /// `None` when the file holds no vehicle pose (a flow without a sim, or nothing recorded).
 pub fn of_file(file: &Path) -> anyhow::Result<Option<Flown>> {
     let bytes = std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
-    let stream = mcap::MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())
-        .with_context(|| format!("{} is not an MCAP file", file.display()))?;
+    // Channels of the vehicle's ground-truth pose, as they are read.
+    let mut pose_channels = BTreeSet::new();
     let mut positions = Vec::new();
-    for message in stream {
-        // A file cut short by a crash ends early; what came before counts.
-        let Ok(message) = message else { break };
-        let channel = &message.channel;
-        let is_pose = channel.metadata.get("hitl.type").map(String::as_str) == Some("Pose")
-            && channel.topic.ends_with("/pose");
-        if !is_pose {
-            continue;
-        }
-        if let Some(position) = position(&message.data) {
-            positions.push(position);
-        }
-    }
+    // A file cut short by a crash is read up to the damage (as export and recover read it):
+    // what came before counts.
+    salvage::walk(
+        &bytes,
+        &mut |record| {
+            match record {
+                Record::Channel(channel) => {
+                    let is_pose = channel.metadata.get("hitl.type").map(String::as_str)
+                        == Some("Pose")
+                        && channel.topic.ends_with("/pose");
+                    if is_pose {
+                        pose_channels.insert(channel.id);
+                    }
+                }
+                Record::Message { header, data } if pose_channels.contains(&header.channel_id) => {
+                    positions.extend(position(&data));
+                }
+                _ => {}
+            }
+            Ok(())
+        },
+        &mut |_| {},
+    )
+    .with_context(|| format!("{} is not an MCAP file", file.display()))?;
     Ok(flown(&positions))
 }
 
