@@ -37,8 +37,8 @@ and hot-swaps it with `hitl-flow policy load FLOW/POLICY`. Stops when the run is
 (the recorder stopped), after --max-retrains, or on Ctrl-C.
 
 examples:
-  hitl-flow up dataflows/sim-goto-tag.yaml --episodes 20 &
-  hitl-train loop dataflows/recordings --wait --flow sim-goto-tag --data runs/demos
+  hitl-train loop dataflows/recordings --wait --flow sim-goto-tag --data runs/demos &
+  hitl-flow up dataflows/sim-goto-tag.yaml --episodes 20
   hitl-train loop dataflows/recordings/2026-12-15T01-29-56Z-sim-goto-tag --flow sim-goto-tag --max-retrains 5
 """
 
