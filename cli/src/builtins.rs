@@ -26,6 +26,8 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_runtime::builtin::<hitl_op_teleop::Teleop>(),
         #[cfg(feature = "recorder")]
         hitl_runtime::builtin::<hitl_op_recorder::Recorder>(),
+        #[cfg(feature = "player")]
+        hitl_runtime::builtin::<hitl_op_player::Player>(),
     ]
     .into()
 }

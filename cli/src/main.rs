@@ -45,6 +45,8 @@ enum Command {
     Export(cmd::export::Args),
     #[cfg(feature = "recorder")]
     Recover(cmd::recover::Args),
+    #[cfg(feature = "player")]
+    Play(cmd::play::Args),
     Schema(cmd::schema::Args),
     Bench(cmd::bench::Args),
     #[command(hide = true)]
@@ -76,6 +78,8 @@ fn main() -> ExitCode {
         Command::Export(args) => cmd::export::run(args),
         #[cfg(feature = "recorder")]
         Command::Recover(args) => cmd::recover::run(args),
+        #[cfg(feature = "player")]
+        Command::Play(args) => cmd::play::run(args),
         Command::Schema(args) => cmd::schema::run(args),
         Command::Bench(args) => cmd::bench::run(args),
         Command::BenchPeer(args) => cmd::bench::peer::run(args),

@@ -123,6 +123,11 @@ pub enum OutputsError {
     Output { output: String, message: String },
 }
 
+/// [`BuiltinKind::check_outputs`]: params as JSON, the dataflow's directory, the operator's id
+/// and its declared outputs (name, type).
+pub type CheckOutputs =
+    fn(&serde_json::Value, &Path, &str, &[(String, String)]) -> Result<(), OutputsError>;
+
 /// A type-erased [`Operator`], as the CLI's registry holds it.
 #[derive(Debug, Clone, Copy)]
 pub struct BuiltinKind {
@@ -134,8 +139,7 @@ pub struct BuiltinKind {
     /// with relative paths resolved against the given directory.
     pub check_params: fn(&serde_json::Value, &Path) -> Result<(), ParamsError>,
     /// Parses `params:` and runs [`Operator::check_outputs`] on the declared outputs.
-    pub check_outputs:
-        fn(&serde_json::Value, &Path, &str, &[(String, String)]) -> Result<(), OutputsError>,
+    pub check_outputs: CheckOutputs,
     /// JSON Schema of the params, for docs and editor completion.
     pub params_schema: fn() -> serde_json::Value,
     /// See [`Operator::CONTROL_PATH`].
@@ -185,8 +189,13 @@ fn run_main<O: Operator>() -> ExitCode {
         // operator in the dataflow's directory, against which relative paths resolve.
         O::check(&params, Path::new("."))?;
         if O::ANY_OUTPUTS {
-            O::check_outputs(&params, Path::new("."), node.name(), &declared_outputs(&node))
-                .map_err(NodeError::operator)?;
+            O::check_outputs(
+                &params,
+                Path::new("."),
+                node.name(),
+                &declared_outputs(&node),
+            )
+            .map_err(NodeError::operator)?;
         }
         tracing::debug!("{} starting", O::KIND);
         O::run(node, params)

@@ -10,6 +10,8 @@ pub mod logs;
 #[cfg(feature = "recorder")]
 pub mod metrics;
 pub mod op;
+#[cfg(feature = "player")]
+pub mod play;
 pub mod policy;
 pub mod ps;
 #[cfg(feature = "recorder")]

@@ -19,10 +19,16 @@ pub type Attachments = HashMap<String, Vec<u8>>;
 
 /// A message type as a recording holds it.
 pub trait Recorded: Message {
+    /// Moves the message's other wall-clock times (beside its stamp) to the replay's clock.
+    fn shift_times(&mut self, shift: &dyn Fn(u64) -> u64) {
+        let _ = shift;
+    }
+
     fn from_recorded(data: &[u8], attachments: &Attachments) -> Result<Self, BadMessage> {
         let _ = attachments;
         within(data, Self::MAX_BYTES)?;
-        serde_json::from_slice(data).map_err(|e| BadMessage(format!("not a {}: {e}", Self::TYPE_NAME)))
+        serde_json::from_slice(data)
+            .map_err(|e| BadMessage(format!("not a {}: {e}", Self::TYPE_NAME)))
     }
 }
 
@@ -31,7 +37,10 @@ pub trait Recorded: Message {
 fn within(data: &[u8], max_bytes: usize) -> Result<(), BadMessage> {
     let limit = max_bytes.saturating_mul(4).saturating_add(1 << 16);
     if data.len() > limit {
-        return Err(BadMessage(format!("{} bytes of JSON, more than the {limit} allowed", data.len())));
+        return Err(BadMessage(format!(
+            "{} bytes of JSON, more than the {limit} allowed",
+            data.len()
+        )));
     }
     Ok(())
 }
@@ -40,8 +49,20 @@ macro_rules! json_types {
     ($($ty:ident),*) => { $(impl Recorded for $ty {})* };
 }
 json_types!(
-    Tick, Imu, Pose, Gaze, VehicleState, VehicleCommand, TagDetections, Features, PolicyAction,
-    PolicyInfo, HumanInput, TaskStatus, EpisodeEvent, ControlTick
+    Tick,
+    Imu,
+    Pose,
+    Gaze,
+    VehicleState,
+    VehicleCommand,
+    TagDetections,
+    Features,
+    PolicyAction,
+    PolicyInfo,
+    HumanInput,
+    TaskStatus,
+    EpisodeEvent,
+    ControlTick
 );
 
 /// Something done with a message type chosen by name ([`with_type`]).
@@ -92,6 +113,13 @@ struct FoxgloveImage {
 }
 
 impl Recorded for Image {
+    fn shift_times(&mut self, shift: &dyn Fn(u64) -> u64) {
+        // 0: the source did not say.
+        if self.sent_ns != 0 {
+            self.sent_ns = shift(self.sent_ns);
+        }
+    }
+
     fn from_recorded(data: &[u8], _: &Attachments) -> Result<Self, BadMessage> {
         within(data, Self::MAX_BYTES)?;
         let json: FoxgloveImage = serde_json::from_slice(data)
@@ -119,7 +147,9 @@ impl Recorded for Image {
                     json.width,
                     json.height,
                     pixels.len(),
-                    u64::from(json.width).saturating_mul(u64::from(json.height)).saturating_mul(channels)
+                    u64::from(json.width)
+                        .saturating_mul(u64::from(json.height))
+                        .saturating_mul(channels)
                 )));
             }
         }
@@ -152,7 +182,10 @@ impl Recorded for ModelFile {
         let record: ModelRecord = serde_json::from_slice(data)
             .map_err(|e| BadMessage(format!("not a model record: {e}")))?;
         let onnx = attachments.get(&record.attachment).ok_or_else(|| {
-            BadMessage(format!("the model record names attachment {}, which the file lacks", record.attachment))
+            BadMessage(format!(
+                "the model record names attachment {}, which the file lacks",
+                record.attachment
+            ))
         })?;
         if onnx.len() as u64 != record.bytes {
             return Err(BadMessage(format!(
@@ -192,7 +225,10 @@ mod tests {
     #[test]
     fn every_registry_type_is_replayable() {
         for name in hitl_schemas::registry::names() {
-            assert!(with_type(name, Try(b"{}", &Attachments::new())).is_some(), "{name}");
+            assert!(
+                with_type(name, Try(b"{}", &Attachments::new())).is_some(),
+                "{name}"
+            );
         }
     }
 
@@ -200,14 +236,20 @@ mod tests {
     fn a_recorded_raw_image_decodes_to_its_pixels_and_a_bad_one_is_named() {
         let json = br#"{"timestamp":{"sec":3,"nsec":7},"frame_id":"sim","width":2,"height":1,"encoding":"rgb8","step":6,"data":"AQIDBAUG","header":{"seq":4,"stamp_ns":3000000007},"sent_ns":9}"#;
         let image = Image::from_recorded(json, &Attachments::new()).unwrap();
-        assert_eq!((image.width, image.height, image.encoding), (2, 1, ImageEncoding::Rgb8));
+        assert_eq!(
+            (image.width, image.height, image.encoding),
+            (2, 1, ImageEncoding::Rgb8)
+        );
         assert_eq!(&image.data[..], &[1, 2, 3, 4, 5, 6]);
         assert_eq!((image.header.stamp_ns, image.sent_ns), (3_000_000_007, 9));
         let wrong_shape = br#"{"width":3,"height":1,"encoding":"rgb8","data":"AQIDBAUG","header":{"seq":0,"stamp_ns":1}}"#;
         let error = Image::from_recorded(wrong_shape, &Attachments::new()).unwrap_err();
         assert!(error.0.contains("3x1 image has 6 bytes"), "{error}");
         let not_base64 = br#"{"width":1,"height":1,"encoding":"mono8","data":"!!","header":{"seq":0,"stamp_ns":1}}"#;
-        assert!(Image::from_recorded(not_base64, &Attachments::new()).unwrap_err().0.contains("base64"));
+        assert!(Image::from_recorded(not_base64, &Attachments::new())
+            .unwrap_err()
+            .0
+            .contains("base64"));
         let huge = br#"{"width":4294967295,"height":4294967295,"encoding":"rgb8","data":"AA==","header":{"seq":0,"stamp_ns":1}}"#;
         assert!(Image::from_recorded(huge, &Attachments::new()).is_err());
     }
@@ -216,10 +258,16 @@ mod tests {
     fn a_model_record_takes_its_bytes_from_the_attachment_it_names() {
         let record = br#"{"header":{"seq":0,"stamp_ns":5},"model_id":"abc","model_name":"m","source":"x.onnx","attachment":"models/abc.onnx","bytes":3}"#;
         let mut attachments = Attachments::new();
-        assert!(ModelFile::from_recorded(record, &attachments).unwrap_err().0.contains("lacks"));
+        assert!(ModelFile::from_recorded(record, &attachments)
+            .unwrap_err()
+            .0
+            .contains("lacks"));
         attachments.insert("models/abc.onnx".into(), vec![1, 2, 3]);
         let model = ModelFile::from_recorded(record, &attachments).unwrap();
-        assert_eq!((model.model_id.as_str(), &model.onnx[..]), ("abc", &[1u8, 2, 3][..]));
+        assert_eq!(
+            (model.model_id.as_str(), &model.onnx[..]),
+            ("abc", &[1u8, 2, 3][..])
+        );
     }
 
     fn json_value() -> impl Strategy<Value = serde_json::Value> {
@@ -233,10 +281,17 @@ mod tests {
         ];
         leaf.prop_recursive(4, 48, 6, |inner| {
             let keys = prop_oneof![
-                Just("header".to_owned()), Just("seq".to_owned()), Just("stamp_ns".to_owned()),
-                Just("width".to_owned()), Just("height".to_owned()), Just("encoding".to_owned()),
-                Just("data".to_owned()), Just("format".to_owned()), Just("attachment".to_owned()),
-                Just("bytes".to_owned()), "[a-z_]{1,8}",
+                Just("header".to_owned()),
+                Just("seq".to_owned()),
+                Just("stamp_ns".to_owned()),
+                Just("width".to_owned()),
+                Just("height".to_owned()),
+                Just("encoding".to_owned()),
+                Just("data".to_owned()),
+                Just("format".to_owned()),
+                Just("attachment".to_owned()),
+                Just("bytes".to_owned()),
+                "[a-z_]{1,8}",
             ];
             prop_oneof![
                 proptest::collection::vec(inner.clone(), 0..6).prop_map(serde_json::Value::from),

@@ -89,7 +89,10 @@ impl Operator for Player {
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
         let files = files(&params, Path::new(".")).map_err(NodeError::from)?;
-        let from = params.from.clone().unwrap_or_else(|| node.name().to_owned());
+        let from = params
+            .from
+            .clone()
+            .unwrap_or_else(|| node.name().to_owned());
         // Checked: in [0, 60].
         let lead_in = Duration::try_from_secs_f64(params.lead_in_s).unwrap_or_default();
         replay::run(&node, &files, &from, params.speed, lead_in)
@@ -98,12 +101,17 @@ impl Operator for Player {
 
 /// The recording's files, relative paths against `base`; an error points at `recording`.
 fn files(params: &Params, base: &Path) -> Result<Vec<std::path::PathBuf>, ParamsError> {
-    recording::files(&base.join(&params.recording), params.episodes.as_deref()).map_err(recording_param)
+    recording::files(&base.join(&params.recording), params.episodes.as_deref())
+        .map_err(recording_param)
 }
 
 fn recording_param(error: recording::RecordingError) -> ParamsError {
     let path = match &error {
-        recording::RecordingError::Unusable { why, .. } if why.contains("`episodes`") || why.contains("no episode") => "episodes",
+        recording::RecordingError::Unusable { why, .. }
+            if why.contains("`episodes`") || why.contains("no episode") =>
+        {
+            "episodes"
+        }
         _ => "recording",
     };
     ParamsError::Invalid {

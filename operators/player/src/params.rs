@@ -55,7 +55,11 @@ pub fn check(params: &Params) -> Result<(), ParamsError> {
             message: "is empty: leave it out to replay every file".into(),
         });
     }
-    if params.from.as_deref().is_some_and(|f| f.is_empty() || f.contains('/')) {
+    if params
+        .from
+        .as_deref()
+        .is_some_and(|f| f.is_empty() || f.contains('/'))
+    {
         return Err(ParamsError::Invalid {
             path: "from".into(),
             message: "must be an operator id (as in `from: sim`)".into(),

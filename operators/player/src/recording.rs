@@ -41,8 +41,12 @@ struct ManifestFile {
 /// files as its manifest lists them (only those of `episodes` if given). Files the manifest
 /// lists but that are gone are left out with a warning.
 pub fn files(path: &Path, episodes: Option<&[u64]>) -> Result<Vec<PathBuf>, RecordingError> {
-    let meta = std::fs::metadata(path)
-        .map_err(|e| unusable(path, format!("cannot read it ({e}); name a run directory or one .mcap file")))?;
+    let meta = std::fs::metadata(path).map_err(|e| {
+        unusable(
+            path,
+            format!("cannot read it ({e}); name a run directory or one .mcap file"),
+        )
+    })?;
     if meta.is_file() {
         if episodes.is_some() {
             return Err(unusable(path, "`episodes` picks files of a run directory, but `recording` names one file; name the run's directory"));
@@ -60,7 +64,17 @@ pub fn files(path: &Path, episodes: Option<&[u64]>) -> Result<Vec<PathBuf>, Reco
         let have: BTreeSet<u64> = manifest.files.iter().filter_map(|f| f.episode_id).collect();
         if let Some(missing) = wanted.iter().find(|id| !have.contains(id)) {
             let have: Vec<String> = have.iter().map(u64::to_string).collect();
-            return Err(unusable(path, format!("the run has no episode {missing} (episodes: {})", if have.is_empty() { "none".into() } else { have.join(", ") })));
+            return Err(unusable(
+                path,
+                format!(
+                    "the run has no episode {missing} (episodes: {})",
+                    if have.is_empty() {
+                        "none".into()
+                    } else {
+                        have.join(", ")
+                    }
+                ),
+            ));
         }
     }
     let mut found = Vec::new();
@@ -74,11 +88,18 @@ pub fn files(path: &Path, episodes: Option<&[u64]>) -> Result<Vec<PathBuf>, Reco
         if at.is_file() {
             found.push(at);
         } else {
-            tracing::warn!("{}: the manifest lists {}, which is gone; skipped", path.display(), file.name);
+            tracing::warn!(
+                "{}: the manifest lists {}, which is gone; skipped",
+                path.display(),
+                file.name
+            );
         }
     }
     if found.is_empty() {
-        return Err(unusable(path, "no recorded files to replay (the manifest lists none that exist)"));
+        return Err(unusable(
+            path,
+            "no recorded files to replay (the manifest lists none that exist)",
+        ));
     }
     Ok(found)
 }
@@ -121,13 +142,20 @@ pub fn read(bytes: &[u8], visit: &mut dyn FnMut(Record<'_>)) -> Option<String> {
 pub fn topics(files: &[PathBuf]) -> Result<BTreeMap<String, BTreeSet<String>>, RecordingError> {
     let mut topics: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     let mut add = |topic: &str, metadata: &BTreeMap<String, String>| {
-        let ty = metadata.get("hitl.type").cloned().unwrap_or_else(|| "?".into());
+        let ty = metadata
+            .get("hitl.type")
+            .cloned()
+            .unwrap_or_else(|| "?".into());
         topics.entry(topic.to_owned()).or_default().insert(ty);
     };
     for file in files {
-        let bytes = std::fs::read(file).map_err(|e| unusable(file, format!("cannot read it: {e}")))?;
+        let bytes =
+            std::fs::read(file).map_err(|e| unusable(file, format!("cannot read it: {e}")))?;
         if !bytes.starts_with(mcap::MAGIC) {
-            return Err(unusable(file, "not an MCAP file (it does not start with MCAP's magic bytes)"));
+            return Err(unusable(
+                file,
+                "not an MCAP file (it does not start with MCAP's magic bytes)",
+            ));
         }
         // A whole file says in its summary; one whose writer died is read up to the damage.
         if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
@@ -152,7 +180,12 @@ pub fn describe(topics: &BTreeMap<String, BTreeSet<String>>) -> String {
     }
     topics
         .iter()
-        .map(|(topic, types)| format!("{topic} ({})", types.iter().cloned().collect::<Vec<_>>().join("|")))
+        .map(|(topic, types)| {
+            format!(
+                "{topic} ({})",
+                types.iter().cloned().collect::<Vec<_>>().join("|")
+            )
+        })
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -181,7 +214,9 @@ pub fn content(bytes: &[u8], topics: &HashMap<String, usize>) -> FileContent {
             let (first, last) = content.span.unwrap_or((header.log_time, header.log_time));
             content.span = Some((first.min(header.log_time), last.max(header.log_time)));
             if let Some(index) = channels.get(&header.channel_id) {
-                content.messages.push((header.log_time, *index, data.into_owned()));
+                content
+                    .messages
+                    .push((header.log_time, *index, data.into_owned()));
             }
         }
         Record::Attachment { header, data, .. } => {

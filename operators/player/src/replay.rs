@@ -18,7 +18,12 @@ use crate::{
 /// One output's publisher, whatever its type.
 trait Publish {
     fn wait_for_subscribers(&self, timeout: Duration) -> Result<bool, NodeError>;
-    fn publish(&mut self, data: &[u8], attachments: &Attachments, shift: &dyn Fn(u64) -> u64) -> Result<(), Failure>;
+    fn publish(
+        &mut self,
+        data: &[u8],
+        attachments: &Attachments,
+        shift: &dyn Fn(u64) -> u64,
+    ) -> Result<(), Failure>;
 }
 
 enum Failure {
@@ -33,8 +38,14 @@ impl<M: Recorded> Publish for Typed<M> {
         self.0.wait_for_subscribers(timeout)
     }
 
-    fn publish(&mut self, data: &[u8], attachments: &Attachments, shift: &dyn Fn(u64) -> u64) -> Result<(), Failure> {
+    fn publish(
+        &mut self,
+        data: &[u8],
+        attachments: &Attachments,
+        shift: &dyn Fn(u64) -> u64,
+    ) -> Result<(), Failure> {
         let mut message = M::from_recorded(data, attachments).map_err(Failure::Bad)?;
+        message.shift_times(shift);
         let header = message.header_mut();
         header.stamp_ns = shift(header.stamp_ns);
         header.seq = 0; // the SDK numbers what this operator sends
@@ -60,16 +71,30 @@ struct Replayed {
 }
 
 /// Replays `files` on the node's outputs, each from `/<from>/<output>`.
-pub fn run(node: &Node, files: &[PathBuf], from: &str, speed: f64, lead_in: Duration) -> Result<(), NodeError> {
+pub fn run(
+    node: &Node,
+    files: &[PathBuf],
+    from: &str,
+    speed: f64,
+    lead_in: Duration,
+) -> Result<(), NodeError> {
     let mut outputs = Vec::new();
     let mut topics = HashMap::new();
     for (name, wiring) in &node.wiring().outputs {
         let ty = wiring.r#type.as_deref().unwrap_or_default();
         let Some(publisher) = with_type(ty, Declare(node, name)) else {
-            return Err(NodeError::operator(crate::PlayerError::UnknownType { output: name.clone(), type_name: ty.into() }));
+            return Err(NodeError::operator(crate::PlayerError::UnknownType {
+                output: name.clone(),
+                type_name: ty.into(),
+            }));
         };
         topics.insert(format!("/{from}/{name}"), outputs.len());
-        outputs.push(Replayed { name: name.clone(), publisher: publisher?, sent: 0, bad: 0 });
+        outputs.push(Replayed {
+            name: name.clone(),
+            publisher: publisher?,
+            sent: 0,
+            bad: 0,
+        });
     }
     wait_for_listeners(node, &outputs, lead_in)?;
     let started = Instant::now();
@@ -100,7 +125,8 @@ pub fn run(node: &Node, files: &[PathBuf], from: &str, speed: f64, lead_in: Dura
         let Some((first_log, last_log)) = content.span else {
             continue;
         };
-        let shift = |stamp: u64| schedule::shift_stamp(stamp, first_log, file_start, speed, start_ns);
+        let shift =
+            |stamp: u64| schedule::shift_stamp(stamp, first_log, file_start, speed, start_ns);
         for (log_time, index, data) in &content.messages {
             let at = schedule::send_at(*log_time, first_log, file_start, speed);
             if !sleep_until(node, started, at) {
@@ -112,7 +138,12 @@ pub fn run(node: &Node, files: &[PathBuf], from: &str, speed: f64, lead_in: Dura
                 Err(Failure::Bad(why)) => {
                     output.bad += 1;
                     if output.bad <= 3 || output.bad.is_power_of_two() {
-                        tracing::warn!("{}: a message of /{from}/{} not replayed: {why} ({} such so far)", file.display(), output.name, output.bad);
+                        tracing::warn!(
+                            "{}: a message of /{from}/{} not replayed: {why} ({} such so far)",
+                            file.display(),
+                            output.name,
+                            output.bad
+                        );
                     }
                 }
                 Err(Failure::Node(e)) => return Err(e),
@@ -128,10 +159,21 @@ pub fn run(node: &Node, files: &[PathBuf], from: &str, speed: f64, lead_in: Dura
 
 /// Waits until every output has a subscriber (at most 10 s each), then `lead_in`, so that what
 /// started with the flow is listening before the first message.
-fn wait_for_listeners(node: &Node, outputs: &[Replayed], lead_in: Duration) -> Result<(), NodeError> {
+fn wait_for_listeners(
+    node: &Node,
+    outputs: &[Replayed],
+    lead_in: Duration,
+) -> Result<(), NodeError> {
     for output in outputs {
-        if !output.publisher.wait_for_subscribers(Duration::from_secs(10))? && node.is_running() {
-            tracing::warn!("nobody subscribes to output '{}' after 10 s; replaying anyway", output.name);
+        if !output
+            .publisher
+            .wait_for_subscribers(Duration::from_secs(10))?
+            && node.is_running()
+        {
+            tracing::warn!(
+                "nobody subscribes to output '{}' after 10 s; replaying anyway",
+                output.name
+            );
         }
     }
     let due = Instant::now() + lead_in;
