@@ -246,7 +246,7 @@ fn print_soak(soak: &soak::Soak) {
     let r = &soak.recorder;
     println!();
     println!(
-        "Recorder: {:.1} % of one core (loop {:.1} %, writer thread {:.1} %), {:.2} MB/s written, \
+        "Recorder: {:.1} % of one core (loop {:.1} %, writer with zstd workers {:.1} %), {:.2} MB/s written, \
          {:.0} messages/s; {:.0} MB in {} files, {} episodes; {} undecodable; manifest complete: \
          {}. Zero loss: {}.",
         r.cpu_pct,

@@ -433,10 +433,10 @@ fn causes(plan: &Plan, step: &Step, log: &str) -> Vec<String> {
     }
     if step.dropped > 0 {
         let why = if r.writer_pct >= 85.0 {
-            "the writer thread is CPU-bound (JSON, base64 and zstd of every message)".to_owned()
+            "the writer is CPU-bound (JSON, base64 and zstd of every message)".to_owned()
         } else {
             format!(
-                "the writer thread got {:.0} % of a core: the {cores} cores were taken (recorder \
+                "the writer (with zstd's workers) got {:.0} % of a core: the {cores} cores were taken (recorder \
                  {:.0} %, load {:.0} %, load average {})",
                 r.writer_pct, r.cpu_pct, step.load_cpu_pct, step.loadavg
             )

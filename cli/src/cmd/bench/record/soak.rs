@@ -180,7 +180,7 @@ pub fn run(
         complete: manifest.complete,
         messages_per_s: received as f64 / seconds.max(1e-9),
         bytes: watch::dir_bytes(&run.dir),
-        // Up to the last message: not the stop, when the writer thread is joined.
+        // Up to the last message: not the stop, which is not recording.
         recorder: watch.usage(started_ns + SETTLE.as_nanos() as u64, manifest.updated_ns),
         inputs,
         zero_loss,

@@ -1,6 +1,6 @@
 //! What a process costs while it records, from outside it: CPU time from `/proc/<pid>/stat`
-//! (utime + stime, all threads) and of its writer thread from `/proc/<pid>/task/*/stat`, and
-//! the bytes its recording directory holds. Also the machine's load average and, as the disk's
+//! (utime + stime, all threads, those that ended included), of its main thread and of the
+//! rest from `/proc/<pid>/task/*/stat`, and the bytes its recording directory holds. Also the machine's load average and, as the disk's
 //! anchor, how fast a plain sequential write goes on the same disk.
 
 use std::{
@@ -15,17 +15,20 @@ use hitl_runtime::now_ns;
 use serde::Serialize;
 
 /// The recorder's thread that encodes, compresses and writes (operators/recorder/src/writer.rs).
+/// zstd's compression workers, which the mcap crate starts for each file from that thread,
+/// inherit its name and end with the file.
 pub const WRITER_THREAD: &str = "recorder-writer";
 
 /// One look at the process.
 #[derive(Debug, Clone, Copy)]
 pub struct Sample {
     pub at_ns: u64,
-    /// CPU seconds so far: the whole process, its writer thread, its main thread (the
-    /// recorder's loop: taking messages from the SDK, the ledger, queueing for the writer).
+    /// CPU seconds so far: the whole process; its writer thread with zstd's workers (the whole
+    /// less the threads not of the writer, which live as long as the process: the workers
+    /// come and go, and what ended counts only in the whole); its main thread (the recorder's
+    /// loop: taking messages from the SDK, the ledger, queueing for the writer).
     pub cpu_s: f64,
-    /// `None` while the process has no writer thread (not yet, or no longer while it stops).
-    pub writer_s: Option<f64>,
+    pub writer_s: f64,
     pub main_s: f64,
     /// Bytes under the recording directory.
     pub bytes: u64,
@@ -66,38 +69,29 @@ impl Watch {
         let Some(ticks) = stat_ticks(&format!("/proc/{}/stat", self.pid)) else {
             return false;
         };
-        let writer = thread_ticks(self.pid, WRITER_THREAD);
+        let others = thread_ticks(self.pid, |name| name != WRITER_THREAD).unwrap_or(0);
         let main = stat_ticks(&format!("/proc/{0}/task/{0}/stat", self.pid)).unwrap_or(0);
         self.samples.push(Sample {
             at_ns: now_ns(),
             cpu_s: ticks as f64 * self.tick_s,
-            writer_s: writer.map(|t| t as f64 * self.tick_s),
+            writer_s: ticks.saturating_sub(others) as f64 * self.tick_s,
             main_s: main as f64 * self.tick_s,
             bytes: dir_bytes(&self.dir),
         });
         true
     }
 
-    /// Usage between the first sample at or after `from_ns` and the last at or before `to_ns`
-    /// that saw the writer thread as the first did.
+    /// Usage between the first sample at or after `from_ns` and the last at or before `to_ns`.
     pub fn usage(&self, from_ns: u64, to_ns: u64) -> Usage {
         let first = self.samples.iter().find(|s| s.at_ns >= from_ns);
-        let last = first.and_then(|a| {
-            self.samples
-                .iter()
-                .rev()
-                .find(|s| s.at_ns <= to_ns && s.writer_s.is_some() == a.writer_s.is_some())
-        });
+        let last = self.samples.iter().rev().find(|s| s.at_ns <= to_ns);
         match (first, last) {
             (Some(a), Some(b)) if b.at_ns > a.at_ns => {
                 let seconds = (b.at_ns - a.at_ns) as f64 / 1e9;
                 Usage {
                     seconds,
                     cpu_pct: (b.cpu_s - a.cpu_s) / seconds * 100.0,
-                    writer_pct: match (a.writer_s, b.writer_s) {
-                        (Some(a), Some(b)) => (b - a) / seconds * 100.0,
-                        _ => 0.0,
-                    },
+                    writer_pct: (b.writer_s - a.writer_s) / seconds * 100.0,
                     main_pct: (b.main_s - a.main_s) / seconds * 100.0,
                     bytes_per_s: b.bytes.saturating_sub(a.bytes) as f64 / seconds,
                 }
@@ -123,18 +117,17 @@ fn parse_stat_ticks(text: &str) -> Option<u64> {
     Some(utime + stime)
 }
 
-/// CPU ticks of the process's threads named `name`; `None` if it has none.
-fn thread_ticks(pid: u32, name: &str) -> Option<u64> {
+/// CPU ticks of the process's live threads whose name `pick` accepts.
+fn thread_ticks(pid: u32, pick: impl Fn(&str) -> bool) -> Option<u64> {
     let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).ok()?;
-    let mut total = None;
+    let mut total = 0;
     for task in tasks.filter_map(Result::ok) {
         let comm = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
-        if comm.trim_end() == name {
-            let ticks = stat_ticks(&task.path().join("stat").display().to_string()).unwrap_or(0);
-            total = Some(total.unwrap_or(0) + ticks);
+        if pick(comm.trim_end()) {
+            total += stat_ticks(&task.path().join("stat").display().to_string()).unwrap_or(0);
         }
     }
-    total
+    Some(total)
 }
 
 /// `getconf CLK_TCK` (the unit of /proc's CPU times); 100, Linux's value, if it cannot say.
