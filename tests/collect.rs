@@ -77,6 +77,12 @@ fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
     // The two flown, and possibly a third the arbiter began while `up` stopped the flow (the sim
     // already gone: aborted, with no observation, so nothing of it is trained on).
     let episodes = manifest["episodes"].as_array().unwrap();
+    assert_eq!(
+        episodes.first().map(|e| e["id"].clone()),
+        Some(serde_json::json!(1)),
+        "the recording lacks episode 1: the recorder was not subscribed yet when it started \
+         (its `Started` event never reached it)\n{manifest}"
+    );
     assert!((2..=3).contains(&episodes.len()), "{manifest}");
     let mut files: Vec<PathBuf> = Vec::new();
     for (i, episode) in episodes.iter().enumerate() {

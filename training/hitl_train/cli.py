@@ -21,7 +21,9 @@ PATH, or this checkout's target/release or target/debug). The samples are the ti
 controlled with a valid observation: whole demonstration episodes and the intervention segments
 of rollouts. The model is the thesis's MLP (8 -> 16 -> 8 -> 3, ELU, MSE, Adam; §5.2.6), trained
 from scratch with a fixed seed, exported to ONNX with its contract (hitl.contract) and what it
-was trained on (hitl.training) in the metadata.
+was trained on (hitl.training) in the metadata. Runs of several flows train together when they
+observe the same values (demonstrations of sim-collect with interventions of sim-goto-tag);
+--flow refuses data of any other flow.
 
 examples:
   hitl-train fit dataflows/recordings/2026-12-15T01-29-56Z-sim-collect --out policies/goto-tag.onnx
