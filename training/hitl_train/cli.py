@@ -53,19 +53,17 @@ LOOP_EPOCHS = 100
 def add_fit_settings(parser, epochs=FitSettings().epochs):
     group = parser.add_argument_group("training")
     defaults = FitSettings()
-    group.add_argument("--epochs", type=int, default=epochs, help="passes over the data (default %(default)s)")
-    group.add_argument("--lr", type=float, default=defaults.lr, help="Adam's learning rate (default %(default)s)")
-    group.add_argument("--batch", type=int, default=defaults.batch, help="samples per step (default %(default)s)")
-    group.add_argument("--seed", type=int, default=defaults.seed, help="initial weights and batch order (default %(default)s)")
-    group.add_argument(
-        "--features", type=int, default=8,
-        help="observation values the model takes, the first ones of the Features message (default %(default)s: the tag's 4 corners)",
-    )
-    group.add_argument(
-        "--gain", type=float, default=0.5,
-        help="targets are sgn(stick) * GAIN, the thesis's post-processing of human sticks (default %(default)s)",
-    )
-    group.add_argument("--raw-targets", action="store_true", help="train on the sticks as they were, not quantised")
+    arg = group.add_argument
+    arg("--epochs", type=int, default=epochs, help="passes over the data (default %(default)s)")
+    arg("--lr", type=float, default=defaults.lr, help="Adam's learning rate (default %(default)s)")
+    arg("--batch", type=int, default=defaults.batch, help="samples per step (default %(default)s)")
+    arg("--seed", type=int, default=defaults.seed, help="initial weights and batch order (default %(default)s)")
+    arg("--features", type=int, default=8,
+        help="observation values the model takes, the first ones of the Features message "
+             "(default %(default)s: the tag's 4 corners)")
+    arg("--gain", type=float, default=0.5,
+        help="targets are sgn(stick) * GAIN, the thesis's post-processing of human sticks (default %(default)s)")
+    arg("--raw-targets", action="store_true", help="train on the sticks as they were, not quantised")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -80,25 +78,35 @@ def parser() -> argparse.ArgumentParser:
         description="Train a policy on the human-controlled ticks of recorded runs.",
         epilog=FIT_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    fit.add_argument("data", nargs="+", metavar="DATA", help="run directories, directories of runs, or .npz exports")
+    fit.add_argument("data", nargs="+", metavar="DATA",
+                     help="run directories, directories of runs, or .npz exports")
     fit.add_argument("--out", required=True, type=Path, help="the .onnx file to write")
     fit.add_argument("--flow", help="refuse data recorded from any other flow than this one")
     add_fit_settings(fit)
 
     watch = commands.add_parser(
-        "loop", help="retrain after every intervention episode of a running flow and hot-swap the model",
+        "loop",
+        help="retrain after every intervention episode of a running flow and hot-swap the model",
         description="Human-in-the-loop policy learning (thesis Algorithm 1) on a running flow.",
         epilog=LOOP_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    watch.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="the run directory the recorder is writing (with --wait: the directory runs appear in)")
-    watch.add_argument("--flow", required=True, help="the running flow's name; the run must be a recording of it")
-    watch.add_argument("--policy", default="policy", help="the policy operator to hot-swap (default %(default)s)")
-    watch.add_argument("--data", nargs="+", default=[], metavar="DIR", help="earlier runs (e.g. demonstrations) whose human data every retrain also uses")
-    watch.add_argument("--models-dir", type=Path, help="where model-NNNN.onnx go (default RUN_DIR/models)")
-    watch.add_argument("--max-retrains", type=int, default=0, metavar="N", help="stop after N retrains (default: when the run is complete)")
-    watch.add_argument("--wait", action="store_true", help="RUN_DIR is a recordings directory: wait for the next run of --flow to start in it")
-    watch.add_argument("--port", type=int, help="the flow's router port on 127.0.0.1, as `hitl-flow up --port` (default: $HITL_ROUTER_PORT, else 7450)")
-    watch.add_argument("--connect", metavar="ENDPOINT", help="reach the flow through this Zenoh endpoint, as `hitl-flow policy load --connect` (default: $HITL_CONNECT)")
+    arg = watch.add_argument
+    arg("run_dir", metavar="RUN_DIR", type=Path,
+        help="the run directory the recorder is writing (with --wait: the directory runs appear in)")
+    arg("--flow", required=True, help="the running flow's name; the run must be a recording of it")
+    arg("--policy", default="policy", help="the policy operator to hot-swap (default %(default)s)")
+    arg("--data", nargs="+", default=[], metavar="DATA",
+        help="earlier runs, directories of runs or .npz exports (e.g. the demonstrations) whose human "
+             "data every retrain also uses (every path up to the next option)")
+    arg("--models-dir", type=Path, help="where model-NNNN.onnx go (default RUN_DIR/models)")
+    arg("--max-retrains", type=int, default=0, metavar="N",
+        help="stop after N retrains (default: when the run is complete)")
+    arg("--wait", action="store_true",
+        help="RUN_DIR is a recordings directory: wait for the next run of --flow to start in it")
+    arg("--port", type=int,
+        help="the flow's router port on 127.0.0.1, as `hitl-flow up --port` (default: $HITL_ROUTER_PORT, else 7450)")
+    arg("--connect", metavar="ENDPOINT",
+        help="reach the flow through this Zenoh endpoint, as `hitl-flow policy load --connect` (default: $HITL_CONNECT)")
     add_fit_settings(watch, epochs=LOOP_EPOCHS)
     return top
 
