@@ -51,6 +51,7 @@ use crate::{
     sdk::{
         now_ns,
         request::Request,
+        settle::Settle,
         shutdown::{Shutdown, Wake},
         InputMode, NodeError, Throttle,
     },
@@ -236,6 +237,7 @@ pub struct Events<E> {
     sources: Vec<Source<E>>,
     subscribers: Vec<Subscriber<()>>,
     queryables: Vec<Queryable<()>>,
+    settle: Settle,
 }
 
 impl<E: Send + 'static> Events<E> {
@@ -256,6 +258,7 @@ impl<E: Send + 'static> Events<E> {
             sources: Vec::new(),
             subscribers: Vec::new(),
             queryables: Vec::new(),
+            settle: Settle::default(),
         }
     }
 
@@ -281,6 +284,8 @@ impl<E: Send + 'static> Events<E> {
             },
         });
         let shared = Arc::clone(&self.shared);
+        // No peer may still be sending blindly when the subscriber appears (see `settle`).
+        self.settle.peers(&self.session)?;
         let subscriber = self
             .session
             .declare_subscriber(wiring.key.clone())

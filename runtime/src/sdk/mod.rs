@@ -29,6 +29,7 @@ mod payload;
 mod priority;
 mod rejects;
 mod request;
+mod settle;
 mod shutdown;
 
 pub use clock::{now_ns, Rate};
