@@ -27,6 +27,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     Up(cmd::up::Args),
+    Agent(cmd::agent::Args),
     Check(cmd::check::Args),
     Graph(cmd::graph::Args),
     Ps(cmd::ps::Args),
@@ -57,11 +58,15 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // Tools that print (`check`, `topic echo | head`, ...) should end quietly when the reader
     // goes away, as Unix tools do. `up` and operators keep Rust's default and handle write errors.
-    if !matches!(cli.command, Command::Up(_) | Command::Op(_)) {
+    if !matches!(
+        cli.command,
+        Command::Up(_) | Command::Agent(_) | Command::Op(_)
+    ) {
         restore_default_sigpipe();
     }
     let result = match cli.command {
         Command::Up(args) => cmd::up::run(args),
+        Command::Agent(args) => cmd::agent::run(args),
         Command::Check(args) => cmd::check::run(args),
         Command::Graph(args) => cmd::graph::run(args),
         Command::Ps(args) => cmd::ps::run(args),

@@ -51,6 +51,41 @@ pub const POLICY_INFO: &str = "policy/info";
 /// `hitl-flow estop FLOW` asks `control(flow, "*", ESTOP)`: `*` matches any operator chunk.
 pub const ESTOP: &str = "estop";
 
+/// The chunk under which agents (`hitl-flow agent`) live: `hitl/@agent/<name>/...`. Verbatim
+/// like every `@` chunk, so no flow's `**` ever reaches an agent's keys.
+pub const AGENT_CHUNK: &str = "@agent";
+
+/// `hitl/@agent/<name>`: the liveliness token of the agent called `name`.
+pub fn agent(name: &str) -> String {
+    format!("{ROOT}/{AGENT_CHUNK}/{name}")
+}
+
+/// Liveliness of every agent on the network.
+pub const ALL_AGENTS: &str = "hitl/@agent/*";
+
+/// `hitl/@agent/<name>/<verb>`: a queryable of the agent (`info`, `start`, `stop`).
+pub fn agent_verb(name: &str, verb: &str) -> String {
+    format!("{ROOT}/{AGENT_CHUNK}/{name}/{verb}")
+}
+
+/// The info queryable of every agent.
+pub const ALL_AGENTS_INFO: &str = "hitl/@agent/*/info";
+
+/// Agent verbs: what it is and runs; start a flow's operators; stop one or all of them.
+pub const AGENT_INFO: &str = "info";
+pub const AGENT_START: &str = "start";
+pub const AGENT_STOP: &str = "stop";
+
+/// `hitl/@agent/<name>/log/<flow>`: the log lines of the flow's operators on that agent.
+pub fn agent_log(name: &str, flow: &str) -> String {
+    format!("{ROOT}/{AGENT_CHUNK}/{name}/log/{flow}")
+}
+
+/// `hitl/@agent/<name>/event/<flow>`: how each of the flow's operators on that agent ended.
+pub fn agent_event(name: &str, flow: &str) -> String {
+    format!("{ROOT}/{AGENT_CHUNK}/{name}/event/{flow}")
+}
+
 /// Splits a liveliness key back into `(flow, operator)`.
 pub fn parse_alive(key: &str) -> Option<(&str, &str)> {
     let mut parts = key.split('/');
@@ -137,5 +172,11 @@ mod tests {
         assert!(!is_valid_name("a/b"));
         assert!(!is_valid_name("@ctl"));
         assert!(!is_valid_name("*"));
+        assert_eq!(agent("drone1"), "hitl/@agent/drone1");
+        assert_eq!(
+            agent_verb("drone1", AGENT_START),
+            "hitl/@agent/drone1/start"
+        );
+        assert_eq!(parse_alive(&agent("drone1")), None);
     }
 }

@@ -77,10 +77,14 @@ impl LogFiles {
         let mut files = self.files.lock().unwrap_or_else(|e| e.into_inner());
         let result = match files.get_mut(name) {
             Some(file) => writeln!(file, "{stamp} {line}"),
-            None => File::options()
-                .create(true)
-                .append(true)
-                .open(self.dir.join(format!("{name}.log")))
+            // `drone1/sim`: a remote operator's copy, in the agent's own directory.
+            None => std::fs::create_dir_all(self.dir.join(name).parent().unwrap_or(&self.dir))
+                .and_then(|()| {
+                    File::options()
+                        .create(true)
+                        .append(true)
+                        .open(self.dir.join(format!("{name}.log")))
+                })
                 .and_then(|file| {
                     let file = files
                         .entry(name.to_owned())

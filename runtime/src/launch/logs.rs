@@ -22,10 +22,24 @@ pub struct Logs {
     names: Vec<String>,
     /// The run's log files, when it has them ([`Logs::with_files`]).
     files: Option<Arc<LogFiles>>,
+    /// Where else every line goes ([`Logs::with_forward`]): an agent sends them to the GCS.
+    forward: Option<Forward>,
+}
+
+/// A receiver of every line, `(name, line)`.
+type LineSink = dyn Fn(&str, &str) + Send + Sync;
+
+#[derive(Clone)]
+struct Forward(Arc<LineSink>);
+
+impl std::fmt::Debug for Forward {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Forward")
+    }
 }
 
 /// The prefix of the launcher's own lines.
-const LAUNCHER: &str = "hitl-flow";
+pub const LAUNCHER: &str = "hitl-flow";
 
 impl Logs {
     pub fn new(names: &[String]) -> Self {
@@ -39,6 +53,7 @@ impl Logs {
             width,
             names: names.to_vec(),
             files: None,
+            forward: None,
         }
     }
 
@@ -46,6 +61,13 @@ impl Logs {
     /// launcher's to `hitl-flow.log`.
     pub fn with_files(mut self, files: LogFiles) -> Self {
         self.files = Some(Arc::new(files));
+        self
+    }
+
+    /// Also hands every line, with its name (an operator's id, or `hitl-flow` for the
+    /// launcher's own), to `forward` — how an agent streams its operators' logs to the GCS.
+    pub fn with_forward(mut self, forward: impl Fn(&str, &str) + Send + Sync + 'static) -> Self {
+        self.forward = Some(Forward(Arc::new(forward)));
         self
     }
 
@@ -64,6 +86,9 @@ impl Logs {
     fn print(&self, style: Style, name: &str, line: &str) {
         if let Some(files) = &self.files {
             files.write(name, line);
+        }
+        if let Some(Forward(forward)) = &self.forward {
+            forward(name, line);
         }
         let mut out = anstream::stdout().lock();
         let _ = writeln!(

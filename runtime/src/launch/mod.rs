@@ -7,6 +7,7 @@
 mod log_files;
 mod logs;
 mod process;
+mod remote;
 mod restart;
 mod router;
 mod supervisor;
@@ -16,12 +17,13 @@ use std::time::Duration;
 use tokio::sync::{mpsc, watch};
 
 pub use log_files::{default_root as default_log_root, LogFiles, LOG_DIR_VAR};
-pub use logs::Logs;
+pub use logs::{Logs, LAUNCHER};
+pub use remote::{remote_operator, wait_alive, Remote, Remotes};
 pub use restart::{decide, Decision};
-pub use router::host_router;
+pub use router::{host_router, host_router_with};
 
 use crate::spec::PlannedOperator;
-use supervisor::{supervise, Ended, Event};
+pub(crate) use supervisor::{supervise, Ended, Event, Pids};
 
 /// How `up` runs a flow.
 #[derive(Debug, Clone)]
@@ -64,18 +66,46 @@ pub async fn run(
     logs: &Logs,
     stop_when: impl std::future::Future<Output = String>,
 ) -> FlowEnd {
+    run_placed(operators, &Remotes::new(), options, logs, stop_when).await
+}
+
+/// [`run`], with the operators `remotes` names run by their machine's agent (already started
+/// there by [`Remote::start`]): each is followed and stopped in the flow's order like a local
+/// one, its restarts left to the agent's supervisor.
+pub async fn run_placed(
+    operators: Vec<PlannedOperator>,
+    remotes: &Remotes,
+    options: &UpOptions,
+    logs: &Logs,
+    stop_when: impl std::future::Future<Output = String>,
+) -> FlowEnd {
     let (events_tx, mut events) = mpsc::channel::<Event>(64);
     let mut stops = Vec::new();
+    let pids = Pids::default();
     for op in operators.iter().rev() {
         let (stop_tx, stop_rx) = watch::channel(false);
         stops.push((op.id.clone(), stop_tx));
-        tokio::spawn(supervise(
-            op.clone(),
-            logs.clone(),
-            options.grace,
-            stop_rx,
-            events_tx.clone(),
-        ));
+        match remotes.get(&op.id) {
+            Some(remote) => {
+                tokio::spawn(remote::follow(
+                    op.clone(),
+                    std::sync::Arc::clone(remote),
+                    options.grace,
+                    stop_rx,
+                    events_tx.clone(),
+                ));
+            }
+            None => {
+                tokio::spawn(supervise(
+                    op.clone(),
+                    logs.clone(),
+                    options.grace,
+                    stop_rx,
+                    events_tx.clone(),
+                    pids.clone(),
+                ));
+            }
+        }
     }
     stops.reverse(); // now in stop order: producers first
     drop(events_tx);
@@ -144,4 +174,14 @@ pub async fn run(
         }
     }
     end
+}
+
+/// This machine's name as other machines are told it (owner tokens, an agent's `info`), made
+/// safe for a key chunk.
+pub fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .map(|name| name.trim().replace(['/', '*', '$', '?', '#', '@'], "_"))
+        .filter(|name| !name.is_empty())
+        .unwrap_or_else(|| "localhost".to_owned())
 }

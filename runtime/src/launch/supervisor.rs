@@ -1,6 +1,11 @@
 //! One task per operator: start it, watch it, restart it per its policy, stop it on request.
 
-use std::{process::ExitStatus, time::Duration};
+use std::{
+    collections::BTreeMap,
+    process::ExitStatus,
+    sync::{Arc, Mutex},
+    time::Duration,
+};
 
 use tokio::sync::{mpsc, watch};
 
@@ -22,6 +27,10 @@ pub(crate) enum Ended {
     Failed(String),
 }
 
+/// Each operator's current pid (0 between restarts), for whoever asks what runs (an agent's
+/// `info`).
+pub(crate) type Pids = Arc<Mutex<BTreeMap<String, u32>>>;
+
 #[derive(Debug)]
 pub(crate) struct Event {
     pub id: String,
@@ -35,7 +44,13 @@ pub(crate) async fn supervise(
     grace: Duration,
     mut stop: watch::Receiver<bool>,
     events: mpsc::Sender<Event>,
+    pids: Pids,
 ) {
+    let set_pid = |pid: u32| {
+        pids.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(op.id.clone(), pid);
+    };
     let report = |ended| Event {
         id: op.id.clone(),
         ended,
@@ -56,6 +71,7 @@ pub(crate) async fn supervise(
             }
         };
         let pid = child.id().unwrap_or(0);
+        set_pid(pid);
         logs.launcher(&format!("started '{}' (pid {pid})", op.id));
         if op.realtime && restarts == 0 {
             if is_realtime(pid) {
@@ -93,6 +109,7 @@ pub(crate) async fn supervise(
                 return;
             }
         };
+        set_pid(0);
         let success = status.as_ref().is_ok_and(ExitStatus::success);
         let what = describe_result(&status);
         match decide(&op.restart, success, restarts) {

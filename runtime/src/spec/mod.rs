@@ -25,6 +25,7 @@ pub use model::{
 };
 pub use parse::{OPERATOR_KEYS, TOP_KEYS};
 pub use plan::{plan, PlannedOperator};
+pub(crate) use validate::resolve_program;
 
 use crate::BuiltinKind;
 

@@ -1,0 +1,13 @@
+//! The companion-computer agent (`hitl-flow agent --name NAME`, DESIGN §10): one long-running
+//! process per machine that runs the operators a flow places there, on request of the GCS's
+//! `up` that owns the flow, with the launcher's own supervisor. Found by name over Zenoh
+//! ([`crate::keys::agent`]); speaks [`protocol`].
+
+pub mod config;
+mod flow;
+mod place;
+pub mod protocol;
+mod serve;
+
+pub use place::{place, Site};
+pub use serve::{serve, AgentError, AgentOptions};
