@@ -9,7 +9,9 @@ use zenoh::Wait;
 
 /// List the live operators of every flow on the network, with their outputs' message rates.
 ///
-/// Operators are found by their liveliness tokens; rates are counted over --seconds.
+/// Operators are found by their liveliness tokens; rates are counted over --seconds. MACHINE is
+/// the agent that runs an operator placed on another machine (`hitl-flow agent --name`), else
+/// the host of the flow's `up`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Seconds to count messages for.
@@ -46,6 +48,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
         }
     }
+    let machines = machines(&session);
     let window = Duration::try_from_secs_f64(args.seconds).unwrap_or(Duration::from_secs(1));
     let start = Instant::now();
     std::thread::sleep(window);
@@ -57,8 +60,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     println!(
-        "{:<16} {:<16} {:<16} {:>10}",
-        "FLOW", "OPERATOR", "OUTPUT", "RATE (Hz)"
+        "{:<16} {:<16} {:<16} {:<16} {:>10}",
+        "FLOW", "OPERATOR", "MACHINE", "OUTPUT", "RATE (Hz)"
     );
     for (flow, op) in &alive {
         let outputs: Vec<(&str, u64)> = counts
@@ -69,15 +72,66 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     .map(|(_, _, out)| (out, *n))
             })
             .collect();
+        let machine = machines
+            .get(&(flow.clone(), op.clone()))
+            .or_else(|| machines.get(&(flow.clone(), String::new())))
+            .map_or("-", String::as_str);
         if outputs.is_empty() {
-            println!("{flow:<16} {op:<16} {:<16} {:>10}", "-", "-");
+            println!("{flow:<16} {op:<16} {machine:<16} {:<16} {:>10}", "-", "-");
         }
         for (output, n) in outputs {
             println!(
-                "{flow:<16} {op:<16} {output:<16} {:>10.1}",
+                "{flow:<16} {op:<16} {machine:<16} {output:<16} {:>10.1}",
                 n as f64 / elapsed
             );
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Where operators run: `(flow, operator)` → the agent that runs it, and `(flow, "")` → the
+/// host of the flow's `up` (everything else).
+fn machines(session: &zenoh::Session) -> BTreeMap<(String, String), String> {
+    let mut machines = BTreeMap::new();
+    let ask = |key: &str, query: bool| {
+        let replies = if query {
+            session.get(key).timeout(Duration::from_secs(1)).wait()
+        } else {
+            session
+                .liveliness()
+                .get(key)
+                .timeout(Duration::from_secs(1))
+                .wait()
+        };
+        let mut samples = Vec::new();
+        if let Ok(replies) = replies {
+            while let Ok(reply) = replies.recv() {
+                if let Ok(sample) = reply.result() {
+                    samples.push((
+                        sample.key_expr().to_string(),
+                        sample.payload().to_bytes().into_owned(),
+                    ));
+                }
+            }
+        }
+        samples
+    };
+    for (key, _) in ask(&keys::owners("*"), false) {
+        // hitl/<flow>/@up/<host>-<pid>
+        let mut chunks = key.split('/').skip(1);
+        if let (Some(flow), Some(owner)) = (chunks.next(), chunks.nth(1)) {
+            let host = owner.rsplit_once('-').map_or(owner, |(host, _)| host);
+            machines.insert((flow.to_owned(), String::new()), host.to_owned());
+        }
+    }
+    for (_, payload) in ask(keys::ALL_AGENTS_INFO, true) {
+        if let Ok(info) = serde_json::from_slice::<hitl_runtime::agent::protocol::Info>(&payload) {
+            for flow in info.flows {
+                for op in flow.operators.into_keys() {
+                    machines.insert((flow.flow.clone(), op), info.agent.clone());
+                }
+            }
+        }
+    }
+    machines
 }

@@ -1,11 +1,13 @@
 mod episodes;
 mod owner;
+mod placement;
 
 use std::{io::Write, path::PathBuf, process::ExitCode, time::Duration};
 
 use anyhow::Context;
 use hitl_runtime::{
-    launch::{self, FlowEnd, Logs, UpOptions},
+    agent,
+    launch::{self, FlowEnd, Logs, Remotes, UpOptions},
     spec, zenoh_config,
 };
 
@@ -15,9 +17,20 @@ use hitl_runtime::{
 /// order: producers first, each given --grace to exit before it is killed. No operator outlives
 /// `up`, even when `up` is killed with SIGKILL.
 ///
+/// Operators placed on a machine with `agent: NAME` are started there by `hitl-flow agent --name
+/// NAME`, found by name once one side connects to the other (`--connect tcp/DRONE:7451`, or
+/// the agent's --connect to this `up`'s --listen); their lines are printed as NAME/OPERATOR.
+/// `up` fails within seconds, naming it, when an agent does not answer or refuses, or when a
+/// remote operator does not appear on the network (docs/machines.md).
+///
 /// Exit codes: 0 the flow ran and stopped cleanly (Ctrl-C, --timeout, --until, or every operator
-/// finished); 1 the dataflow is invalid; 3 an operator failed for good or a critical one ended.
+/// finished); 1 the dataflow is invalid, or it cannot start (a refusal, an agent missing); 3 an
+/// operator failed for good or a critical one ended.
 #[derive(Debug, clap::Args)]
+#[command(after_help = "Examples:\n  \
+    hitl-flow up dataflows/sim-goto-tag.yaml --episodes 10\n  \
+    hitl-flow up field.yaml --connect tcp/192.168.1.20:7451     # the drone's agent listens there\n  \
+    hitl-flow up field.yaml --listen tcp/0.0.0.0:7447           # the drone's agent --connects here")]
 pub struct Args {
     /// The dataflow YAML.
     file: PathBuf,
@@ -44,6 +57,14 @@ pub struct Args {
     /// newest run (`hitl-flow logs` reads them).
     #[arg(long, value_name = "DIR", env = "HITL_LOG_DIR")]
     log_dir: Option<PathBuf>,
+    /// Join another machine: an agent's --listen endpoint (tcp/192.168.1.20:7451) or a site
+    /// router. Retried until it answers, and whenever the link comes back. Repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// Also accept other machines here (an agent started with --connect to this endpoint,
+    /// `ps --connect` from another machine), e.g. tcp/0.0.0.0:7447. Repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Vec<String>,
     #[command(flatten)]
     port: super::PortArg,
 }
@@ -58,6 +79,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "--until {until}: the flow has no operator '{until}'"
         );
     }
+    // Which machines' agents run which operators; only their names matter before planning.
+    let remote_flow = dataflow.operators.iter().any(|op| {
+        op.machine.as_ref().is_some_and(|(machine, _)| {
+            dataflow
+                .machines
+                .iter()
+                .any(|m| &m.name == machine && m.agent.is_some())
+        })
+    });
     let zenoh = match &args.zenoh_config {
         Some(file) => {
             let text = std::fs::read_to_string(file)
@@ -69,6 +99,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         None => {
             let mut config = zenoh_config::peer(args.port.port);
+            if remote_flow {
+                // Operators on two machines connect to each other directly.
+                agent::config::across_machines(&mut config);
+            }
             if let Some(overlay) = &dataflow.zenoh {
                 zenoh_config::merge(&mut config, overlay);
             }
@@ -78,12 +112,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let exe = std::env::current_exe()
         .context("cannot find the hitl-flow executable to start built-in operators")?;
     let operators = spec::plan(&dataflow, &crate::builtins::all(), &exe, &zenoh);
+    let machines = placement::remote_machines(&dataflow, &operators);
     if args.print_env {
         // One shell line per operator, as `up` would start it: its directory, its whole
         // environment (the flow file, the `env:` entries, the wiring) and its command.
         let quote = |text: &str| format!("'{}'", text.replace('\'', r"'\''"));
         let mut out = std::io::stdout().lock();
         for op in &operators {
+            if let Some(machine) = machines.iter().find(|m| m.operators.contains(&op.id)) {
+                let written = writeln!(
+                    out,
+                    "# {}: placed on machine '{}', started there by agent '{}'\n",
+                    op.id, machine.name, machine.agent
+                );
+                match written {
+                    Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => break,
+                    other => other?,
+                }
+                continue;
+            }
             let env: Vec<String> = op
                 .env
                 .iter()
@@ -108,10 +155,43 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let logs = Logs::new(&operators.iter().map(|op| op.id.clone()).collect::<Vec<_>>());
-    let router = launch::host_router(args.port.port)
-        .map_err(|e| anyhow::anyhow!("cannot start the discovery router: {e}"))?;
-    let _claim = owner::claim(&dataflow.name, args.port)?;
+    // Remote operators print as `drone1/sim`, their agent's own lines as `drone1`.
+    let mut names: Vec<String> = Vec::new();
+    for op in &operators {
+        match machines.iter().find(|m| m.operators.contains(&op.id)) {
+            Some(machine) => names.push(format!("{}/{}", machine.agent, op.id)),
+            None => names.push(op.id.clone()),
+        }
+    }
+    names.extend(machines.iter().map(|m| m.agent.clone()));
+    let logs = Logs::new(&names);
+    let across = remote_flow || !args.connect.is_empty() || !args.listen.is_empty();
+    let router = if across {
+        let config = agent::config::router(args.port.port, &args.listen, &args.connect);
+        launch::host_router_with(args.port.port, &config)
+    } else {
+        launch::host_router(args.port.port)
+    }
+    .map_err(|e| anyhow::anyhow!("cannot start the discovery router: {e}"))?;
+    anyhow::ensure!(
+        router.is_some() || (args.connect.is_empty() && args.listen.is_empty()),
+        "--connect/--listen need this up's own router, but 127.0.0.1:{} is taken (another          `hitl-flow up` or agent on this machine?): choose another --port",
+        args.port.port
+    );
+    // Current-thread: children's parent-death signal is tied to the thread that spawned them.
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let session = match machines.is_empty() {
+        true => None,
+        false => {
+            let session = super::tool_session(args.port)?;
+            // First: the link to each machine is up before the flow's owner is asked.
+            runtime.block_on(placement::find_agents(&session, &dataflow.name, &machines))?;
+            Some(session)
+        }
+    };
+    let claim = owner::claim(&dataflow.name, args.port, across)?;
     // Only once the flow is ours: a refused `up` must not move `latest` off the running one.
     let log_root = args
         .log_dir
@@ -131,15 +211,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             (logs, None)
         }
     };
+    let elsewhere: String = machines
+        .iter()
+        .map(|m| format!(" ({} on agent '{}')", m.operators.len(), m.agent))
+        .collect();
     match &router {
         Some(_) => logs.launcher(&format!(
-            "flow '{}': {} operators, router on 127.0.0.1:{}",
+            "flow '{}': {} operators{elsewhere}, router on 127.0.0.1:{}",
             dataflow.name,
             operators.len(),
             args.port.port
         )),
         None => logs.launcher(&format!(
-            "flow '{}': {} operators, joining the router already on 127.0.0.1:{}",
+            "flow '{}': {} operators{elsewhere}, joining the router already on 127.0.0.1:{}",
             dataflow.name,
             operators.len(),
             args.port.port
@@ -162,10 +246,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .context("--grace must be a positive number of seconds")?,
         until: args.until,
     };
-    // Current-thread: children's parent-death signal is tied to the thread that spawned them.
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
+    let remotes = match &session {
+        Some(session) => runtime.block_on(placement::start(
+            session,
+            &dataflow,
+            &operators,
+            &machines,
+            &claim.id,
+            &logs,
+            options.grace,
+        ))?,
+        None => Remotes::new(),
+    };
     let episodes = match args.episodes {
         Some(n) => {
             let keys = task_status_keys(&operators);
@@ -186,7 +278,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             None => std::future::pending().await,
         }
     };
-    let end = runtime.block_on(launch::run(operators, &options, &logs, stop_when));
+    let end = runtime.block_on(launch::run_placed(
+        operators, &remotes, &options, &logs, stop_when,
+    ));
+    drop(remotes);
+    drop(session);
+    drop(claim);
     drop(router);
     Ok(match end {
         FlowEnd::Failed(reason) => {

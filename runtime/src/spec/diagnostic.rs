@@ -20,8 +20,8 @@ pub enum Code {
     UnknownType,
     /// A vehicle command input is fed by something other than an arbiter (DESIGN §6).
     CommandBypassesArbiter,
-    /// An operator is placed on another machine, which `up` cannot do yet.
-    PlacementUnsupported,
+    /// A machine's `agent:` is not a name an agent can have (it is found by name on the network).
+    BadAgentName,
 }
 
 impl Code {
@@ -42,7 +42,7 @@ impl Code {
             Code::UnknownInput => "DF012",
             Code::UnknownType => "DF013",
             Code::CommandBypassesArbiter => "DF014",
-            Code::PlacementUnsupported => "DF015",
+            Code::BadAgentName => "DF015",
         }
     }
 }

@@ -11,6 +11,23 @@ use crate::{BuiltinKind, PortSpec};
 
 pub(crate) fn validate(dataflow: &Dataflow, kinds: &[BuiltinKind]) -> Vec<Diagnostic> {
     let mut errors = Vec::new();
+    for machine in &dataflow.machines {
+        if let Some(agent) = machine
+            .agent
+            .as_deref()
+            .filter(|a| !crate::keys::is_valid_name(a))
+        {
+            // The agent is found by name on the network: the name is a key chunk.
+            errors.push(
+                Diagnostic::new(
+                    Code::BadAgentName,
+                    machine.loc,
+                    format!("machine '{}': agent name '{agent}' cannot be found on the network", machine.name),
+                )
+                .hint("an agent's name is one key chunk: letters, digits, '_', '-' and '.', not starting with '@' (as `hitl-flow agent --name` takes it)"),
+            );
+        }
+    }
     let kind_of = |op: &OperatorSpec| kind_of(kinds, op);
     for op in &dataflow.operators {
         match &op.exec {
@@ -42,29 +59,6 @@ pub(crate) fn validate(dataflow: &Dataflow, kinds: &[BuiltinKind]) -> Vec<Diagno
             check_type_name(decl.r#type.as_deref(), decl.loc, &mut errors);
         }
         if let Some((machine, at)) = &op.machine {
-            let agent = dataflow
-                .machines
-                .iter()
-                .find(|m| &m.name == machine)
-                .and_then(|m| m.agent.as_deref());
-            if let Some(agent) = agent {
-                // Never a silent local run of what the file says runs elsewhere.
-                errors.push(
-                    Diagnostic::new(
-                        Code::PlacementUnsupported,
-                        *at,
-                        format!(
-                            "operator '{}' is placed on machine '{machine}' (agent '{agent}'), \
-                             but operators cannot run on another machine yet",
-                            op.id
-                        ),
-                    )
-                    .hint(
-                        "remove `machine:` to run it on this machine; `hitl-flow agent` does \
-                         not exist yet",
-                    ),
-                );
-            }
             if !dataflow.machines.iter().any(|m| &m.name == machine) {
                 let known: Vec<&str> = dataflow.machines.iter().map(|m| m.name.as_str()).collect();
                 errors.push(

@@ -20,14 +20,32 @@ const ASK_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// The flow's name, held for as long as this lives.
 pub struct Claim {
+    /// `<host>-<pid>`, the token's last chunk: who agents obey for this flow.
+    pub id: String,
     _token: LivelinessToken,
     _session: Session,
 }
 
-/// Claims `flow`, or explains who holds it and what to do.
-pub fn claim(flow: &str, port: PortArg) -> anyhow::Result<Claim> {
-    let session = super::super::tool_session(port)?;
-    let me = format!("{}-{}", hostname(), std::process::id());
+/// Claims `flow`, or explains who holds it and what to do. `across`: the flow spans machines,
+/// and the token is held by a peer that listens on every interface, so any other machine's
+/// `up` or agent sees it directly (peers do not pass on what others declared).
+pub fn claim(flow: &str, port: PortArg, across: bool) -> anyhow::Result<Claim> {
+    let session = if across {
+        let mut config = hitl_runtime::zenoh_config::peer(port.port);
+        hitl_runtime::agent::config::across_machines(&mut config);
+        let config =
+            hitl_runtime::zenoh_config::to_config(&config).map_err(|e| anyhow::anyhow!("{e}"))?;
+        zenoh::open(config)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("cannot join the network to claim flow '{flow}': {e}"))?
+    } else {
+        super::super::tool_session(port)?
+    };
+    let me = format!(
+        "{}-{}",
+        hitl_runtime::launch::hostname(),
+        std::process::id()
+    );
     let token = session
         .liveliness()
         .declare_token(keys::owner(flow, &me))
@@ -40,6 +58,7 @@ pub fn claim(flow: &str, port: PortArg) -> anyhow::Result<Claim> {
     let operators = holders(&session, &keys::all_alive(flow))?;
     if others.is_empty() && operators.is_empty() {
         return Ok(Claim {
+            id: me,
             _token: token,
             _session: session,
         });
@@ -79,13 +98,4 @@ fn holders(session: &Session, key: &str) -> anyhow::Result<Vec<String>> {
     found.sort();
     found.dedup();
     Ok(found)
-}
-
-/// This machine's name, for the other side's error message.
-fn hostname() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .ok()
-        .map(|name| name.trim().replace(['/', '*', '$', '?', '#', '@'], "_"))
-        .filter(|name| !name.is_empty())
-        .unwrap_or_else(|| "localhost".to_owned())
 }
