@@ -109,8 +109,10 @@ impl Router {
             self.side = None;
         }
         if distance < c {
-            // Too close: back away sideways, whichever way the pilot was going round.
-            detour.slide = towards.map(|t| -t).or(detour.slide);
+            // Too close: hold back, and get away sideways — the way round when going round (an
+            // obstacle dead ahead is on no side of the body that stays put while the pilot
+            // turns), else away from its side.
+            detour.slide = detour.slide.or(towards.map(|t| -t));
             detour.hold_forward |= ahead > 0.0;
         }
         detour
@@ -143,7 +145,7 @@ mod tests {
     use super::*;
     use crate::pilot::{decide_around, Style};
 
-    /// The hard world: tag at x = 7 facing -x, a pillar on its axis at x 3.1..3.5, y ±0.2.
+    /// The hard world: tag at x = 7 facing -x, a pillar on its axis at x 3.0..3.5, y ±0.35.
     fn at(x: f64, y: f64, yaw_deg: f64) -> Situation {
         Situation {
             position: Vector3::new(x, y, 1.2),
@@ -154,7 +156,7 @@ mod tests {
     }
 
     fn pillar_point(p: Vector3<f64>) -> Vector3<f64> {
-        Vector3::new(p.x.clamp(3.1, 3.5), p.y.clamp(-0.2, 0.2), p.z)
+        Vector3::new(p.x.clamp(3.0, 3.5), p.y.clamp(-0.35, 0.35), p.z)
     }
 
     #[test]
@@ -175,14 +177,14 @@ mod tests {
     fn a_pillar_ahead_is_passed_on_the_vehicles_side_of_the_axis() {
         for (y, left) in [(0.1, 1.0), (-0.1, -1.0), (0.8, 1.0)] {
             let mut r = Router::new(0.5);
-            let s = at(2.0, y, 0.0);
+            let s = at(1.8, y, 0.0);
             let d = r.steer(&s, Some(pillar_point(s.position)));
             assert_eq!(d.slide, Some(left), "at y {y}: {d:?}");
-            // 1.4 m from the pillar: still room to fly on while sliding.
+            // 1.2 m from the pillar: still room to fly on while sliding.
             assert!(!d.hold_forward, "{d:?}");
         }
         let mut r = Router::new(0.5);
-        let s = at(3.0, 0.1, 0.0);
+        let s = at(2.7, 0.1, 0.0);
         let d = r.steer(&s, Some(pillar_point(s.position)));
         assert!(d.hold_forward && d.slide == Some(1.0), "right ahead: {d:?}");
     }
@@ -203,6 +205,23 @@ mod tests {
         );
     }
 
+    /// Right behind the pillar and turning (a start turned away from the tag), the pilot keeps
+    /// to the way round it chose: the obstacle dead ahead moves from one side of the nose to the
+    /// other as it turns, which must not flip the slide.
+    #[test]
+    fn close_behind_the_pillar_the_way_round_holds_while_turning() {
+        let mut r = Router::new(0.7);
+        for yaw in [29.0, 20.0, 10.0, 0.0, -10.0, -20.0, -29.0] {
+            let s = at(2.4, -0.05, yaw);
+            let d = r.steer(&s, Some(pillar_point(s.position)));
+            // The slide in world terms (body left is world y times the cosine of the yaw): to
+            // -y, the vehicle's side of the axis.
+            let world_y = d.slide.map(|l| s.yaw.cos() * l);
+            assert!(world_y.is_some_and(|y| y < 0.0), "yaw {yaw}: {d:?}");
+            assert!(d.hold_forward, "yaw {yaw}: {d:?}");
+        }
+    }
+
     /// The pilot's whole loop round the hard world's pillar: its sticks (`decide_around`) act
     /// on what it saw 0.25 s ago, through the vehicle's 0.25 s velocity lag, from starts all
     /// over the start area turned up to 45° away from the tag. It gets past the pillar to the
@@ -217,8 +236,8 @@ mod tests {
         };
         let dt = 0.01;
         let lag = 1.0 - (-dt / 0.25f64).exp();
-        for x0 in [0.6, 1.5, 2.0] {
-            for y0 in [-2.4f64, -1.0, -0.6, -0.1, 0.0, 0.3, 0.8, 2.4] {
+        for x0 in [0.6, 1.5, 1.9] {
+            for y0 in [-2.1f64, -1.0, -0.6, -0.1, 0.0, 0.3, 0.8, 2.1] {
                 for turn in [-45.0f64, 0.0, 45.0] {
                     let mut router = Router::new(crate::Params::default().clearance_m);
                     let mut p = Vector3::new(x0, y0, 1.2);

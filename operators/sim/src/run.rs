@@ -178,7 +178,15 @@ impl Sim {
     }
 
     fn episode(&mut self, event: &EpisodeEvent, received: Instant) {
-        if self.flight.episode(event, received) && self.flight.is_estopped() {
+        if !self.flight.episode(event, received) {
+            return;
+        }
+        // The reset is a step of its own: a fresh stamp and the camera's view of the start. Else
+        // the first state of the new episode went out with the last step's stamp, and a frame
+        // of the old episode's last view, stamped the same, counted for the new one (a success
+        // "after 0.0 s" with the vehicle still at the tag).
+        self.stepped();
+        if self.flight.is_estopped() {
             tracing::warn!(
                 "episode {}: still in e-stop, the vehicle lands at its start",
                 event.episode_id

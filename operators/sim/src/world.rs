@@ -460,46 +460,46 @@ mod tests {
     fn bad_gusts_and_offsets_are_refused_with_their_field() {
         let hard = std::fs::read_to_string(HARD).unwrap();
         for (from, to, field) in [
-            ("rate_hz: 0.4", "rate_hz: -1", "gusts.rate_hz"),
-            ("rate_hz: 0.4", "rate_hz: .nan", "gusts.rate_hz"),
-            ("rate_hz: 0.4", "rate_hz: 1000", "gusts.rate_hz"),
+            ("rate_hz: 0.6", "rate_hz: -1", "gusts.rate_hz"),
+            ("rate_hz: 0.6", "rate_hz: .nan", "gusts.rate_hz"),
+            ("rate_hz: 0.6", "rate_hz: 1000", "gusts.rate_hz"),
             (
-                "peak_m_s: [0.4, 0.9]",
+                "peak_m_s: [0.6, 1.3]",
                 "peak_m_s: [0.7, 0.3]",
                 "gusts.peak_m_s",
             ),
             (
-                "peak_m_s: [0.4, 0.9]",
+                "peak_m_s: [0.6, 1.3]",
                 "peak_m_s: [0.3, .inf]",
                 "gusts.peak_m_s",
             ),
             (
-                "peak_m_s: [0.4, 0.9]",
+                "peak_m_s: [0.6, 1.3]",
                 "peak_m_s: [-0.3, 0.7]",
                 "gusts.peak_m_s",
             ),
             (
-                "duration_s: [0.8, 2.0]",
+                "duration_s: [1.0, 2.5]",
                 "duration_s: [0, 2.0]",
                 "gusts.duration_s",
             ),
             (
-                "duration_s: [0.8, 2.0]",
-                "duration_s: [0.8, 1e9]",
+                "duration_s: [1.0, 2.5]",
+                "duration_s: [1.0, 1e9]",
                 "gusts.duration_s",
             ),
             (
-                "yaw_offset_deg: [10, 30]",
+                "yaw_offset_deg: [18, 30]",
                 "yaw_offset_deg: [40, 15]",
                 "spawn.yaw_offset_deg",
             ),
             (
-                "yaw_offset_deg: [10, 30]",
+                "yaw_offset_deg: [18, 30]",
                 "yaw_offset_deg: [15, 200]",
                 "spawn.yaw_offset_deg",
             ),
             (
-                "yaw_offset_deg: [10, 30]",
+                "yaw_offset_deg: [18, 30]",
                 "yaw_offset_deg: [.nan, 40]",
                 "spawn.yaw_offset_deg",
             ),
@@ -518,10 +518,10 @@ mod tests {
         let hard = std::fs::read_to_string(HARD).unwrap();
         for (text, word) in [
             (
-                hard.replacen("rate_hz: 0.4", "rate_hz: 0.4\n  gustiness: 2", 1),
+                hard.replacen("rate_hz: 0.6", "rate_hz: 0.6\n  gustiness: 2", 1),
                 "gustiness",
             ),
-            (hard.replacen("  rate_hz: 0.4", "", 1), "rate_hz"),
+            (hard.replacen("  rate_hz: 0.6", "", 1), "rate_hz"),
         ] {
             let error = World::parse(Path::new("w.yaml"), &text)
                 .unwrap_err()
