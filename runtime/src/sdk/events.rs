@@ -237,11 +237,16 @@ pub struct Events<E> {
     sources: Vec<Source<E>>,
     subscribers: Vec<Subscriber<()>>,
     queryables: Vec<Queryable<()>>,
-    settle: Settle,
+    settle: Arc<Settle>,
 }
 
 impl<E: Send + 'static> Events<E> {
-    pub(crate) fn new(session: Session, wiring: Wiring, shutdown: Arc<Shutdown>) -> Self {
+    pub(crate) fn new(
+        session: Session,
+        wiring: Wiring,
+        shutdown: Arc<Shutdown>,
+        settle: Arc<Settle>,
+    ) -> Self {
         let shared = Arc::new(Shared {
             slots: Mutex::new(Vec::new()),
             ready: Condvar::new(),
@@ -258,7 +263,7 @@ impl<E: Send + 'static> Events<E> {
             sources: Vec::new(),
             subscribers: Vec::new(),
             queryables: Vec::new(),
-            settle: Settle::default(),
+            settle,
         }
     }
 

@@ -6,7 +6,7 @@ use zenoh::{liveliness::LivelinessToken, Session, Wait};
 
 use crate::{
     keys,
-    sdk::{parse_params, shutdown::Shutdown, Events, Input, NodeError, Output},
+    sdk::{parse_params, settle::Settle, shutdown::Shutdown, Events, Input, NodeError, Output},
     wiring::{InputWiring, Wiring},
     zenoh_config,
 };
@@ -19,6 +19,8 @@ pub struct Node {
     wiring: Wiring,
     session: Session,
     shutdown: Arc<Shutdown>,
+    /// The peers whose links have settled, for every event loop of this node (sdk/settle.rs).
+    settle: Arc<Settle>,
     _alive: LivelinessToken,
 }
 
@@ -44,6 +46,7 @@ impl Node {
             wiring,
             session,
             shutdown,
+            settle: Arc::default(),
             _alive: alive,
         })
     }
@@ -75,6 +78,7 @@ impl Node {
             self.session.clone(),
             self.wiring.clone(),
             Arc::clone(&self.shutdown),
+            Arc::clone(&self.settle),
         )
     }
 

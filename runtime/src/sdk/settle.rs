@@ -20,10 +20,11 @@
 //! The peer answering is Zenoh's own admin space (`@/<zid>/peer`), which
 //! [`crate::zenoh_config::peer`] enables, so Python operators and tools answer as well. A peer
 //! that does not answer within [`SETTLE_TIMEOUT`] (a configuration without the admin space) is
-//! not waited for again.
+//! not waited for again; one that answered is not asked again (its link has settled for good).
 
 use std::{
     collections::HashSet,
+    sync::Mutex,
     time::{Duration, Instant},
 };
 
@@ -34,63 +35,89 @@ use zenoh::{
 };
 
 /// Longest wait for the peers' replies before an input subscribes. Linked peers answer within a
-/// round trip (a few ms even on a loaded machine); the bound only matters for a peer without
-/// the admin space.
+/// round trip (milliseconds even on a loaded machine); the bound only matters for a peer
+/// without the admin space.
 pub const SETTLE_TIMEOUT: Duration = Duration::from_secs(2);
 
-/// Pause between rounds while some peer has not answered yet (its admin queryable may not have
-/// been declared to us yet: the link is that new).
+/// Rounds of queries at most: a peer whose link is microseconds old may not be routed to yet.
+const ROUNDS: usize = 3;
+
+/// Pause between rounds.
 const RETRY: Duration = Duration::from_millis(5);
 
-/// Peers that never answered: not waited for again by this event loop.
+/// The peers of one session that answered (their blind window towards us is closed for good: a
+/// peer that restarts comes back under a new zid) or never will (no admin space). Shared by all
+/// the event loops of a [`crate::Node`], so a recorder's sixteen inputs cost one round trip.
 #[derive(Debug, Default)]
 pub(crate) struct Settle {
+    known: Mutex<Known>,
+}
+
+#[derive(Debug, Default)]
+struct Known {
+    answered: HashSet<String>,
     silent: HashSet<String>,
 }
 
 impl Settle {
     /// Returns once every peer linked to `session` has answered a query (or was given up).
-    pub(crate) fn peers(&mut self, session: &Session) -> Result<(), zenoh::Error> {
+    pub(crate) fn peers(&self, session: &Session) -> Result<(), zenoh::Error> {
+        // Held throughout: two inputs declared at once wait for the same round trip.
+        let mut known = self.known.lock().unwrap_or_else(|e| e.into_inner());
         let deadline = Instant::now() + SETTLE_TIMEOUT;
-        let mut answered = HashSet::new();
-        loop {
+        for _ in 0..ROUNDS {
             let pending: Vec<String> = session
                 .info()
                 .peers_zid()
                 .wait()
                 .map(|zid| zid.to_string())
-                .filter(|zid| !answered.contains(zid) && !self.silent.contains(zid))
+                .filter(|zid| !known.answered.contains(zid) && !known.silent.contains(zid))
                 .collect();
+            let remaining = deadline.saturating_duration_since(Instant::now());
             if pending.is_empty() {
                 return Ok(());
             }
-            let now = Instant::now();
-            if now >= deadline {
-                tracing::debug!(
-                    "peers {pending:?} did not answer the settle query; not waited for again"
-                );
-                self.silent.extend(pending);
-                return Ok(());
+            if remaining.is_zero() {
+                break;
             }
-            let replies = session
-                .get("@/*/peer")
-                .target(QueryTarget::All)
-                .consolidation(ConsolidationMode::None)
-                // The reply travels at this priority: it must not overtake what the peer sent
-                // before it (SDK outputs use Data or higher).
-                .priority(Priority::Data)
-                .timeout(deadline - now)
-                .wait()?;
-            while let Ok(reply) = replies.recv() {
-                if let Ok(sample) = reply.result() {
-                    if let Some(zid) = sample.key_expr().as_str().split('/').nth(1) {
-                        answered.insert(zid.to_owned());
+            let queries = pending
+                .iter()
+                .map(|zid| {
+                    session
+                        .get(format!("@/{zid}/peer"))
+                        .target(QueryTarget::All)
+                        .consolidation(ConsolidationMode::None)
+                        // The reply travels at this priority: it must not overtake what the
+                        // peer sent before it (SDK outputs use Data or higher).
+                        .priority(Priority::Data)
+                        .timeout(remaining)
+                        .wait()
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            for (zid, replies) in pending.iter().zip(queries) {
+                while let Ok(reply) = replies.recv() {
+                    if reply.result().is_ok() {
+                        known.answered.insert(zid.clone());
                     }
                 }
             }
-            if !pending.iter().all(|zid| answered.contains(zid)) {
-                std::thread::sleep(RETRY.min(deadline.saturating_duration_since(Instant::now())));
+            if pending.iter().any(|zid| !known.answered.contains(zid)) {
+                std::thread::sleep(RETRY);
             }
         }
+        let silent: Vec<String> = session
+            .info()
+            .peers_zid()
+            .wait()
+            .map(|zid| zid.to_string())
+            .filter(|zid| !known.answered.contains(zid))
+            .collect();
+        if !silent.is_empty() {
+            tracing::debug!(
+                "peers {silent:?} did not answer the settle query; not waited for again"
+            );
+        }
+        known.silent.extend(silent);
+        Ok(())
     }
 }
