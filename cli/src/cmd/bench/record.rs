@@ -53,7 +53,8 @@ const DISK_ANCHOR_MIB: usize = 512;
 #[command(after_help = "Examples:\n  \
     hitl-flow bench record                                   # 10 min soak, then the headroom\n  \
     hitl-flow bench record --duration 20s --window 5s        # a quick look\n  \
-    hitl-flow bench record --duration 0 --replay dataflows/recordings/2026-12-15T01-29-56Z-sim-goto-tag")]
+    hitl-flow bench record --duration 0 --replay RUN_DIR     # the headroom alone, from a recording\n  \
+    hitl-flow bench record --duration 0 --replay RUN_DIR --zstd-level 1   # what zstd costs")]
 pub struct Args {
     /// The flow to soak; its recorder's params are the headroom's too.
     #[arg(long, default_value = "dataflows/sim-goto-tag.yaml")]
@@ -79,6 +80,10 @@ pub struct Args {
     /// soak's.
     #[arg(long, value_name = "RUN_DIR")]
     replay: Option<PathBuf>,
+    /// The recorder's zstd level in both parts instead of the flow's (1 fastest to 19): what
+    /// compression costs in headroom.
+    #[arg(long, value_name = "LEVEL", value_parser = clap::value_parser!(u32).range(1..=19))]
+    zstd_level: Option<u32>,
     /// The soak only.
     #[arg(long)]
     no_headroom: bool,
@@ -122,10 +127,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         !args.window.is_zero() && !args.span.is_zero(),
         "--window and --span must be positive"
     );
-    let shipped = flows::load(&args.flow)?;
-    let recorder = flows::of_kind(&shipped, "recorder")
+    let mut shipped = flows::load(&args.flow)?;
+    let recorder_id = flows::of_kind(&shipped, "recorder")
         .with_context(|| format!("{} has no recorder to measure", args.flow.display()))?
+        .id
         .clone();
+    if let Some(level) = args.zstd_level {
+        for op in shipped
+            .operators
+            .iter_mut()
+            .filter(|op| op.id == recorder_id)
+        {
+            if !op.params.is_object() {
+                op.params = serde_json::json!({});
+            }
+            op.params["zstd_level"] = serde_json::json!(level);
+        }
+    }
+    let recorder = flows::of_kind(&shipped, "recorder")?.clone();
     let mut scratch = Scratch::new("record")?;
     if args.keep {
         scratch.keep();
