@@ -60,7 +60,7 @@ fn main() -> ExitCode {
     // goes away, as Unix tools do. `up` and operators keep Rust's default and handle write errors.
     if !matches!(
         cli.command,
-        Command::Up(_) | Command::Agent(_) | Command::Op(_)
+        Command::Up(_) | Command::Agent(_) | Command::Op(_) | Command::Play(_)
     ) {
         restore_default_sigpipe();
     }

@@ -16,7 +16,8 @@ use anyhow::Context;
 /// DIR/<flow>/<run>/<operator>.log, each line stamped with its UTC time; DIR/<flow>/latest is the
 /// newest run. `hitl-flow logs FLOW` lists the runs and the logs of the newest;
 /// `hitl-flow logs FLOW/OPERATOR` prints one log, `-f` follows it while the flow runs.
-/// Logs of operators on other machines are not reachable yet (there is no agent yet).
+/// Operators a flow places on another machine log there (the agent's own files) and to this
+/// ground station, which keeps their lines as AGENT/OPERATOR: `hitl-flow logs FLOW/drone1/sim`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
     hitl-flow logs sim-goto-tag                  # the runs, and the logs of the newest\n  \

@@ -48,7 +48,8 @@ struct OperatorFile {
     /// Input name → `operator/output`, or the long form. `"**"` wires every output of the
     /// flow (but this operator's own), one input each named `operator/output` (a recorder).
     inputs: Option<BTreeMap<String, InputFile>>,
-    /// Outputs of a `run:` operator: a list of names, or name → message type.
+    /// Outputs of a `run:` operator (a list of names, or name → message type), or of a kind
+    /// that takes them from the YAML (a `player`: name → message type).
     outputs: Option<Outputs>,
     /// Parameters; for a built-in kind they must fit its params type.
     params: Option<serde_json::Value>,
