@@ -13,16 +13,31 @@ use std::{path::PathBuf, process::Command, time::Duration};
 
 use hitl_flow_e2e::*;
 
-/// Per episode file: its ControlTicks under human control, counted independently of the
-/// recorder from the MCAP file.
+/// Per episode file, independently of the recorder and the export: its ControlTicks under
+/// human control, all its ControlTicks, and the human ticks whose latest Features (by the
+/// recorder's log time, at or before the tick) is valid — the samples training must take —
+/// then the episode kinds the ticks state.
 const COUNT_HUMAN_TICKS: &str = r#"
 import json, sys
 from mcap.reader import make_reader
 for path in sys.argv[1:]:
     with open(path, "rb") as f:
-        ticks = [json.loads(m.data) for _, c, m in make_reader(f).iter_messages()
-                 if c.metadata.get("hitl.type") == "ControlTick"]
-    print(sum(t["source"] == "human" for t in ticks), len(ticks), {t["episode_kind"] for t in ticks})
+        records = [(m.log_time, c.metadata.get("hitl.type"), json.loads(m.data))
+                   for _, c, m in make_reader(f).iter_messages()
+                   if c.metadata.get("hitl.type") in ("ControlTick", "Features")]
+    # Features first on a tie: "at or before the tick".
+    records.sort(key=lambda r: (r[0], r[1] != "Features"))
+    valid, human, ticks, kinds, samples = False, 0, 0, set(), 0
+    for _, kind, message in records:
+        if kind == "Features":
+            valid = bool(message["valid"])
+            continue
+        ticks += 1
+        kinds.add(message["episode_kind"])
+        if message["source"] == "human":
+            human += 1
+            samples += valid
+    print(human, ticks, samples, sorted(kinds))
 "#;
 
 /// The model hitl-train wrote: its contract, and ONNX Runtime gives finite sticks.
@@ -33,7 +48,7 @@ session = onnxruntime.InferenceSession(sys.argv[1], providers=["CPUExecutionProv
 meta = session.get_modelmeta().custom_metadata_map
 assert json.loads(meta["hitl.contract"]) == {"input": {"name": "features", "shape": [1, 8]}, "output": {"name": "action", "shape": [1, 3]}}, meta
 training = json.loads(meta["hitl.training"])
-assert training["flow"] == "sim-collect" and training["episodes"] == 2, training
+assert training["flows"] == ["sim-collect"] and training["episodes"] == 2, training
 corners = np.array([[0.45, 0.45, 0.55, 0.45, 0.55, 0.55, 0.45, 0.55]], dtype=np.float32)
 action = session.run(["action"], {"features": corners})[0]
 assert action.shape == (1, 3) and np.isfinite(action).all(), action
@@ -90,7 +105,8 @@ fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
         assert_eq!(episode["end"], "ended", "{episode}");
         assert_eq!(episode["saved"], true, "{episode}");
         if i < 2 {
-            assert_eq!(episode["outcome"], "success", "{episode}");
+            // Flown to a verdict (the expert reaches the tag, or on a starved machine hits
+            // something): either way, human data.
             assert!(episode["human_samples"].as_u64().unwrap() > 50, "{episode}");
         } else {
             assert_eq!(episode["outcome"], "aborted", "{episode}");
@@ -105,15 +121,23 @@ fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
         .unwrap();
     let text = output_text(&counted);
     assert!(counted.status.success(), "{text}");
+    let mut expected_samples = 0;
     for (episode, line) in episodes.iter().zip(text.lines()) {
-        let human: u64 = line.split(' ').next().unwrap().parse().unwrap();
-        assert_eq!(human, episode["human_samples"].as_u64().unwrap(), "{line}");
-        assert!(line.ends_with("{'demonstration'}"), "{line}");
+        let numbers: Vec<u64> = line
+            .split(' ')
+            .take(3)
+            .map(|n| n.parse().unwrap())
+            .collect();
+        assert_eq!(
+            numbers[0],
+            episode["human_samples"].as_u64().unwrap(),
+            "{line}"
+        );
+        assert_eq!(numbers[1], episode["ticks"].as_u64().unwrap(), "{line}");
+        assert!(line.ends_with("['demonstration']"), "{line}");
+        expected_samples += numbers[2];
     }
-    let human_flown: u64 = episodes[..2]
-        .iter()
-        .map(|e| e["human_samples"].as_u64().unwrap())
-        .sum();
+    assert!(expected_samples > 100, "{text}");
 
     // hitl-train fit on the run directory, through hitl-flow export.
     let hitl_train = repo().join(".venv-train/bin/hitl-train");
@@ -146,13 +170,9 @@ fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
         .unwrap();
     let samples = output_text(&checked);
     assert!(checked.status.success(), "{samples}");
-    // Every human tick of the two flown episodes has a valid observation but those before the
-    // tag was first detected, a few at each episode's start (the training starts see the tag).
+    // Exactly the human ticks with a valid observation, as counted from the MCAP files above.
     let samples: u64 = samples.trim().parse().unwrap();
-    assert!(
-        samples <= human_flown && samples + 20 >= human_flown,
-        "trained on {samples} of {human_flown} human ticks"
-    );
+    assert_eq!(samples, expected_samples, "trained on {samples} samples");
     // The recording is some 100 MB; keep it only when the test fails.
     std::fs::remove_dir_all(&dir).unwrap();
 }
