@@ -401,7 +401,7 @@ fn causes(plan: &Plan, step: &Step, log: &str) -> Vec<String> {
             .map(|(name, i)| (name, count(i)))
             .filter(|(_, n)| *n > 0)
             .collect();
-        named.sort_by(|a, b| b.1.cmp(&a.1));
+        named.sort_by_key(|(_, n)| std::cmp::Reverse(*n));
         let total: u64 = named.iter().map(|(_, n)| n).sum();
         let top: Vec<String> = named
             .iter()
