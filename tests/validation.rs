@@ -120,6 +120,10 @@ fn hints_suggest_the_likely_fix() {
 fn shipped_dataflows_are_valid() {
     for entry in std::fs::read_dir(repo().join("dataflows")).unwrap() {
         let path = entry.unwrap().path();
+        // The flows beside them record into dataflows/recordings/ (and replays leave nothing).
+        if !path.extension().is_some_and(|e| e == "yaml") {
+            continue;
+        }
         let (ok, report) = check(&path);
         assert!(ok, "{}:\n{report}", path.display());
         let first = std::fs::read_to_string(&path).unwrap();
