@@ -23,7 +23,7 @@ spawn:
   z_m: 1.2
   cell_m: 0.5
   yaw_jitter_deg: 2
-  yaw_offset_deg: [18, 30]  # turned this far away from the tag, left or right at random
+  yaw_offset_deg: [20, 31]  # turned this far away from the tag, left or right at random
 vehicle:
   radius_m: 0.2
   max_velocity_m_s: [1.5, 1.5, 1.0]

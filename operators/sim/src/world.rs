@@ -489,17 +489,17 @@ mod tests {
                 "gusts.duration_s",
             ),
             (
-                "yaw_offset_deg: [18, 30]",
+                "yaw_offset_deg: [20, 31]",
                 "yaw_offset_deg: [40, 15]",
                 "spawn.yaw_offset_deg",
             ),
             (
-                "yaw_offset_deg: [18, 30]",
+                "yaw_offset_deg: [20, 31]",
                 "yaw_offset_deg: [15, 200]",
                 "spawn.yaw_offset_deg",
             ),
             (
-                "yaw_offset_deg: [18, 30]",
+                "yaw_offset_deg: [20, 31]",
                 "yaw_offset_deg: [.nan, 40]",
                 "spawn.yaw_offset_deg",
             ),
