@@ -121,7 +121,7 @@ fn shipped_dataflows_are_valid() {
     for entry in std::fs::read_dir(repo().join("dataflows")).unwrap() {
         let path = entry.unwrap().path();
         // The flows beside them record into dataflows/recordings/ (and replays leave nothing).
-        if !path.extension().is_some_and(|e| e == "yaml") {
+        if path.extension().is_none_or(|e| e != "yaml") {
             continue;
         }
         let (ok, report) = check(&path);
