@@ -361,35 +361,6 @@ fn a_recorder_killed_mid_episode_is_recovered_to_its_last_chunk_and_the_control_
     );
 }
 
-/// Waits until an episode file exists and has still been growing 3 s after it appeared (the
-/// recorder flushed it about three times); its name.
-fn wait_for_growth(run: &Path, timeout: Duration) -> String {
-    let deadline = Instant::now() + timeout;
-    let mut seen: Option<(String, Instant, u64)> = None;
-    loop {
-        assert!(Instant::now() < deadline, "no episode file grew in {run:?}");
-        std::thread::sleep(Duration::from_millis(50)); // polling a file, not timing the flow
-        match &mut seen {
-            None => {
-                let name = std::fs::read_dir(run)
-                    .unwrap()
-                    .filter_map(|e| e.ok()?.file_name().into_string().ok())
-                    .find(|n| n.starts_with("episode-"));
-                seen = name.map(|n| (n, Instant::now(), 0));
-            }
-            Some((name, since, size)) => {
-                let now = std::fs::metadata(run.join(&*name)).map_or(0, |m| m.len());
-                if now > *size {
-                    *size = now;
-                    if since.elapsed() > Duration::from_secs(3) {
-                        return name.clone();
-                    }
-                }
-            }
-        }
-    }
-}
-
 #[test]
 fn bad_input_is_a_clear_error_never_a_panic() {
     let dir = temp_dir("export-bad");

@@ -13,7 +13,7 @@
 use std::{
     path::{Path, PathBuf},
     process::Command,
-    time::{Duration, Instant},
+    time::Duration,
 };
 
 use hitl_flow_e2e::*;
@@ -181,35 +181,6 @@ operators:
     assert_eq!(count("received") + count("lost"), TICKS, "{tick}");
     assert!(count("dropped") > 0, "the writer never fell behind: {tick}");
     eprintln!("{text}");
-}
-
-/// Waits until an episode file exists and has still been growing 3 s after it appeared (the
-/// recorder flushed it about three times); its name.
-fn wait_for_growth(run: &Path, timeout: Duration) -> String {
-    let deadline = Instant::now() + timeout;
-    let mut seen: Option<(String, Instant, u64)> = None;
-    loop {
-        assert!(Instant::now() < deadline, "no episode file grew in {run:?}");
-        std::thread::sleep(Duration::from_millis(50)); // polling a file, not timing the flow
-        match &mut seen {
-            None => {
-                let name = std::fs::read_dir(run)
-                    .unwrap()
-                    .filter_map(|e| e.ok()?.file_name().into_string().ok())
-                    .find(|n| n.starts_with("episode-"));
-                seen = name.map(|n| (n, Instant::now(), 0));
-            }
-            Some((name, since, size)) => {
-                let now = std::fs::metadata(run.join(&*name)).map_or(0, |m| m.len());
-                if now > *size {
-                    *size = now;
-                    if since.elapsed() > Duration::from_secs(3) {
-                        return name.clone();
-                    }
-                }
-            }
-        }
-    }
 }
 
 fn now_ns() -> u64 {

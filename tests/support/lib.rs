@@ -411,3 +411,32 @@ pub fn output_text(output: &std::process::Output) -> String {
         String::from_utf8_lossy(&output.stderr)
     )
 }
+
+/// Waits until an episode file exists and has still been growing 3 s after it appeared (the
+/// recorder flushed it about three times); its name.
+pub fn wait_for_growth(run: &Path, timeout: Duration) -> String {
+    let deadline = Instant::now() + timeout;
+    let mut seen: Option<(String, Instant, u64)> = None;
+    loop {
+        assert!(Instant::now() < deadline, "no episode file grew in {run:?}");
+        std::thread::sleep(Duration::from_millis(50)); // polling a file, not timing the flow
+        match &mut seen {
+            None => {
+                let name = std::fs::read_dir(run)
+                    .unwrap()
+                    .filter_map(|e| e.ok()?.file_name().into_string().ok())
+                    .find(|n| n.starts_with("episode-"));
+                seen = name.map(|n| (n, Instant::now(), 0));
+            }
+            Some((name, since, size)) => {
+                let now = std::fs::metadata(run.join(&*name)).map_or(0, |m| m.len());
+                if now > *size {
+                    *size = now;
+                    if since.elapsed() > Duration::from_secs(3) {
+                        return name.clone();
+                    }
+                }
+            }
+        }
+    }
+}
