@@ -75,6 +75,8 @@ pub const ALL_AGENTS_INFO: &str = "hitl/@agent/*/info";
 pub const AGENT_INFO: &str = "info";
 pub const AGENT_START: &str = "start";
 pub const AGENT_STOP: &str = "stop";
+/// Agent verb: could these operators run here (`hitl-flow check`)? Nothing starts.
+pub const AGENT_CHECK: &str = "check";
 
 /// `hitl/@agent/<name>/log/<flow>`: the log lines of the flow's operators on that agent.
 pub fn agent_log(name: &str, flow: &str) -> String {

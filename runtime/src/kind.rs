@@ -88,6 +88,11 @@ pub trait Operator {
     /// `check` then holds the declarations to [`Operator::check_outputs`].
     const ANY_OUTPUTS: bool = false;
 
+    /// Params that name a file which travels with the operator when it runs on another
+    /// machine (a policy's `model`): `up` reads it where the flow file is and sends it to the
+    /// agent over Zenoh, so that machine needs no copy. Other files params name resolve there.
+    const SHIPPED_FILES: &'static [&'static str] = &[];
+
     fn inputs() -> Vec<PortSpec>;
     fn outputs() -> Vec<PortSpec>;
     fn run(node: Node, params: Self::Params) -> Result<(), NodeError>;
@@ -148,6 +153,8 @@ pub struct BuiltinKind {
     pub any_inputs: bool,
     /// See [`Operator::ANY_OUTPUTS`].
     pub any_outputs: bool,
+    /// See [`Operator::SHIPPED_FILES`].
+    pub shipped_files: &'static [&'static str],
     /// Runs the operator in this process (the `hitl-flow op KIND` entry point).
     pub main: fn() -> ExitCode,
 }
@@ -170,6 +177,7 @@ pub fn builtin<O: Operator>() -> BuiltinKind {
         control_path: O::CONTROL_PATH,
         any_inputs: O::ANY_INPUTS,
         any_outputs: O::ANY_OUTPUTS,
+        shipped_files: O::SHIPPED_FILES,
     }
 }
 

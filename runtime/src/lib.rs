@@ -6,6 +6,7 @@ pub mod keys;
 pub mod kind;
 pub mod launch;
 pub mod sdk;
+pub mod security;
 pub mod spec;
 pub mod wiring;
 pub mod zenoh_config;

@@ -67,6 +67,8 @@ pub struct Policy;
 
 impl Operator for Policy {
     const KIND: &'static str = "policy";
+    // The model is trained on the ground station; a policy on the drone gets it from there.
+    const SHIPPED_FILES: &'static [&'static str] = &["model"];
     const SUMMARY: &'static str =
         "ONNX policy inference on every feature vector, with a checked contract and hot-swap";
     type Params = Params;

@@ -8,6 +8,7 @@ mod flow;
 mod place;
 pub mod protocol;
 mod serve;
+pub mod ship;
 
 pub use place::{place, Site};
 pub use serve::{serve, AgentError, AgentOptions};

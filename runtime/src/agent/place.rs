@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use super::protocol::{RemoteExec, RemoteOperator};
-use crate::{spec::PlannedOperator, BuiltinKind};
+use crate::{security::Identity, spec::PlannedOperator, BuiltinKind};
 
 /// Where this agent runs its operators and how they reach the network.
 #[derive(Debug, Clone)]
@@ -18,14 +18,19 @@ pub struct Site {
     pub exe: PathBuf,
     /// The loopback endpoint of the agent's session, which its operators connect to.
     pub local_endpoint: String,
+    /// A secured agent's certificate: its operators' links use it instead of the GCS's.
+    pub identity: Option<Identity>,
 }
 
-/// Resolves `op` on this machine, or says why it cannot run here.
+/// Resolves `op` on this machine, or says why it cannot run here. Files that travel with it
+/// are written into `shipped` first and its params point there.
 pub fn place(
     op: &RemoteOperator,
     kinds: &[BuiltinKind],
     site: &Site,
+    shipped: &Path,
 ) -> Result<PlannedOperator, String> {
+    let params = super::ship::unpack(op, shipped)?;
     let command = match &op.exec {
         RemoteExec::Builtin(kind) => {
             let Some(builtin) = kinds.iter().find(|k| k.kind == kind) else {
@@ -39,7 +44,7 @@ pub fn place(
                 ));
             };
             // The operator's own check, with its files resolved on this machine.
-            (builtin.check_params)(&op.wiring.params, &site.root).map_err(|e| {
+            (builtin.check_params)(&params, &site.root).map_err(|e| {
                 format!(
                     "operator '{}' (kind '{kind}') cannot run on agent '{}': {e} (relative paths \
                      resolve under its root {})",
@@ -80,7 +85,27 @@ pub fn place(
         }
     };
     let mut wiring = op.wiring.clone();
+    wiring.params = params;
     point_at(&mut wiring.zenoh, &site.local_endpoint);
+    match (&site.identity, crate::security::is_secured(&wiring.zenoh)) {
+        // The flow's rules stay as the owner made them; the certificate is this machine's.
+        (Some(identity), true) => {
+            crate::security::secure(&mut wiring.zenoh, identity).map_err(|e| e.to_string())?
+        }
+        (None, false) => {}
+        (Some(_), false) => {
+            return Err(format!(
+                "operator '{}': agent '{}' is secured (--tls) and runs secured flows only;                  start `up` with --tls",
+                op.id, site.agent
+            ))
+        }
+        (None, true) => {
+            return Err(format!(
+                "operator '{}': the flow is secured (up --tls), but agent '{}' has no                  certificate; start it with --tls DIR --allow-gcs NAME",
+                op.id, site.agent
+            ))
+        }
+    }
     Ok(PlannedOperator {
         id: op.id.clone(),
         command,
@@ -133,6 +158,7 @@ mod tests {
             root: std::env::temp_dir(),
             exe: PathBuf::from("/opt/hitl-flow"),
             local_endpoint: "tcp/127.0.0.1:7450".into(),
+            identity: None,
         }
     }
 
@@ -152,17 +178,34 @@ mod tests {
             restart: crate::spec::Restart::default().into(),
             critical: false,
             realtime: false,
+            files: BTreeMap::new(),
         }
+    }
+
+    fn shipped() -> PathBuf {
+        std::env::temp_dir().join("hitl-place-test-shipped")
     }
 
     #[test]
     fn an_unknown_kind_and_a_missing_program_are_refused_naming_the_agent() {
-        let error = place(&op(RemoteExec::Builtin("camera".into())), &[], &site()).unwrap_err();
+        let error = place(
+            &op(RemoteExec::Builtin("camera".into())),
+            &[],
+            &site(),
+            &shipped(),
+        )
+        .unwrap_err();
         assert!(
             error.contains("kind 'camera' is not built into the hitl-flow of agent 'drone1'"),
             "{error}"
         );
-        let error = place(&op(RemoteExec::Run(vec!["./nope".into()])), &[], &site()).unwrap_err();
+        let error = place(
+            &op(RemoteExec::Run(vec!["./nope".into()])),
+            &[],
+            &site(),
+            &shipped(),
+        )
+        .unwrap_err();
         assert!(
             error.contains("program './nope' not found on agent 'drone1'"),
             "{error}"
@@ -179,6 +222,7 @@ mod tests {
             ])),
             &[],
             &site(),
+            &shipped(),
         )
         .unwrap();
         assert!(placed.command[0].ends_with("/sh"), "{:?}", placed.command);

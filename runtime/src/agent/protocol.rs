@@ -12,7 +12,7 @@ use crate::{
 };
 
 /// Version of this protocol. Raised whenever a message changes shape or meaning.
-pub const PROTOCOL: u32 = 1;
+pub const PROTOCOL: u32 = 2;
 
 /// The hitl-flow version both sides report, for the refusal message.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -56,6 +56,16 @@ pub struct StartRequest {
     pub operators: Vec<RemoteOperator>,
 }
 
+/// `check`: could these operators of `flow` run on the agent? Nothing starts; the answer says
+/// what would refuse them (`hitl-flow check` asks it).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct CheckRequest {
+    pub protocol: u32,
+    pub version: String,
+    pub flow: String,
+    pub operators: Vec<RemoteOperator>,
+}
+
 /// One operator as the flow file says, for the agent to resolve on its machine.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct RemoteOperator {
@@ -66,6 +76,18 @@ pub struct RemoteOperator {
     pub restart: RemoteRestart,
     pub critical: bool,
     pub realtime: bool,
+    /// Files its params name that travel with it ([`crate::Operator::SHIPPED_FILES`]), by
+    /// param name.
+    #[serde(default)]
+    pub files: BTreeMap<String, ShippedFile>,
+}
+
+/// A file sent along with an operator: its name where it came from and its bytes (base64, so
+/// the request stays JSON).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Eq)]
+pub struct ShippedFile {
+    pub name: String,
+    pub base64: String,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Eq)]

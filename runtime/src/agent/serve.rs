@@ -5,16 +5,19 @@
 use std::{collections::BTreeMap, path::PathBuf, time::Duration};
 
 use tokio::sync::mpsc;
-use zenoh::{query::Query, Session, Wait};
+use zenoh::{query::Query, sample::SampleKind, Session, Wait};
 
 use super::{
     flow::{self, Command, FlowRun},
     place::{place, Site},
-    protocol::{Answer, FlowInfo, Info, LogLine, StartRequest, StopRequest, PROTOCOL, VERSION},
+    protocol::{
+        Answer, CheckRequest, FlowInfo, Info, LogLine, StartRequest, StopRequest, PROTOCOL, VERSION,
+    },
 };
 use crate::{
     keys,
     launch::{LogFiles, Logs, Pids},
+    security::{self, Identity, Secured, SecurityError},
     zenoh_config, BuiltinKind,
 };
 
@@ -34,6 +37,9 @@ pub struct AgentOptions {
     pub log_root: PathBuf,
     /// The `hitl-flow` executable that runs built-in kinds.
     pub exe: PathBuf,
+    /// A secured agent: its certificate (whose name must be `name`) and the ground stations'
+    /// certificate names that may run flows here (docs/security.md).
+    pub security: Option<(Identity, Vec<String>)>,
 }
 
 /// Why the agent could not start.
@@ -47,6 +53,10 @@ pub enum AgentError {
     Zenoh(zenoh::Error),
     #[error("cannot start the agent's runtime: {0}")]
     Runtime(std::io::Error),
+    #[error(transparent)]
+    Security(#[from] SecurityError),
+    #[error("--tls needs --allow-gcs NAME: the certificate names of the ground stations that may run flows on this agent")]
+    NoGrounds,
 }
 
 struct Running {
@@ -64,10 +74,28 @@ pub fn serve(options: AgentOptions, kinds: Vec<BuiltinKind>) -> Result<(), Agent
     if !keys::is_valid_name(&options.name) {
         return Err(AgentError::BadName(options.name));
     }
-    if std::net::TcpListener::bind(("127.0.0.1", options.port)).is_err() {
+    if !crate::launch::port_is_free(options.port) {
         return Err(AgentError::PortTaken(options.port));
     }
-    let config = super::config::agent(options.port, &options.listen, &options.connect);
+    let mut config = super::config::agent(options.port, &options.listen, &options.connect);
+    if let Some((identity, grounds)) = &options.security {
+        if identity.name != options.name {
+            return Err(SecurityError::NotThisAgent {
+                found: identity.name.clone(),
+                name: options.name,
+            }
+            .into());
+        }
+        if grounds.is_empty() {
+            return Err(AgentError::NoGrounds);
+        }
+        let rules = security::agent_rules(&options.name, grounds);
+        Secured {
+            identity: identity.clone(),
+            access_control: rules,
+        }
+        .apply(&mut config)?;
+    }
     let config = zenoh_config::to_config(&config).map_err(AgentError::Zenoh)?;
     let session = zenoh::open(config).wait().map_err(AgentError::Zenoh)?;
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -102,12 +130,19 @@ async fn serve_on(
     let stop_q = queryable(keys::AGENT_STOP)
         .await
         .map_err(AgentError::Zenoh)?;
+    let check_q = queryable(keys::AGENT_CHECK)
+        .await
+        .map_err(AgentError::Zenoh)?;
     let me = Logs::new(&[]);
     let site = Site {
         agent: name.clone(),
         root: options.root.clone(),
         exe: options.exe.clone(),
         local_endpoint: format!("tcp/127.0.0.1:{}", options.port),
+        identity: options
+            .security
+            .as_ref()
+            .map(|(identity, _)| identity.clone()),
     };
     me.launcher(&format!(
         "agent '{name}' (protocol {PROTOCOL}, hitl-flow {VERSION}) on 127.0.0.1:{}{}{}; operators \
@@ -152,6 +187,13 @@ async fn serve_on(
                         me.launcher(&format!("refused a stop: {message}"));
                         Answer { ok: false, message }
                     }
+                };
+                answer_json(&query, &answer).await;
+            }
+            Ok(query) = check_q.recv_async() => {
+                let answer = match check(&query, &site, &kinds, &options) {
+                    Ok(message) => Answer { ok: true, message },
+                    Err(message) => Answer { ok: false, message },
                 };
                 answer_json(&query, &answer).await;
             }
@@ -260,7 +302,7 @@ async fn start(
     let agent = &site.agent;
     let request: StartRequest = parse(query, agent, "start")?;
     let flow = request.flow.clone();
-    let owners = holders(session, &keys::owners(&flow)).await;
+    let owners = owners_seeing(session, &flow, &request.owner).await;
     if !owners.contains(&request.owner) {
         return Err(format!(
             "agent '{agent}' refuses to start flow '{flow}' for '{}', which does not own it ({}); \
@@ -288,8 +330,9 @@ async fn start(
     }
     let mut errors = Vec::new();
     let mut planned = Vec::new();
+    let shipped = options.log_root.join(&flow).join("shipped");
     for op in &request.operators {
-        match place(op, kinds, site) {
+        match place(op, kinds, site, &shipped) {
             Ok(p) => planned.push(p),
             Err(e) => errors.push(e),
         }
@@ -334,6 +377,42 @@ async fn start(
         },
         message,
     ))
+}
+
+/// Places each operator of a check request as a start would, and reports what would refuse
+/// them; its shipped files go to a scratch directory, removed after.
+fn check(
+    query: &Query,
+    site: &Site,
+    kinds: &[BuiltinKind],
+    options: &AgentOptions,
+) -> Result<String, String> {
+    let request: CheckRequest = parse(query, &site.agent, "check")?;
+    let scratch = options
+        .log_root
+        .join(&request.flow)
+        .join(format!("check-{}", std::process::id()));
+    let errors: Vec<String> = request
+        .operators
+        .iter()
+        .filter_map(|op| place(op, kinds, site, &scratch).err())
+        .collect();
+    let _ = std::fs::remove_dir_all(&scratch);
+    if errors.is_empty() {
+        Ok(format!(
+            "{} can run on agent '{}' (root {})",
+            request
+                .operators
+                .iter()
+                .map(|op| op.id.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            site.agent,
+            site.root.display()
+        ))
+    } else {
+        Err(errors.join("; "))
+    }
 }
 
 async fn stop(
@@ -407,6 +486,32 @@ async fn flow_logs(
 }
 
 /// The last chunk of every liveliness token on `key`.
+/// How long a start waits for its sender's owner token to reach this agent: the token lives on
+/// another session of the `up` than the request, so the request may arrive first.
+const OWNER_WAIT: Duration = Duration::from_secs(3);
+
+/// The owners of `flow` once `owner`'s token is seen here, or whoever holds it after
+/// [`OWNER_WAIT`] without it.
+async fn owners_seeing(session: &Session, flow: &str, owner: &str) -> Vec<String> {
+    let key = keys::owners(flow);
+    if let Ok(tokens) = session
+        .liveliness()
+        .declare_subscriber(&key)
+        .history(true)
+        .await
+    {
+        let deadline = tokio::time::Instant::now() + OWNER_WAIT;
+        while let Ok(Ok(sample)) = tokio::time::timeout_at(deadline, tokens.recv_async()).await {
+            let is_owner = sample.kind() == SampleKind::Put
+                && sample.key_expr().as_str().rsplit('/').next() == Some(owner);
+            if is_owner {
+                break;
+            }
+        }
+    }
+    holders(session, &key).await
+}
+
 async fn holders(session: &Session, key: &str) -> Vec<String> {
     let mut found = Vec::new();
     let Ok(replies) = session

@@ -18,9 +18,9 @@ use tokio::sync::{mpsc, watch};
 
 pub use log_files::{default_root as default_log_root, LogFiles, LOG_DIR_VAR};
 pub use logs::{Logs, LAUNCHER};
-pub use remote::{remote_operator, wait_alive, Remote, Remotes};
+pub use remote::{check_on, remote_operator, wait_alive, Remote, Remotes};
 pub use restart::{decide, Decision};
-pub use router::{host_router, host_router_with};
+pub use router::{host_router, host_router_with, port_is_free};
 
 use crate::spec::PlannedOperator;
 pub(crate) use supervisor::{supervise, Ended, Event, Pids};

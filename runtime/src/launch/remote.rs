@@ -14,12 +14,14 @@ use zenoh::{pubsub::Subscriber, sample::SampleKind, Session};
 use super::{supervisor::Ended, Event, Logs, LAUNCHER};
 use crate::{
     agent::protocol::{
-        Answer, Ending, How, Info, LogLine, RemoteExec, RemoteOperator, StartRequest, StopRequest,
-        PROTOCOL, VERSION,
+        Answer, CheckRequest, Ending, How, Info, LogLine, RemoteExec, RemoteOperator, StartRequest,
+        StopRequest, PROTOCOL, VERSION,
     },
+    agent::ship,
     keys,
     spec::{Exec, OperatorSpec, PlannedOperator},
     wiring::DATAFLOW_ENV_VAR,
+    BuiltinKind,
 };
 
 /// Beyond `--grace`, how long an agent may take to confirm that an operator stopped.
@@ -174,14 +176,7 @@ impl Remote {
                 self.agent, self.machine
             ));
         };
-        match serde_json::from_slice::<Answer>(&bytes) {
-            Ok(Answer { ok: true, message }) => Ok(message),
-            Ok(Answer { ok: false, message }) => Err(message),
-            Err(e) => Err(format!(
-                "agent '{}' answered what this up cannot read ({e})",
-                self.agent
-            )),
-        }
+        answered(&bytes, &self.agent)
     }
 
     fn ended(&self, how: Option<How>) -> Ended {
@@ -216,12 +211,57 @@ async fn ask(
     None
 }
 
-/// The operator as the flow file says, for its machine's agent to resolve there.
-pub fn remote_operator(spec: &OperatorSpec, planned: &PlannedOperator) -> RemoteOperator {
+/// Asks agent `agent` whether `operators` of `flow` could run there (`hitl-flow check`):
+/// `Ok` its summary, `Err` what refuses them, `None` when it did not answer within `timeout`.
+pub async fn check_on(
+    session: &Session,
+    agent: &str,
+    flow: &str,
+    operators: Vec<RemoteOperator>,
+    timeout: Duration,
+) -> Option<Result<String, String>> {
+    let request = CheckRequest {
+        protocol: PROTOCOL,
+        version: VERSION.into(),
+        flow: flow.to_owned(),
+        operators,
+    };
+    let payload = serde_json::to_vec(&request).unwrap_or_default();
+    let key = keys::agent_verb(agent, keys::AGENT_CHECK);
+    let bytes = ask(session, &key, Some(&payload), timeout).await?;
+    Some(answered(&bytes, agent))
+}
+
+/// An agent's [`Answer`]: its message, as `Err` when it refused.
+fn answered(bytes: &[u8], agent: &str) -> Result<String, String> {
+    match serde_json::from_slice::<Answer>(bytes) {
+        Ok(Answer { ok: true, message }) => Ok(message),
+        Ok(Answer { ok: false, message }) => Err(message),
+        Err(e) => Err(format!(
+            "agent '{agent}' answered what this hitl-flow cannot read ({e})"
+        )),
+    }
+}
+
+/// The operator as the flow file says, for its machine's agent to resolve there, with the
+/// files that travel with it read relative to `base` (the flow file's directory).
+pub fn remote_operator(
+    spec: &OperatorSpec,
+    planned: &PlannedOperator,
+    kinds: &[BuiltinKind],
+    base: &std::path::Path,
+) -> Result<RemoteOperator, String> {
     let mut env = planned.env.clone();
     // The flow file is on this machine, not there.
     env.remove(DATAFLOW_ENV_VAR);
-    RemoteOperator {
+    let files = match &spec.exec {
+        Exec::Builtin(kind) => match kinds.iter().find(|k| k.kind == kind) {
+            Some(kind) => ship::pack(&planned.id, kind, &planned.wiring.params, base)?,
+            None => BTreeMap::new(),
+        },
+        Exec::Run(_) => BTreeMap::new(),
+    };
+    Ok(RemoteOperator {
         id: planned.id.clone(),
         exec: match &spec.exec {
             Exec::Builtin(kind) => RemoteExec::Builtin(kind.clone()),
@@ -232,7 +272,8 @@ pub fn remote_operator(spec: &OperatorSpec, planned: &PlannedOperator) -> Remote
         restart: planned.restart.into(),
         critical: planned.critical,
         realtime: planned.realtime,
-    }
+        files,
+    })
 }
 
 /// Waits until every operator in `operators` of `flow` has its liveliness token on the

@@ -14,9 +14,16 @@ pub fn host_router_with(
     port: u16,
     config: &serde_json::Value,
 ) -> Result<Option<Session>, zenoh::Error> {
-    if std::net::TcpListener::bind(("127.0.0.1", port)).is_err() {
+    if !port_is_free(port) {
         return Ok(None);
     }
     let config = zenoh_config::to_config(config)?;
     Ok(Some(zenoh::open(config).wait()?))
+}
+
+/// Whether `127.0.0.1:port` is free for a router or an agent: TCP for plain flows, UDP for
+/// secured ones (QUIC), so a secured and a plain one never both think they host it.
+pub fn port_is_free(port: u16) -> bool {
+    std::net::TcpListener::bind(("127.0.0.1", port)).is_ok()
+        && std::net::UdpSocket::bind(("127.0.0.1", port)).is_ok()
 }

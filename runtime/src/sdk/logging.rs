@@ -7,10 +7,16 @@ use tracing_subscriber::EnvFilter;
 /// Zenoh's shared-memory watchdog logs "timer overrun" at error level whenever its thread is
 /// scheduled late, which on a busy 2-core machine (camera, detector and policy all running) is
 /// every few seconds; Zenoh documents it as safe to ignore, so the default filter drops it.
+/// On a secured flow Zenoh's QUIC link warns on every connection that it skips the server's
+/// name check, which it does by design there (security/tls.rs), and access control warns that
+/// a link has several network interfaces, which matters only to rules by interface (ours go
+/// by certificate): both lines are dropped too.
 pub fn init_logging() {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| {
         EnvFilter::new(
-            "info,zenoh=warn,zenoh_transport=warn,zenoh_shm::watchdog::periodic_task=off",
+            "info,zenoh=warn,zenoh_transport=warn,zenoh_shm::watchdog::periodic_task=off,\
+             zenoh_link_commons::quic::utils=error,\
+             zenoh::net::routing::interceptor::access_control=error",
         )
     });
     let _ = tracing_subscriber::fmt()
