@@ -38,6 +38,7 @@ enum Command {
     Policy(cmd::policy::Command),
     Estop(cmd::estop::Args),
     Logs(cmd::logs::Args),
+    Certs(cmd::certs::Args),
     #[cfg(feature = "recorder")]
     Episodes(cmd::episodes::Args),
     #[cfg(feature = "recorder")]
@@ -75,6 +76,7 @@ fn main() -> ExitCode {
         Command::Policy(command) => cmd::policy::run(command),
         Command::Estop(args) => cmd::estop::run(args),
         Command::Logs(args) => cmd::logs::run(args),
+        Command::Certs(args) => cmd::certs::run(args),
         #[cfg(feature = "recorder")]
         Command::Episodes(args) => cmd::episodes::run(args),
         #[cfg(feature = "recorder")]

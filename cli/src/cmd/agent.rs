@@ -26,7 +26,8 @@ use hitl_runtime::{agent, launch};
 #[command(after_help = "Examples:\n  \
     hitl-flow agent --name drone1                              # listens on tcp/0.0.0.0:7451\n  \
     hitl-flow agent --name drone1 --root /opt/flows            # relative paths resolve there\n  \
-    hitl-flow agent --name drone1 --connect tcp/192.168.1.10:7447   # reach the GCS instead")]
+    hitl-flow agent --name drone1 --connect tcp/192.168.1.10:7447   # reach the GCS instead\n  \
+    hitl-flow agent --name drone1 --tls /etc/hitl-flow/tls --allow-gcs gcs   # secured (docs/security.md)")]
 pub struct Args {
     /// The agent's name, as flow files write it (`machines: { edge: { agent: NAME } }`).
     #[arg(long, value_name = "NAME")]
@@ -45,6 +46,14 @@ pub struct Args {
     /// Where each flow's log files go: DIR/<flow>/<run>/<operator>.log.
     #[arg(long, value_name = "DIR", env = "HITL_LOG_DIR")]
     log_dir: Option<PathBuf>,
+    /// Secure this agent: its certificate directory (`hitl-flow certs issue NAME`, NAME its
+    /// --name). Every link is then mutual TLS with the lab CA, and it runs secured flows only.
+    #[arg(long, value_name = "DIR", env = "HITL_TLS", requires = "allow_gcs")]
+    tls: Option<PathBuf>,
+    /// With --tls: a ground station's certificate name that may run flows here (its `up
+    /// --tls`). Repeatable. No other certificate of the lab may start or stop anything.
+    #[arg(long, value_name = "NAME", requires = "tls")]
+    allow_gcs: Vec<String>,
     /// The loopback port this agent's operators (and `ps`, `topic` on this machine) use.
     #[command(flatten)]
     port: super::PortArg,
@@ -61,7 +70,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "--root {}: not a directory (operators run there and resolve relative paths against it)",
         root.display()
     );
+    let security = match args.tls {
+        Some(dir) => Some((
+            hitl_runtime::security::Identity::load(&dir)?,
+            args.allow_gcs,
+        )),
+        None => None,
+    };
     let options = agent::AgentOptions {
+        security,
         name: args.name,
         listen: args.listen,
         connect: args.connect,

@@ -1,3 +1,5 @@
+mod agents;
+
 use std::{path::PathBuf, process::ExitCode};
 
 /// Validate dataflow files without running them.
@@ -5,22 +7,40 @@ use std::{path::PathBuf, process::ExitCode};
 /// Reports every mistake at once — unknown fields and kinds, inputs naming no output, type
 /// mismatches, bad params, missing programs, unknown machines — each with file:line:column, a
 /// hint, and an error code explained in docs/errors/.
+///
+/// A flow that places operators on other machines is also checked there: each agent it names
+/// is asked, where it can be reached (through a running `up`, or --connect to the agent),
+/// whether it could run them — its build, its root, their params' files there. Nothing
+/// starts. An agent out of reach is said so; --local skips asking.
 #[derive(Debug, clap::Args)]
+#[command(after_help = "Examples:\n  \
+    hitl-flow check dataflows/example.yaml\n  \
+    hitl-flow check field.yaml --connect tcp/192.168.1.20:7451    # ask the drone's agent too")]
 pub struct Args {
     #[arg(required = true)]
     files: Vec<PathBuf>,
+    /// Check on this machine only; do not ask the agents.
+    #[arg(long)]
+    local: bool,
+    #[command(flatten)]
+    remote: super::RemoteArg,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut failed = 0;
     for file in &args.files {
         match super::load(file) {
-            Some(dataflow) => println!(
-                "{}: ok (flow '{}', {} operators)",
-                file.display(),
-                dataflow.name,
-                dataflow.operators.len()
-            ),
+            Some(dataflow) => {
+                println!(
+                    "{}: ok (flow '{}', {} operators)",
+                    file.display(),
+                    dataflow.name,
+                    dataflow.operators.len()
+                );
+                if !args.local && !agents::ask(file, &dataflow, &args.remote)? {
+                    failed += 1;
+                }
+            }
             None => failed += 1,
         }
     }

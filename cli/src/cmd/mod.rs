@@ -1,5 +1,6 @@
 pub mod agent;
 pub mod bench;
+pub mod certs;
 pub mod check;
 #[cfg(feature = "recorder")]
 pub mod episodes;
@@ -53,6 +54,9 @@ pub struct RemoteArg {
     /// tcp/192.168.1.20:7450 for a flow whose `up` runs on that machine.
     #[arg(long, value_name = "ENDPOINT", env = "HITL_CONNECT")]
     pub connect: Option<String>,
+    /// A secured flow: this machine's certificate directory (`hitl-flow certs issue NAME`).
+    #[arg(long, value_name = "DIR", env = "HITL_TLS")]
+    pub tls: Option<std::path::PathBuf>,
 }
 
 impl RemoteArg {
@@ -67,23 +71,26 @@ impl RemoteArg {
 /// A client session on the flow `remote` names.
 pub fn remote_session(remote: &RemoteArg) -> anyhow::Result<zenoh::Session> {
     use anyhow::Context;
-    use zenoh::Wait;
+    let identity = match &remote.tls {
+        Some(dir) => Some(hitl_runtime::security::Identity::load(dir)?),
+        None => None,
+    };
     let Some(endpoint) = &remote.connect else {
-        return tool_session(remote.port);
+        return tool_session(remote.port, identity.as_ref());
     };
     let mut config = hitl_runtime::zenoh_config::tool(remote.port.port);
     config["connect"]["endpoints"] = serde_json::json!([endpoint]);
+    if let Some(identity) = &identity {
+        hitl_runtime::security::secure(&mut config, identity)?;
+    }
     let config = hitl_runtime::zenoh_config::to_config(&config).map_err(|e| {
         anyhow::anyhow!(
             "--connect {endpoint}: not a Zenoh endpoint ({e}); e.g. tcp/192.168.1.20:7450"
         )
     })?;
-    zenoh::open(config)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))
-        .with_context(|| {
-            format!("no flow found: nothing answers at {endpoint} (is `hitl-flow up` running there, and the port open?)")
-        })
+    open(config).with_context(|| {
+        format!("no flow found: nothing answers at {endpoint} (is `hitl-flow up` running there, and the port open?{})", tls_hint(identity.is_some()))
+    })
 }
 
 /// Shared `--port` option of every command that talks to a flow.
@@ -94,17 +101,42 @@ pub struct PortArg {
     pub port: u16,
 }
 
-/// A client session for inspection tools.
-pub fn tool_session(port: PortArg) -> anyhow::Result<zenoh::Session> {
+/// A client session for inspection tools; on a secured flow when `identity` is given (TLS to
+/// the router).
+pub fn tool_session(
+    port: PortArg,
+    identity: Option<&hitl_runtime::security::Identity>,
+) -> anyhow::Result<zenoh::Session> {
     use anyhow::Context;
-    use zenoh::Wait;
+    let mut config = hitl_runtime::zenoh_config::tool(port.port);
+    if let Some(identity) = identity {
+        hitl_runtime::security::secure(&mut config, identity)?;
+    }
     let config =
-        hitl_runtime::zenoh_config::to_config(&hitl_runtime::zenoh_config::tool(port.port))
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        hitl_runtime::zenoh_config::to_config(&config).map_err(|e| anyhow::anyhow!("{e}"))?;
+    open(config).with_context(|| {
+        format!(
+            "no flow found: nothing listens on 127.0.0.1:{} (is `hitl-flow up` running? other port: --port{})",
+            port.port,
+            tls_hint(identity.is_some())
+        )
+    })
+}
+
+fn open(config: zenoh::Config) -> anyhow::Result<zenoh::Session> {
+    use zenoh::Wait;
     zenoh::open(config)
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))
-        .with_context(|| format!("no flow found: nothing listens on 127.0.0.1:{} (is `hitl-flow up` running? other port: --port)", port.port))
+}
+
+/// A secured flow answers only TLS with a certificate of its CA, and a plain one only TCP.
+fn tls_hint(secured: bool) -> &'static str {
+    if secured {
+        "; is the flow secured, with certificates of the same lab CA?"
+    } else {
+        "; a secured flow needs --tls DIR"
+    }
 }
 
 /// `flow/op/output` → `hitl/flow/op/output`; full keys pass through.

@@ -1,6 +1,7 @@
 mod episodes;
 mod owner;
-mod placement;
+pub(super) mod placement;
+pub(super) mod secure;
 
 use std::{io::Write, path::PathBuf, process::ExitCode, time::Duration};
 
@@ -65,6 +66,11 @@ pub struct Args {
     /// `ps --connect` from another machine), e.g. tcp/0.0.0.0:7447. Repeatable.
     #[arg(long, value_name = "ENDPOINT")]
     listen: Vec<String>,
+    /// Secure the flow: mutual TLS on every link with this ground station's certificate
+    /// directory (`hitl-flow certs issue NAME`), and access control that lets only this
+    /// ground station command the vehicle (docs/security.md). Agents need --tls too.
+    #[arg(long, value_name = "DIR", env = "HITL_TLS")]
+    tls: Option<PathBuf>,
     #[command(flatten)]
     port: super::PortArg,
 }
@@ -88,7 +94,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 .any(|m| &m.name == machine && m.agent.is_some())
         })
     });
+    let security = match &args.tls {
+        Some(dir) => Some(secure::flow_security(&dataflow, dir)?),
+        None => None,
+    };
     let zenoh = match &args.zenoh_config {
+        Some(_) if security.is_some() => {
+            return Err(hitl_runtime::security::SecurityError::WholeConfigFile.into())
+        }
         Some(file) => {
             let text = std::fs::read_to_string(file)
                 .with_context(|| format!("cannot read {}", file.display()))?;
@@ -97,17 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             })?;
             serde_json::Value::String(text)
         }
-        None => {
-            let mut config = zenoh_config::peer(args.port.port);
-            if remote_flow {
-                // Operators on two machines connect to each other directly.
-                agent::config::across_machines(&mut config);
-            }
-            if let Some(overlay) = &dataflow.zenoh {
-                zenoh_config::merge(&mut config, overlay);
-            }
-            config
-        }
+        None => operator_config(&dataflow, args.port.port, remote_flow, security.as_ref())?,
     };
     let exe = std::env::current_exe()
         .context("cannot find the hitl-flow executable to start built-in operators")?;
@@ -166,13 +169,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     names.extend(machines.iter().map(|m| m.agent.clone()));
     let logs = Logs::new(&names);
     let across = remote_flow || !args.connect.is_empty() || !args.listen.is_empty();
-    let router = if across {
-        let config = agent::config::router(args.port.port, &args.listen, &args.connect);
-        launch::host_router_with(args.port.port, &config)
+    let mut router_config = if across {
+        agent::config::router(args.port.port, &args.listen, &args.connect)
     } else {
-        launch::host_router(args.port.port)
+        zenoh_config::router(args.port.port)
+    };
+    if let Some(security) = &security {
+        security.apply(&mut router_config)?;
     }
-    .map_err(|e| anyhow::anyhow!("cannot start the discovery router: {e}"))?;
+    let router = launch::host_router_with(args.port.port, &router_config)
+        .map_err(|e| anyhow::anyhow!("cannot start the discovery router: {e}"))?;
     anyhow::ensure!(
         router.is_some() || (args.connect.is_empty() && args.listen.is_empty()),
         "--connect/--listen need this up's own router, but 127.0.0.1:{} is taken (another          `hitl-flow up` or agent on this machine?): choose another --port",
@@ -185,13 +191,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let session = match machines.is_empty() {
         true => None,
         false => {
-            let session = super::tool_session(args.port)?;
+            let identity = security.as_ref().map(|s| &s.identity);
+            let session = super::tool_session(args.port, identity)?;
             // First: the link to each machine is up before the flow's owner is asked.
             runtime.block_on(placement::find_agents(&session, &dataflow.name, &machines))?;
             Some(session)
         }
     };
-    let claim = owner::claim(&dataflow.name, args.port, across)?;
+    let claim = owner::claim(&dataflow.name, args.port, across, security.as_ref())?;
     // Only once the flow is ours: a refused `up` must not move `latest` off the running one.
     let log_root = args
         .log_dir
@@ -266,7 +273,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "--episodes: no operator of flow '{}' publishes TaskStatus (add a `task` operator)",
                 dataflow.name
             );
-            Some(episodes::watch(keys, n, args.port, logs.clone())?)
+            let identity = security.as_ref().map(|s| &s.identity);
+            Some(episodes::watch(keys, n, args.port, identity, logs.clone())?)
         }
         None => None,
     };
@@ -304,6 +312,29 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ExitCode::SUCCESS
         }
     })
+}
+
+/// The Zenoh configuration of the flow's operators: a peer of the router on `port`, reaching
+/// other machines' operators directly when the flow spans machines, the file's `zenoh:`
+/// section over it, secured when `security` is given.
+pub(super) fn operator_config(
+    dataflow: &spec::Dataflow,
+    port: u16,
+    across: bool,
+    security: Option<&hitl_runtime::security::Secured>,
+) -> anyhow::Result<serde_json::Value> {
+    let mut config = zenoh_config::peer(port);
+    if across {
+        // Operators on two machines connect to each other directly.
+        agent::config::across_machines(&mut config);
+    }
+    if let Some(overlay) = &dataflow.zenoh {
+        zenoh_config::merge(&mut config, overlay);
+    }
+    if let Some(security) = security {
+        security.apply(&mut config)?;
+    }
+    Ok(config)
 }
 
 /// Data keys of every output that carries TaskStatus.

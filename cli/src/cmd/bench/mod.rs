@@ -6,10 +6,14 @@
 //!
 //! Subcommands measure the rest of docs/benchmarks.md: `override` (human input → vehicle
 //! command through the arbiter), `chain` (camera → command per stage), `wake` (the event
-//! loop against a bare blocking receive) and `record` (the recorder's soak and headroom).
+//! loop against a bare blocking receive) and `record` (the recorder's soak and headroom);
+//! `link` the ground station → vehicle command across two network namespaces, plain and secured.
 
 mod chain;
 mod flows;
+mod link;
+mod link_peer;
+mod netns;
 pub mod peer;
 #[cfg(feature = "recorder")]
 mod record;
@@ -28,7 +32,8 @@ use serde::Deserialize;
 
 /// Measure the SDK's hop against raw Zenoh pub/sub (latency p50/p99, throughput); with a
 /// subcommand, the arbiter's override latency, the camera → command chain, the event loop's
-/// wake-up or the recorder's soak and headroom. Each prints a Markdown table (docs/benchmarks.md).
+/// wake-up, the recorder's soak and headroom, or the command's latency between two hosts.
+/// Each prints a Markdown table (docs/benchmarks.md).
 ///
 /// Build with `--release` first: `cargo run --release -p hitl-flow -- bench`.
 #[derive(Debug, clap::Args)]
@@ -45,6 +50,7 @@ enum What {
     Override(takeover::Args),
     Chain(chain::Args),
     Wake(wake::Args),
+    Link(link::Args),
     #[cfg(feature = "recorder")]
     Record(record::Args),
     #[command(hide = true)]
@@ -53,6 +59,8 @@ enum What {
     ChainProbe(chain::ProbeArgs),
     #[command(hide = true)]
     WakePeer(wake::PeerArgs),
+    #[command(hide = true)]
+    LinkPeer(link_peer::Args),
     #[cfg(feature = "recorder")]
     #[command(hide = true)]
     RecordLoad(record::LoadArgs),
@@ -110,6 +118,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some(What::OverrideProbe(args)) => takeover::probe(args),
         Some(What::ChainProbe(args)) => chain::probe(args),
         Some(What::WakePeer(args)) => wake::peer(args),
+        Some(What::Link(args)) => link::run(args),
+        Some(What::LinkPeer(args)) => link_peer::run(args),
         #[cfg(feature = "recorder")]
         Some(What::Record(args)) => record::run(args),
         #[cfg(feature = "recorder")]

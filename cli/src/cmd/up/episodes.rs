@@ -15,9 +15,10 @@ pub fn watch(
     keys: Vec<String>,
     count: u64,
     port: PortArg,
+    identity: Option<&hitl_runtime::security::Identity>,
     logs: Logs,
 ) -> anyhow::Result<tokio::sync::oneshot::Receiver<String>> {
-    let session = super::super::tool_session(port)?;
+    let session = super::super::tool_session(port, identity)?;
     // Every status output feeds one channel, in arrival order. Statuses come a few per second
     // and are drained at once; a flood from a misbehaving peer beyond the bound is dropped
     // rather than stalling Zenoh's thread.

@@ -9,7 +9,7 @@
 
 use std::time::Duration;
 
-use hitl_runtime::keys;
+use hitl_runtime::{keys, security::Secured};
 use zenoh::{liveliness::LivelinessToken, Session, Wait};
 
 use super::super::PortArg;
@@ -29,17 +29,25 @@ pub struct Claim {
 /// Claims `flow`, or explains who holds it and what to do. `across`: the flow spans machines,
 /// and the token is held by a peer that listens on every interface, so any other machine's
 /// `up` or agent sees it directly (peers do not pass on what others declared).
-pub fn claim(flow: &str, port: PortArg, across: bool) -> anyhow::Result<Claim> {
+pub fn claim(
+    flow: &str,
+    port: PortArg,
+    across: bool,
+    security: Option<&Secured>,
+) -> anyhow::Result<Claim> {
     let session = if across {
         let mut config = hitl_runtime::zenoh_config::peer(port.port);
         hitl_runtime::agent::config::across_machines(&mut config);
+        if let Some(security) = security {
+            security.apply(&mut config)?;
+        }
         let config =
             hitl_runtime::zenoh_config::to_config(&config).map_err(|e| anyhow::anyhow!("{e}"))?;
         zenoh::open(config)
             .wait()
             .map_err(|e| anyhow::anyhow!("cannot join the network to claim flow '{flow}': {e}"))?
     } else {
-        super::super::tool_session(port)?
+        super::super::tool_session(port, security.map(|s| &s.identity))?
     };
     let me = format!(
         "{}-{}",

@@ -5,7 +5,7 @@
 use std::{collections::BTreeMap, sync::Arc, time::Duration};
 
 use hitl_runtime::{
-    agent::protocol::{PROTOCOL, VERSION},
+    agent::protocol::{RemoteOperator, PROTOCOL, VERSION},
     launch::{remote_operator, wait_alive, Logs, Remote, Remotes},
     spec::{Dataflow, PlannedOperator},
 };
@@ -51,6 +51,25 @@ pub fn remote_machines(dataflow: &Dataflow, planned: &[PlannedOperator]) -> Vec<
             .push(op.id.clone());
     }
     machines.into_values().collect()
+}
+
+/// What `machine`'s agent is sent of the flow: its operators as the file says, with the files
+/// that travel with them.
+pub fn remote_operators(
+    dataflow: &Dataflow,
+    planned: &[PlannedOperator],
+    machine: &Machine,
+) -> anyhow::Result<Vec<RemoteOperator>> {
+    let kinds = crate::builtins::all();
+    planned
+        .iter()
+        .filter(|op| machine.operators.contains(&op.id))
+        .filter_map(|op| {
+            let spec = dataflow.operator(&op.id)?;
+            Some(remote_operator(spec, op, &kinds, &dataflow.base_dir()))
+        })
+        .collect::<Result<Vec<_>, String>>()
+        .map_err(|e| anyhow::anyhow!("machine '{}': {e}", machine.name))
 }
 
 /// Waits for every machine's agent; errors name the one that did not answer, speaks another
@@ -129,11 +148,7 @@ pub async fn start(
             )
             .await
             .map_err(|e| anyhow::anyhow!("cannot follow agent '{}': {e}", machine.agent))?;
-            let operators = planned
-                .iter()
-                .filter(|op| machine.operators.contains(&op.id))
-                .filter_map(|op| Some(remote_operator(dataflow.operator(&op.id)?, op)))
-                .collect();
+            let operators = remote_operators(dataflow, planned, machine)?;
             let remote = Arc::new(remote);
             let message = remote.start(operators, grace).await.map_err(|refusal| {
                 anyhow::anyhow!(
