@@ -12,33 +12,9 @@ use hitl_flow_e2e::*;
 #[test]
 fn python_operator_exchanges_typed_messages_with_rust_operators() {
     let dir = temp_dir("python");
-    let python = python();
-    let script = repo().join("examples/python/doubler.py");
-    // factor 1 keeps counts contiguous so the Rust sink can check every one arrived, in order.
-    let file = write(
-        &dir,
-        "python.yaml",
-        &format!(
-            "\
-name: python
-operators:
-  ticker: {{ op: ticker, params: {{ rate_hz: 200, count: 400 }} }}
-  doubler:
-    run: [{python}, {script}]
-    inputs: {{ tick: ticker/tick }}
-    outputs: {{ tick: Tick }}
-    params: {{ factor: 1 }}
-  sink: {{ op: sink, inputs: {{ tick: doubler/tick }}, params: {{ expect: 400 }} }}
-",
-            python = python.display(),
-            script = script.display()
-        ),
-    );
+    let file = write(&dir, "python.yaml", &python_doubler_flow("python"));
     let (status, output) = run_until(&file, "sink");
-    assert!(
-        output.contains("done: received 400 ticks in order, 0 gaps, 0 undecodable"),
-        "{output}"
-    );
+    assert!(output.contains(DOUBLED_ALL), "{output}");
     assert!(status.success(), "{status}\n{output}");
 }
 

@@ -7,6 +7,9 @@
     reason = "test helpers: a failure is a test failure"
 )]
 
+pub mod logfile;
+pub mod netns;
+
 use std::{
     io::{BufRead, BufReader},
     path::{Path, PathBuf},
@@ -209,6 +212,29 @@ pub fn is_alive(pid: u32) -> bool {
             .starts_with('Z'),
         Err(_) => false,
     }
+}
+
+/// Processes whose parent is `pid` (a launcher's or an agent's operators).
+pub fn children_of(pid: u32) -> Vec<u32> {
+    let mut children = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...
+        let ppid = stat
+            .rsplit(')')
+            .next()
+            .and_then(|rest| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            children.push(child);
+        }
+    }
+    children
 }
 
 /// Waits until none of `pids` is alive; panics naming the survivors on timeout.
@@ -440,3 +466,27 @@ pub fn wait_for_growth(run: &Path, timeout: Duration) -> String {
         }
     }
 }
+
+/// A flow named `name` in which 400 ticks pass through the Python example operator
+/// (examples/python/doubler.py, factor 1 so counts stay contiguous) to a sink that checks every
+/// one arrived, in order: it prints [`DOUBLED_ALL`] when they did.
+pub fn python_doubler_flow(name: &str) -> String {
+    format!(
+        "\
+name: {name}
+operators:
+  ticker: {{ op: ticker, params: {{ rate_hz: 200, count: 400 }} }}
+  doubler:
+    run: [{python}, {script}]
+    inputs: {{ tick: ticker/tick }}
+    outputs: {{ tick: Tick }}
+    params: {{ factor: 1 }}
+  sink: {{ op: sink, inputs: {{ tick: doubler/tick }}, params: {{ expect: 400 }} }}
+",
+        python = python().display(),
+        script = repo().join("examples/python/doubler.py").display()
+    )
+}
+
+/// What the sink of [`python_doubler_flow`] prints when every tick arrived.
+pub const DOUBLED_ALL: &str = "done: received 400 ticks in order, 0 gaps, 0 undecodable";
