@@ -44,6 +44,14 @@ operators:
       target: sim/target
       episode: arbiter/episode
       obstacle: sim/obstacle
+    params:
+      # Supervising on this world: the defaults (25°, 0.6 m) suit the easy room, but here the
+      # policy is still flying at the pillar when 0.6 m is reached and collides before the
+      # pilot's reaction and the vehicle's lag let it stop, and a slide into the side wall turns
+      # the tag less than 25° off the nose; every start looks 18° away or more, so the pilot
+      # also lines up at each start and hands back.
+      takeover_bearing_deg: 15
+      takeover_obstacle_m: 1.2
   arbiter:
     op: arbiter
     critical: true
