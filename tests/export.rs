@@ -320,8 +320,12 @@ fn a_recorder_killed_mid_episode_is_recovered_to_its_last_chunk_and_the_control_
         worst as f64 / 1e6
     );
     assert!(stamps.len() > 150, "{} ticks in 4 s", stamps.len());
+    // The bound is the arbiter's shortest staleness timeout (human and policy, 250 ms): a
+    // consumer's death that held the loop (a publisher blocked on its link) would hold it for
+    // up to Zenoh's 5 s. Scheduling alone reaches 120 ms on two busy cores in a debug build,
+    // with or without a kill (measured: two busy loops beside this test; docs/recording.md).
     assert!(
-        worst <= 100_000_000,
+        worst <= 250_000_000,
         "the control loop stalled: a {worst} ns gap"
     );
     up.signal(libc::SIGINT);

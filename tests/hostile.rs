@@ -363,3 +363,60 @@ fn a_hostile_peer_flooding_every_key_does_not_take_the_flight_down() {
         );
     }
 }
+
+/// A peer that subscribes to the whole flow and then stops reading (its callback never
+/// returns, so Zenoh stops draining its links): a paused `topic echo`, a hung tool, any peer
+/// at all. Its links' queues fill, and no operator may wait for it — the sim's physics and the
+/// arbiter's ticks go on, every episode flies to a verdict without a failsafe, and Zenoh never
+/// has to close a link it could not push on. (With the publishers blocking, the sim's state
+/// stopped for the 5 s Zenoh waits before closing the link, and the arbiter failed safe.)
+#[test]
+fn a_peer_that_stops_reading_does_not_stall_the_flight() {
+    let flow = repo().join("dataflows/sim-goto-tag.yaml");
+    let episodes = EPISODES.to_string();
+    let mut up = Running::start(&[
+        "up",
+        flow.to_str().unwrap(),
+        "--episodes",
+        &episodes,
+        "--timeout",
+        "240",
+    ]);
+    up.wait_for("started 'arbiter'", Duration::from_secs(60));
+    // A peer as the operators are (linked to each directly), not a client behind the router.
+    let config = zenoh::Config::from_json5(&format!(
+        r#"{{ mode: "peer", connect: {{ endpoints: ["tcp/127.0.0.1:{}"] }}, listen: {{ endpoints: ["tcp/127.0.0.1:0"] }}, scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: true }} }} }}"#,
+        up.port
+    ))
+    .unwrap();
+    let peer = zenoh::open(config).wait().unwrap();
+    let (stuck_tx, stuck) = std::sync::mpsc::sync_channel::<()>(1);
+    let (release, released) = std::sync::mpsc::sync_channel::<()>(1);
+    let released = Mutex::new(released);
+    let _stuck = peer
+        .declare_subscriber("hitl/sim-goto-tag/**")
+        .callback(move |_| {
+            let _ = stuck_tx.try_send(());
+            // Holds this Zenoh thread until the test ends; later samples queue behind it.
+            let _ = released.lock().unwrap().recv();
+        })
+        .wait()
+        .unwrap();
+    stuck.recv_timeout(Duration::from_secs(60)).unwrap();
+
+    let status = up.wait_exit(Duration::from_secs(300));
+    drop(release);
+    let output = up.output();
+    assert!(status.success(), "{output}");
+    let flight = output.split("stopping the flow").next().unwrap_or_default();
+    assert!(
+        !flight.contains("→ failsafe"),
+        "a failsafe while a peer was stuck:\n{output}"
+    );
+    assert!(
+        !output.contains("Closing transport"),
+        "an operator blocked on the stuck peer until Zenoh closed its link:\n{output}"
+    );
+    let ended = flight.matches(" ended: ").count() as u64;
+    assert!(ended >= EPISODES, "{ended} episodes ended:\n{output}");
+}

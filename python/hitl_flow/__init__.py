@@ -228,8 +228,10 @@ class Output:
         encoding = zenoh.Encoding.APPLICATION_CBOR
         if self.type:
             encoding = encoding.with_schema(self.type)
+        # As the Rust SDK's streams: a consumer that stops reading loses messages on its own
+        # link (a gap in header.seq) instead of stalling this operator's loop.
         self._publisher = session.declare_publisher(
-            wiring["key"], encoding=encoding, congestion_control=zenoh.CongestionControl.BLOCK
+            wiring["key"], encoding=encoding, congestion_control=zenoh.CongestionControl.DROP
         )
         self.next_seq = 0
         self.non_finite = 0

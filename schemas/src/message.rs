@@ -3,14 +3,22 @@ use serde::{de::DeserializeOwned, Serialize};
 
 use crate::Header;
 
-/// How the transport should treat a message type under congestion.
+/// How the transport treats a message type, above all when a consumer's link is congested
+/// (its queue full because that consumer stopped reading). Only [`Delivery::Reliable`] makes
+/// the publisher wait; the others drop the message on that one link, after 1 ms, and the
+/// consumer sees a gap in `header.seq` — so no consumer can stall the loop that publishes a
+/// stream (the sim's physics, the arbiter's ticks).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Delivery {
-    /// Commands and control: high priority, sent at once, never silently dropped.
+    /// Commands and control: high priority and sent at once (express); a congested link drops.
     Control,
-    /// Large sensor data (images): may be dropped when the link is congested; the next is fresher.
+    /// Large sensor data (images): above the other data; a congested link drops.
     Droppable,
-    /// Everything else: normal priority, blocks rather than drops.
+    /// Periodic state and results (poses, vehicle states, features, actions, ticks): normal
+    /// priority; a congested link drops, and the next one is fresher.
+    Stream,
+    /// Rare documents that must arrive whole (a model file, a policy's info): the publisher
+    /// waits for room. Never for anything a control-path loop publishes.
     Reliable,
 }
 
@@ -19,7 +27,7 @@ pub trait Message: Serialize + DeserializeOwned + JsonSchema + Send + 'static {
     /// The stable name of the type: the YAML's `type:`, the registry key, the Zenoh encoding schema.
     const TYPE_NAME: &'static str;
     /// Transport treatment of this type.
-    const DELIVERY: Delivery = Delivery::Reliable;
+    const DELIVERY: Delivery = Delivery::Stream;
     /// The largest encoding a receiver decodes; a bigger one is refused unread. Decoding a
     /// megabyte of floats takes the receiver's loop milliseconds, so a peer sending a
     /// million-element human input could otherwise stall the control loop it feeds.
@@ -32,7 +40,7 @@ pub trait Message: Serialize + DeserializeOwned + JsonSchema + Send + 'static {
 /// Implements [`Message`] for a struct with a `header: Header` field.
 macro_rules! message {
     ($ty:ident) => {
-        $crate::message::message!($ty, $crate::Delivery::Reliable);
+        $crate::message::message!($ty, $crate::Delivery::Stream);
     };
     ($ty:ident, $delivery:expr) => {
         $crate::message::message!($ty, $delivery, 1 << 20);

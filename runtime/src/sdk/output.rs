@@ -42,14 +42,21 @@ impl<M: Message> Output<M> {
         let builder = session
             .declare_publisher(key.to_owned())
             .encoding(Encoding::APPLICATION_CBOR.with_schema(M::TYPE_NAME));
+        // Only a rare document waits for a congested consumer (see `Delivery`): with Block, one
+        // subscriber that stops reading (a paused `topic echo`, a starved recorder, any peer)
+        // fills its link's queue and stalls the publishing loop — the sim's physics, the
+        // arbiter's ticks — for up to Zenoh's 5 s before it drops the link. With Drop only that
+        // consumer's link loses the message (after 1 ms), every other link gets it, and the
+        // consumer sees the gap in `header.seq` (the recorder counts and reports it).
         let builder = match M::DELIVERY {
             Delivery::Control => builder
                 .priority(Priority::InteractiveHigh)
-                .congestion_control(CongestionControl::Block)
-                .express(true),
+                .express(true)
+                .congestion_control(CongestionControl::Drop),
             Delivery::Droppable => builder
                 .priority(Priority::DataHigh)
                 .congestion_control(CongestionControl::Drop),
+            Delivery::Stream => builder.congestion_control(CongestionControl::Drop),
             Delivery::Reliable => builder.congestion_control(CongestionControl::Block),
         };
         Ok(Output {

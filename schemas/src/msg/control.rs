@@ -45,7 +45,7 @@ pub struct ControlTick {
     #[serde(default)]
     pub trace: Trace,
 }
-message!(ControlTick, crate::Delivery::Reliable, 64 << 10);
+message!(ControlTick, crate::Delivery::Stream, 64 << 10);
 
 /// Stamps (ns since the Unix epoch) of one camera frame's way to a vehicle command, filled in
 /// by each stage it passes, so photon-to-command latency is known per stage and per tick.

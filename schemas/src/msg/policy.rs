@@ -18,7 +18,7 @@ pub struct PolicyAction {
     #[serde(default)]
     pub trace: Trace,
 }
-message!(PolicyAction, crate::Delivery::Reliable, 64 << 10);
+message!(PolicyAction, crate::Delivery::Stream, 64 << 10);
 
 /// What model a policy operator is running, published on every change.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]

@@ -35,7 +35,7 @@ pub struct Imu {
     pub accel_m_s2: [f64; 3],
     pub gyro_rad_s: [f64; 3],
 }
-message!(Imu, Delivery::Reliable, 64 << 10);
+message!(Imu, Delivery::Stream, 64 << 10);
 
 /// Ground-truth pose (simulation only): `world_from_body` as position and unit quaternion.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -45,7 +45,7 @@ pub struct Pose {
     /// Quaternion `[w, x, y, z]`.
     pub orientation: [f64; 4],
 }
-message!(Pose, Delivery::Reliable, 64 << 10);
+message!(Pose, Delivery::Stream, 64 << 10);
 
 /// Where the operator is looking, in normalised image coordinates (0..1, origin top left).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -56,4 +56,4 @@ pub struct Gaze {
     pub valid: bool,
     pub confidence: f32,
 }
-message!(Gaze, Delivery::Reliable, 64 << 10);
+message!(Gaze, Delivery::Stream, 64 << 10);

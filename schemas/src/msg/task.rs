@@ -38,7 +38,7 @@ pub struct TaskStatus {
     pub elapsed_s: f64,
     pub detail: String,
 }
-message!(TaskStatus, Delivery::Reliable, 64 << 10);
+message!(TaskStatus, Delivery::Stream, 64 << 10);
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]

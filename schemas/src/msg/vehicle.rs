@@ -72,4 +72,4 @@ pub struct VehicleState {
     #[serde(default)]
     pub command_handled_ns: u64,
 }
-message!(VehicleState, Delivery::Reliable, 64 << 10);
+message!(VehicleState, Delivery::Stream, 64 << 10);
