@@ -129,10 +129,15 @@ impl Flight {
                 self.gate.episode_started(now);
                 true
             }
-            EpisodeEventKind::Ended | EpisodeEventKind::Discarded => {
+            // Only the running episode's end stops it: an end for another id (a late event of
+            // the one before, or any peer's) would freeze an episode still being flown.
+            EpisodeEventKind::Ended | EpisodeEventKind::Discarded
+                if event.episode_id == self.episode.id =>
+            {
                 self.episode.over = true;
                 false
             }
+            EpisodeEventKind::Ended | EpisodeEventKind::Discarded => false,
             EpisodeEventKind::InterventionStarted
             | EpisodeEventKind::InterventionEnded
             | EpisodeEventKind::Saved => false,

@@ -334,3 +334,27 @@ fn gusts_push_a_hovering_vehicle_the_same_way_every_run() {
     assert_eq!(end, drift(&HARD).0);
     assert_eq!(drift(&WORLD).1, 0.0);
 }
+
+/// An episode ends only by its own id: an end of another one (the episode before, or a peer
+/// sending any id) leaves the running episode flying; its own end stops it.
+#[test]
+fn only_the_running_episodes_end_ends_it() {
+    let t0 = Instant::now();
+    let mut flight = Flight::new(WORLD.clone(), settings(0.0), t0).unwrap();
+    let event = |episode_id, kind| EpisodeEvent {
+        episode_id,
+        kind,
+        ..EpisodeEvent::default()
+    };
+    assert!(flight.episode(&event(4, EpisodeEventKind::Started), t0));
+    for other in [0, 3, 5, u64::MAX] {
+        flight.episode(&event(other, EpisodeEventKind::Ended), t0);
+        flight.episode(&event(other, EpisodeEventKind::Discarded), t0);
+        assert!(
+            !flight.episode_over(),
+            "an end of episode {other} ended episode 4"
+        );
+    }
+    flight.episode(&event(4, EpisodeEventKind::Ended), t0);
+    assert!(flight.episode_over());
+}
