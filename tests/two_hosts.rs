@@ -604,7 +604,8 @@ fn check_asks_the_agent_what_it_could_run() {
     };
     let (ok, text) = check(&hosts.file);
     assert!(
-        ok && text.contains("machine 'edge': sim, apriltag, policy can run on agent 'drone1'"),
+        ok && text.contains("machine 'edge': sim, apriltag, policy can run on agent 'drone1'")
+            && text.contains(": ok (flow"),
         "{text}"
     );
     let dir = Path::new(&hosts.file).parent().unwrap();
@@ -619,7 +620,7 @@ fn check_asks_the_agent_what_it_could_run() {
     let elsewhere = write(dir, "world-elsewhere.yaml", &text);
     let (ok, text) = check(elsewhere.to_str().unwrap());
     assert!(
-        !ok,
+        !ok && !text.contains(": ok (flow"),
         "a world missing on the edge passed the agent's check:\n{text}"
     );
     assert!(

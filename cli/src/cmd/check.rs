@@ -31,13 +31,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for file in &args.files {
         match super::load(file) {
             Some(dataflow) => {
-                println!(
-                    "{}: ok (flow '{}', {} operators)",
-                    file.display(),
-                    dataflow.name,
-                    dataflow.operators.len()
-                );
-                if !args.local && !agents::ask(file, &dataflow, &args.remote)? {
+                // "ok" is the verdict on the whole flow, so it waits for the agents' answers.
+                if args.local || agents::ask(file, &dataflow, &args.remote)? {
+                    println!(
+                        "{}: ok (flow '{}', {} operators)",
+                        file.display(),
+                        dataflow.name,
+                        dataflow.operators.len()
+                    );
+                } else {
                     failed += 1;
                 }
             }
