@@ -33,7 +33,10 @@ for path in sys.argv[1:]:
             valid = bool(message["valid"])
             continue
         ticks += 1
-        kinds.add(message["episode_kind"])
+        # A tick from after the episode's end (no episode kind) can reach the recorder before
+        # the end event does (they travel at different priorities) and be filed with it.
+        if message["episode_kind"] is not None:
+            kinds.add(message["episode_kind"])
         if message["source"] == "human":
             human += 1
             samples += valid
