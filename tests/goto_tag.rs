@@ -18,16 +18,7 @@ const EPISODES: u64 = 10;
 
 #[test]
 fn the_shipped_policy_reaches_the_tag_from_evaluation_starts() {
-    let flow = repo().join("dataflows/sim-goto-tag.yaml");
-    let episodes = EPISODES.to_string();
-    let mut up = Running::start(&[
-        "up",
-        flow.to_str().unwrap(),
-        "--episodes",
-        &episodes,
-        "--timeout",
-        "300",
-    ]);
+    let mut up = fly_the_default(EPISODES, 300);
     let status = up.wait_exit(Duration::from_secs(330));
     let output = up.output();
     assert!(status.success(), "{output}");

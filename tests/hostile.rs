@@ -239,16 +239,7 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
 
 #[test]
 fn a_hostile_peer_flooding_every_key_does_not_take_the_flight_down() {
-    let flow = repo().join("dataflows/sim-goto-tag.yaml");
-    let episodes = EPISODES.to_string();
-    let mut up = Running::start(&[
-        "up",
-        flow.to_str().unwrap(),
-        "--episodes",
-        &episodes,
-        "--timeout",
-        "240",
-    ]);
+    let mut up = fly_the_default(EPISODES, 240);
     up.wait_for("started 'arbiter'", Duration::from_secs(60));
     let peer = client(up.port);
 
@@ -372,16 +363,7 @@ fn a_hostile_peer_flooding_every_key_does_not_take_the_flight_down() {
 /// stopped for the 5 s Zenoh waits before closing the link, and the arbiter failed safe.)
 #[test]
 fn a_peer_that_stops_reading_does_not_stall_the_flight() {
-    let flow = repo().join("dataflows/sim-goto-tag.yaml");
-    let episodes = EPISODES.to_string();
-    let mut up = Running::start(&[
-        "up",
-        flow.to_str().unwrap(),
-        "--episodes",
-        &episodes,
-        "--timeout",
-        "240",
-    ]);
+    let mut up = fly_the_default(EPISODES, 240);
     up.wait_for("started 'arbiter'", Duration::from_secs(60));
     // A peer as the operators are (linked to each directly), not a client behind the router.
     let config = zenoh::Config::from_json5(&format!(

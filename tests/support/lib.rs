@@ -398,6 +398,20 @@ pub fn client(port: u16) -> zenoh::Session {
     zenoh::open(config).wait().unwrap()
 }
 
+/// `hitl-flow up` of the embedded default (dataflows/sim-goto-tag.yaml) for `episodes`
+/// episodes, stopped after `timeout_s` at the latest.
+pub fn fly_the_default(episodes: u64, timeout_s: u64) -> Running {
+    let flow = repo().join("dataflows/sim-goto-tag.yaml");
+    Running::start(&[
+        "up",
+        &flow.to_string_lossy(),
+        "--episodes",
+        &episodes.to_string(),
+        "--timeout",
+        &timeout_s.to_string(),
+    ])
+}
+
 /// The test models (tests/fixtures/models/make_models.py), written into `dir/models`.
 pub fn fixture_models(dir: &Path) -> PathBuf {
     let models = dir.join("models");
