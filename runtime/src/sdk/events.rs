@@ -291,20 +291,10 @@ impl<E: Send + 'static> Events<E> {
         let shared = Arc::clone(&self.shared);
         // No peer may still be sending blindly when the subscriber appears (see `settle`).
         self.settle.peers(&self.session)?;
-        // A peer that linked after that round trip and before the declaration may still send a
-        // few samples blindly, then none until the declaration reaches it (a gap after the first
-        // ones). So the input stays shut until a second round trip, with the peers linked by
-        // then, has returned: what it lets in after that has no gap. Usually no peer is new and
-        // the second round costs nothing.
-        let open = Arc::new(AtomicBool::new(false));
-        let gate = Arc::clone(&open);
         let subscriber = self
             .session
             .declare_subscriber(wiring.key.clone())
             .callback(move |sample| {
-                if !gate.load(Ordering::Acquire) {
-                    return;
-                }
                 shared.fill(slot, |s| match s {
                     Slot::Latest(latest) => *latest = Some(Arrival::now(sample)),
                     Slot::Every {
@@ -322,8 +312,6 @@ impl<E: Send + 'static> Events<E> {
                 })
             })
             .wait()?;
-        self.settle.peers(&self.session)?;
-        open.store(true, Ordering::Release);
         self.subscribers.push(subscriber);
         self.sources.push(Source::Input {
             slot,

@@ -17,10 +17,6 @@
 //! the reply does. Only then is the subscriber declared: from its first message on, nothing is
 //! skipped. A peer linking later gets the declaration with the link itself, before any final.
 //!
-//! A peer that links after the round trip but before the subscriber is declared would open the
-//! window again; so the input asks once more after declaring (only peers new since, usually
-//! none) and lets nothing in until that round has returned (`Events::input`).
-//!
 //! The peer answering is Zenoh's own admin space (`@/<zid>/peer`), which
 //! [`crate::zenoh_config::peer`] enables, so Python operators and tools answer as well. A peer
 //! that does not answer within [`SETTLE_TIMEOUT`] (a configuration without the admin space) is
