@@ -399,6 +399,7 @@ fn a_peer_that_stops_reading_does_not_stall_the_flight() {
         !output.contains("Closing transport"),
         "an operator blocked on the stuck peer until Zenoh closed its link:\n{output}"
     );
-    let ended = flight.matches(" ended: ").count() as u64;
-    assert!(ended >= EPISODES, "{ended} episodes ended:\n{output}");
+    // `up`'s own line for the last episode (the arbiter's may come after "stopping").
+    let last = format!("({EPISODES}/{EPISODES}): ");
+    assert!(output.contains(&last), "not every episode ended:\n{output}");
 }
