@@ -162,14 +162,12 @@ impl Shell {
             .message(&topic.input, seq, received_ns, &arrival.fact);
         let missing = self.lost(&topic.input).saturating_sub(lost_before);
         if missing > 0 {
-            let gaps = self.gaps.entry(topic.input.clone()).or_default();
-            for _ in 0..missing.min(64) {
-                if let Some(count) = gaps.hit() {
-                    tracing::warn!(
-                        "input '{}': {missing} messages missing before seq {seq} ({count} gaps so far)",
-                        topic.input
-                    );
-                }
+            // One count per gap, so the log says how often the stream broke, not how long.
+            if let Some(count) = self.gaps.entry(topic.input.clone()).or_default().hit() {
+                tracing::warn!(
+                    "input '{}': {missing} messages missing before seq {seq} ({count} gaps so far)",
+                    topic.input
+                );
             }
         }
         if let Fact::Episode(event) = &arrival.fact {
