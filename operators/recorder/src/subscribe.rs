@@ -52,9 +52,16 @@ pub fn subscribe(
     fn nothing<M>(_: &M) -> Fact {
         Fact::Nothing
     }
+    // Streams are subscribed gap-free (their first 250 ms held, see `Events::input_gapless`),
+    // so a gap in the manifest is a real loss. Not the sparse documents: the hold cannot help
+    // them, and an episode's start held back would file its first ticks between episodes.
+    let gapless = !matches!(
+        type_name,
+        EpisodeEvent::TYPE_NAME | ModelFile::TYPE_NAME | PolicyInfo::TYPE_NAME
+    );
     match type_name {
         "Image" => {
-            events.input(name, move |image: Image| {
+            declare(events, name, gapless, move |image: Image| {
                 Ev::Message(Arrival {
                     index,
                     header: image.header,
@@ -64,7 +71,7 @@ pub fn subscribe(
             })?;
         }
         "ModelFile" => {
-            events.input(name, move |model: ModelFile| {
+            declare(events, name, gapless, move |model: ModelFile| {
                 Ev::Message(Arrival {
                     index,
                     header: model.header,
@@ -76,35 +83,52 @@ pub fn subscribe(
                 })
             })?;
         }
-        "EpisodeEvent" => json::<EpisodeEvent>(events, name, index, |e| Fact::Episode(e.clone()))?,
-        "ControlTick" => json::<ControlTick>(events, name, index, Fact::tick)?,
-        "PolicyAction" => json::<PolicyAction>(events, name, index, Fact::action)?,
-        "PolicyInfo" => json::<PolicyInfo>(events, name, index, |info| Fact::Model {
+        "EpisodeEvent" => {
+            json::<EpisodeEvent>(events, name, gapless, index, |e| Fact::Episode(e.clone()))?
+        }
+        "ControlTick" => json::<ControlTick>(events, name, gapless, index, Fact::tick)?,
+        "PolicyAction" => json::<PolicyAction>(events, name, gapless, index, Fact::action)?,
+        "PolicyInfo" => json::<PolicyInfo>(events, name, gapless, index, |info| Fact::Model {
             model_id: info.model_id.clone(),
             name: info.model_name.clone(),
         })?,
-        "Tick" => json::<Tick>(events, name, index, nothing)?,
-        "Imu" => json::<Imu>(events, name, index, nothing)?,
-        "Pose" => json::<Pose>(events, name, index, nothing)?,
-        "Gaze" => json::<Gaze>(events, name, index, nothing)?,
-        "VehicleState" => json::<VehicleState>(events, name, index, nothing)?,
-        "VehicleCommand" => json::<VehicleCommand>(events, name, index, nothing)?,
-        "TagDetections" => json::<TagDetections>(events, name, index, nothing)?,
-        "Features" => json::<Features>(events, name, index, nothing)?,
-        "HumanInput" => json::<HumanInput>(events, name, index, nothing)?,
-        "TaskStatus" => json::<TaskStatus>(events, name, index, nothing)?,
+        "Tick" => json::<Tick>(events, name, gapless, index, nothing)?,
+        "Imu" => json::<Imu>(events, name, gapless, index, nothing)?,
+        "Pose" => json::<Pose>(events, name, gapless, index, nothing)?,
+        "Gaze" => json::<Gaze>(events, name, gapless, index, nothing)?,
+        "VehicleState" => json::<VehicleState>(events, name, gapless, index, nothing)?,
+        "VehicleCommand" => json::<VehicleCommand>(events, name, gapless, index, nothing)?,
+        "TagDetections" => json::<TagDetections>(events, name, gapless, index, nothing)?,
+        "Features" => json::<Features>(events, name, gapless, index, nothing)?,
+        "HumanInput" => json::<HumanInput>(events, name, gapless, index, nothing)?,
+        "TaskStatus" => json::<TaskStatus>(events, name, gapless, index, nothing)?,
         _ => return Ok(false),
     }
     Ok(true)
 }
 
+fn declare<M: Message>(
+    events: &mut Events<Ev>,
+    name: &str,
+    gapless: bool,
+    wrap: impl Fn(M) -> Ev + Send + 'static,
+) -> Result<(), NodeError> {
+    if gapless {
+        events.input_gapless(name, wrap)?;
+    } else {
+        events.input(name, wrap)?;
+    }
+    Ok(())
+}
+
 fn json<M: Message>(
     events: &mut Events<Ev>,
     name: &str,
+    gapless: bool,
     index: usize,
     fact: fn(&M) -> Fact,
 ) -> Result<(), NodeError> {
-    events.input(name, move |message: M| {
+    declare(events, name, gapless, move |message: M| {
         Ev::Message(Arrival {
             index,
             header: *message.header(),

@@ -71,7 +71,7 @@ impl Operator for Sink {
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
         let report_every = report_every(&params)?;
-        let mut input = node.input::<Tick>("tick")?;
+        let mut input = node.input_gapless::<Tick>("tick")?;
         let mut tally = Tally::default();
         let mut last_report = Instant::now();
         while let Some(tick) = input.recv()? {

@@ -50,6 +50,7 @@ use crate::{
     keys,
     sdk::{
         now_ns,
+        queue::EveryQueue,
         request::Request,
         settle::Settle,
         shutdown::{Shutdown, Wake},
@@ -89,13 +90,8 @@ impl<T> Arrival<T> {
 enum Slot<E> {
     /// Only the newest message counts (control inputs, images).
     Latest(Option<Arrival<Sample>>),
-    /// Every message, oldest first, up to `capacity`; beyond it the oldest is dropped and
-    /// counted (a stalled operator must not stall Zenoh's threads).
-    Every {
-        queue: VecDeque<Arrival<Sample>>,
-        capacity: usize,
-        overflowed: u64,
-    },
+    /// Every message, oldest first, bounded (see [`EveryQueue`]).
+    Every(EveryQueue<Arrival<Sample>>),
     /// Control requests, up to [`CONTROL_QUEUE`]; beyond it a request is not queued (its
     /// asker gets no reply), so a peer flooding requests cannot grow the operator's memory.
     Requests {
@@ -279,15 +275,39 @@ impl<E: Send + 'static> Events<E> {
         name: &str,
         wrap: impl Fn(M) -> E + Send + 'static,
     ) -> Result<&mut Self, NodeError> {
+        self.declare_input(name, wrap, false)
+    }
+
+    /// Adds an input that promises every message from the first one it delivers on, for an
+    /// operator that accounts for each one (a recorder, a counting sink). An `every` input
+    /// holds the first 250 ms of its stream and drops what came before a gap in that time —
+    /// samples that took a route that was closing while the peers met (see `probation`) — so
+    /// a gap it reports later is a real loss. Control inputs want [`Self::input`]: the hold
+    /// delays the stream's start.
+    pub fn input_gapless<M: Message>(
+        &mut self,
+        name: &str,
+        wrap: impl Fn(M) -> E + Send + 'static,
+    ) -> Result<&mut Self, NodeError> {
+        self.declare_input(name, wrap, true)
+    }
+
+    fn declare_input<M: Message>(
+        &mut self,
+        name: &str,
+        wrap: impl Fn(M) -> E + Send + 'static,
+        gapless: bool,
+    ) -> Result<&mut Self, NodeError> {
         let wiring = super::node::wired_input::<M>(&self.wiring, name)?.clone();
-        let slot = self.add_slot(match wiring.mode {
-            InputMode::Latest => Slot::Latest(None),
-            InputMode::Every => Slot::Every {
-                queue: VecDeque::new(),
-                capacity: wiring.queue.max(1),
-                overflowed: 0,
-            },
-        });
+        let (slot, holding) = match wiring.mode {
+            InputMode::Latest => (Slot::Latest(None), Arc::new(AtomicBool::new(false))),
+            InputMode::Every => {
+                let queue = EveryQueue::new(wiring.queue, gapless);
+                let holding = queue.holding();
+                (Slot::Every(queue), holding)
+            }
+        };
+        let slot = self.add_slot(slot);
         let shared = Arc::clone(&self.shared);
         // No peer may still be sending blindly when the subscriber appears (see `settle`).
         self.settle.peers(&self.session)?;
@@ -295,18 +315,18 @@ impl<E: Send + 'static> Events<E> {
             .session
             .declare_subscriber(wiring.key.clone())
             .callback(move |sample| {
+                // Decoded outside the lock, and only while the stream's start is held.
+                let seq = holding.load(Ordering::Acquire).then(|| {
+                    super::payload::decode::<M>(sample.payload())
+                        .ok()
+                        .map(|m| m.header().seq)
+                });
+                let arrival = Arrival::now(sample);
                 shared.fill(slot, |s| match s {
-                    Slot::Latest(latest) => *latest = Some(Arrival::now(sample)),
-                    Slot::Every {
-                        queue,
-                        capacity,
-                        overflowed,
-                    } => {
-                        if queue.len() >= *capacity {
-                            queue.pop_front();
-                            *overflowed += 1;
-                        }
-                        queue.push_back(Arrival::now(sample));
+                    Slot::Latest(latest) => *latest = Some(arrival),
+                    Slot::Every(queue) => {
+                        let now = arrival.received;
+                        queue.push(arrival, seq.flatten(), now);
                     }
                     _ => {}
                 })
@@ -472,7 +492,7 @@ impl<E: Send + 'static> Events<E> {
         loop {
             let (index, arrival) = {
                 let mut slots = self.shared.lock();
-                first_ready(&mut self.sources, &mut slots, Instant::now())?
+                first_ready(&mut self.sources, &mut slots, Instant::now(), true)?
             };
             if matches!(arrival, Taken::Value(_)) {
                 self.shared.space.notify_all();
@@ -497,10 +517,10 @@ impl<E: Send + 'static> Events<E> {
                         return Waited::Shutdown;
                     }
                     let now = Instant::now();
-                    if let Some(found) = first_ready(&mut self.sources, &mut slots, now) {
+                    if let Some(found) = first_ready(&mut self.sources, &mut slots, now, false) {
                         break found;
                     }
-                    let wake_at = next_deadline(&self.sources, deadline);
+                    let wake_at = next_deadline(&self.sources, &slots, deadline);
                     match wake_at {
                         Some(at) if at <= now => return Waited::Timeout,
                         Some(at) => {
@@ -611,6 +631,7 @@ fn first_ready<E>(
     sources: &mut [Source<E>],
     slots: &mut [Slot<E>],
     now: Instant,
+    drain: bool,
 ) -> Option<(usize, Taken<E>)> {
     for (index, source) in sources.iter_mut().enumerate() {
         let taken = match source {
@@ -629,9 +650,9 @@ fn first_ready<E>(
             | Source::Liveliness { slot, .. }
             | Source::Channel { slot } => match slots.get_mut(*slot) {
                 Some(Slot::Latest(latest)) => latest.take().map(|a| Taken::Sample(a, 0)),
-                Some(Slot::Every {
-                    queue, overflowed, ..
-                }) => queue.pop_front().map(|a| Taken::Sample(a, *overflowed)),
+                Some(Slot::Every(queue)) => queue
+                    .pop((!drain).then_some(now))
+                    .map(|(a, overflowed)| Taken::Sample(a, overflowed)),
                 Some(Slot::Requests { queue, .. }) => queue.pop_front().map(Taken::Query),
                 Some(Slot::Liveliness(queue)) => queue.pop_front().map(Taken::Alive),
                 Some(Slot::Channel(queue)) => queue.pop_front().map(Taken::Value),
@@ -645,14 +666,23 @@ fn first_ready<E>(
     None
 }
 
-/// The earliest of the timers' deadlines and the caller's.
-fn next_deadline<E>(sources: &[Source<E>], deadline: Option<Instant>) -> Option<Instant> {
+/// The earliest of the timers' deadlines, the ends of inputs' holds and the caller's.
+fn next_deadline<E>(
+    sources: &[Source<E>],
+    slots: &[Slot<E>],
+    deadline: Option<Instant>,
+) -> Option<Instant> {
+    let holds = slots.iter().filter_map(|slot| match slot {
+        Slot::Every(queue) => queue.deadline(),
+        _ => None,
+    });
     sources
         .iter()
         .filter_map(|s| match s {
             Source::Timer { next, .. } => Some(*next),
             _ => None,
         })
+        .chain(holds)
         .chain(deadline)
         .min()
 }
@@ -689,14 +719,13 @@ mod tests {
         if let Some(Slot::Channel(q)) = slots.get_mut(0) {
             q.push_back(Arrival::now(1));
         }
-        let order: Vec<u8> =
-            std::iter::from_fn(
-                || match first_ready(&mut sources, &mut slots, Instant::now())? {
-                    (_, Taken::Value(a)) => Some(a.item),
-                    _ => None,
-                },
-            )
-            .collect();
+        let order: Vec<u8> = std::iter::from_fn(|| {
+            match first_ready(&mut sources, &mut slots, Instant::now(), false)? {
+                (_, Taken::Value(a)) => Some(a.item),
+                _ => None,
+            }
+        })
+        .collect();
         assert_eq!(order, vec![1, 2]);
     }
 
@@ -711,8 +740,8 @@ mod tests {
         }];
         let mut slots: Vec<Slot<u8>> = Vec::new();
         let late = start + Duration::from_millis(55);
-        assert!(first_ready(&mut sources, &mut slots, late).is_some());
-        assert!(first_ready(&mut sources, &mut slots, late).is_none());
-        assert_eq!(next_deadline(&sources, None), Some(late + period));
+        assert!(first_ready(&mut sources, &mut slots, late, false).is_some());
+        assert!(first_ready(&mut sources, &mut slots, late, false).is_none());
+        assert_eq!(next_deadline(&sources, &[], None), Some(late + period));
     }
 }

@@ -22,8 +22,16 @@ pub struct Input<M> {
 }
 
 impl<M: Message + Send + 'static> Input<M> {
-    pub(crate) fn declare(mut events: Events<M>, name: &str) -> Result<Self, NodeError> {
-        events.input(name, |m: M| m)?;
+    pub(crate) fn declare(
+        mut events: Events<M>,
+        name: &str,
+        gapless: bool,
+    ) -> Result<Self, NodeError> {
+        if gapless {
+            events.input_gapless(name, |m: M| m)?;
+        } else {
+            events.input(name, |m: M| m)?;
+        }
         Ok(Input { events })
     }
 

@@ -27,6 +27,8 @@ mod output;
 mod params;
 mod payload;
 mod priority;
+mod probation;
+mod queue;
 mod rejects;
 mod request;
 mod settle;

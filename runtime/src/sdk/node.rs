@@ -69,7 +69,13 @@ impl Node {
     /// An operator with one input reads it directly; one with several waits on all of them
     /// through [`Self::events`].
     pub fn input<M: Message>(&self, name: &str) -> Result<Input<M>, NodeError> {
-        Input::declare(self.events(), name)
+        Input::declare(self.events(), name, false)
+    }
+
+    /// A typed input that delivers every message from its first one on, for an operator that
+    /// counts them (see [`Events::input_gapless`]).
+    pub fn input_gapless<M: Message>(&self, name: &str) -> Result<Input<M>, NodeError> {
+        Input::declare(self.events(), name, true)
     }
 
     /// A new event loop over this node's inputs, timers and control verbs (see [`Events`]).
