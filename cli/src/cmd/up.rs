@@ -198,13 +198,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Some(session)
         }
     };
-    let claim = owner::claim(
-        &dataflow.name,
-        args.port,
-        across,
-        &args.connect,
-        security.as_ref(),
-    )?;
+    let claim = owner::claim(&dataflow.name, args.port, across, security.as_ref())?;
     // Only once the flow is ours: a refused `up` must not move `latest` off the running one.
     let log_root = args
         .log_dir

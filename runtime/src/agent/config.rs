@@ -26,22 +26,6 @@ pub fn across_machines(config: &mut Value) {
     }
 }
 
-/// The session that holds `up`'s owner claim: a peer of the router on `port` that reaches other
-/// machines and connects to `connect` (the agents `up --connect`s to) itself. Gossip alone left
-/// an agent restarted a moment before without a link to the claim, and so without the token it
-/// checks a start against, for longer than it waits ("nobody holds it"; 1 of 8 CI runs).
-pub fn claimant(port: u16, connect: &[String]) -> Value {
-    let mut config = zenoh_config::peer(port);
-    across_machines(&mut config);
-    if let Some(endpoints) = config["connect"]["endpoints"].as_array_mut() {
-        endpoints.extend(connect.iter().map(|e| json!(e)));
-    }
-    if !connect.is_empty() {
-        config["connect"]["retry"] = fast_retry();
-    }
-    config
-}
-
 /// The GCS's discovery router of a flow with remote machines: loopback for this machine's
 /// operators and tools, plus `listen` (where agents may connect) and `connect` (agents or a
 /// site router to reach).
@@ -92,10 +76,6 @@ mod tests {
         assert_eq!(router["connect"]["endpoints"][0], "tcp/10.77.0.2:7451");
         let agent = agent(7450, &listen, &[]);
         assert_eq!(agent["listen"]["endpoints"][1], "tcp/0.0.0.0:7451");
-        let claimant = claimant(7450, &connect);
-        assert_eq!(claimant["connect"]["endpoints"][0], "tcp/127.0.0.1:7450");
-        assert_eq!(claimant["connect"]["endpoints"][1], "tcp/10.77.0.2:7451");
-        zenoh_config::to_config(&claimant).unwrap();
         let mut peer = zenoh_config::peer(7450);
         across_machines(&mut peer);
         assert_eq!(peer["listen"]["endpoints"][0], "tcp/0.0.0.0:0");

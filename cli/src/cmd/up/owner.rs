@@ -27,18 +27,17 @@ pub struct Claim {
 }
 
 /// Claims `flow`, or explains who holds it and what to do. `across`: the flow spans machines,
-/// and the token is held by a peer that listens on every interface and connects to `connect`
-/// (the agents `up --connect`s to), so any other machine's `up` or agent sees it directly
-/// (peers do not pass on what others declared).
+/// and the token is held by a peer that listens on every interface, so any other machine's
+/// `up` or agent sees it directly (peers do not pass on what others declared).
 pub fn claim(
     flow: &str,
     port: PortArg,
     across: bool,
-    connect: &[String],
     security: Option<&Secured>,
 ) -> anyhow::Result<Claim> {
     let session = if across {
-        let mut config = hitl_runtime::agent::config::claimant(port.port, connect);
+        let mut config = hitl_runtime::zenoh_config::peer(port.port);
+        hitl_runtime::agent::config::across_machines(&mut config);
         if let Some(security) = security {
             security.apply(&mut config)?;
         }
