@@ -487,8 +487,10 @@ async fn flow_logs(
 
 /// The last chunk of every liveliness token on `key`.
 /// How long a start waits for its sender's owner token to reach this agent: the token lives on
-/// another session of the `up` than the request, so the request may arrive first.
-const OWNER_WAIT: Duration = Duration::from_secs(3);
+/// another session of the `up` than the request, which reaches the agent through gossip, so the
+/// request may arrive first — by more than 3 s once, with an agent restarted a moment before.
+/// A non-owner's refusal takes this long.
+const OWNER_WAIT: Duration = Duration::from_secs(6);
 
 /// The owners of `flow` once `owner`'s token is seen here, or whoever holds it after
 /// [`OWNER_WAIT`] without it.

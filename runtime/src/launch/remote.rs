@@ -26,8 +26,9 @@ use crate::{
 
 /// Beyond `--grace`, how long an agent may take to confirm that an operator stopped.
 const STOP_MARGIN: Duration = Duration::from_secs(3);
-/// How long a start may take: the agent asks who owns the flow and checks every operator.
-const START_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long a start may take: the agent waits up to 6 s for the owner token, asks who owns the
+/// flow (2 s at most) and checks every operator.
+const START_TIMEOUT: Duration = Duration::from_secs(15);
 /// How long a stop request may take to be acknowledged.
 const STOP_TIMEOUT: Duration = Duration::from_secs(3);
 
