@@ -493,9 +493,12 @@ async fn flow_logs(
 const OWNER_WAIT: Duration = Duration::from_secs(6);
 
 /// The owners of `flow` once `owner`'s token is seen here, or whoever holds it after
-/// [`OWNER_WAIT`] without it.
+/// [`OWNER_WAIT`] without it: the tokens the liveliness subscriber saw together with those a
+/// liveliness query finds (a query once found none right after the subscriber had seen the
+/// owner's: "nobody holds it").
 async fn owners_seeing(session: &Session, flow: &str, owner: &str) -> Vec<String> {
     let key = keys::owners(flow);
+    let mut seen: Vec<String> = Vec::new();
     if let Ok(tokens) = session
         .liveliness()
         .declare_subscriber(&key)
@@ -504,14 +507,25 @@ async fn owners_seeing(session: &Session, flow: &str, owner: &str) -> Vec<String
     {
         let deadline = tokio::time::Instant::now() + OWNER_WAIT;
         while let Ok(Ok(sample)) = tokio::time::timeout_at(deadline, tokens.recv_async()).await {
-            let is_owner = sample.kind() == SampleKind::Put
-                && sample.key_expr().as_str().rsplit('/').next() == Some(owner);
-            if is_owner {
-                break;
+            let Some(holder) = sample.key_expr().as_str().rsplit('/').next() else {
+                continue;
+            };
+            let holder = holder.to_owned();
+            seen.retain(|h| *h != holder);
+            if sample.kind() == SampleKind::Put {
+                let is_owner = holder == owner;
+                seen.push(holder);
+                if is_owner {
+                    break;
+                }
             }
         }
     }
-    holders(session, &key).await
+    let mut owners = holders(session, &key).await;
+    owners.extend(seen);
+    owners.sort();
+    owners.dedup();
+    owners
 }
 
 async fn holders(session: &Session, key: &str) -> Vec<String> {
