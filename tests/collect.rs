@@ -9,7 +9,7 @@
     reason = "tests: a panic is a failure"
 )]
 
-use std::{path::PathBuf, process::Command, time::Duration};
+use std::{process::Command, time::Duration};
 
 use hitl_flow_e2e::*;
 
@@ -20,7 +20,8 @@ use hitl_flow_e2e::*;
 const COUNT_HUMAN_TICKS: &str = r#"
 import json, sys
 from mcap.reader import make_reader
-for path in sys.argv[1:]:
+for arg in sys.argv[1:]:
+    episode, path = arg.split(":", 1)
     with open(path, "rb") as f:
         records = [(m.log_time, c.metadata.get("hitl.type"), json.loads(m.data))
                    for _, c, m in make_reader(f).iter_messages()
@@ -32,11 +33,13 @@ for path in sys.argv[1:]:
         if kind == "Features":
             valid = bool(message["valid"])
             continue
+        # A tick from just before the episode's start or after its end can reach the recorder
+        # on the other side of the start or end event (they travel at different priorities)
+        # and be filed with the episode; the manifest counts the episode's own.
+        if message["episode_id"] != int(episode):
+            continue
         ticks += 1
-        # A tick from after the episode's end (no episode kind) can reach the recorder before
-        # the end event does (they travel at different priorities) and be filed with it.
-        if message["episode_kind"] is not None:
-            kinds.add(message["episode_kind"])
+        kinds.add(message["episode_kind"])
         if message["source"] == "human":
             human += 1
             samples += valid
@@ -102,7 +105,7 @@ fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
          (its `Started` event never reached it)\n{manifest}"
     );
     assert!((2..=3).contains(&episodes.len()), "{manifest}");
-    let mut files: Vec<PathBuf> = Vec::new();
+    let mut files: Vec<String> = Vec::new();
     for (i, episode) in episodes.iter().enumerate() {
         assert_eq!(episode["kind"], "demonstration", "{episode}");
         assert_eq!(episode["end"], "ended", "{episode}");
@@ -114,7 +117,11 @@ fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
         } else {
             assert_eq!(episode["outcome"], "aborted", "{episode}");
         }
-        files.push(run.join(episode["file"].as_str().unwrap()));
+        files.push(format!(
+            "{}:{}",
+            episode["id"],
+            run.join(episode["file"].as_str().unwrap()).display()
+        ));
     }
 
     let counted = Command::new(python())
