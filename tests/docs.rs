@@ -1,5 +1,5 @@
 //! The docs show code that CI builds and runs: the operator examples in docs/operators.md are the
-//! files runtime/examples/doubler.rs, runtime/examples/events.rs and examples/python/events.py,
+//! files sdk/examples/doubler.rs, sdk/examples/events.rs and examples/python/events.py,
 //! and the `hitl-flow` commands
 //! in the docs exist.
 
@@ -16,10 +16,10 @@ use hitl_flow_e2e::*;
 #[test]
 fn operator_guide_shows_the_example_that_ci_builds() {
     let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
-    let example = std::fs::read_to_string(repo().join("runtime/examples/doubler.rs")).unwrap();
+    let example = std::fs::read_to_string(repo().join("sdk/examples/doubler.rs")).unwrap();
     assert!(
         guide.contains(example.trim()),
-        "docs/operators.md must contain runtime/examples/doubler.rs verbatim"
+        "docs/operators.md must contain sdk/examples/doubler.rs verbatim"
     );
     let code_lines = example
         .lines()
@@ -34,17 +34,17 @@ fn operator_guide_shows_the_example_that_ci_builds() {
 #[test]
 fn operator_guide_shows_the_rust_event_loop_example_that_ci_builds() {
     let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
-    let example = std::fs::read_to_string(repo().join("runtime/examples/events.rs")).unwrap();
+    let example = std::fs::read_to_string(repo().join("sdk/examples/events.rs")).unwrap();
     assert!(
         guide.contains(example.trim()),
-        "docs/operators.md must contain runtime/examples/events.rs verbatim"
+        "docs/operators.md must contain sdk/examples/events.rs verbatim"
     );
 }
 
 #[test]
 fn operator_guide_shows_the_rejects_example_that_the_doc_tests_run() {
     let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
-    let source = std::fs::read_to_string(repo().join("runtime/src/sdk/rejects.rs")).unwrap();
+    let source = std::fs::read_to_string(repo().join("sdk/src/rejects.rs")).unwrap();
     // The doc comment's example, without its `/// ` prefixes, indented as in the guide's list.
     let example: String = source
         .lines()
@@ -63,7 +63,7 @@ fn operator_guide_shows_the_rejects_example_that_the_doc_tests_run() {
         .collect();
     assert!(
         guide.contains(&example),
-        "docs/operators.md must show the example of runtime/src/sdk/rejects.rs:\n{example}"
+        "docs/operators.md must show the example of sdk/src/rejects.rs:\n{example}"
     );
 }
 

@@ -1,33 +1,33 @@
 //! The built-in operator kinds compiled into this binary, one cargo feature each.
 
-use hitl_runtime::BuiltinKind;
+use hitl_sdk::BuiltinKind;
 
 pub fn all() -> Vec<BuiltinKind> {
     [
         #[cfg(feature = "ticker")]
-        hitl_runtime::builtin::<hitl_op_ticker::Ticker>(),
+        hitl_sdk::builtin::<hitl_op_ticker::Ticker>(),
         #[cfg(feature = "relay")]
-        hitl_runtime::builtin::<hitl_op_relay::Relay>(),
+        hitl_sdk::builtin::<hitl_op_relay::Relay>(),
         #[cfg(feature = "sink")]
-        hitl_runtime::builtin::<hitl_op_sink::Sink>(),
+        hitl_sdk::builtin::<hitl_op_sink::Sink>(),
         #[cfg(feature = "apriltag")]
-        hitl_runtime::builtin::<hitl_op_apriltag::AprilTag>(),
+        hitl_sdk::builtin::<hitl_op_apriltag::AprilTag>(),
         #[cfg(feature = "sim")]
-        hitl_runtime::builtin::<hitl_op_sim::Sim>(),
+        hitl_sdk::builtin::<hitl_op_sim::Sim>(),
         #[cfg(feature = "task")]
-        hitl_runtime::builtin::<hitl_op_task::Task>(),
+        hitl_sdk::builtin::<hitl_op_task::Task>(),
         #[cfg(feature = "expert")]
-        hitl_runtime::builtin::<hitl_op_expert::Expert>(),
+        hitl_sdk::builtin::<hitl_op_expert::Expert>(),
         #[cfg(feature = "policy")]
-        hitl_runtime::builtin::<hitl_op_policy::Policy>(),
+        hitl_sdk::builtin::<hitl_op_policy::Policy>(),
         #[cfg(feature = "arbiter")]
-        hitl_runtime::builtin::<hitl_op_arbiter::ArbiterOperator>(),
+        hitl_sdk::builtin::<hitl_op_arbiter::ArbiterOperator>(),
         #[cfg(feature = "teleop")]
-        hitl_runtime::builtin::<hitl_op_teleop::Teleop>(),
+        hitl_sdk::builtin::<hitl_op_teleop::Teleop>(),
         #[cfg(feature = "recorder")]
-        hitl_runtime::builtin::<hitl_op_recorder::Recorder>(),
+        hitl_sdk::builtin::<hitl_op_recorder::Recorder>(),
         #[cfg(feature = "player")]
-        hitl_runtime::builtin::<hitl_op_player::Player>(),
+        hitl_sdk::builtin::<hitl_op_player::Player>(),
     ]
     .into()
 }

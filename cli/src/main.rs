@@ -1,5 +1,5 @@
 //! `hitl-flow`: check, draw and run dataflows; run built-in operators; look into a live flow.
-//! Thin by design: parsing and reporting here, the work in `hitl-runtime` and the operators.
+//! Thin by design: parsing and reporting here, the work in `hitl-launch` and the operators.
 
 mod builtins;
 mod cmd;

@@ -3,7 +3,7 @@
 use std::{path::PathBuf, process::ExitCode};
 
 use anyhow::Context;
-use hitl_runtime::{agent, launch};
+use hitl_launch::agent;
 
 /// Run the operators that flows place on this machine (the companion computer of a drone).
 ///
@@ -71,10 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         root.display()
     );
     let security = match args.tls {
-        Some(dir) => Some((
-            hitl_runtime::security::Identity::load(&dir)?,
-            args.allow_gcs,
-        )),
+        Some(dir) => Some((hitl_launch::security::Identity::load(&dir)?, args.allow_gcs)),
         None => None,
     };
     let options = agent::AgentOptions {
@@ -84,7 +81,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         connect: args.connect,
         port: args.port.port,
         root,
-        log_root: args.log_dir.unwrap_or_else(launch::default_log_root),
+        log_root: args
+            .log_dir
+            .unwrap_or_else(hitl_launch::supervise::default_log_root),
         exe: std::env::current_exe()
             .context("cannot find the hitl-flow executable to start built-in operators")?,
     };

@@ -10,7 +10,8 @@ use std::{
 };
 
 use anyhow::Context;
-use hitl_runtime::{keys, security};
+use hitl_launch::security;
+use hitl_sdk::keys;
 use rcgen::{
     BasicConstraints, CertificateParams, DistinguishedName, DnType, ExtendedKeyUsagePurpose, IsCa,
     Issuer, KeyPair, KeyUsagePurpose,

@@ -5,7 +5,7 @@
 use std::{process::ExitCode, time::Duration};
 
 use anyhow::Context;
-use hitl_runtime::keys;
+use hitl_sdk::keys;
 use zenoh::{
     query::{ConsolidationMode, QueryTarget},
     Wait,
@@ -58,8 +58,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let what = if args.reset { "reset" } else { "e-stop" };
     let session = super::remote_session(&args.port)?;
     let key = keys::control(flow, "*", keys::ESTOP);
-    let payload =
-        serde_json::to_string(&hitl_runtime::control::EstopRequest { reset: args.reset })?;
+    let payload = serde_json::to_string(&hitl_sdk::control::EstopRequest { reset: args.reset })?;
     let replies = session
         .get(&key)
         .payload(payload)

@@ -19,8 +19,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(super::EXIT_INVALID));
     };
     match args.format {
-        Format::Mermaid => print!("{}", hitl_runtime::spec::to_mermaid(&dataflow)),
-        Format::Dot => print!("{}", hitl_runtime::spec::to_dot(&dataflow)),
+        Format::Mermaid => print!("{}", hitl_launch::spec::to_mermaid(&dataflow)),
+        Format::Dot => print!("{}", hitl_launch::spec::to_dot(&dataflow)),
     }
     Ok(ExitCode::SUCCESS)
 }

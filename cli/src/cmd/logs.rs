@@ -42,7 +42,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let root = args
         .log_dir
         .clone()
-        .unwrap_or_else(hitl_runtime::launch::default_log_root);
+        .unwrap_or_else(hitl_launch::supervise::default_log_root);
     let (flow, operator) = match args.what.split_once('/') {
         Some((flow, operator)) => (flow, Some(operator)),
         None => (args.what.as_str(), None),

@@ -26,7 +26,7 @@ pub mod up;
 
 use std::path::Path;
 
-use hitl_runtime::spec::{self, Dataflow};
+use hitl_launch::spec::{self, Dataflow};
 
 /// Exit code when a dataflow does not validate.
 pub const EXIT_INVALID: u8 = 1;
@@ -72,18 +72,18 @@ impl RemoteArg {
 pub fn remote_session(remote: &RemoteArg) -> anyhow::Result<zenoh::Session> {
     use anyhow::Context;
     let identity = match &remote.tls {
-        Some(dir) => Some(hitl_runtime::security::Identity::load(dir)?),
+        Some(dir) => Some(hitl_launch::security::Identity::load(dir)?),
         None => None,
     };
     let Some(endpoint) = &remote.connect else {
         return tool_session(remote.port, identity.as_ref());
     };
-    let mut config = hitl_runtime::zenoh_config::tool(remote.port.port);
+    let mut config = hitl_sdk::zenoh_config::tool(remote.port.port);
     config["connect"]["endpoints"] = serde_json::json!([endpoint]);
     if let Some(identity) = &identity {
-        hitl_runtime::security::secure(&mut config, identity)?;
+        hitl_launch::security::secure(&mut config, identity)?;
     }
-    let config = hitl_runtime::zenoh_config::to_config(&config).map_err(|e| {
+    let config = hitl_sdk::zenoh_config::to_config(&config).map_err(|e| {
         anyhow::anyhow!(
             "--connect {endpoint}: not a Zenoh endpoint ({e}); e.g. tcp/192.168.1.20:7450"
         )
@@ -97,7 +97,7 @@ pub fn remote_session(remote: &RemoteArg) -> anyhow::Result<zenoh::Session> {
 #[derive(Debug, clap::Args, Clone, Copy)]
 pub struct PortArg {
     /// TCP port of the discovery router on 127.0.0.1 that `up` hosts and tools join.
-    #[arg(long, env = "HITL_ROUTER_PORT", default_value_t = hitl_runtime::zenoh_config::DEFAULT_ROUTER_PORT)]
+    #[arg(long, env = "HITL_ROUTER_PORT", default_value_t = hitl_sdk::zenoh_config::DEFAULT_ROUTER_PORT)]
     pub port: u16,
 }
 
@@ -105,15 +105,14 @@ pub struct PortArg {
 /// the router).
 pub fn tool_session(
     port: PortArg,
-    identity: Option<&hitl_runtime::security::Identity>,
+    identity: Option<&hitl_launch::security::Identity>,
 ) -> anyhow::Result<zenoh::Session> {
     use anyhow::Context;
-    let mut config = hitl_runtime::zenoh_config::tool(port.port);
+    let mut config = hitl_sdk::zenoh_config::tool(port.port);
     if let Some(identity) = identity {
-        hitl_runtime::security::secure(&mut config, identity)?;
+        hitl_launch::security::secure(&mut config, identity)?;
     }
-    let config =
-        hitl_runtime::zenoh_config::to_config(&config).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let config = hitl_sdk::zenoh_config::to_config(&config).map_err(|e| anyhow::anyhow!("{e}"))?;
     open(config).with_context(|| {
         format!(
             "no flow found: nothing listens on 127.0.0.1:{} (is `hitl-flow up` running? other port: --port{})",

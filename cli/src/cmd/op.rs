@@ -34,17 +34,17 @@ pub fn run(args: Args) -> ExitCode {
 }
 
 /// One kind for `--list`: summary, ports with their types, one param per line.
-fn print_kind(kind: &hitl_runtime::BuiltinKind) {
+fn print_kind(kind: &hitl_sdk::BuiltinKind) {
     println!("{} — {}", kind.kind, kind.summary);
     let inputs = if kind.any_inputs {
         "any name, any known type (\"**\": every output of the flow)".to_owned()
     } else {
-        hitl_runtime::PortSpec::describe(&(kind.inputs)())
+        hitl_sdk::PortSpec::describe(&(kind.inputs)())
     };
     println!("    inputs:  {inputs}");
     println!(
         "    outputs: {}",
-        hitl_runtime::PortSpec::describe(&(kind.outputs)())
+        hitl_sdk::PortSpec::describe(&(kind.outputs)())
     );
     let schema = (kind.params_schema)();
     let params = schema["properties"]

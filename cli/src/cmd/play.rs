@@ -12,7 +12,7 @@ use std::{
 
 use anyhow::Context;
 use clap::{Args as _, FromArgMatches as _};
-use hitl_runtime::spec::{self, Dataflow, Exec, OperatorSpec, OutputDecl};
+use hitl_launch::spec::{self, Dataflow, Exec, OperatorSpec, OutputDecl};
 use serde_json::json;
 
 /// Replay a recorded run into its flow: the replaced operators play back what they recorded.

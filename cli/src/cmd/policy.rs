@@ -51,7 +51,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
                 .with_context(|| format!("cannot read the model {}", model.display()))?;
             let reply = ask(
                 &target,
-                hitl_runtime::keys::POLICY_LOAD,
+                hitl_sdk::keys::POLICY_LOAD,
                 Some(bytes),
                 timeout,
                 port,
@@ -75,7 +75,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
             }
         }
         Command::Info { target, port } => {
-            let reply = ask(&target, hitl_runtime::keys::POLICY_INFO, None, 5.0, port)?;
+            let reply = ask(&target, hitl_sdk::keys::POLICY_INFO, None, 5.0, port)?;
             println!("{}", serde_json::to_string_pretty(&reply)?);
             Ok(ExitCode::SUCCESS)
         }
@@ -94,7 +94,7 @@ fn ask(
         .filter(|(f, o)| !f.is_empty() && !o.is_empty() && !o.contains('/'))
         .with_context(|| format!("'{target}' is not FLOW/OPERATOR (e.g. sim-goto-tag/policy)"))?;
     let session = super::remote_session(&port)?;
-    let key = hitl_runtime::keys::control(flow, operator, verb);
+    let key = hitl_sdk::keys::control(flow, operator, verb);
     let timeout = Duration::try_from_secs_f64(timeout).context("--timeout must be positive")?;
     let zerr = |e: zenoh::Error| anyhow::anyhow!("{e}");
     let querier = session

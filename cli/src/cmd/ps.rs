@@ -4,7 +4,7 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_runtime::keys;
+use hitl_sdk::keys;
 use zenoh::Wait;
 
 /// List the live operators of every flow on the network, with their outputs' message rates.
@@ -125,7 +125,7 @@ fn machines(session: &zenoh::Session) -> BTreeMap<(String, String), String> {
         }
     }
     for (_, payload) in ask(keys::ALL_AGENTS_INFO, true) {
-        if let Ok(info) = serde_json::from_slice::<hitl_runtime::agent::protocol::Info>(&payload) {
+        if let Ok(info) = serde_json::from_slice::<hitl_launch::remote::protocol::Info>(&payload) {
             for flow in info.flows {
                 for op in flow.operators.into_keys() {
                     machines.insert((flow.flow.clone(), op), info.agent.clone());

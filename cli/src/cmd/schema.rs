@@ -22,7 +22,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let what = args.what.unwrap_or_default();
     let schema = if what == "dataflow" {
-        hitl_runtime::spec::dataflow_json_schema()
+        hitl_launch::spec::dataflow_json_schema()
     } else {
         hitl_schemas::registry::lookup(&what)
             .ok_or_else(|| {

@@ -6,11 +6,14 @@ pub(super) mod secure;
 use std::{io::Write, path::PathBuf, process::ExitCode, time::Duration};
 
 use anyhow::Context;
-use hitl_runtime::{
+use hitl_launch::{
     agent,
-    launch::{self, FlowEnd, Logs, Remotes, UpOptions},
-    spec, zenoh_config,
+    remote::Remotes,
+    spec,
+    supervise::Logs,
+    up::{self, FlowEnd, UpOptions},
 };
+use hitl_sdk::zenoh_config;
 
 /// Run a dataflow: validate it, start every operator as its own process, supervise them.
 ///
@@ -100,7 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let zenoh = match &args.zenoh_config {
         Some(_) if security.is_some() => {
-            return Err(hitl_runtime::security::SecurityError::WholeConfigFile.into())
+            return Err(hitl_launch::security::SecurityError::WholeConfigFile.into())
         }
         Some(file) => {
             let text = std::fs::read_to_string(file)
@@ -146,7 +149,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 op.id,
                 quote(&op.cwd.display().to_string()),
                 env.concat(),
-                hitl_runtime::wiring::ENV_VAR,
+                hitl_sdk::wiring::ENV_VAR,
                 quote(&op.wiring.to_json()),
                 command.join(" ")
             );
@@ -177,7 +180,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(security) = &security {
         security.apply(&mut router_config)?;
     }
-    let router = launch::host_router_with(args.port.port, &router_config)
+    let router = up::host_router_with(args.port.port, &router_config)
         .map_err(|e| anyhow::anyhow!("cannot start the discovery router: {e}"))?;
     anyhow::ensure!(
         router.is_some() || (args.connect.is_empty() && args.listen.is_empty()),
@@ -203,8 +206,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let log_root = args
         .log_dir
         .clone()
-        .unwrap_or_else(launch::default_log_root);
-    let (logs, log_dir) = match launch::LogFiles::create(&log_root, &dataflow.name) {
+        .unwrap_or_else(hitl_launch::supervise::default_log_root);
+    let (logs, log_dir) = match hitl_launch::supervise::LogFiles::create(&log_root, &dataflow.name)
+    {
         Ok(files) => {
             let dir = files.dir().to_owned();
             (logs.with_files(files), Some(dir))
@@ -286,7 +290,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             None => std::future::pending().await,
         }
     };
-    let end = runtime.block_on(launch::run_placed(
+    let end = runtime.block_on(up::run_placed(
         operators, &remotes, &options, &logs, stop_when,
     ));
     drop(remotes);
@@ -321,7 +325,7 @@ pub(super) fn operator_config(
     dataflow: &spec::Dataflow,
     port: u16,
     across: bool,
-    security: Option<&hitl_runtime::security::Secured>,
+    security: Option<&hitl_launch::security::Secured>,
 ) -> anyhow::Result<serde_json::Value> {
     let mut config = zenoh_config::peer(port);
     if across {
@@ -338,7 +342,7 @@ pub(super) fn operator_config(
 }
 
 /// Data keys of every output that carries TaskStatus.
-fn task_status_keys(operators: &[hitl_runtime::spec::PlannedOperator]) -> Vec<String> {
+fn task_status_keys(operators: &[hitl_launch::spec::PlannedOperator]) -> Vec<String> {
     use hitl_schemas::Message;
     operators
         .iter()

@@ -1,8 +1,8 @@
 //! Everything that can go wrong in the apriltag operator, as one type (returned through
 //! `NodeError::operator`, sources kept), and the reasons an image from a peer is refused.
 
-use hitl_runtime::sdk::ParamsError;
 use hitl_schemas::ImageEncoding;
+use hitl_sdk::ParamsError;
 
 use crate::admit::{MAX_PIXELS, MAX_SIDE};
 

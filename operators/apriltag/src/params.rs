@@ -6,7 +6,7 @@
 //! uses (`apriltag.c` and `apriltag.h` of the source vendored in `apriltag-sys` 0.3, AprilTag
 //! 3.2.0); `tests/photos.rs` runs them against an independent binding of the library.
 
-use hitl_runtime::sdk::ParamsError;
+use hitl_sdk::ParamsError;
 use schemars::JsonSchema;
 use serde::Deserialize;
 

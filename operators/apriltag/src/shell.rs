@@ -2,11 +2,8 @@
 
 use std::path::Path;
 
-use hitl_runtime::{
-    sdk::{ParamsError, Rejects},
-    Node, NodeError, Operator, PortSpec,
-};
 use hitl_schemas::{Features, Image, TagDetections};
+use hitl_sdk::{Node, NodeError, Operator, ParamsError, PortSpec, Rejects};
 
 use crate::{AprilTagError, Extractor, Params};
 
@@ -46,7 +43,7 @@ impl Operator for AprilTag {
                 Ok((detections, mut features)) => {
                     // Features first: they are on the way to a vehicle command.
                     features.trace.image_received_ns = received_ns;
-                    features.trace.features_ns = hitl_runtime::now_ns();
+                    features.trace.features_ns = hitl_sdk::now_ns();
                     features_out.send(features)?;
                     detections_out.send(detections)?;
                 }

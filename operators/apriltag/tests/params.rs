@@ -14,7 +14,7 @@ use serde_json::{json, Value};
 
 /// What `hitl-flow check` runs on an apriltag operator's `params:`.
 fn check(params: Value) -> Result<(), String> {
-    let kind = hitl_runtime::builtin::<AprilTag>();
+    let kind = hitl_sdk::builtin::<AprilTag>();
     (kind.check_params)(&params, Path::new(".")).map_err(|e| format!("{}|{e}", e.path()))
 }
 

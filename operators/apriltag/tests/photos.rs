@@ -9,8 +9,8 @@
 use std::path::PathBuf;
 
 use hitl_op_apriltag::{Extractor, Params};
-use hitl_runtime::sdk::parse_params;
 use hitl_schemas::{Image, ImageEncoding, TagDetection};
+use hitl_sdk::parse_params;
 use serde::Deserialize;
 
 /// Corners agree this closely with the binding: the same C code on the same pixels (the

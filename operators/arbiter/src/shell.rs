@@ -8,15 +8,13 @@ mod params;
 
 use std::path::Path;
 
-use hitl_runtime::{
-    control::{EstopReply, EstopRequest},
-    keys, now_ns,
-    sdk::{ParamsError, Rejects},
-    Node, NodeError, Operator, PortSpec, Request,
-};
 use hitl_schemas::{
     ControlTick, EpisodeEvent, EpisodeEventKind, HumanInput, PolicyAction, TaskStatus,
     VehicleCommand, VehicleState,
+};
+use hitl_sdk::{
+    control::{EstopReply, EstopRequest},
+    keys, now_ns, Node, NodeError, Operator, ParamsError, PortSpec, Rejects, Request,
 };
 
 use crate::machine::{Arbiter as Machine, Input, Peer, Step, Trigger};
@@ -198,9 +196,9 @@ fn operator_of(node: &Node, peer: Peer) -> String {
 }
 
 struct Outputs {
-    command: hitl_runtime::Output<VehicleCommand>,
-    tick: hitl_runtime::Output<ControlTick>,
-    episode: hitl_runtime::Output<EpisodeEvent>,
+    command: hitl_sdk::Output<VehicleCommand>,
+    tick: hitl_sdk::Output<ControlTick>,
+    episode: hitl_sdk::Output<EpisodeEvent>,
 }
 
 impl Outputs {

@@ -15,12 +15,8 @@ mod supervisor;
 
 use std::path::Path;
 
-use hitl_runtime::{
-    now_ns,
-    sdk::{ParamsError, Rejects},
-    Events, Node, NodeError, Operator, Output, PortSpec,
-};
 use hitl_schemas::{EpisodeEvent, EpisodeKind, HumanInput, Pose};
+use hitl_sdk::{now_ns, Events, Node, NodeError, Operator, Output, ParamsError, PortSpec, Rejects};
 use schemars::JsonSchema;
 use serde::Deserialize;
 

@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use hitl_runtime::sdk::{rate_param, seconds_param, ParamsError};
+use hitl_sdk::{rate_param, seconds_param, ParamsError};
 
 use crate::{pilot::Style, supervisor::Thresholds, Params};
 

@@ -11,7 +11,7 @@ pub mod schedule;
 
 use std::{path::Path, time::Duration};
 
-use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, OutputsError, PortSpec};
+use hitl_sdk::{Node, NodeError, Operator, OutputsError, ParamsError, PortSpec};
 
 pub use params::Params;
 

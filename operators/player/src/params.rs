@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use hitl_runtime::sdk::ParamsError;
+use hitl_sdk::ParamsError;
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]

@@ -8,7 +8,7 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_runtime::{now_ns, Node, NodeError, Output};
+use hitl_sdk::{now_ns, Node, NodeError, Output};
 
 use crate::{
     decode::{with_type, Attachments, BadMessage, Recorded, Visit},

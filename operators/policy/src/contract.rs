@@ -2,7 +2,7 @@
 //! every load, so a model trained for another feature vector or action is refused with the
 //! exact mismatch rather than producing nonsense at run time.
 
-use hitl_runtime::sdk::ParamsError;
+use hitl_sdk::ParamsError;
 use ort::{session::Session, value::ValueType};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};

@@ -23,12 +23,10 @@ use std::{
     sync::mpsc::{self, TrySendError},
 };
 
-use hitl_runtime::{
-    keys,
-    sdk::{ParamsError, Rejects},
-    Events, Node, NodeError, Operator, Output, PortSpec, Request,
-};
 use hitl_schemas::{Features, Header, ModelFile, PolicyAction, PolicyInfo};
+use hitl_sdk::{
+    keys, Events, Node, NodeError, Operator, Output, ParamsError, PortSpec, Rejects, Request,
+};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -280,7 +278,7 @@ impl Serving {
             uncertainty: None,
             trace: hitl_schemas::Trace {
                 features_received_ns: received_ns,
-                action_ns: hitl_runtime::now_ns(),
+                action_ns: hitl_sdk::now_ns(),
                 ..f.trace
             },
         })?;
@@ -372,7 +370,7 @@ impl Serving {
 
 #[cfg(test)]
 mod tests {
-    use hitl_runtime::sdk::parse_params;
+    use hitl_sdk::parse_params;
     use serde_json::json;
 
     use super::*;

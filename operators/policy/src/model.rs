@@ -69,7 +69,7 @@ impl Model {
             id: model_id(bytes),
             name,
             source: source.to_owned(),
-            loaded_at_ns: hitl_runtime::now_ns(),
+            loaded_at_ns: hitl_sdk::now_ns(),
             bytes: bytes.into(),
             input_shape: contract.input_shape(),
             output_len: contract.output_len(),

@@ -10,7 +10,7 @@ use std::{
     time::{Duration, Instant, SystemTime},
 };
 
-use hitl_runtime::{Request, RunningFlag};
+use hitl_sdk::{Request, RunningFlag};
 use serde::Serialize;
 
 use crate::{contract::Contract, error::ModelError, model::Model};

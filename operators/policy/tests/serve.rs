@@ -18,12 +18,12 @@ use std::{
 };
 
 use hitl_op_policy::Policy;
-use hitl_runtime::{
+use hitl_schemas::{encode, Features, Header, ModelFile, PolicyAction};
+use hitl_sdk::{
     keys,
     wiring::{InputWiring, OutputWiring, Wiring},
     InputMode, Node, Operator,
 };
-use hitl_schemas::{encode, Features, Header, ModelFile, PolicyAction};
 use serde_json::{json, Value};
 use zenoh::{Session, Wait};
 
@@ -157,7 +157,7 @@ fn actions_carry_the_trace_and_a_load_is_answered_after_the_swap() {
     // Sends one feature vector and returns its action.
     let mut infer = || {
         seq += 1;
-        let sent_ns = hitl_runtime::now_ns();
+        let sent_ns = hitl_sdk::now_ns();
         let f = Features {
             header: Header { seq, stamp_ns: 0 },
             values: vec![0.1; 8],

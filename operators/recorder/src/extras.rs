@@ -8,7 +8,7 @@ use std::{
     sync::Arc,
 };
 
-use hitl_runtime::wiring::DATAFLOW_ENV_VAR;
+use hitl_sdk::wiring::{DATAFLOW_ENV_VAR, FLOW_PARAMS_ENV_VAR};
 
 use crate::writer::{Extras, ONNX_MEDIA_TYPE};
 
@@ -86,19 +86,25 @@ pub fn collect(flow: &str, run: &str, recorder: &str) -> (Extras, Vec<String>) {
         "application/yaml".into(),
         Arc::new(text.clone().into_bytes()),
     ));
-    let dataflow = match hitl_runtime::spec::parse_str(&path, &text) {
-        Ok(dataflow) => dataflow,
+    let flow_params = match flow_params() {
+        Ok(flow_params) => flow_params,
         Err(e) => {
-            warnings.push(format!("cannot parse the dataflow: {e}"));
+            warnings.push(format!(
+                "{e}: the operators' params and models are not recorded"
+            ));
             return (extras, warnings);
         }
     };
-    let base = dataflow.base_dir();
+    // Model paths in params are relative to the flow file's directory, as `up` resolves them.
+    let base = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
     let mut params = BTreeMap::new();
     let mut models = Vec::new();
-    for op in &dataflow.operators {
-        params.insert(op.id.clone(), op.params.to_string());
-        onnx_paths(&op.params, &mut models);
+    for (id, op_params) in &flow_params {
+        params.insert(id.clone(), op_params.to_string());
+        onnx_paths(op_params, &mut models);
     }
     extras.metadata.push(("hitl.params".into(), params));
     models.sort();
@@ -112,6 +118,14 @@ pub fn collect(flow: &str, run: &str, recorder: &str) -> (Extras, Vec<String>) {
         }
     }
     (extras, warnings)
+}
+
+/// Every operator's params, as `up` handed them over in [`FLOW_PARAMS_ENV_VAR`].
+fn flow_params() -> Result<serde_json::Map<String, serde_json::Value>, String> {
+    let text = std::env::var(FLOW_PARAMS_ENV_VAR)
+        .map_err(|_| format!("{FLOW_PARAMS_ENV_VAR} is not set"))?;
+    serde_json::from_str(&text)
+        .map_err(|e| format!("{FLOW_PARAMS_ENV_VAR} is not a JSON object of params: {e}"))
 }
 
 /// Every string in `params` that names an `.onnx` file.

@@ -19,8 +19,8 @@ pub mod writer;
 
 use std::path::Path;
 
-use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, PortSpec};
 use hitl_schemas::EpisodeEvent;
+use hitl_sdk::{Node, NodeError, Operator, ParamsError, PortSpec};
 
 pub use params::Params;
 

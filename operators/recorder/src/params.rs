@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use hitl_runtime::sdk::{seconds_param, ParamsError};
+use hitl_sdk::{seconds_param, ParamsError};
 use schemars::JsonSchema;
 use serde::Deserialize;
 

@@ -8,8 +8,8 @@ use std::{
     sync::{atomic::Ordering, mpsc::SyncSender, Arc},
 };
 
-use hitl_runtime::{now_ns, sdk::Throttle, Node, NodeError, Output};
 use hitl_schemas::{EpisodeEvent, EpisodeEventKind, Header};
+use hitl_sdk::{now_ns, Node, NodeError, Output, Throttle};
 
 use crate::{
     encode::Topic,
@@ -58,7 +58,7 @@ pub fn run(node: &Node, params: &Params) -> Result<(), NodeError> {
         let schema = hitl_schemas::registry::lookup(&type_name)
             .map(|entry| serde_json::to_vec(&entry.json_schema()).unwrap_or_default())
             .unwrap_or_default();
-        let topic = match hitl_runtime::keys::parse_data(&input.key) {
+        let topic = match hitl_sdk::keys::parse_data(&input.key) {
             Some((_, operator, output)) => format!("/{operator}/{output}"),
             None => format!("/{name}"),
         };
@@ -134,7 +134,7 @@ impl Shell {
     fn event(
         &mut self,
         topics: &[Arc<Topic>],
-        event: hitl_runtime::Event<Ev>,
+        event: hitl_sdk::Event<Ev>,
     ) -> Result<(), NodeError> {
         match event.value {
             Ev::Message(arrival) => self.message(topics, arrival, event.received_ns),

@@ -2,8 +2,8 @@
 //! few that the manifest learns from (episode events, control ticks, policy actions and infos)
 //! also say what they mean ([`Fact`]).
 
-use hitl_runtime::{Events, NodeError};
 use hitl_schemas::*;
+use hitl_sdk::{Events, NodeError};
 
 use crate::{encode::Body, ledger::Fact, writer::Report};
 

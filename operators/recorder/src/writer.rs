@@ -348,7 +348,7 @@ fn attach(
     media_type: &str,
     data: &[u8],
 ) -> Result<(), mcap::McapError> {
-    let now = hitl_runtime::now_ns();
+    let now = hitl_sdk::now_ns();
     writer.attach(&Attachment {
         log_time: now,
         create_time: now,

@@ -3,8 +3,8 @@
 
 use std::time::Duration;
 
-use hitl_runtime::{Node, NodeError, Operator, PortSpec};
 use hitl_schemas::Tick;
+use hitl_sdk::{Node, NodeError, Operator, PortSpec};
 use schemars::JsonSchema;
 use serde::Deserialize;
 

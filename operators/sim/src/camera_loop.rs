@@ -3,8 +3,8 @@
 
 use std::{sync::Arc, time::Duration};
 
-use hitl_runtime::{Node, NodeError};
 use hitl_schemas::{Image, ImageEncoding};
+use hitl_sdk::{Node, NodeError};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -30,7 +30,7 @@ pub(crate) fn spawn(
     node: &Node,
     params: &Params,
     world: &World,
-    mut image_out: hitl_runtime::Output<Image>,
+    mut image_out: hitl_sdk::Output<Image>,
     view: Arc<crate::shutter::Shutter>,
 ) -> Result<std::thread::JoinHandle<Result<(), NodeError>>, NodeError> {
     let scene = Scene::new(world);
@@ -46,7 +46,7 @@ pub(crate) fn spawn(
     let camera = thread.spawn(move || {
         // `up` runs the sim at real-time priority for its commands' sake; rendering is long
         // compute that must not starve the machine, so this thread runs as any other.
-        if let Err(e) = hitl_runtime::sdk::leave_real_time() {
+        if let Err(e) = hitl_sdk::leave_real_time() {
             tracing::warn!("the camera thread keeps the sim's real-time priority: {e}");
         }
         let mut pixels = Vec::new();
@@ -76,7 +76,7 @@ pub(crate) fn spawn(
                 width: camera.width,
                 height: camera.height,
                 encoding: ImageEncoding::Mono8,
-                sent_ns: hitl_runtime::now_ns(),
+                sent_ns: hitl_sdk::now_ns(),
                 data: std::mem::take(&mut pixels).into(),
             })?;
         }

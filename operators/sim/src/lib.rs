@@ -28,8 +28,8 @@ mod validate;
 
 use std::path::PathBuf;
 
-use hitl_runtime::{sdk::ParamsError, Node, NodeError, Operator, PortSpec};
 use hitl_schemas::{EpisodeEvent, Image, Imu, Pose, VehicleCommand, VehicleState};
+use hitl_sdk::{Node, NodeError, Operator, ParamsError, PortSpec};
 use schemars::JsonSchema;
 use serde::Deserialize;
 

@@ -5,13 +5,11 @@
 
 use std::{sync::Arc, time::Instant};
 
-use hitl_runtime::{
-    control::{EstopReply, EstopRequest},
-    keys, now_ns,
-    sdk::Rejects,
-    Events, Node, NodeError, Output, Request,
-};
 use hitl_schemas::{EpisodeEvent, Image, Imu, Pose, VehicleCommand, VehicleState};
+use hitl_sdk::{
+    control::{EstopReply, EstopRequest},
+    keys, now_ns, Events, Node, NodeError, Output, Rejects, Request,
+};
 
 use crate::{
     camera_loop,

@@ -6,10 +6,7 @@
 
 use std::{ops::RangeInclusive, time::Duration};
 
-use hitl_runtime::{
-    sdk::{rate_param, seconds_param, ParamsError},
-    Rate,
-};
+use hitl_sdk::{rate_param, seconds_param, ParamsError, Rate};
 
 use crate::{watchdog::Watchdog, Params};
 
@@ -135,7 +132,7 @@ mod tests {
         if let (Some(map), Some(extra)) = (value.as_object_mut(), extra.as_object()) {
             map.extend(extra.clone());
         }
-        hitl_runtime::sdk::parse_params(&value).unwrap()
+        hitl_sdk::parse_params(&value).unwrap()
     }
 
     #[test]

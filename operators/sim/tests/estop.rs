@@ -24,13 +24,13 @@ use std::{
 };
 
 use hitl_op_sim::Sim;
-use hitl_runtime::{
+use hitl_schemas::{
+    encode, ControlSource, FlightMode, Pose, VehicleCommand, VehicleState, Velocity,
+};
+use hitl_sdk::{
     keys,
     wiring::{InputWiring, OutputWiring, Wiring},
     InputMode, Node, Operator, Rate,
-};
-use hitl_schemas::{
-    encode, ControlSource, FlightMode, Pose, VehicleCommand, VehicleState, Velocity,
 };
 use serde_json::{json, Value};
 use zenoh::{Session, Wait};
@@ -296,7 +296,7 @@ fn horizontal_distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 #[test]
 fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
-    hitl_runtime::sdk::init_logging();
+    hitl_sdk::init_logging();
     let flow = format!("sim-estop-{}", std::process::id());
     let port = free_port();
     let node = Node::from_wiring(wiring(&flow, port)).unwrap();
@@ -348,7 +348,7 @@ fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
     });
     driver.send(None);
     let reply = estop(&session, &flow, true);
-    let reset_ns = hitl_runtime::now_ns();
+    let reset_ns = hitl_sdk::now_ns();
     assert_eq!(reply["state"], "normal", "{reply}");
     let still_landing = |s: &Seen| {
         in_place(s)?;

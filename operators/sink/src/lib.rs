@@ -8,11 +8,8 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_runtime::{
-    sdk::{seconds_param, ParamsError},
-    Node, NodeError, Operator, PortSpec,
-};
 use hitl_schemas::Tick;
+use hitl_sdk::{seconds_param, Node, NodeError, Operator, ParamsError, PortSpec};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -120,7 +117,7 @@ fn report_every(params: &Params) -> Result<Duration, ParamsError> {
 
 #[cfg(test)]
 mod tests {
-    use hitl_runtime::sdk::parse_params;
+    use hitl_sdk::parse_params;
     use serde_json::json;
 
     use super::*;

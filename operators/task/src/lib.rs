@@ -9,11 +9,10 @@ mod judge;
 
 use std::time::Duration;
 
-use hitl_runtime::{
-    sdk::{rate_param, seconds_param, ParamsError, Rejects},
-    Node, NodeError, Operator, PortSpec,
-};
 use hitl_schemas::{EpisodeEvent, Features, Header, TaskOutcome, TaskStatus, VehicleState};
+use hitl_sdk::{
+    rate_param, seconds_param, Node, NodeError, Operator, ParamsError, PortSpec, Rejects,
+};
 use schemars::JsonSchema;
 use serde::Deserialize;
 

@@ -24,11 +24,8 @@ use std::{
     time::Duration,
 };
 
-use hitl_runtime::{
-    sdk::{rate_param, ParamsError},
-    Node, NodeError, Operator, PortSpec,
-};
 use hitl_schemas::HumanInput;
+use hitl_sdk::{rate_param, Node, NodeError, Operator, ParamsError, PortSpec};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -214,7 +211,7 @@ impl Operator for Teleop {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hitl_runtime::sdk::parse_params;
+    use hitl_sdk::parse_params;
     use serde_json::json;
 
     fn check(params: serde_json::Value) -> Result<(), ParamsError> {

@@ -2,8 +2,8 @@
 //! also carries the publish timer; [`Publisher`] publishes the newest input on every tick, and
 //! at once when a button, the deadman or the e-stop changes.
 
-use hitl_runtime::{EventSender, Events, NodeError};
 use hitl_schemas::HumanInput;
+use hitl_sdk::{EventSender, Events, NodeError};
 
 use crate::error::TeleopError;
 

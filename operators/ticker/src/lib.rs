@@ -3,11 +3,8 @@
 
 use std::{path::Path, time::Duration};
 
-use hitl_runtime::{
-    sdk::{rate_param, seconds_param, ParamsError, Rate},
-    Node, NodeError, Operator, PortSpec,
-};
 use hitl_schemas::Tick;
+use hitl_sdk::{rate_param, seconds_param, Node, NodeError, Operator, ParamsError, PortSpec, Rate};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -129,7 +126,7 @@ impl Operator for Ticker {
 
 #[cfg(test)]
 mod tests {
-    use hitl_runtime::sdk::parse_params;
+    use hitl_sdk::parse_params;
     use serde_json::json;
 
     use super::*;

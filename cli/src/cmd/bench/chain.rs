@@ -19,8 +19,8 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_runtime::{InputMode, Node};
 use hitl_schemas::{ControlSource, ControlTick, Trace, VehicleCommand, Velocity};
+use hitl_sdk::{InputMode, Node};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
@@ -224,7 +224,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         flow["zenoh"] = zenoh.clone();
     }
     flows::write(&file, &flow)?;
-    let _router = hitl_runtime::launch::host_router(args.port)
+    let _router = hitl_launch::up::host_router(args.port)
         .map_err(|e| anyhow::anyhow!("{e}"))?
         .ok_or_else(|| anyhow::anyhow!("port {} is taken; pass --port", args.port))?;
     let budget = measure + Duration::try_from_secs_f64(args.warmup_s)? + Duration::from_secs(90);

@@ -11,10 +11,8 @@ use std::{
 };
 
 use anyhow::Context;
-use hitl_runtime::{
-    sdk::InputMode,
-    spec::{self, Dataflow, Exec, InputSpec, OperatorSpec},
-};
+use hitl_launch::spec::{self, Dataflow, Exec, InputSpec, OperatorSpec};
+use hitl_sdk::InputMode;
 use serde::de::DeserializeOwned;
 use serde_json::{json, Map, Value};
 

@@ -8,7 +8,7 @@
 //! sender connects to it — the direct operator-to-operator link a flow that spans machines
 //! makes. Both namespaces read the one machine's CLOCK_REALTIME, so arrival − send time is the
 //! one-way latency. Sessions are configured as a flow's operators are (`zenoh_config::peer`,
-//! `across_machines`), and the secured ones with `hitl_runtime::security` from certificates
+//! `across_machines`), and the secured ones with `hitl_launch::security` from certificates
 //! that `hitl-flow certs` makes. Rounds run every case once each, in rotating order, so the
 //! drift of a shared machine falls on all of them alike; samples are pooled over the rounds.
 
@@ -23,11 +23,11 @@ use std::{
 };
 
 use anyhow::Context;
-use hitl_runtime::{
+use hitl_launch::{
     agent::config::across_machines,
     security::{self, FlowAccess, Identity, Secured},
-    zenoh_config,
 };
+use hitl_sdk::zenoh_config;
 use serde_json::{json, Value};
 
 use super::{

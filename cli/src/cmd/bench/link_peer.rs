@@ -16,13 +16,12 @@ use std::{
 };
 
 use anyhow::Context;
-use hitl_runtime::{
-    keys,
-    sdk::{now_ns, InputMode, Rate},
-    wiring::{InputWiring, OutputWiring, Wiring},
-    zenoh_config, Node,
-};
 use hitl_schemas::{ControlSource, FlightMode, Header, Message, VehicleCommand, Velocity};
+use hitl_sdk::{
+    keys, now_ns,
+    wiring::{InputWiring, OutputWiring, Wiring},
+    zenoh_config, InputMode, Node, Rate,
+};
 use serde::{Deserialize, Serialize};
 use zenoh::{
     handlers::FifoChannel,
@@ -218,7 +217,7 @@ fn send_raw(args: &Args, config: &serde_json::Value) -> anyhow::Result<()> {
 
 struct SdkCommander {
     node: Node,
-    output: hitl_runtime::Output<VehicleCommand>,
+    output: hitl_sdk::Output<VehicleCommand>,
 }
 
 impl Commander for SdkCommander {

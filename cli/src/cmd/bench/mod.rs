@@ -131,7 +131,7 @@ fn hop(args: HopArgs) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
         eprintln!("warning: this is a debug build; numbers mean little. Use `cargo run --release -p hitl-flow -- bench`.");
     }
-    let _router = hitl_runtime::launch::host_router(args.port)
+    let _router = hitl_launch::up::host_router(args.port)
         .map_err(|e| anyhow::anyhow!("{e}"))?
         .ok_or_else(|| anyhow::anyhow!("port {} is taken; pass --port", args.port))?;
     println!("| payload | measure | raw | sdk | sdk/raw |");

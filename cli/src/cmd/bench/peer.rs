@@ -5,12 +5,12 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_runtime::{
-    sdk::{now_ns, InputMode, Rate},
-    wiring::{InputWiring, OutputWiring, Wiring},
-    zenoh_config, Node,
-};
 use hitl_schemas::Tick;
+use hitl_sdk::{
+    now_ns,
+    wiring::{InputWiring, OutputWiring, Wiring},
+    zenoh_config, InputMode, Node, Rate,
+};
 use zenoh::{handlers::FifoChannel, qos::CongestionControl, Wait};
 
 use super::{Api, Measure, Report, PEER_TIMEOUT};

@@ -149,7 +149,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.keep {
         scratch.keep();
     }
-    let _router = hitl_runtime::launch::host_router(args.port)
+    let _router = hitl_launch::up::host_router(args.port)
         .map_err(|e| anyhow::anyhow!("{e}"))?
         .ok_or_else(|| anyhow::anyhow!("port {} is taken; pass --port", args.port))?;
     let loadavg_before = watch::loadavg();

@@ -28,11 +28,11 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_runtime::{now_ns, Events, InputMode, Node, Output};
 use hitl_schemas::{
     ControlSource, ControlTick, EpisodeEvent, EpisodeEventKind, Features, FlightMode, Header,
     HumanInput, PolicyAction, VehicleCommand, VehicleState,
 };
+use hitl_sdk::{now_ns, Events, InputMode, Node, Output};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
@@ -129,7 +129,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.keep {
         scratch.keep();
     }
-    let _router = hitl_runtime::launch::host_router(args.port)
+    let _router = hitl_launch::up::host_router(args.port)
         .map_err(|e| anyhow::anyhow!("{e}"))?
         .ok_or_else(|| anyhow::anyhow!("port {} is taken; pass --port", args.port))?;
     let anchor_args = HopArgs {
@@ -249,7 +249,7 @@ enum Vehicle {
 fn run_flow(
     args: &Args,
     scratch: &Scratch,
-    load: Option<(&hitl_runtime::spec::Dataflow, Vehicle)>,
+    load: Option<(&hitl_launch::spec::Dataflow, Vehicle)>,
     meanwhile: impl FnOnce() -> anyhow::Result<()>,
 ) -> anyhow::Result<ProbeReport> {
     let name = match load {
@@ -294,7 +294,7 @@ fn run_flow(
             for op in [sim, tags, policy] {
                 // Inputs from what the generated flow has (the sim's command and episode come
                 // from its arbiter, whose vehicle input is the probe's, never the sim's state).
-                let keep = |i: &hitl_runtime::spec::InputSpec| {
+                let keep = |i: &hitl_launch::spec::InputSpec| {
                     ids.contains(&i.from_operator) || i.from_operator == "arbiter"
                 };
                 operators.insert(op.id.clone(), flows::operator(op, &base, keep));

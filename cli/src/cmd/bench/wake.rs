@@ -1,5 +1,5 @@
 //! `hitl-flow bench wake`: how soon the receiving operator's code runs after a message is
-//! published, with the SDK's event loop ([`hitl_runtime::Events`]) against a bare blocking
+//! published, with the SDK's event loop ([`hitl_sdk::Events`]) against a bare blocking
 //! receive, same payload, same run, two processes.
 //!
 //! One sender publishes a `Tick` every 4–6 ms (jittered, so arrivals do not lock to a timer's
@@ -16,12 +16,12 @@ use std::{
 };
 
 use anyhow::Context;
-use hitl_runtime::{
-    sdk::{now_ns, InputMode},
-    wiring::{InputWiring, OutputWiring, Wiring},
-    zenoh_config, Node,
-};
 use hitl_schemas::Tick;
+use hitl_sdk::{
+    now_ns,
+    wiring::{InputWiring, OutputWiring, Wiring},
+    zenoh_config, InputMode, Node,
+};
 use serde::{Deserialize, Serialize};
 use zenoh::{handlers::FifoChannel, Wait};
 
@@ -144,7 +144,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.rounds > 0 && args.samples > 0,
         "--rounds and --samples must be positive"
     );
-    let _router = hitl_runtime::launch::host_router(args.port)
+    let _router = hitl_launch::up::host_router(args.port)
         .map_err(|e| anyhow::anyhow!("{e}"))?
         .ok_or_else(|| anyhow::anyhow!("port {} is taken; pass --port", args.port))?;
     let report = measure(&args)?;

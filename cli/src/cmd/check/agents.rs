@@ -5,9 +5,8 @@
 
 use std::{path::Path, time::Duration};
 
-use hitl_runtime::{
-    agent::protocol::PROTOCOL,
-    launch::{check_on, Remote},
+use hitl_launch::{
+    remote::{check_on, protocol::PROTOCOL, Remote},
     spec::{self, Dataflow},
 };
 

@@ -4,10 +4,8 @@
 
 use std::fmt::Write;
 
-use hitl_runtime::{
-    spec::{Dataflow, Exec, OperatorSpec, RestartPolicy, ALL_OUTPUTS},
-    InputMode,
-};
+use hitl_launch::spec::{Dataflow, Exec, OperatorSpec, RestartPolicy, ALL_OUTPUTS};
+use hitl_sdk::InputMode;
 use serde_json::{json, Map, Value};
 
 /// The whole flow as one JSON value in the file's own shape.
@@ -216,10 +214,10 @@ operators:
     machine: gcs
   rec: { op: recorder, inputs: { all: "**" }, critical: true }
 "#;
-        let parsed = hitl_runtime::spec::parse_str(Path::new("t.yaml"), text).unwrap();
+        let parsed = hitl_launch::spec::parse_str(Path::new("t.yaml"), text).unwrap();
         let value = super::flow_value(&parsed);
         let yaml = super::to_yaml(&value);
-        let again = hitl_runtime::spec::parse_str(Path::new("t.yaml"), &yaml)
+        let again = hitl_launch::spec::parse_str(Path::new("t.yaml"), &yaml)
             .unwrap_or_else(|e| panic!("{e}\n{yaml}"));
         assert_eq!(super::flow_value(&again), value, "{yaml}");
         assert_eq!(

@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use hitl_runtime::launch::Logs;
+use hitl_launch::supervise::Logs;
 use hitl_schemas::{TaskOutcome, TaskStatus};
 use zenoh::Wait;
 
@@ -15,7 +15,7 @@ pub fn watch(
     keys: Vec<String>,
     count: u64,
     port: PortArg,
-    identity: Option<&hitl_runtime::security::Identity>,
+    identity: Option<&hitl_launch::security::Identity>,
     logs: Logs,
 ) -> anyhow::Result<tokio::sync::oneshot::Receiver<String>> {
     let session = super::super::tool_session(port, identity)?;

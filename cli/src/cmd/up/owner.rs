@@ -9,7 +9,8 @@
 
 use std::time::Duration;
 
-use hitl_runtime::{keys, security::Secured};
+use hitl_launch::security::Secured;
+use hitl_sdk::keys;
 use zenoh::{liveliness::LivelinessToken, Session, Wait};
 
 use super::super::PortArg;
@@ -36,24 +37,20 @@ pub fn claim(
     security: Option<&Secured>,
 ) -> anyhow::Result<Claim> {
     let session = if across {
-        let mut config = hitl_runtime::zenoh_config::peer(port.port);
-        hitl_runtime::agent::config::across_machines(&mut config);
+        let mut config = hitl_sdk::zenoh_config::peer(port.port);
+        hitl_launch::agent::config::across_machines(&mut config);
         if let Some(security) = security {
             security.apply(&mut config)?;
         }
         let config =
-            hitl_runtime::zenoh_config::to_config(&config).map_err(|e| anyhow::anyhow!("{e}"))?;
+            hitl_sdk::zenoh_config::to_config(&config).map_err(|e| anyhow::anyhow!("{e}"))?;
         zenoh::open(config)
             .wait()
             .map_err(|e| anyhow::anyhow!("cannot join the network to claim flow '{flow}': {e}"))?
     } else {
         super::super::tool_session(port, security.map(|s| &s.identity))?
     };
-    let me = format!(
-        "{}-{}",
-        hitl_runtime::launch::hostname(),
-        std::process::id()
-    );
+    let me = format!("{}-{}", hitl_launch::host::hostname(), std::process::id());
     let token = session
         .liveliness()
         .declare_token(keys::owner(flow, &me))

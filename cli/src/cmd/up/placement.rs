@@ -4,10 +4,13 @@
 
 use std::{collections::BTreeMap, sync::Arc, time::Duration};
 
-use hitl_runtime::{
-    agent::protocol::{RemoteOperator, PROTOCOL, VERSION},
-    launch::{remote_operator, wait_alive, Logs, Remote, Remotes},
+use hitl_launch::{
+    remote::{
+        protocol::{RemoteOperator, PROTOCOL, VERSION},
+        remote_operator, wait_alive, Remote, Remotes,
+    },
     spec::{Dataflow, PlannedOperator},
+    supervise::Logs,
 };
 use zenoh::Session;
 

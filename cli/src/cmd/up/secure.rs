@@ -3,7 +3,7 @@
 
 use std::{collections::BTreeMap, path::Path};
 
-use hitl_runtime::{
+use hitl_launch::{
     security::{self, FlowAccess, Identity, Secured},
     spec::Dataflow,
 };

@@ -4,8 +4,8 @@
 
 use std::time::Duration;
 
-use hitl_runtime::sdk::{rate_param, seconds_param, ParamsError};
 use hitl_schemas::EpisodeKind;
+use hitl_sdk::{rate_param, seconds_param, ParamsError};
 use schemars::JsonSchema;
 use serde::Deserialize;
 

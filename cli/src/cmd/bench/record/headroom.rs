@@ -10,7 +10,7 @@ use std::{
 };
 
 use anyhow::Context;
-use hitl_runtime::spec::OperatorSpec;
+use hitl_launch::spec::OperatorSpec;
 use serde::Serialize;
 use serde_json::{json, Map, Value};
 
@@ -390,7 +390,7 @@ fn step(
 
 /// Why a step lost what it lost, from its counts, its CPU figures against the machine's cores,
 /// its write rate against the disk's anchor, and the warnings the recorder and the SDK logged
-/// (operators/recorder/src/shell.rs, runtime/src/sdk/events.rs).
+/// (operators/recorder/src/shell.rs, sdk/src/events.rs).
 fn causes(plan: &Plan, step: &Step, log: &str) -> Vec<String> {
     let lines = |needle: &str| log.lines().filter(|l| l.contains(needle)).count();
     // The three inputs that lost the most, and how many inputs lost anything.

@@ -12,8 +12,8 @@ use std::{
 };
 
 use anyhow::Context;
-use hitl_runtime::{now_ns, Node, Output};
 use hitl_schemas::*;
+use hitl_sdk::{now_ns, Node, Output};
 use serde::{Deserialize, Serialize};
 
 use super::sample::{self, Channel, Sample};

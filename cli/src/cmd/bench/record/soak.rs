@@ -9,7 +9,7 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_runtime::spec::{Dataflow, InputSpec};
+use hitl_launch::spec::{Dataflow, InputSpec};
 use serde::Serialize;
 use serde_json::{json, Map, Value};
 
@@ -81,7 +81,7 @@ pub fn flow(shipped: &Dataflow, recorder: &str, rec_dir: &Path) -> anyhow::Resul
 
 /// The recorder as written, but for its `dir`; its `"**"` input (expanded on load into inputs
 /// named `operator/output`, a name no input can be given by hand) written as `"**"` again.
-fn recorder_op(op: &hitl_runtime::spec::OperatorSpec, base: &Path, rec_dir: &Path) -> Value {
+fn recorder_op(op: &hitl_launch::spec::OperatorSpec, base: &Path, rec_dir: &Path) -> Value {
     let expanded = |i: &InputSpec| i.name.contains('/');
     let mut value = flows::operator(op, base, |i| !expanded(i));
     if let Some(all) = op.inputs.iter().find(|i| expanded(i)) {
@@ -104,7 +104,7 @@ pub fn run(
     let timeout = duration + Duration::from_secs(3);
     let mut up = Up::start_with_grace(file, port, recorder, timeout, super::GRACE_S)?;
     let pid = up.pid_of(recorder, startup)?;
-    let started_ns = hitl_runtime::now_ns();
+    let started_ns = hitl_sdk::now_ns();
     let mut watch = Watch::new(pid, rec_dir);
     let begun = Instant::now();
     let mut progress = Duration::from_secs(60);

@@ -11,7 +11,7 @@ use std::{
 };
 
 use anyhow::Context;
-use hitl_runtime::now_ns;
+use hitl_sdk::now_ns;
 use serde::Serialize;
 
 /// The recorder's thread that encodes, compresses and writes (operators/recorder/src/writer.rs).

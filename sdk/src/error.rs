@@ -1,0 +1,65 @@
+use crate::{wiring::WiringError, ParamsError};
+
+/// Everything that can go wrong inside an operator's use of the SDK.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error(transparent)]
+    Wiring(#[from] WiringError),
+    #[error("params: {0}")]
+    Params(#[from] ParamsError),
+    #[error("zenoh: {0}")]
+    Zenoh(zenoh::Error),
+    #[error(
+        "operator '{operator}' has no input '{name}' wired (wired: {wired}); add it under \
+         `inputs:` in the dataflow"
+    )]
+    UnknownInput {
+        operator: String,
+        name: String,
+        wired: String,
+    },
+    #[error("operator '{operator}' has no output '{name}' (declared: {declared})")]
+    UnknownOutput {
+        operator: String,
+        name: String,
+        declared: String,
+    },
+    #[error("'{port}' of operator '{operator}' carries {wired}, but the code uses it as {used}")]
+    TypeMismatch {
+        operator: String,
+        port: String,
+        wired: String,
+        used: &'static str,
+    },
+    #[error(transparent)]
+    Encode(#[from] hitl_schemas::EncodeError),
+    /// An operator's own failure, as the operator's typed error (its source chain kept).
+    #[error(transparent)]
+    Operator(Box<dyn std::error::Error + Send + Sync + 'static>),
+    /// The SDK could not start one of its own threads (signals, a timer).
+    #[error("cannot start the {what} thread: {source}")]
+    Thread {
+        what: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The SIGINT/SIGTERM handlers could not be installed.
+    #[error("cannot install signal handlers: {0}")]
+    Signals(#[source] std::io::Error),
+    /// A timer of period zero would fire without end.
+    #[error("a timer's period must be positive")]
+    ZeroPeriod,
+}
+
+impl NodeError {
+    /// Wraps an operator crate's own error type.
+    pub fn operator(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        NodeError::Operator(Box::new(error))
+    }
+}
+
+impl From<zenoh::Error> for NodeError {
+    fn from(error: zenoh::Error) -> Self {
+        NodeError::Zenoh(error)
+    }
+}

@@ -1,0 +1,56 @@
+#![doc = include_str!("../README.md")]
+//!
+//! What an operator author sees. Open a [`Node`], ask it for typed inputs,
+//! outputs and params, loop until [`Node::is_running`] turns false.
+//!
+//! ```no_run
+//! use hitl_sdk::{Node, NodeError};
+//! use hitl_schemas::Tick;
+//!
+//! fn main() -> Result<(), NodeError> {
+//!     let node = Node::from_env()?;
+//!     let mut input = node.input::<Tick>("tick")?;
+//!     let mut output = node.output::<Tick>("tick")?;
+//!     while let Some(tick) = input.recv()? {
+//!         output.send(Tick { count: tick.count * 2, ..Tick::default() })?;
+//!     }
+//!     Ok(())
+//! }
+//! ```
+
+mod clock;
+pub mod control;
+mod error;
+mod events;
+mod input;
+pub mod keys;
+mod kind;
+mod logging;
+mod memory;
+mod node;
+mod output;
+mod params;
+mod payload;
+mod priority;
+mod probation;
+mod queue;
+mod rejects;
+mod request;
+mod settle;
+mod shutdown;
+pub mod wiring;
+pub mod zenoh_config;
+
+pub use clock::{now_ns, Rate};
+pub use error::NodeError;
+pub use events::{Event, EventSender, Events, CHANNEL_CAPACITY, CONTROL_QUEUE};
+pub use input::Input;
+pub use kind::{builtin, BuiltinKind, Operator, OutputsError, PortSpec};
+pub use logging::{init_logging, Throttle};
+pub use node::{Node, RunningFlag};
+pub use output::Output;
+pub use params::{parse_params, rate_param, seconds_param, ParamsError};
+pub use priority::{is_real_time, leave_real_time};
+pub use rejects::Rejects;
+pub use request::{Refusal, Request};
+pub use wiring::InputMode;

@@ -1,0 +1,201 @@
+use std::sync::Arc;
+
+use hitl_schemas::Message;
+use serde::de::DeserializeOwned;
+use zenoh::{liveliness::LivelinessToken, Session, Wait};
+
+use crate::{
+    keys, parse_params,
+    settle::Settle,
+    shutdown::Shutdown,
+    wiring::{InputWiring, Wiring},
+    zenoh_config, Events, Input, NodeError, Output,
+};
+
+/// One operator's membership of a flow: its Zenoh session, wiring, liveliness and shutdown flag.
+///
+/// Dropping the node closes the session, which withdraws the liveliness token: `hitl-flow ps`
+/// and the launcher see the operator leave.
+pub struct Node {
+    wiring: Wiring,
+    session: Session,
+    shutdown: Arc<Shutdown>,
+    /// The peers whose links have settled, for every event loop of this node (sdk/settle.rs).
+    settle: Arc<Settle>,
+    _alive: LivelinessToken,
+}
+
+impl Node {
+    /// Joins the flow described by the environment the launcher set (see [`crate::wiring`]).
+    /// Also starts logging and turns SIGINT/SIGTERM into a shutdown request.
+    pub fn from_env() -> Result<Self, NodeError> {
+        super::init_logging();
+        Self::from_wiring(Wiring::from_env()?)
+    }
+
+    /// Joins a flow with an explicit wiring (tests, embedding).
+    pub fn from_wiring(wiring: Wiring) -> Result<Self, NodeError> {
+        super::memory::tune_allocator();
+        let shutdown = Shutdown::on_signals()?;
+        let config = zenoh_config::to_config(&wiring.zenoh)?;
+        let session = zenoh::open(config).wait()?;
+        let alive = session
+            .liveliness()
+            .declare_token(keys::alive(&wiring.flow, &wiring.operator))
+            .wait()?;
+        Ok(Node {
+            wiring,
+            session,
+            shutdown,
+            settle: Arc::default(),
+            _alive: alive,
+        })
+    }
+
+    /// The operator's id in the dataflow.
+    pub fn name(&self) -> &str {
+        &self.wiring.operator
+    }
+
+    pub fn flow(&self) -> &str {
+        &self.wiring.flow
+    }
+
+    /// The operator's `params:`, strictly: unknown keys are errors.
+    pub fn params<P: DeserializeOwned + schemars::JsonSchema>(&self) -> Result<P, NodeError> {
+        Ok(parse_params(&self.wiring.params)?)
+    }
+
+    /// The input wired under `name`, typed. Errors if it is not wired or carries another type.
+    /// An operator with one input reads it directly; one with several waits on all of them
+    /// through [`Self::events`].
+    pub fn input<M: Message>(&self, name: &str) -> Result<Input<M>, NodeError> {
+        Input::declare(self.events(), name, false)
+    }
+
+    /// A typed input that delivers every message from its first one on, for an operator that
+    /// counts them (see [`Events::input_gapless`]).
+    pub fn input_gapless<M: Message>(&self, name: &str) -> Result<Input<M>, NodeError> {
+        Input::declare(self.events(), name, true)
+    }
+
+    /// A new event loop over this node's inputs, timers and control verbs (see [`Events`]).
+    pub fn events<E: Send + 'static>(&self) -> Events<E> {
+        Events::new(
+            self.session.clone(),
+            self.wiring.clone(),
+            Arc::clone(&self.shutdown),
+            Arc::clone(&self.settle),
+        )
+    }
+
+    /// The operator that feeds input `name` (from its wired key), e.g. to follow its
+    /// liveliness with [`Events::liveliness`].
+    pub fn input_source(&self, name: &str) -> Option<&str> {
+        let key = &self.wiring.inputs.get(name)?.key;
+        keys::parse_data(key).map(|(_, operator, _)| operator)
+    }
+
+    /// Everything the launcher wired: every input and output with its key and type (for an
+    /// operator whose inputs the YAML chooses, such as the recorder).
+    pub fn wiring(&self) -> &Wiring {
+        &self.wiring
+    }
+
+    /// True if the dataflow wires an input called `name` (for optional inputs).
+    pub fn has_input(&self, name: &str) -> bool {
+        self.wiring.inputs.contains_key(name)
+    }
+
+    /// The output `name`, typed. Errors if the operator does not declare it or it has another type.
+    pub fn output<M: Message>(&self, name: &str) -> Result<Output<M>, NodeError> {
+        let wiring = self
+            .wiring
+            .outputs
+            .get(name)
+            .ok_or_else(|| NodeError::UnknownOutput {
+                operator: self.name().into(),
+                name: name.into(),
+                declared: list(self.wiring.outputs.keys()),
+            })?;
+        check_type::<M>(&self.wiring, name, wiring.r#type.as_deref())?;
+        Output::declare(&self.session, name, &wiring.key, Arc::clone(&self.shutdown))
+    }
+
+    /// False once shutdown was requested (SIGINT, SIGTERM from the launcher, or [`Self::stop`]).
+    pub fn is_running(&self) -> bool {
+        !self.shutdown.is_requested()
+    }
+
+    /// A handle other threads of the operator can poll (and trip) instead of borrowing the node.
+    pub fn running_flag(&self) -> RunningFlag {
+        RunningFlag(Arc::clone(&self.shutdown))
+    }
+
+    /// Requests shutdown from inside the operator (e.g. a finite source that is done).
+    pub fn stop(&self) {
+        self.shutdown.trigger();
+    }
+
+    /// The Zenoh session, for what the SDK does not cover (queryables, raw keys).
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+}
+
+/// The wiring of input `name`, checked to carry `M`.
+pub(crate) fn wired_input<'a, M: Message>(
+    wiring: &'a Wiring,
+    name: &str,
+) -> Result<&'a InputWiring, NodeError> {
+    let input = wiring
+        .inputs
+        .get(name)
+        .ok_or_else(|| NodeError::UnknownInput {
+            operator: wiring.operator.clone(),
+            name: name.into(),
+            wired: list(wiring.inputs.keys()),
+        })?;
+    check_type::<M>(wiring, name, input.r#type.as_deref())?;
+    Ok(input)
+}
+
+fn check_type<M: Message>(
+    wiring: &Wiring,
+    port: &str,
+    wired: Option<&str>,
+) -> Result<(), NodeError> {
+    match wired {
+        Some(wired) if wired != M::TYPE_NAME => Err(NodeError::TypeMismatch {
+            operator: wiring.operator.clone(),
+            port: port.into(),
+            wired: wired.into(),
+            used: M::TYPE_NAME,
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// Whether the operator is still running, shareable across threads (see [`Node::running_flag`]).
+#[derive(Clone)]
+pub struct RunningFlag(Arc<Shutdown>);
+
+impl RunningFlag {
+    pub fn is_running(&self) -> bool {
+        !self.0.is_requested()
+    }
+
+    /// Requests shutdown of the whole operator (and wakes its event loops).
+    pub fn stop(&self) {
+        self.0.trigger();
+    }
+}
+
+fn list<'a>(names: impl Iterator<Item = &'a String>) -> String {
+    let names: Vec<&str> = names.map(String::as_str).collect();
+    if names.is_empty() {
+        "none".into()
+    } else {
+        names.join(", ")
+    }
+}

@@ -1,0 +1,136 @@
+//! The queue of an `every` input: every message in order, bounded, and for a gap-free input
+//! the hold of its stream's first moments (see [`super::probation`]).
+
+use std::{
+    collections::VecDeque,
+    sync::{
+        atomic::{AtomicBool, Ordering},
+        Arc,
+    },
+    time::Instant,
+};
+
+use super::probation::Held;
+
+#[derive(Debug)]
+pub(crate) struct EveryQueue<T> {
+    queue: VecDeque<T>,
+    capacity: usize,
+    /// Messages dropped, oldest first, because the operator was slower than the input.
+    overflowed: u64,
+    /// While a gap-free input's stream is young: what it holds back.
+    held: Option<Held<T>>,
+    /// Mirrors `held.is_some()` for Zenoh's callback, which decodes a seq only while holding
+    /// and looks before it takes the lock.
+    holding: Arc<AtomicBool>,
+}
+
+impl<T> EveryQueue<T> {
+    /// A queue of `capacity` (at least 1); `gapless` holds its stream's start.
+    pub(crate) fn new(capacity: usize, gapless: bool) -> Self {
+        EveryQueue {
+            queue: VecDeque::new(),
+            capacity: capacity.max(1),
+            overflowed: 0,
+            held: gapless.then(Held::default),
+            holding: Arc::new(AtomicBool::new(gapless)),
+        }
+    }
+
+    /// True while arrivals are held (so [`Self::push`] wants their seqs); readable without
+    /// the queue's lock. It turns false once, when the hold ends.
+    pub(crate) fn holding(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.holding)
+    }
+
+    /// Queues an arrival (`seq` matters only while holding); beyond the capacity the oldest
+    /// one is dropped and counted, so a stalled operator cannot stall Zenoh's threads.
+    pub(crate) fn push(&mut self, item: T, seq: Option<u64>, now: Instant) {
+        match &mut self.held {
+            Some(held) => {
+                if let Some(released) = held.hold(seq, item, now, self.capacity) {
+                    self.end_hold(released);
+                }
+            }
+            None => self.enqueue(item),
+        }
+    }
+
+    /// The oldest message with the overflow count so far; a hold that is over is released
+    /// first (`now`), or at once (`None`: the loop drains what it was given before stopping).
+    pub(crate) fn pop(&mut self, now: Option<Instant>) -> Option<(T, u64)> {
+        let due = match (&self.held, now) {
+            (Some(held), Some(now)) => held.until().is_some_and(|until| until <= now),
+            (Some(_), None) => true,
+            (None, _) => false,
+        };
+        if due {
+            if let Some(released) = self.held.as_mut().map(Held::release) {
+                self.end_hold(released);
+            }
+        }
+        self.queue.pop_front().map(|item| (item, self.overflowed))
+    }
+
+    /// When a hold with something in it ends: the loop must look again then.
+    pub(crate) fn deadline(&self) -> Option<Instant> {
+        self.held.as_ref().and_then(Held::until)
+    }
+
+    fn end_hold(&mut self, released: Vec<T>) {
+        self.held = None;
+        self.holding.store(false, Ordering::Release);
+        released.into_iter().for_each(|item| self.enqueue(item));
+    }
+
+    fn enqueue(&mut self, item: T) {
+        if self.queue.len() >= self.capacity {
+            self.queue.pop_front();
+            self.overflowed += 1;
+        }
+        self.queue.push_back(item);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::probation::HOLD;
+
+    #[test]
+    fn a_plain_queue_delivers_at_once_and_drops_the_oldest_when_full() {
+        let now = Instant::now();
+        let mut queue = EveryQueue::new(2, false);
+        for i in 0..3 {
+            queue.push(i, None, now);
+        }
+        assert_eq!(queue.pop(Some(now)), Some((1, 1)));
+        assert_eq!(queue.pop(Some(now)), Some((2, 1)));
+        assert_eq!(queue.pop(Some(now)), None);
+    }
+
+    #[test]
+    fn a_gapless_queue_holds_its_start_then_delivers_from_the_last_gap() {
+        let start = Instant::now();
+        let mut queue = EveryQueue::new(100, true);
+        for seq in [21, 22, 23, 24, 28, 29] {
+            queue.push(seq, Some(seq), start);
+        }
+        assert_eq!(queue.pop(Some(start)), None, "held");
+        assert_eq!(queue.deadline(), Some(start + HOLD));
+        assert_eq!(queue.pop(Some(start + HOLD)), Some((28, 0)));
+        queue.push(30, Some(30), start + HOLD);
+        assert!(!queue.holding().load(Ordering::Acquire));
+        assert_eq!(queue.pop(Some(start + HOLD)), Some((29, 0)));
+        assert_eq!(queue.pop(Some(start + HOLD)), Some((30, 0)));
+        assert_eq!(queue.deadline(), None);
+    }
+
+    #[test]
+    fn draining_releases_a_hold_at_once() {
+        let start = Instant::now();
+        let mut queue = EveryQueue::new(100, true);
+        queue.push(5, Some(5), start);
+        assert_eq!(queue.pop(None), Some((5, 0)));
+    }
+}
