@@ -1,4 +1,3 @@
-mod episodes;
 mod owner;
 pub(super) mod placement;
 pub(super) mod secure;
@@ -10,7 +9,7 @@ use hitl_launch::{
     agent,
     remote::Remotes,
     spec,
-    supervise::Logs,
+    supervise::{Events, FlowEvent, Logs},
     up::{self, FlowEnd, UpOptions},
 };
 use hitl_sdk::zenoh_config;
@@ -74,8 +73,21 @@ pub struct Args {
     /// ground station command the vehicle (docs/security.md). Agents need --tls too.
     #[arg(long, value_name = "DIR", env = "HITL_TLS")]
     tls: Option<PathBuf>,
+    /// Also write what happens as one JSON object per line on stdout (operator started with
+    /// its pid, ready, exited with its code; episode started and ended with its outcome;
+    /// failsafe or e-stop entered; flow stopping and stopped); the log lines move to stderr.
+    /// For scripts and tests to wait on; the shapes are in docs/dataflow.md.
+    #[arg(long, value_name = "FORMAT")]
+    events: Option<EventsFormat>,
     #[command(flatten)]
     port: super::PortArg,
+}
+
+/// How `--events` writes events.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum EventsFormat {
+    /// One JSON object per line.
+    Json,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -170,7 +182,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     names.extend(machines.iter().map(|m| m.agent.clone()));
-    let logs = Logs::new(&names);
+    let logs = match args.events {
+        Some(EventsFormat::Json) => Logs::new(&names).with_events(Events::json_lines()),
+        None => Logs::new(&names),
+    };
     let across = remote_flow || !args.connect.is_empty() || !args.listen.is_empty();
     let mut router_config = if across {
         agent::config::router(args.port.port, &args.listen, &args.connect)
@@ -269,19 +284,31 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ))?,
         None => Remotes::new(),
     };
-    let episodes = match args.episodes {
-        Some(n) => {
-            let keys = task_status_keys(&operators);
-            anyhow::ensure!(
-                !keys.is_empty(),
-                "--episodes: no operator of flow '{}' publishes TaskStatus (add a `task` operator)",
-                dataflow.name
-            );
+    if args.episodes.is_some() {
+        anyhow::ensure!(
+            up::reports_episodes(&operators),
+            "--episodes: no operator of flow '{}' publishes TaskStatus (add a `task` operator)",
+            dataflow.name
+        );
+    }
+    let episodes = match args.episodes.is_some() || logs.events_enabled() {
+        true => {
             let identity = security.as_ref().map(|s| &s.identity);
-            Some(episodes::watch(keys, n, args.port, identity, logs.clone())?)
+            let session = super::tool_session(args.port, identity)?;
+            Some(up::follow_flow(
+                session,
+                &dataflow.name,
+                &operators,
+                args.episodes,
+                logs.clone(),
+            )?)
         }
-        None => None,
+        false => None,
     };
+    logs.event(&FlowEvent::FlowStarted {
+        flow: dataflow.name.clone(),
+        operators: operators.iter().map(|op| op.id.clone()).collect(),
+    });
     let stop_when = async {
         match episodes {
             Some(summary) => summary
@@ -300,19 +327,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(match end {
         FlowEnd::Failed(reason) => {
             logs.launcher(&format!("flow '{}' failed: {reason}", dataflow.name));
+            logs.event(&FlowEvent::FlowStopped {
+                clean: false,
+                reason,
+            });
             ExitCode::from(super::EXIT_FLOW_FAILED)
         }
         other => {
+            let reason = match other {
+                FlowEnd::Interrupted => "interrupted".to_owned(),
+                FlowEnd::TimedOut => "timeout".to_owned(),
+                FlowEnd::Reached(summary) => summary,
+                _ => "completed".to_owned(),
+            };
             logs.launcher(&format!(
-                "flow '{}' stopped cleanly ({})",
-                dataflow.name,
-                match &other {
-                    FlowEnd::Interrupted => "interrupted".to_owned(),
-                    FlowEnd::TimedOut => "timeout".to_owned(),
-                    FlowEnd::Reached(summary) => summary.clone(),
-                    _ => "completed".to_owned(),
-                }
+                "flow '{}' stopped cleanly ({reason})",
+                dataflow.name
             ));
+            logs.event(&FlowEvent::FlowStopped {
+                clean: true,
+                reason,
+            });
             ExitCode::SUCCESS
         }
     })
@@ -339,15 +374,4 @@ pub(super) fn operator_config(
         security.apply(&mut config)?;
     }
     Ok(config)
-}
-
-/// Data keys of every output that carries TaskStatus.
-fn task_status_keys(operators: &[hitl_launch::spec::PlannedOperator]) -> Vec<String> {
-    use hitl_schemas::Message;
-    operators
-        .iter()
-        .flat_map(|op| op.wiring.outputs.values())
-        .filter(|o| o.r#type.as_deref() == Some(hitl_schemas::TaskStatus::TYPE_NAME))
-        .map(|o| o.key.clone())
-        .collect()
 }

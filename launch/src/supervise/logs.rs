@@ -2,7 +2,10 @@
 
 use std::{io::Write, sync::Arc};
 
-use super::log_files::LogFiles;
+use super::{
+    events::{Events, FlowEvent},
+    log_files::LogFiles,
+};
 
 use anstyle::{AnsiColor, Style};
 
@@ -15,7 +18,8 @@ const PALETTE: [AnsiColor; 6] = [
     AnsiColor::BrightCyan,
 ];
 
-/// Where operator output and launcher events go (stdout, colours only on a terminal).
+/// Where operator output and launcher events go (stdout, colours only on a terminal; stderr when
+/// stdout carries `--events json`).
 #[derive(Debug, Clone)]
 pub struct Logs {
     width: usize,
@@ -24,6 +28,8 @@ pub struct Logs {
     files: Option<Arc<LogFiles>>,
     /// Where else every line goes ([`Logs::with_forward`]): an agent sends them to the GCS.
     forward: Option<Forward>,
+    /// The machine-readable stream beside the lines ([`Logs::with_events`]).
+    events: Events,
 }
 
 /// A receiver of every line, `(name, line)`.
@@ -54,6 +60,7 @@ impl Logs {
             names: names.to_vec(),
             files: None,
             forward: None,
+            events: Events::default(),
         }
     }
 
@@ -69,6 +76,23 @@ impl Logs {
     pub fn with_forward(mut self, forward: impl Fn(&str, &str) + Send + Sync + 'static) -> Self {
         self.forward = Some(Forward(Arc::new(forward)));
         self
+    }
+
+    /// Also writes [`FlowEvent`]s to `events`; when it is enabled, the lines go to stderr so
+    /// that stdout holds events only.
+    pub fn with_events(mut self, events: Events) -> Self {
+        self.events = events;
+        self
+    }
+
+    /// Whether `--events json` is on.
+    pub fn events_enabled(&self) -> bool {
+        self.events.enabled()
+    }
+
+    /// Something happened that tools wait on (`up --events json`); a no-op without events.
+    pub fn event(&self, event: &FlowEvent) {
+        self.events.emit(event);
     }
 
     /// A line an operator printed.
@@ -90,11 +114,17 @@ impl Logs {
         if let Some(Forward(forward)) = &self.forward {
             forward(name, line);
         }
-        let mut out = anstream::stdout().lock();
-        let _ = writeln!(
-            out,
-            "{style}{name:>width$} |{style:#} {line}",
-            width = self.width
-        );
+        let width = self.width;
+        if self.events.enabled() {
+            let _ = writeln!(
+                anstream::stderr().lock(),
+                "{style}{name:>width$} |{style:#} {line}"
+            );
+        } else {
+            let _ = writeln!(
+                anstream::stdout().lock(),
+                "{style}{name:>width$} |{style:#} {line}"
+            );
+        }
     }
 }

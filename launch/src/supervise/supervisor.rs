@@ -12,7 +12,7 @@ use tokio::sync::{mpsc, watch};
 use super::{
     process::{is_realtime, signal_group, spawn, REALTIME_PRIORITY},
     restart::{decide, Decision},
-    Logs,
+    FlowEvent, Logs,
 };
 use crate::spec::PlannedOperator;
 
@@ -73,6 +73,10 @@ pub(crate) async fn supervise(
         let pid = child.id().unwrap_or(0);
         set_pid(pid);
         logs.launcher(&format!("started '{}' (pid {pid})", op.id));
+        logs.event(&FlowEvent::OperatorStarted {
+            operator: op.id.clone(),
+            pid,
+        });
         if op.realtime && restarts == 0 {
             if is_realtime(pid) {
                 logs.launcher(&format!(
@@ -101,6 +105,7 @@ pub(crate) async fn supervise(
                 };
                 let what = describe_result(&status);
                 logs.launcher(&format!("'{}' stopped ({what})", op.id));
+                logs.event(&exited(&op.id, &status, false));
                 // Death by our own signal is a stop; an error exit code is the operator's verdict
                 // (a checker that did not get what it expected) and must not read as success.
                 let failed = status.as_ref().is_ok_and(|s| s.code().is_some_and(|code| code != 0));
@@ -112,7 +117,13 @@ pub(crate) async fn supervise(
         set_pid(0);
         let success = status.as_ref().is_ok_and(ExitStatus::success);
         let what = describe_result(&status);
-        match decide(&op.restart, success, restarts) {
+        let decision = decide(&op.restart, success, restarts);
+        logs.event(&exited(
+            &op.id,
+            &status,
+            matches!(decision, Decision::Restart(_)),
+        ));
+        match decision {
             Decision::Finished => {
                 logs.launcher(&format!("'{}' finished ({what})", op.id));
                 let _ = events.send(report(Ended::Finished)).await;
@@ -149,6 +160,17 @@ pub(crate) async fn supervise(
                 }
             }
         }
+    }
+}
+
+fn exited(id: &str, status: &std::io::Result<ExitStatus>, restarting: bool) -> FlowEvent {
+    use std::os::unix::process::ExitStatusExt;
+    let status = status.as_ref().ok();
+    FlowEvent::OperatorExited {
+        operator: id.to_owned(),
+        code: status.and_then(ExitStatus::code),
+        signal: status.and_then(ExitStatusExt::signal),
+        restarting,
     }
 }
 

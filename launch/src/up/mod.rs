@@ -4,18 +4,20 @@
 //! Start order is consumers first (so their subscriptions exist when producers start); stop order
 //! is producers first (so consumers — the recorder above all — drain what was sent).
 
+mod follow;
 mod router;
 
 use std::time::Duration;
 
 use tokio::sync::{mpsc, watch};
 
+pub use follow::{follow_flow, reports_episodes, summary_of, WatchError};
 pub use router::{host_router, host_router_with};
 
 use crate::{
     remote::{self, Remotes},
     spec::PlannedOperator,
-    supervise::{supervise, Ended, Event, Logs, Pids},
+    supervise::{supervise, Ended, Event, FlowEvent, Logs, Pids},
 };
 
 /// How `up` runs a flow.
@@ -145,6 +147,9 @@ pub async fn run_placed(
         FlowEnd::Failed(reason) | FlowEnd::Reached(reason) => reason.clone(),
     };
     if !running.is_empty() {
+        logs.event(&FlowEvent::FlowStopping {
+            reason: why.clone(),
+        });
         logs.launcher(&format!(
             "stopping the flow ({why}): {}",
             running.join(", ")
