@@ -9,14 +9,16 @@ that `cargo tree --edges normal` would not show:
     hitl-sdk       hitl-schemas
     hitl-launch    hitl-sdk, hitl-schemas
     hitl-testkit   hitl-sdk, hitl-schemas            (dev-only: nobody's normal dependency)
-    operators/*    hitl-sdk, hitl-schemas; hitl-testkit as a dev-dependency only
+    hitl-tag-pattern   nothing internal              (a leaf: the tag36h11 cells, for operators)
+    operators/*    hitl-sdk, hitl-schemas, hitl-tag-pattern; hitl-testkit as a dev-dependency only
     hitl-bench     anything but the CLI
     hitl-flow, hitl-flow-e2e   anything
 
 External rules come from `cargo tree`: what an operator links through the SDK.
 
 `--self-test` runs the manifest check on planted workspaces (an operator that dev-depends on
-another operator, one that depends on the launcher) and fails unless each is refused.
+another operator, one that depends on the launcher, a leaf that depends on the SDK) and fails
+unless each is refused, and one where an operator uses the leaf, which must pass.
 """
 
 from __future__ import annotations
@@ -30,6 +32,10 @@ from pathlib import Path
 
 SCHEMAS, SDK, LAUNCH, TESTKIT = "hitl-schemas", "hitl-sdk", "hitl-launch", "hitl-testkit"
 CLI, BENCH, E2E = "hitl-flow", "hitl-bench", "hitl-flow-e2e"
+# Leaves: code two operators share, which may not depend on each other; they depend on nothing
+# internal, so an operator using one reaches no other layer through it.
+TAG_PATTERN = "hitl-tag-pattern"
+LEAVES = {TAG_PATTERN}
 
 # What each crate's tree (normal edges) must never contain, and why.
 FORBIDDEN_IN_TREE = {
@@ -74,14 +80,14 @@ def allowed(name: str, directory: Path, kind: str, dependency: str, root: Path) 
     operator = directory.parent == root / "operators"
     if dependency == TESTKIT and kind != "dev-dependencies" and name != BENCH:
         return False
-    if name == SCHEMAS:
+    if name == SCHEMAS or name in LEAVES:
         return False
     if name == SDK:
         return dependency == SCHEMAS or (dependency == TESTKIT and kind == "dev-dependencies")
     if name in (LAUNCH, TESTKIT):
         return dependency in (SCHEMAS, SDK) or (name == LAUNCH and dependency == TESTKIT)
     if operator:
-        return dependency in (SCHEMAS, SDK, TESTKIT)
+        return dependency in (SCHEMAS, SDK, TESTKIT) or dependency in LEAVES
     if name == BENCH:
         return dependency != CLI
     return name in (CLI, E2E)
@@ -125,7 +131,8 @@ def plant(root: Path, crates: dict[str, dict[str, dict]]) -> None:
     """A workspace of manifests only: {relative dir: {table: {dependency: spec}}}."""
     names = {d: Path(d).name if not d.startswith("operators/") else f"hitl-op-{Path(d).name}"
              for d in crates}
-    names.update({"schemas": SCHEMAS, "sdk": SDK, "launch": LAUNCH})
+    names.update({"schemas": SCHEMAS, "sdk": SDK, "launch": LAUNCH,
+                  "support/tag-pattern": TAG_PATTERN})
     (root / "Cargo.toml").write_text(
         "[workspace]\nmembers = [" + ", ".join(f'"{d}"' for d in crates) + "]\n")
     for directory, tables in crates.items():
@@ -141,6 +148,14 @@ def self_test() -> int:
             "launch": {"dependencies": {SDK: {}}}}
     cases = [
         ("a clean workspace", {"operators/a": {"dependencies": {SDK: {}}}}, None),
+        ("operators using the tag-pattern leaf",
+         {"operators/a": {"dependencies": {SDK: {}, TAG_PATTERN: {}}},
+          "operators/b": {"dev-dependencies": {TAG_PATTERN: {}}},
+          "support/tag-pattern": {}}, None),
+        ("the tag-pattern leaf depending on the SDK",
+         {"operators/a": {"dependencies": {TAG_PATTERN: {}}},
+          "support/tag-pattern": {"dependencies": {SDK: {}}}},
+         "hitl-tag-pattern (support/tag-pattern/Cargo.toml) may not depend on hitl-sdk [dependencies]"),
         ("an operator dev-depending on another operator",
          {"operators/a": {"dependencies": {SDK: {}}},
           "operators/b": {"dev-dependencies": {"hitl-op-a": {}}}},
