@@ -1,12 +1,14 @@
-//! Tags drawn by the AprilTag C library itself (`apriltag_to_image`), placed on a white canvas:
-//! ground truth for tests and benchmarks, independent of any renderer of ours.
+//! Tags drawn by the AprilTag C library itself (`apriltag_to_image`, through hitl-tag-pattern),
+//! placed on a white canvas: ground truth for tests and benchmarks, independent of any renderer
+//! of ours.
 
 use hitl_schemas::{Header, Image, ImageEncoding};
 
 /// A tag36h11 tag `id`, its cells `scale` pixels wide (white border cell included), with its
 /// top-left at (`left`, `top`) on a white `width`×`height` mono8 image. Also returns the side of
 /// the rendering in cells (10 for tag36h11: 8 black-bordered cells plus a white border).
-/// Parts outside the canvas are cut off.
+/// Parts outside the canvas are cut off. An `id` that is not a tag36h11 id (outside 0..=586)
+/// draws nothing: a white canvas and a side of 0.
 pub fn tag36h11_on_canvas(
     id: i32,
     scale: usize,
@@ -15,7 +17,10 @@ pub fn tag36h11_on_canvas(
     width: usize,
     height: usize,
 ) -> (Image, usize) {
-    let (pattern, cells) = tag36h11_cells(id);
+    let (pattern, cells) = u32::try_from(id)
+        .ok()
+        .and_then(hitl_tag_pattern::tag36h11)
+        .map_or((Vec::new(), 0), |tag| (tag.bytes, tag.side));
     let mut canvas = vec![255u8; width * height];
     for y in 0..cells * scale {
         for x in 0..cells * scale {
@@ -41,26 +46,17 @@ pub fn tag36h11_on_canvas(
     (image, cells)
 }
 
-/// The tag's cells, row-major, one byte each (0 black, 255 white), and the side in cells.
-fn tag36h11_cells(id: i32) -> (Vec<u8>, usize) {
-    use apriltag::families::ApriltagFamily;
-    let family = apriltag::Family::tag_36h11().into_raw();
-    #[expect(unsafe_code, reason = "calling the C library's tag renderer")]
-    // SAFETY: `family` is a valid family (leaked on purpose: a few hundred bytes for ground
-    // truth); the image it returns is read within width×height through its stride, then
-    // destroyed exactly once.
-    unsafe {
-        let image = apriltag_sys::apriltag_to_image(family, id);
-        let (w, h, stride) = (
-            (*image).width as usize,
-            (*image).height as usize,
-            (*image).stride as usize,
-        );
-        let cells = (0..h)
-            .flat_map(|y| (0..w).map(move |x| y * stride + x))
-            .map(|i| *(*image).buf.add(i))
-            .collect();
-        apriltag_sys::image_u8_destroy(image);
-        (cells, w)
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_id_outside_tag36h11_draws_nothing() {
+        for id in [-1, 587, i32::MAX] {
+            let (image, cells) = tag36h11_on_canvas(id, 2, 1, 1, 30, 20);
+            assert_eq!(cells, 0, "id {id}");
+            assert!(image.data.iter().all(|&v| v == 255), "id {id}");
+            assert_eq!((image.width, image.height, image.data.len()), (30, 20, 600));
+        }
     }
 }
