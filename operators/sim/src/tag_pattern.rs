@@ -1,5 +1,9 @@
-//! The tag36h11 pattern of one id, as the AprilTag C library draws it: the source of truth for
-//! what the sim paints, so the rendered tag is a real tag36h11 and not our own idea of one.
+//! The tag the sim paints: the tag36h11 pattern of one id as the AprilTag C library draws it
+//! (hitl-tag-pattern), so the rendered tag is a real tag36h11 and not our own idea of one, kept
+//! as one white-or-not flag per cell for the renderer's per-sample lookups.
+
+/// The side of a tag36h11 rendering in cells, for the blank pattern of an id that is not one.
+const TAG36H11_SIDE: usize = 10;
 
 /// A tag's cells, row-major from the top-left as seen from the front: `true` is white.
 /// `cells` is the side including the one-cell white border (10 for tag36h11); the black square
@@ -11,27 +15,19 @@ pub struct TagPattern {
 }
 
 impl TagPattern {
+    /// The pattern of tag36h11 `id`. An id outside 0..=586 gets a blank (all white) pattern of
+    /// the same side: `World::load` refuses such ids, so only a world built by hand gets here,
+    /// and it sees no tag rather than a wrong one or a crash.
     pub fn tag36h11(id: u32) -> TagPattern {
-        use apriltag::families::ApriltagFamily;
-        let family = apriltag::Family::tag_36h11().into_raw();
-        let id = i32::try_from(id).unwrap_or(0);
-        #[expect(unsafe_code, reason = "calling the C library's tag renderer")]
-        // SAFETY: `family` is a valid family (leaked on purpose: created once per world load);
-        // the image it returns is read within width×height through its stride, then destroyed
-        // exactly once.
-        unsafe {
-            let image = apriltag_sys::apriltag_to_image(family, id);
-            let (w, h, stride) = (
-                (*image).width as usize,
-                (*image).height as usize,
-                (*image).stride as usize,
-            );
-            let white = (0..h)
-                .flat_map(|y| (0..w).map(move |x| y * stride + x))
-                .map(|i| *(*image).buf.add(i) > 127)
-                .collect();
-            apriltag_sys::image_u8_destroy(image);
-            TagPattern { cells: w, white }
+        match hitl_tag_pattern::tag36h11(id) {
+            Some(tag) => TagPattern {
+                cells: tag.side,
+                white: tag.bytes.iter().map(|&v| v > 127).collect(),
+            },
+            None => TagPattern {
+                cells: TAG36H11_SIDE,
+                white: vec![true; TAG36H11_SIDE * TAG36H11_SIDE],
+            },
         }
     }
 
@@ -58,6 +54,15 @@ mod tests {
         }
         for i in 1..9 {
             assert!(!tag.is_white(i, 1) && !tag.is_white(1, i) && !tag.is_white(i, 8));
+        }
+    }
+
+    #[test]
+    fn an_id_outside_tag36h11_is_blank() {
+        for id in [587, u32::MAX] {
+            let tag = TagPattern::tag36h11(id);
+            assert_eq!(tag.cells, 10);
+            assert!((0..10).all(|row| (0..10).all(|col| tag.is_white(col, row))));
         }
     }
 }
