@@ -1,7 +1,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, reason = "tests")]
 //! The rendered tag is where the camera model says it is: the real AprilTag detector, run on
 //! frames the sim renders from start poses of both spawn sets and from points along the way to
-//! the tag, finds corners that match the corners projected from ground truth.
+//! the tag, finds corners that match the corners projected from ground truth. Here rather than
+//! in the sim's crate: it needs the apriltag operator, and operators may not depend on each other.
 
 use std::path::Path;
 
@@ -14,7 +15,7 @@ use rand::SeedableRng;
 fn world() -> World {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../configs/worlds/goto-tag.yaml"
+        "/../configs/worlds/goto-tag.yaml"
     );
     World::load(Path::new(path)).unwrap()
 }
