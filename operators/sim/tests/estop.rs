@@ -192,6 +192,10 @@ impl Drop for Driver {
 struct Watch {
     states: mpsc::Receiver<VehicleState>,
     poses: mpsc::Receiver<Pose>,
+    /// A pose newer than the state it was compared with: it belongs to a later state, so it is
+    /// kept for that one. (Consuming it lost every pair after a single dropped pose: each state
+    /// then took the next state's pose, and nothing paired again.)
+    ahead: std::cell::RefCell<Option<Pose>>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
@@ -224,6 +228,7 @@ impl Watch {
         Watch {
             states,
             poses,
+            ahead: std::cell::RefCell::new(None),
             _subscribers: vec![state, pose],
         }
     }
@@ -234,8 +239,13 @@ impl Watch {
             let left = deadline.saturating_duration_since(Instant::now());
             let state = self.states.recv_timeout(left).ok()?;
             loop {
-                let left = deadline.saturating_duration_since(Instant::now());
-                let pose = self.poses.recv_timeout(left).ok()?;
+                let pose = match self.ahead.borrow_mut().take() {
+                    Some(pose) => pose,
+                    None => {
+                        let left = deadline.saturating_duration_since(Instant::now());
+                        self.poses.recv_timeout(left).ok()?
+                    }
+                };
                 if pose.header.stamp_ns == state.header.stamp_ns {
                     return Some(Seen {
                         state,
@@ -243,7 +253,10 @@ impl Watch {
                     });
                 }
                 if pose.header.stamp_ns > state.header.stamp_ns {
-                    break; // that state's pose was missed: take the next pair
+                    // That state's pose was missed (a stream drops on a full link): keep this
+                    // pose for its own state and take the next state.
+                    *self.ahead.borrow_mut() = Some(pose);
+                    break;
                 }
             }
         }
@@ -399,4 +412,33 @@ fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
         .recv_timeout(WAIT)
         .expect("the sim did not return after landing");
     assert_eq!(result, Ok(()));
+}
+
+/// The cause of a CI failure ("never flown by the driver within 10s; last seen None" while the
+/// sim flew): one pose dropped on a full link made every later state miss its pose.
+#[test]
+fn a_dropped_pose_loses_only_its_own_state() {
+    let (state_tx, states) = mpsc::sync_channel(16);
+    let (pose_tx, poses) = mpsc::sync_channel(16);
+    for stamp_ns in 1..=5 {
+        let mut state = VehicleState::default();
+        state.header.stamp_ns = stamp_ns;
+        state_tx.send(state).unwrap();
+        if stamp_ns != 2 {
+            let mut pose = Pose::default();
+            pose.header.stamp_ns = stamp_ns;
+            pose_tx.send(pose).unwrap();
+        }
+    }
+    let watch = Watch {
+        states,
+        poses,
+        ahead: std::cell::RefCell::new(None),
+        _subscribers: Vec::new(),
+    };
+    let deadline = Instant::now() + Duration::from_millis(100);
+    let paired: Vec<u64> = std::iter::from_fn(|| watch.next(deadline))
+        .map(|seen| seen.state.header.stamp_ns)
+        .collect();
+    assert_eq!(paired, [1, 3, 4, 5]);
 }
