@@ -193,6 +193,7 @@ impl Operator for Teleop {
         let mut publisher = Publisher {
             latest: shape::released(),
             publish: &mut publish,
+            moved_since_tick: false,
         };
         if publish_loop(&mut events, &mut publisher)? == LoopEnd::Interrupted {
             // Ctrl-C in raw mode: give the terminal back first, then ask the launcher to stop

@@ -1,6 +1,7 @@
 //! The main loop. Device readers send [`Update`]s into the operator's SDK event loop, which
 //! also carries the publish timer; [`Publisher`] publishes the newest input on every tick, and
-//! at once when a button, the deadman or the e-stop changes.
+//! at once when a button, the deadman or the e-stop changes, or the sticks move after a tick
+//! (so a stick override reaches the arbiter without waiting for the next tick).
 
 use hitl_schemas::HumanInput;
 use hitl_sdk::{EventSender, Events, NodeError};
@@ -59,19 +60,28 @@ pub enum LoopEnd {
 pub struct Publisher<'a> {
     pub latest: HumanInput,
     pub publish: &'a mut dyn FnMut(&HumanInput) -> Result<(), NodeError>,
+    /// A stick change went out at once since the last tick; further ones until the tick wait
+    /// for it. A gamepad reports axes at up to a kilohertz: this keeps teleop at most twice
+    /// its tick rate while the first deflection — the one that overrides — goes at once.
+    pub moved_since_tick: bool,
 }
 
 impl Publisher<'_> {
     /// Handles one update; `Some` when the loop is to end.
     pub fn on(&mut self, update: Update) -> Result<Option<LoopEnd>, NodeError> {
         match update {
-            Update::Tick => (self.publish)(&self.latest)?,
+            Update::Tick => {
+                self.moved_since_tick = false;
+                (self.publish)(&self.latest)?;
+            }
             Update::Input(input) => {
                 let urgent = input.buttons != self.latest.buttons
                     || input.deadman != self.latest.deadman
                     || input.estop != self.latest.estop;
+                let moved = input.axes != self.latest.axes;
                 self.latest = input;
-                if urgent {
+                if urgent || (moved && !self.moved_since_tick) {
+                    self.moved_since_tick |= moved;
                     (self.publish)(&self.latest)?;
                 }
             }
@@ -119,6 +129,7 @@ pub(crate) mod tests {
         let mut publisher = Publisher {
             latest: released(),
             publish: &mut publish,
+            moved_since_tick: false,
         };
         let mut end = Ok(LoopEnd::Stopped);
         for update in updates {
@@ -147,15 +158,27 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn sticks_are_published_on_ticks_only() {
+    fn the_first_stick_change_after_a_tick_is_published_at_once_the_rest_on_the_tick() {
         let (end, published) = run(vec![
             Update::Input(pushed(0.5)),
             Update::Input(pushed(0.7)),
+            Update::Input(pushed(0.7)),
+            Update::Tick,
+            Update::Input(pushed(0.9)),
             Update::Tick,
             Update::Tick,
         ]);
         assert_eq!(end.unwrap(), LoopEnd::Stopped);
-        assert_eq!(published, vec![pushed(0.7), pushed(0.7)]);
+        assert_eq!(
+            published,
+            vec![
+                pushed(0.5),
+                pushed(0.7),
+                pushed(0.9),
+                pushed(0.9),
+                pushed(0.9)
+            ]
+        );
     }
 
     #[test]
