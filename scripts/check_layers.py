@@ -40,10 +40,10 @@ LEAVES = {TAG_PATTERN}
 # What each crate's tree (normal edges) must never contain, and why.
 FORBIDDEN_IN_TREE = {
     SCHEMAS: {"zenoh", "tokio", "ort", "mcap"},  # messages are plain data
-    SDK: {"marked-yaml", "mcap", "ort", "rcgen", LAUNCH},  # an operator links this
+    SDK: {"marked-yaml", "mcap", "ort", LAUNCH},  # an operator links this
 }
-# What a crate must not name itself (transitively, Zenoh brings tokio and x509-parser).
-FORBIDDEN_DIRECT = {SDK: {"tokio", "x509-parser", "marked-yaml"}}
+# What a crate must not name itself (Zenoh's QUIC link brings tokio, x509-parser and rcgen).
+FORBIDDEN_DIRECT = {SDK: {"tokio", "x509-parser", "rcgen", "marked-yaml"}}
 
 
 def members(root: Path) -> dict[str, tuple[Path, dict]]:
