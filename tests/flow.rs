@@ -9,7 +9,7 @@
 
 use std::time::Duration;
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 
 const KHZ_FLOW: &str = "\
 name: khz
@@ -38,13 +38,14 @@ fn example() -> String {
 
 #[test]
 fn ctrl_c_stops_producers_first_and_exits_zero() {
-    let mut up = Running::start(&["up", &example()]);
+    let mut up = UpEvents::start(&["up", &example()]);
     let pids: Vec<u32> = ["sink", "relay", "ticker"]
         .iter()
-        .map(|op| up.pid_of(op, Duration::from_secs(10)))
+        .map(|op| up.started(op, Duration::from_secs(10)))
         .collect();
-    up.wait_for("sink | ", Duration::from_secs(15));
-    up.wait_for("received", Duration::from_secs(15));
+    // The sink's own report: ticks flow end to end (no event says so).
+    up.wait_line("sink | ", Duration::from_secs(15));
+    up.wait_line("received", Duration::from_secs(15));
     up.signal(libc::SIGINT);
     let status = up.wait_exit(Duration::from_secs(30));
     let output = up.output();
@@ -72,12 +73,14 @@ fn timeout_stops_the_flow_cleanly() {
 
 #[test]
 fn sigkilled_launcher_leaves_no_operator_process() {
-    let mut up = Running::start(&["up", &example()]);
+    let mut up = UpEvents::start(&["up", &example()]);
     let pids: Vec<u32> = ["sink", "relay", "ticker"]
         .iter()
-        .map(|op| up.pid_of(op, Duration::from_secs(10)))
+        .map(|op| up.started(op, Duration::from_secs(10)))
         .collect();
-    up.wait_for("ticking at", Duration::from_secs(15));
+    for op in ["sink", "relay", "ticker"] {
+        up.ready(op, Duration::from_secs(15));
+    }
     assert!(pids.iter().all(|p| is_alive(*p)));
     up.signal(libc::SIGKILL);
     up.wait_exit(Duration::from_secs(10));

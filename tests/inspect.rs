@@ -8,7 +8,7 @@
 
 use std::{process::Command, time::Duration};
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 
 fn tool(port: u16, args: &[&str]) -> String {
     let output = Command::new(bin())
@@ -27,8 +27,11 @@ fn tool(port: u16, args: &[&str]) -> String {
 #[test]
 fn tools_see_the_live_flow() {
     let example = repo().join("dataflows/example.yaml");
-    let mut up = Running::start(&["up", example.to_str().unwrap()]);
-    up.wait_for("ticking at", Duration::from_secs(15));
+    let mut up = UpEvents::start(&["up", example.to_str().unwrap()]);
+    // `ps` lists all three; the echo below waits for the relay's ticks itself.
+    for op in ["ticker", "relay", "sink"] {
+        up.ready(op, Duration::from_secs(15));
+    }
     let port = up.port;
 
     let echo = tool(
@@ -135,8 +138,8 @@ operators:
   ticker: { op: ticker, params: { rate_hz: 50, payload_bytes: 100 } }
 ",
     );
-    let mut up = Running::start(&["up", file.to_str().unwrap()]);
-    up.wait_for("ticking at", Duration::from_secs(15));
+    let mut up = UpEvents::start(&["up", file.to_str().unwrap()]);
+    up.ready("ticker", Duration::from_secs(15));
     let short = tool(
         up.port,
         &["topic", "echo", "bytes/ticker/tick", "--count", "1"],

@@ -15,7 +15,7 @@ use std::{
     time::Duration,
 };
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 
 const WAIT: Duration = Duration::from_secs(30);
 
@@ -131,13 +131,13 @@ operators:
   sink: { op: sink, inputs: { tick: ticker/tick }, params: { report_every_s: 0.2 } }
 ",
     );
-    let mut up = Running::start(&[
+    let mut up = UpEvents::start(&[
         "up",
         file.to_str().unwrap(),
         "--log-dir",
         log_dir.to_str().unwrap(),
     ]);
-    up.wait_for("started 'sink'", WAIT);
+    up.started("sink", WAIT);
     let mut follow = Command::new(bin())
         .args(["logs", "followed/sink", "-f", "--log-dir"])
         .arg(&log_dir)

@@ -10,7 +10,7 @@
 
 use std::{process::Command, time::Duration};
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 
 const WAIT: Duration = Duration::from_secs(30);
 
@@ -34,8 +34,8 @@ fn a_second_up_of_a_running_flow_is_refused_naming_the_first() {
     let dir = temp_dir("owner");
     let port = free_port();
     let owned = flow(&dir, "owned");
-    let mut first = Running::start_on(port, &["up", owned.to_str().unwrap()]);
-    first.wait_for("started 'sink'", WAIT);
+    let mut first = UpEvents::start_on(port, &["up", owned.to_str().unwrap()]);
+    first.started("sink", WAIT);
 
     let second = Command::new(bin())
         .args(["up", owned.to_str().unwrap()])
@@ -54,16 +54,16 @@ fn a_second_up_of_a_running_flow_is_refused_naming_the_first() {
 
     // Another name on the same network is another flow: it runs.
     let other = flow(&dir, "other");
-    let mut beside = Running::start_on(port, &["up", other.to_str().unwrap()]);
-    beside.wait_for("started 'sink'", WAIT);
+    let mut beside = UpEvents::start_on(port, &["up", other.to_str().unwrap()]);
+    beside.started("sink", WAIT);
     beside.signal(libc::SIGINT);
     assert!(beside.wait_exit(WAIT).success(), "{}", beside.output());
 
     // Once the owner has stopped, the name is free again.
     first.signal(libc::SIGINT);
     assert!(first.wait_exit(WAIT).success(), "{}", first.output());
-    let mut again = Running::start_on(port, &["up", owned.to_str().unwrap()]);
-    again.wait_for("started 'sink'", WAIT);
+    let mut again = UpEvents::start_on(port, &["up", owned.to_str().unwrap()]);
+    again.started("sink", WAIT);
     again.signal(libc::SIGINT);
     assert!(again.wait_exit(WAIT).success(), "{}", again.output());
 }

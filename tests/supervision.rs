@@ -8,7 +8,7 @@
 
 use std::time::Duration;
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 
 #[test]
 fn failing_operator_is_restarted_n_times_then_the_flow_fails() {
@@ -63,13 +63,15 @@ operators:
   sink: { op: sink, inputs: { tick: relay/tick } }
 ",
     );
-    let mut up = Running::start(&["up", file.to_str().unwrap()]);
-    let relay = up.pid_of("relay", Duration::from_secs(10));
+    let mut up = UpEvents::start(&["up", file.to_str().unwrap()]);
+    let relay = up.started("relay", Duration::from_secs(10));
     let others: Vec<u32> = ["sink", "ticker"]
         .iter()
-        .map(|op| up.pid_of(op, Duration::from_secs(10)))
+        .map(|op| up.started(op, Duration::from_secs(10)))
         .collect();
-    up.wait_for("ticking at", Duration::from_secs(15));
+    for op in ["sink", "relay", "ticker"] {
+        up.ready(op, Duration::from_secs(15));
+    }
     send_signal(relay, libc::SIGKILL);
     let status = up.wait_exit(Duration::from_secs(30));
     let output = up.output();
