@@ -16,7 +16,7 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 use hitl_schemas::{
     ControlSource, ControlTick, EpisodeEvent, EpisodeEventKind, FlightMode, InterventionCause,
     Message, VehicleState,
@@ -58,7 +58,7 @@ impl<M: Message + std::fmt::Debug> Watch<M> {
 }
 
 struct Flight {
-    up: Running,
+    up: UpEvents,
     _session: Session,
     states: Watch<VehicleState>,
     name: String,
@@ -78,8 +78,8 @@ fn autonomous(name: &str, arbiter_params: &str) -> Flight {
             arbiter_params,
         ),
     );
-    let mut up = Running::start(&["up", flow.to_str().unwrap()]);
-    up.wait_for("started 'arbiter'", Duration::from_secs(30));
+    let mut up = UpEvents::start(&["up", flow.to_str().unwrap()]);
+    up.ready("arbiter", Duration::from_secs(30));
     let session = client(up.port);
     let states = Watch::<VehicleState>::new(&session, format!("hitl/{name}/sim/state"));
     states.until("flown by the policy", Duration::from_secs(60), |s| {
@@ -96,7 +96,7 @@ fn autonomous(name: &str, arbiter_params: &str) -> Flight {
 impl Flight {
     /// Kills `operator` and asserts hover within the budget, then landing.
     fn kill_and_expect_hover_then_land(&mut self, operator: &str, land_within: Duration) {
-        let pid = self.up.pid_of(operator, Duration::from_secs(5));
+        let pid = self.up.started(operator, Duration::from_secs(5));
         send_signal(pid, libc::SIGKILL);
         let killed = Instant::now();
         let (state, at) = self.states.until("hovering", Duration::from_secs(2), |s| {
@@ -185,7 +185,7 @@ fn estop_lands_the_vehicle_also_with_the_arbiter_dead() {
     // The arbiter dies first; the vehicle operator answers the e-stop alone and lands at once,
     // before its watchdog would (1.5 s).
     let mut flight = autonomous("estop-alone", "");
-    let arbiter = flight.up.pid_of("arbiter", Duration::from_secs(5));
+    let arbiter = flight.up.started("arbiter", Duration::from_secs(5));
     send_signal(arbiter, libc::SIGKILL);
     let killed = Instant::now();
     flight
@@ -225,8 +225,8 @@ fn an_intervention_shows_in_episode_events_and_ticks_and_control_returns_to_the_
             "",
         ),
     );
-    let mut up = Running::start(&["up", flow.to_str().unwrap()]);
-    up.wait_for("started 'arbiter'", Duration::from_secs(30));
+    let mut up = UpEvents::start(&["up", flow.to_str().unwrap()]);
+    up.ready("arbiter", Duration::from_secs(30));
     let session = client(up.port);
     let events = Watch::<EpisodeEvent>::new(&session, format!("hitl/{name}/arbiter/episode"));
     let ticks = Watch::<ControlTick>::new(&session, format!("hitl/{name}/arbiter/tick"));

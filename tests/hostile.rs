@@ -19,7 +19,10 @@ use std::{
     time::Duration,
 };
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{
+    events::{FlowEvent, UpEvents},
+    *,
+};
 use hitl_schemas::*;
 use zenoh::Wait;
 
@@ -239,8 +242,8 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
 
 #[test]
 fn a_hostile_peer_flooding_every_key_does_not_take_the_flight_down() {
-    let mut up = fly_the_default(EPISODES, 240);
-    up.wait_for("started 'arbiter'", Duration::from_secs(60));
+    let mut up = UpEvents::fly_the_default(EPISODES, 240);
+    up.ready("arbiter", Duration::from_secs(60));
     let peer = client(up.port);
 
     // Every data key the flow publishes on, with its type (the encoding's schema), as seen.
@@ -325,7 +328,7 @@ fn a_hostile_peer_flooding_every_key_does_not_take_the_flight_down() {
         assert!(types.contains(name), "never attacked {name}: {types:?}");
     }
     // The safety core never had to step in while the episodes flew (it does once the flow
-    // stops and its peers go).
+    // stops and its peers go): not in the arbiter's lines, not in its ticks.
     let flying = output.split("stopping the flow").next().unwrap_or_default();
     for line in flying.lines() {
         assert!(
@@ -333,6 +336,13 @@ fn a_hostile_peer_flooding_every_key_does_not_take_the_flight_down() {
             "the attack disturbed the flight: {line}\n{output}"
         );
     }
+    let safety = while_flying(&up.seen)
+        .iter()
+        .find(|e| matches!(e, FlowEvent::SafetyState { .. }));
+    assert!(
+        safety.is_none(),
+        "the attack disturbed the flight: {safety:?}"
+    );
     // Nobody crashed or came back.
     for line in output.lines() {
         assert!(
@@ -340,6 +350,20 @@ fn a_hostile_peer_flooding_every_key_does_not_take_the_flight_down() {
             "an operator went down: {line}\n{output}"
         );
     }
+    let exited = while_flying(&up.seen)
+        .iter()
+        .find(|e| matches!(e, FlowEvent::OperatorExited { .. }));
+    assert!(exited.is_none(), "an operator went down: {exited:?}");
+    let restarted = up.seen.iter().find(|e| {
+        matches!(
+            e,
+            FlowEvent::OperatorExited {
+                restarting: true,
+                ..
+            }
+        )
+    });
+    assert!(restarted.is_none(), "an operator came back: {restarted:?}");
     // The episodes flew (the shipped policy reaches the tag in ≥ 90 % without an attacker).
     let (summary, total, successes) = episode_summary(&output);
     assert_eq!(total, EPISODES, "{summary}");
@@ -363,8 +387,8 @@ fn a_hostile_peer_flooding_every_key_does_not_take_the_flight_down() {
 /// stopped for the 5 s Zenoh waits before closing the link, and the arbiter failed safe.)
 #[test]
 fn a_peer_that_stops_reading_does_not_stall_the_flight() {
-    let mut up = fly_the_default(EPISODES, 240);
-    up.wait_for("started 'arbiter'", Duration::from_secs(60));
+    let mut up = UpEvents::fly_the_default(EPISODES, 240);
+    up.ready("arbiter", Duration::from_secs(60));
     // A peer as the operators are (linked to each directly), not a client behind the router.
     let config = zenoh::Config::from_json5(&format!(
         r#"{{ mode: "peer", connect: {{ endpoints: ["tcp/127.0.0.1:{}"] }}, listen: {{ endpoints: ["tcp/127.0.0.1:0"] }}, scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: true }} }} }}"#,
@@ -395,11 +419,33 @@ fn a_peer_that_stops_reading_does_not_stall_the_flight() {
         !flight.contains("→ failsafe"),
         "a failsafe while a peer was stuck:\n{output}"
     );
+    let safety = while_flying(&up.seen)
+        .iter()
+        .find(|e| matches!(e, FlowEvent::SafetyState { .. }));
+    assert!(
+        safety.is_none(),
+        "a failsafe while a peer was stuck: {safety:?}"
+    );
     assert!(
         !output.contains("Closing transport"),
         "an operator blocked on the stuck peer until Zenoh closed its link:\n{output}"
     );
-    // `up`'s own line for the last episode (the arbiter's may come after "stopping").
-    let last = format!("({EPISODES}/{EPISODES}): ");
-    assert!(output.contains(&last), "not every episode ended:\n{output}");
+    let ended = up
+        .seen
+        .iter()
+        .filter(|e| matches!(e, FlowEvent::EpisodeEnded { .. }))
+        .count();
+    assert!(
+        ended as u64 >= EPISODES,
+        "not every episode ended: {ended} of {EPISODES}\n{output}"
+    );
+}
+
+/// The events before `up` began to stop the flow.
+fn while_flying(seen: &[FlowEvent]) -> &[FlowEvent] {
+    let stopping = seen
+        .iter()
+        .position(|e| matches!(e, FlowEvent::FlowStopping { .. }))
+        .unwrap_or(seen.len());
+    &seen[..stopping]
 }

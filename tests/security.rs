@@ -18,7 +18,7 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 use hitl_schemas::{
     ControlSource, ControlTick, FlightMode, Header, VehicleCommand, VehicleState, Velocity,
 };
@@ -183,8 +183,8 @@ fn only_the_owning_ground_station_commands_a_secured_flow() {
     let gcs = machine("lab", "gcs");
 
     let flow = write(&dir, "flow.yaml", &expert_flight(FLOW, "", ""));
-    let mut up = Running::start(&["up", flow.to_str().unwrap(), "--tls", gcs.to_str().unwrap()]);
-    up.wait_for("started 'arbiter'", Duration::from_secs(30));
+    let mut up = UpEvents::start(&["up", flow.to_str().unwrap(), "--tls", gcs.to_str().unwrap()]);
+    up.ready("arbiter", Duration::from_secs(30));
     let owner = session(up.port, "peer", Some(&gcs)).unwrap();
     let states = subscribe(&owner, &format!("hitl/{FLOW}/sim/state"));
     until::<VehicleState>(&states, Duration::from_secs(60), |s| {
