@@ -18,7 +18,10 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{
+    events::{FlowEvent, UpEvents},
+    *,
+};
 use zenoh::Wait;
 
 /// Demonstrations by the expert with the shipped policy running beside it (so there are
@@ -277,19 +280,24 @@ fn a_recorder_killed_mid_episode_is_recovered_to_its_last_chunk_and_the_control_
     let dir = temp_dir("export-killed");
     let restart = "    restart: { policy: on-failure, max_restarts: 1, backoff_ms: 200 }\n";
     let file = write(&dir, "flow.yaml", &flight(FLOW, ALL, restart));
-    let mut up = Running::start(&["up", file.to_str().unwrap(), "--timeout", "120"]);
-    let recorder = up.pid_of("recorder", Duration::from_secs(30));
-    up.wait_for("started 'arbiter'", Duration::from_secs(30));
+    let mut up = UpEvents::start(&["up", file.to_str().unwrap(), "--timeout", "120"]);
+    let recorder = up.started("recorder", Duration::from_secs(30));
+    up.ready("arbiter", Duration::from_secs(30));
     let session = client(up.port);
     let ticks = watch_ticks(&session, FLOW);
-    up.wait_for("recording ", Duration::from_secs(30));
+    // The recorder's own line: its run directory exists (no event says so).
+    up.wait_line("recording ", Duration::from_secs(30));
     let first_run = runs_in(&dir).into_iter().next().unwrap();
     let episode = wait_for_growth(&first_run, Duration::from_secs(90));
 
     send_signal(recorder, libc::SIGKILL);
     let killed = Instant::now();
     wait_all_gone(&[recorder], Duration::from_secs(10));
-    up.wait_for("restarting in", Duration::from_secs(10));
+    up.wait(
+        "the recorder's exit, restarting",
+        Duration::from_secs(10),
+        |e| matches!(e, FlowEvent::OperatorExited { operator, restarting: true, .. } if operator == "recorder"),
+    );
     // The restarted recorder makes a run directory of its own.
     let deadline = Instant::now() + Duration::from_secs(30);
     while runs_in(&dir).len() < 2 {

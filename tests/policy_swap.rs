@@ -15,7 +15,7 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 use hitl_schemas::{Features, PolicyAction};
 use zenoh::Wait;
 
@@ -89,9 +89,8 @@ fn a_hundred_swaps_under_load_miss_nothing_and_bad_models_are_refused() {
         "swap.yaml",
         &expert_flight("swap", "spawn_set: eval, seed: 3", &policy_op),
     );
-    let mut up = Running::start(&["up", flow.to_str().unwrap()]);
-    up.wait_for("policy |", Duration::from_secs(30));
-    up.wait_for("model ", Duration::from_secs(30));
+    let mut up = UpEvents::start(&["up", flow.to_str().unwrap()]);
+    up.ready("policy", Duration::from_secs(30));
 
     let session = client(up.port);
     let arrivals = |key: &str| {
@@ -279,8 +278,8 @@ fn a_watched_directory_runs_the_newest_valid_model() {
         "watch.yaml",
         &policy_flight("watch", "{}", "", &policy_lines),
     );
-    let mut up = Running::start(&["up", flow.to_str().unwrap()]);
-    up.wait_for("started 'policy'", Duration::from_secs(30));
+    let mut up = UpEvents::start(&["up", flow.to_str().unwrap()]);
+    up.ready("policy", Duration::from_secs(30));
     // Drops a model in as a finished file (written elsewhere, then renamed), as docs advise.
     let drop_in = |name: &str| {
         let staged = dir.join(format!("{name}.staged"));

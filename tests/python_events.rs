@@ -9,7 +9,7 @@
 
 use std::{process::Command, sync::mpsc, time::Duration};
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 use zenoh::Wait;
 
 #[test]
@@ -104,8 +104,8 @@ operators:
             script = script.display()
         ),
     );
-    let mut up = Running::start(&["up", file.to_str().unwrap()]);
-    up.wait_for("started 'vehicle'", Duration::from_secs(30)); // the router is up
+    let mut up = UpEvents::start(&["up", file.to_str().unwrap()]);
+    up.ready("vehicle", Duration::from_secs(30));
     let watcher = client(up.port);
     let (tx, beats) = mpsc::sync_channel(1);
     let _subscriber = watcher
@@ -135,11 +135,12 @@ operators:
         text.contains("pyestop/vehicle: ok, state EStop: landing in place"),
         "{text}"
     );
-    up.wait_for("estop request, reset=False", Duration::from_secs(10));
+    // The operator's own lines: it took each request (no event says so).
+    up.wait_line("estop request, reset=False", Duration::from_secs(10));
     let (ok, text) = estop(&["pyestop", "--reset"]);
     assert!(ok, "{text}");
     assert!(text.contains("pyestop/vehicle: ok, state Landed"), "{text}");
-    up.wait_for("estop request, reset=True", Duration::from_secs(10));
+    up.wait_line("estop request, reset=True", Duration::from_secs(10));
 
     up.signal(libc::SIGINT);
     assert!(

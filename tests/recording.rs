@@ -16,7 +16,7 @@ use std::{
     time::Duration,
 };
 
-use hitl_flow_e2e::*;
+use hitl_flow_e2e::{events::UpEvents, *};
 
 /// The expert flies demonstrations; the policy runs beside it (so a model is attached); the
 /// arbiter waits for the recorder's acknowledgement in Sleep.
@@ -129,9 +129,10 @@ fn a_recorded_flight_reads_back_in_python_as_the_manifest_says() {
 fn a_killed_recorder_leaves_a_readable_file_missing_at_most_its_last_flush() {
     let dir = temp_dir("recording-killed");
     let flow = write(&dir, "flow.yaml", &recorded_flight("rec-killed"));
-    let mut up = Running::start(&["up", flow.to_str().unwrap(), "--timeout", "120"]);
-    let recorder = up.pid_of("recorder", Duration::from_secs(30));
-    up.wait_for("recording ", Duration::from_secs(30));
+    let mut up = UpEvents::start(&["up", flow.to_str().unwrap(), "--timeout", "120"]);
+    let recorder = up.started("recorder", Duration::from_secs(30));
+    // The recorder's own line: its run directory exists (no event says so).
+    up.wait_line("recording ", Duration::from_secs(30));
     // Mid-episode, once the episode's file has been flushed a few times.
     let episode = wait_for_growth(&run_dir(&dir), Duration::from_secs(90));
     let kill_ns = now_ns();
