@@ -9,16 +9,19 @@
 //!
 //! ```no_run
 //! use std::time::Duration;
-//! use hitl_sdk::{Node, NodeError};
+//! use hitl_sdk::{In, Node, NodeError};
 //! use hitl_schemas::{HumanInput, Image};
+//!
+//! const HUMAN: In<HumanInput> = In::latest("human");
+//! const IMAGE: In<Image> = In::latest("image");
 //!
 //! enum Ev { Human(HumanInput), Frame(Image), Tick }
 //!
 //! fn main() -> Result<(), NodeError> {
 //!     let node = Node::from_env()?;
 //!     let mut events = node.events::<Ev>();
-//!     events.input("human", Ev::Human)?; // declared first: served first
-//!     events.input("image", Ev::Frame)?;
+//!     events.on(HUMAN, Ev::Human)?; // declared first: served first
+//!     events.on(IMAGE, Ev::Frame)?;
 //!     events.timer(Duration::from_millis(20), || Ev::Tick)?;
 //!     while let Some(event) = events.next() {
 //!         match event.value {
@@ -266,7 +269,9 @@ impl<E: Send + 'static> Events<E> {
         slots.len() - 1
     }
 
-    /// Adds the input wired under `name`, typed; `wrap` turns its messages into events.
+    /// Adds the input wired under `name`, typed; `wrap` turns its messages into events. For a
+    /// name only known at run time (the recorder's inputs come from the YAML); an operator's own
+    /// ports are [`crate::In`] handles, declared with [`Self::on`] and [`Self::on_if_wired`].
     pub fn input<M: Message>(
         &mut self,
         name: &str,
@@ -289,7 +294,12 @@ impl<E: Send + 'static> Events<E> {
         self.declare_input(name, wrap, true)
     }
 
-    fn declare_input<M: Message>(
+    /// Whether the dataflow wires an input called `name`.
+    pub(crate) fn wires(&self, name: &str) -> bool {
+        self.wiring.inputs.contains_key(name)
+    }
+
+    pub(crate) fn declare_input<M: Message>(
         &mut self,
         name: &str,
         wrap: impl Fn(M) -> E + Send + 'static,

@@ -21,7 +21,8 @@ pub struct PortSpec {
 }
 
 impl PortSpec {
-    /// An output, or a required input that keeps only the newest message.
+    /// An output, or a required input that keeps only the newest message. An operator's own
+    /// ports are typed handles whose `spec()` gives this ([`crate::In`], [`crate::Out`]).
     pub fn of<M: Message>(name: &'static str) -> Self {
         PortSpec {
             name,

@@ -1,16 +1,20 @@
 #![doc = include_str!("../README.md")]
 //!
-//! What an operator author sees. Open a [`Node`], ask it for typed inputs,
-//! outputs and params, loop until [`Node::is_running`] turns false.
+//! What an operator author sees. Name each port once as a typed handle ([`In`], [`Out`]),
+//! open a [`Node`], ask it for those inputs and outputs and the params, loop until
+//! [`Node::is_running`] turns false.
 //!
 //! ```no_run
-//! use hitl_sdk::{Node, NodeError};
+//! use hitl_sdk::{In, Node, NodeError, Out};
 //! use hitl_schemas::Tick;
+//!
+//! const TICKS: In<Tick> = In::every("tick");
+//! const DOUBLED: Out<Tick> = Out::new("tick");
 //!
 //! fn main() -> Result<(), NodeError> {
 //!     let node = Node::from_env()?;
-//!     let mut input = node.input::<Tick>("tick")?;
-//!     let mut output = node.output::<Tick>("tick")?;
+//!     let mut input = node.input_for(TICKS)?;
+//!     let mut output = node.output_for(DOUBLED)?;
 //!     while let Some(tick) = input.recv()? {
 //!         output.send(Tick { count: tick.count * 2, ..Tick::default() })?;
 //!     }
@@ -31,6 +35,7 @@ mod node;
 mod output;
 mod params;
 mod payload;
+pub mod port;
 mod priority;
 mod probation;
 mod queue;
@@ -49,6 +54,7 @@ pub use kind::{builtin, BuiltinKind, Operator, OutputsError, PortSpec};
 pub use logging::{init_logging, Throttle};
 pub use node::{Node, RunningFlag};
 pub use output::Output;
+pub use port::{In, Optional, Out, Required};
 pub use params::{parse_params, rate_param, seconds_param, ParamsError};
 pub use priority::{is_real_time, leave_real_time};
 pub use rejects::Rejects;

@@ -68,7 +68,8 @@ impl Node {
 
     /// The input wired under `name`, typed. Errors if it is not wired or carries another type.
     /// An operator with one input reads it directly; one with several waits on all of them
-    /// through [`Self::events`].
+    /// through [`Self::events`]. An operator's own ports are [`crate::In`] handles, opened with
+    /// [`Self::input_for`]; a name is for what only the YAML knows.
     pub fn input<M: Message>(&self, name: &str) -> Result<Input<M>, NodeError> {
         Input::declare(self.events(), name, false)
     }
@@ -102,12 +103,15 @@ impl Node {
         &self.wiring
     }
 
-    /// True if the dataflow wires an input called `name` (for optional inputs).
+    /// True if the dataflow wires an input called `name`. For an optional [`crate::In`] handle,
+    /// [`Events::on_if_wired`] declares it and answers this in one.
     pub fn has_input(&self, name: &str) -> bool {
         self.wiring.inputs.contains_key(name)
     }
 
-    /// The output `name`, typed. Errors if the operator does not declare it or it has another type.
+    /// The output `name`, typed. Errors if the operator does not declare it or it has another
+    /// type. An operator's own ports are [`crate::Out`] handles, opened with
+    /// [`Self::output_for`]; a name is for what only the YAML knows (the player's outputs).
     pub fn output<M: Message>(&self, name: &str) -> Result<Output<M>, NodeError> {
         let wiring = self
             .wiring
