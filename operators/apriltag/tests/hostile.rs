@@ -13,8 +13,8 @@ use hitl_op_apriltag::{
     render, AprilTagError, Extractor, Params, RefusedImage, MAX_PIXELS, MAX_SIDE,
 };
 use hitl_schemas::{Header, Image, ImageEncoding};
+use hitl_testkit::edge_u64;
 use proptest::prelude::*;
-use proptest::test_runner::RngAlgorithm;
 
 /// Settings that move the smallest image the detector takes, with that side, worked out by
 /// hand from what the C library does (not by the operator's code).
@@ -104,10 +104,6 @@ fn side() -> impl Strategy<Value = u32> {
     ]
 }
 
-fn stamp() -> impl Strategy<Value = u64> {
-    prop_oneof![Just(0), Just(u64::MAX), Just(u64::MAX - 1), any::<u64>()]
-}
-
 fn frame() -> impl Strategy<Value = Frame> {
     let encoding = prop::sample::select(vec![
         ImageEncoding::Mono8,
@@ -133,9 +129,9 @@ fn frame() -> impl Strategy<Value = Frame> {
         encoding,
         length,
         content,
-        stamp(),
-        stamp(),
-        stamp(),
+        edge_u64(),
+        edge_u64(),
+        edge_u64(),
     )
         .prop_map(
             |(width, height, encoding, length, content, seq, stamp_ns, sent_ns)| Frame {
@@ -280,12 +276,7 @@ fn check(extractor: &mut Extractor, min_side: usize, image: &Image) -> Result<()
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 10_000,
-        // Proptest's fast generator, as the arbiter's properties use.
-        rng_algorithm: RngAlgorithm::XorShift,
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(hitl_testkit::proptest_config())]
 
     /// A run of frames (sizes changing, time running back) through one extractor per setting.
     #[test]

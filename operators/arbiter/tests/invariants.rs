@@ -121,7 +121,7 @@ fn takeover() -> impl Strategy<Value = HumanSample> {
 }
 
 proptest! {
-    #![proptest_config(random::proptest_config(10_000))]
+    #![proptest_config(hitl_testkit::proptest_config())]
 
     /// The main property: every invariant after every step of any sequence.
     #[test]
@@ -135,7 +135,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(random::proptest_config(2_000))]
+    #![proptest_config(hitl_testkit::proptest_config_with_cases(2_000))]
 
     /// From a flying rollout, anything may happen; the invariants hold.
     #[test]
@@ -234,7 +234,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(random::proptest_config(500))]
+    #![proptest_config(hitl_testkit::proptest_config_with_cases(500))]
 
     /// A link failsafe (the human silent, or the vehicle's link lost) from a flying rollout;
     /// then both links talk steadily, the human with centred sticks (deadman or not), the
@@ -356,7 +356,7 @@ fn policy_failsafe_step(
 }
 
 proptest! {
-    #![proptest_config(random::proptest_config(500))]
+    #![proptest_config(hitl_testkit::proptest_config_with_cases(500))]
 
     /// A stale policy's failsafe (its output past the timeout while the human and the vehicle
     /// talk, or its peer lost) from a flying rollout. The links talk steadily (deadman or not,
@@ -508,7 +508,7 @@ fn pressing_everything() -> HumanSample {
 #[test]
 fn random_worlds_reach_every_transition() {
     let rng = TestRng::deterministic_rng(RngAlgorithm::XorShift);
-    let mut runner = TestRunner::new_with_rng(random::proptest_config(1), rng);
+    let mut runner = TestRunner::new_with_rng(hitl_testkit::proptest_config_with_cases(1), rng);
     let strategy = (random::config(), random::events(200));
     let mut rows = HashSet::new();
     for _ in 0..3_000 {

@@ -276,17 +276,9 @@ mod tests {
         }
     }
 
+    /// A coordinate, a yaw or a clearance: sane 6 times in 13.
     fn hostile() -> impl Strategy<Value = f64> {
-        prop_oneof![
-            6 => -10.0..10.0f64,
-            1 => Just(f64::NAN),
-            1 => Just(f64::INFINITY),
-            1 => Just(f64::NEG_INFINITY),
-            1 => Just(1e300),
-            1 => Just(f64::MIN_POSITIVE / 4.0),
-            1 => Just(0.0),
-            1 => any::<f64>(),
-        ]
+        prop_oneof![6 => -10.0..10.0f64, 7 => hitl_testkit::hostile_f64()]
     }
 
     proptest! {

@@ -332,12 +332,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig {
-            cases: 10_000,
-            // Proptest's default ChaCha generator is slow in a debug build.
-            rng_algorithm: proptest::test_runner::RngAlgorithm::XorShift,
-            ..ProptestConfig::default()
-        })]
+        #![proptest_config(hitl_testkit::proptest_config())]
 
         /// Whatever arrives, in whatever order with e-stops between: the setpoint the vehicle
         /// model gets is finite and within the limits.

@@ -231,18 +231,9 @@ mod tests {
             .all(|w| *w == Vector3::zeros()));
     }
 
+    /// A param or a step: sane a third of the time.
     fn hostile() -> impl Strategy<Value = f64> {
-        prop_oneof![
-            4 => -5.0..5.0f64,
-            1 => Just(f64::NAN),
-            1 => Just(f64::INFINITY),
-            1 => Just(f64::NEG_INFINITY),
-            1 => Just(1e300),
-            1 => Just(-1e300),
-            1 => Just(f64::MIN_POSITIVE / 4.0),
-            1 => Just(0.0),
-            1 => any::<f64>(),
-        ]
+        prop_oneof![4 => -5.0..5.0f64, 8 => hitl_testkit::hostile_f64()]
     }
 
     proptest! {

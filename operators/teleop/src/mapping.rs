@@ -507,18 +507,9 @@ mod tests {
         assert!(error.contains("pad.yaml"), "{error}");
     }
 
-    /// A device's raw value: often a plausible deflection, often garbage.
+    /// A device's raw value: a plausible deflection one time in eight, else garbage.
     fn device_value() -> impl Strategy<Value = f32> {
-        prop_oneof![
-            -1.0f32..=1.0,
-            Just(f32::NAN),
-            Just(f32::INFINITY),
-            Just(f32::NEG_INFINITY),
-            Just(f32::MAX),
-            Just(1e30f32),
-            Just(f32::from_bits(1)),
-            any::<f32>(),
-        ]
+        prop_oneof![1 => -1.0f32..=1.0, 7 => hitl_testkit::hostile_f32()]
     }
 
     fn any_snapshot() -> impl Strategy<Value = PadSnapshot> {

@@ -209,15 +209,6 @@ pub fn event() -> impl Strategy<Value = Event> {
     any::<Raw>().prop_map(decode_event)
 }
 
-/// Proptest's fast generator: these tests draw millions of numbers in a debug build.
-pub fn proptest_config(cases: u32) -> ProptestConfig {
-    ProptestConfig {
-        cases,
-        rng_algorithm: proptest::test_runner::RngAlgorithm::XorShift,
-        ..ProptestConfig::default()
-    }
-}
-
 pub fn events(max: usize) -> impl Strategy<Value = Vec<(Clock, Event)>> {
     prop::collection::vec((clock(), event()), 1..max)
 }
@@ -228,7 +219,7 @@ pub fn config() -> impl Strategy<Value = Config> {
         1 => Just(EpisodeKind::Demonstration),
         3 => Just(EpisodeKind::Rollout)
     ];
-    let threshold = prop_oneof![8 => 0.05f32..0.8, 1 => Just(f32::NAN), 1 => any::<f32>()];
+    let threshold = prop_oneof![8 => 0.05f32..0.8, 2 => hitl_testkit::hostile_f32()];
     let save_ack = prop_oneof![
         (1..20 * S).prop_map(|timeout_ns| SaveAck::Input { timeout_ns }),
         (0..3 * S).prop_map(SaveAck::Delay)

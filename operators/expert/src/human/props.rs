@@ -5,6 +5,7 @@
 //! gives is finite with quantised sticks, and only absurd poses are refused.
 
 use hitl_schemas::{first_non_finite, EpisodeEventKind, Header};
+use hitl_testkit::{edge_u64, hostile_f64};
 use proptest::prelude::*;
 
 use super::*;
@@ -26,25 +27,9 @@ enum Stamp {
     At(u64),
 }
 
-fn wild_f64() -> BoxedStrategy<f64> {
-    prop_oneof![
-        8 => -10.0..10.0f64,
-        1 => Just(f64::NAN),
-        1 => Just(f64::INFINITY),
-        1 => Just(f64::NEG_INFINITY),
-        1 => Just(1e300),
-        1 => Just(-1e300),
-        1 => Just(f64::MAX),
-        // Subnormal.
-        1 => Just(f64::MIN_POSITIVE / 4.0),
-        1 => Just(-0.0),
-        2 => any::<f64>(),
-    ]
-    .boxed()
-}
-
-fn wild_u64() -> BoxedStrategy<u64> {
-    prop_oneof![Just(0), Just(u64::MAX), Just(u64::MAX - 1), any::<u64>()].boxed()
+/// A coordinate or a quaternion's component: sane 8 times in 18.
+fn coordinate() -> BoxedStrategy<f64> {
+    prop_oneof![8 => -10.0..10.0f64, 10 => hostile_f64()].boxed()
 }
 
 /// Mostly a yaw as a unit quaternion; sometimes anything at all.
@@ -56,15 +41,15 @@ fn orientation() -> BoxedStrategy<[f64; 4]> {
         }),
         1 => Just([0.0; 4]),
         1 => Just([f64::MIN_POSITIVE / 4.0, 0.0, 0.0, 0.0]),
-        2 => [wild_f64(), wild_f64(), wild_f64(), wild_f64()],
+        2 => [coordinate(), coordinate(), coordinate(), coordinate()],
     ]
     .boxed()
 }
 
 fn pose() -> BoxedStrategy<Pose> {
     (
-        wild_u64(),
-        [wild_f64(), wild_f64(), wild_f64()],
+        edge_u64(),
+        [coordinate(), coordinate(), coordinate()],
         orientation(),
     )
         .prop_map(|(seq, position_m, orientation)| Pose {
@@ -79,7 +64,7 @@ fn stamp() -> BoxedStrategy<Stamp> {
     prop_oneof![
         8 => (0i64..2_000_000_000).prop_map(Stamp::Ago),
         1 => (-5_000_000_000i64..0).prop_map(Stamp::Ago),
-        1 => wild_u64().prop_map(Stamp::At),
+        1 => edge_u64().prop_map(Stamp::At),
     ]
     .boxed()
 }
@@ -94,7 +79,7 @@ fn episode_event() -> BoxedStrategy<EpisodeEvent> {
         1 => Just(EpisodeEventKind::Saved),
     ];
     let episode_kind = prop_oneof![Just(EpisodeKind::Demonstration), Just(EpisodeKind::Rollout)];
-    (wild_u64(), kind, episode_kind)
+    (edge_u64(), kind, episode_kind)
         .prop_map(|(episode_id, kind, episode_kind)| EpisodeEvent {
             episode_id,
             kind,
@@ -127,7 +112,7 @@ fn clock_step() -> impl Strategy<Value = (i64, Option<u64>)> {
     prop_oneof![
         8 => (0i64..50_000_000).prop_map(|s| (s, None)),
         2 => (-5_000_000_000i64..0).prop_map(|s| (s, None)),
-        1 => wild_u64().prop_map(|t| (0, Some(t))),
+        1 => edge_u64().prop_map(|t| (0, Some(t))),
     ]
 }
 
@@ -154,21 +139,12 @@ fn sane(pose: &Pose, stamp_ns: u64, now_ns: u64) -> bool {
         && stamp_ns <= now_ns.saturating_add(MAX_AHEAD_NS)
 }
 
-/// 10 000 cases, on proptest's fast generator (its default ChaCha is slow in a debug build).
-fn cases() -> ProptestConfig {
-    ProptestConfig {
-        cases: 10_000,
-        rng_algorithm: proptest::test_runner::RngAlgorithm::XorShift,
-        ..ProptestConfig::default()
-    }
-}
-
 proptest! {
-    #![proptest_config(cases())]
+    #![proptest_config(hitl_testkit::proptest_config())]
 
     #[test]
     fn whatever_arrives_the_sticks_are_finite_and_quantised(
-        start in wild_u64(),
+        start in edge_u64(),
         supervise in any::<bool>(),
         reaction_s in prop_oneof![Just(0.0), Just(0.25), Just(3599.0)],
         flying in prop_oneof![Just(None), Just(Some(EpisodeKind::Demonstration))],

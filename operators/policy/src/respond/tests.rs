@@ -155,11 +155,7 @@ fn raw() -> impl Strategy<Value = Raw> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 10_000,
-        rng_algorithm: proptest::test_runner::RngAlgorithm::XorShift,
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(hitl_testkit::proptest_config())]
 
     /// Any feature vector and any model answer: no panic; an action is sent exactly when the
     /// tag is out of view (zeros, the model not asked) or the contract's values are there and

@@ -12,6 +12,7 @@ use std::{
 use hitl_schemas::{
     first_non_finite, ControlSource, EpisodeEventKind, EpisodeKind, Header, Velocity,
 };
+use hitl_testkit::{edge_u64, hostile_f64};
 use proptest::prelude::*;
 
 use super::*;
@@ -32,28 +33,13 @@ enum Input {
     Imu,
 }
 
-fn wild_f64() -> impl Strategy<Value = f64> {
-    prop_oneof![
-        6 => -3.0..3.0f64,
-        1 => Just(f64::NAN),
-        1 => Just(f64::INFINITY),
-        1 => Just(f64::NEG_INFINITY),
-        1 => Just(1e300),
-        1 => Just(-1e300),
-        1 => Just(f64::MAX),
-        // Subnormal.
-        1 => Just(f64::MIN_POSITIVE / 4.0),
-        1 => Just(-0.0),
-        2 => any::<f64>(),
-    ]
-}
-
-fn wild_u64() -> impl Strategy<Value = u64> {
-    prop_oneof![Just(0), Just(u64::MAX), Just(u64::MAX - 1), any::<u64>()]
+/// One of a command's velocities (m/s or rad/s): sane 6 times in 16.
+fn speed() -> impl Strategy<Value = f64> {
+    prop_oneof![6 => -3.0..3.0f64, 10 => hostile_f64()]
 }
 
 fn header() -> impl Strategy<Value = Header> {
-    (wild_u64(), wild_u64()).prop_map(|(seq, stamp_ns)| Header { seq, stamp_ns })
+    (edge_u64(), edge_u64()).prop_map(|(seq, stamp_ns)| Header { seq, stamp_ns })
 }
 
 fn mode() -> impl Strategy<Value = FlightMode> {
@@ -83,7 +69,7 @@ fn command() -> impl Strategy<Value = VehicleCommand> {
     (
         header(),
         mode(),
-        [wild_f64(), wild_f64(), wild_f64(), wild_f64()],
+        [speed(), speed(), speed(), speed()],
         source(),
     )
         .prop_map(|(header, mode, [vx, vy, vz, yaw], source)| VehicleCommand {
@@ -111,7 +97,7 @@ fn episode_event() -> impl Strategy<Value = EpisodeEvent> {
     let episode_kind = prop_oneof![Just(EpisodeKind::Demonstration), Just(EpisodeKind::Rollout)];
     (
         header(),
-        prop_oneof![0u64..4, wild_u64()],
+        prop_oneof![0u64..4, edge_u64()],
         kind,
         episode_kind,
     )
@@ -215,21 +201,12 @@ fn invariants(flight: &Flight, stamp_ns: u64, now: Instant) -> Result<(), TestCa
     Ok(())
 }
 
-/// 10 000 cases, on proptest's fast generator (its default ChaCha is slow in a debug build).
-fn config() -> ProptestConfig {
-    ProptestConfig {
-        cases: 10_000,
-        rng_algorithm: proptest::test_runner::RngAlgorithm::XorShift,
-        ..ProptestConfig::default()
-    }
-}
-
 proptest! {
-    #![proptest_config(config())]
+    #![proptest_config(hitl_testkit::proptest_config())]
 
     #[test]
     fn whatever_arrives_the_vehicle_stays_finite_and_within_its_limits(
-        inputs in prop::collection::vec((input(), clock_step(), wild_u64()), 0..60),
+        inputs in prop::collection::vec((input(), clock_step(), edge_u64()), 0..60),
         noise in prop_oneof![Just(0.0), Just(0.05), Just(10.0)],
         hard in any::<bool>(),
     ) {

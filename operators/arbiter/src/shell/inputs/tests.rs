@@ -301,11 +301,7 @@ fn check_step(step: &Step, params: &Params) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 10_000,
-        rng_algorithm: proptest::test_runner::RngAlgorithm::XorShift,
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(hitl_testkit::proptest_config())]
 
     /// Any decoded messages, at any receipt times, through the shell's conversion into the
     /// machine: no panic; a policy action is refused exactly when it is not 3 or 4 finite

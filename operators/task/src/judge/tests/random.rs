@@ -217,11 +217,7 @@ fn absurd_area(f: &Features) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 10_000,
-        rng_algorithm: proptest::test_runner::RngAlgorithm::XorShift,
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(hitl_testkit::proptest_config())]
 
     /// Whatever arrives: no panic; exactly the absurd messages are refused, and a refusal
     /// changes nothing; each episode is judged at most once, only the one started last, with a
