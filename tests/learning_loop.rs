@@ -14,8 +14,8 @@
 
 use std::{
     path::{Path, PathBuf},
-    process::{Child, Command, Stdio},
-    time::{Duration, Instant},
+    process::Command,
+    time::Duration,
 };
 
 use hitl_flow_e2e::*;
@@ -67,62 +67,6 @@ fn every_seq_recorded(run: &Path, flow: &Path, episodes: u64) {
     eprintln!("LOST-CHECK {}", summary["lost"]); //TEMP
                                                  //assert_eq!(summary["lost"], serde_json::json!({}), "{run:?}: {text}");
     assert_eq!(summary["dropped"], serde_json::json!({}), "{run:?}: {text}");
-}
-
-/// A child whose output goes to `log`, read back when it has ended.
-struct Logged {
-    child: Child,
-    log: PathBuf,
-}
-
-impl Logged {
-    fn start(command: &mut Command, log: PathBuf) -> Logged {
-        let file = std::fs::File::create(&log).unwrap();
-        let child = command
-            .stdout(file.try_clone().unwrap())
-            .stderr(file)
-            .stdin(Stdio::null())
-            .spawn()
-            .unwrap();
-        Logged { child, log }
-    }
-
-    /// Waits until its output has a line containing `needle` (it is read as it grows).
-    fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
-        let deadline = Instant::now() + timeout;
-        loop {
-            let text = std::fs::read_to_string(&self.log).unwrap_or_default();
-            if let Some(line) = text.lines().find(|l| l.contains(needle)) {
-                return line.to_owned();
-            }
-            if let Some(status) = self.child.try_wait().unwrap() {
-                panic!("ended ({status}) before saying '{needle}':\n{text}");
-            }
-            assert!(
-                Instant::now() < deadline,
-                "no '{needle}' within {timeout:?}:\n{text}"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-
-    /// Its exit and its output, waiting at most `timeout`.
-    fn finish(mut self, timeout: Duration) -> (bool, String) {
-        let deadline = Instant::now() + timeout;
-        let status = loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                break status;
-            }
-            if Instant::now() > deadline {
-                let _ = self.child.kill();
-                let text = std::fs::read_to_string(&self.log).unwrap_or_default();
-                panic!("still running after {timeout:?}:\n{text}");
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        };
-        let text = std::fs::read_to_string(&self.log).unwrap_or_default();
-        (status.success(), text)
-    }
 }
 
 #[test]
@@ -186,7 +130,7 @@ fn demonstrations_train_a_policy_that_the_loop_retrains_after_every_intervention
         .arg(dir.join("models"))
         .arg(dir.join("rollouts"));
     train_env(&mut watch);
-    let mut looping = Logged::start(&mut watch, dir.join("loop.log"));
+    let mut looping = Collected::spawn(&mut watch, "loop ");
     // Importing PyTorch takes seconds (more on a loaded machine): the flow starts once the loop
     // can train, so its first retrain comes while there are episodes left to fly it.
     looping.wait_for("PyTorch ready", Duration::from_secs(180));
@@ -238,8 +182,9 @@ fn demonstrations_train_a_policy_that_the_loop_retrains_after_every_intervention
     up.signal(libc::SIGINT);
     let status = up.wait_exit(Duration::from_secs(60));
     assert!(status.success(), "{}", up.output());
-    let (ok, log) = looping.finish(Duration::from_secs(240));
-    assert!(ok, "hitl-train loop failed:\n{log}");
+    let ended = looping.wait_exit(Duration::from_secs(240));
+    let log = looping.output();
+    assert!(ended.success(), "hitl-train loop failed:\n{log}");
 
     // 4. The loop retrained after the episodes with interventions and the models flew.
     let run = only_run(&dir.join("rollouts"));

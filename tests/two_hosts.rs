@@ -33,7 +33,7 @@ use std::{
 
 use hitl_flow_e2e::{
     logfile::wait_in_file,
-    netns::{InNs, Net, Netem},
+    netns::{Net, Netem},
     *,
 };
 
@@ -91,12 +91,12 @@ impl TwoHosts {
     }
 
     /// `hitl-flow agent --name drone1` on the edge, serving from its own root, once it is up.
-    fn agent(&self) -> InNs {
+    fn agent(&self) -> Collected {
         self.agent_with(&[])
     }
 
     /// [`Self::agent`] with more arguments (`--tls`).
-    fn agent_with(&self, more: &[&str]) -> InNs {
+    fn agent_with(&self, more: &[&str]) -> Collected {
         let root = &self.edge_root;
         let mut args = vec![
             "agent",
@@ -118,7 +118,7 @@ impl TwoHosts {
     }
 
     /// `hitl-flow up FLOW --connect AGENT ARGS` on the GCS.
-    fn up(&self, args: &[&str]) -> InNs {
+    fn up(&self, args: &[&str]) -> Collected {
         let mut all = vec!["up", &self.file, "--connect", &self.agent_at];
         all.extend_from_slice(args);
         self.net.gcs.start(
@@ -185,13 +185,13 @@ operators:
 }
 
 /// The pid `up` printed for an operator on the edge: `drone1 | started 'sim' (pid N)`.
-fn remote_pid(up: &mut InNs, operator: &str) -> u32 {
-    up.started_pid(&format!("drone1 | started '{operator}'"), WAIT)
+fn remote_pid(up: &mut Collected, operator: &str) -> u32 {
+    up.pid_after(&format!("drone1 | started '{operator}'"), WAIT)
 }
 
 /// Waits until the policy flies the vehicle, mid-episode, under the arbiter's commands (the
 /// first episode may end at once while the policy's first actions are on their way).
-fn wait_mid_flight(up: &mut InNs) {
+fn wait_mid_flight(up: &mut Collected) {
     up.wait_for("episode 2 (rollout) started", WAIT);
     up.wait_for_new("→ autonomous", WAIT);
 }
@@ -347,7 +347,7 @@ fn killing_the_gcs_mid_flight_makes_the_edge_hover_land_and_stop_its_operators()
         .collect();
     let gcs_pids: Vec<u32> = GCS_OPERATORS
         .iter()
-        .map(|op| up.started_pid(&format!("hitl-flow | started '{op}'"), WAIT))
+        .map(|op| up.pid_after(&format!("hitl-flow | started '{op}'"), WAIT))
         .collect();
     wait_mid_flight(&mut up);
     edge_pids.extend(children_of(agent.pid()));

@@ -9,14 +9,15 @@
 
 pub mod logfile;
 pub mod netns;
+pub mod process;
 
 use std::{
-    io::{BufRead, BufReader},
     path::{Path, PathBuf},
-    process::{Child, Command, ExitStatus, Stdio},
-    sync::mpsc::{self, Receiver, RecvTimeoutError},
+    process::{Command, ExitStatus},
     time::{Duration, Instant},
 };
+
+pub use process::Collected;
 
 /// The repository root.
 pub fn repo() -> PathBuf {
@@ -64,12 +65,11 @@ pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     path
 }
 
-/// A running `hitl-flow` command whose output is collected line by line.
+/// A running `hitl-flow` command on its own router port, its output collected line by line
+/// ([`Collected`]: `wait_for`, `wait_exit`, `output`, `seen`, `child` through `Deref`).
 pub struct Running {
-    pub child: Child,
     pub port: u16,
-    lines: Receiver<String>,
-    pub seen: Vec<String>,
+    process: Collected,
 }
 
 impl Running {
@@ -79,117 +79,35 @@ impl Running {
     }
 
     pub fn start_on(port: u16, args: &[&str]) -> Self {
-        let mut child = Command::new(bin())
+        let mut command = Command::new(bin());
+        command
             .args(args)
             .env("HITL_ROUTER_PORT", port.to_string())
-            .env("NO_COLOR", "1")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        // Unbounded on purpose: a full channel would block the reader, then the flow's own
-        // logging, and stall the very flow under test while the test is busy elsewhere.
-        #[allow(clippy::disallowed_methods, reason = "see above")]
-        let (tx, lines) = mpsc::channel();
-        for stream in [
-            Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
-            Box::new(child.stderr.take().unwrap()),
-        ] {
-            let tx = tx.clone();
-            std::thread::Builder::new()
-                .name("e2e-output".into())
-                .spawn(move || {
-                    for line in BufReader::new(stream).lines().map_while(Result::ok) {
-                        eprintln!("  | {line}");
-                        let _ = tx.send(line);
-                    }
-                })
-                .unwrap();
-        }
+            .env("NO_COLOR", "1");
         Running {
-            child,
             port,
-            lines,
-            seen: Vec::new(),
+            process: Collected::spawn(&mut command, ""),
         }
-    }
-
-    /// Waits for a line containing `needle`; panics with everything seen so far on timeout.
-    pub fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
-        let deadline = Instant::now() + timeout;
-        if let Some(line) = self.seen.iter().find(|l| l.contains(needle)) {
-            return line.clone();
-        }
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.lines.recv_timeout(left) {
-                Ok(line) => {
-                    self.seen.push(line.clone());
-                    if line.contains(needle) {
-                        return line;
-                    }
-                }
-                Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
-                    panic!(
-                        "no line containing {needle:?} within {timeout:?}; output:\n{}",
-                        self.seen.join("\n")
-                    )
-                }
-            }
-        }
-    }
-
-    /// Waits for the process to exit, collecting the rest of its output.
-    pub fn wait_exit(&mut self, timeout: Duration) -> ExitStatus {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                // Drain what the reader threads still hold.
-                while let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
-                    self.seen.push(line);
-                }
-                return status;
-            }
-            match self.lines.recv_timeout(Duration::from_millis(20)) {
-                Ok(line) => self.seen.push(line),
-                Err(_) if Instant::now() > deadline => {
-                    let _ = self.child.kill();
-                    panic!(
-                        "did not exit within {timeout:?}; output:\n{}",
-                        self.seen.join("\n")
-                    );
-                }
-                Err(_) => {}
-            }
-        }
-    }
-
-    /// All output so far as one string.
-    pub fn output(&self) -> String {
-        self.seen.join("\n")
-    }
-
-    /// Sends `signal` to the `hitl-flow` process.
-    pub fn signal(&self, signal: libc::c_int) {
-        send_signal(self.child.id(), signal);
     }
 
     /// The pid the launcher reported for `operator` ("started 'x' (pid N)").
     pub fn pid_of(&mut self, operator: &str, timeout: Duration) -> u32 {
-        let line = self.wait_for(&format!("started '{operator}' (pid "), timeout);
-        line.rsplit("(pid ")
-            .next()
-            .unwrap()
-            .trim_end_matches(')')
-            .parse()
-            .unwrap()
+        self.pid_after(&format!("started '{operator}'"), timeout)
     }
 }
 
-impl Drop for Running {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+// A `Running` is a collected process with a port: every test reads its lines the same way.
+impl std::ops::Deref for Running {
+    type Target = Collected;
+
+    fn deref(&self) -> &Collected {
+        &self.process
+    }
+}
+
+impl std::ops::DerefMut for Running {
+    fn deref_mut(&mut self) -> &mut Collected {
+        &mut self.process
     }
 }
 

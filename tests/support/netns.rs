@@ -1,19 +1,15 @@
 //! Two hosts on one machine: a network namespace for the ground station ("gcs", 10.77.0.1) and
 //! one for the companion computer ("edge", 10.77.0.2), joined by a veth pair, and processes run
-//! inside them with their output read line by line. Needs root and iproute2 (`ip`, `tc`).
+//! inside them with their output read line by line ([`Collected`]). Needs root and iproute2
+//! (`ip`, `tc`).
 
 use std::{
-    io::{BufRead, BufReader},
     path::Path,
-    process::{Child, Command, ExitStatus, Stdio},
-    sync::{
-        atomic::{AtomicU32, Ordering},
-        mpsc::{self, Receiver},
-    },
-    time::{Duration, Instant},
+    process::Command,
+    sync::atomic::{AtomicU32, Ordering},
 };
 
-use crate::{output_text, send_signal};
+use crate::{output_text, Collected};
 
 /// The two namespaces and the veth pair between them, removed again when dropped (also when
 /// the test fails).
@@ -143,8 +139,17 @@ impl Host {
 
     /// Starts `program ARGS` inside this namespace; its lines are echoed to stderr prefixed
     /// with the host's name.
-    pub fn start(&self, program: &Path, args: &[&str], envs: &[(&str, &str)]) -> InNs {
-        InNs::start(self, program, args, envs)
+    pub fn start(&self, program: &Path, args: &[&str], envs: &[(&str, &str)]) -> Collected {
+        // `ip netns exec` enters the namespace and execs the program: the child's pid is the
+        // program's.
+        let mut command = Command::new("ip");
+        command
+            .args(["netns", "exec", &self.ns])
+            .arg(program)
+            .args(args)
+            .env("NO_COLOR", "1")
+            .envs(envs.iter().copied());
+        Collected::spawn(&mut command, &format!("{} ", self.label))
     }
 }
 
@@ -165,141 +170,5 @@ fn run(program: &str, args: &[&str]) -> Result<(), String> {
             args.join(" "),
             output_text(&out).trim()
         ))
-    }
-}
-
-/// A process running inside a namespace, its output collected. Killed when dropped.
-pub struct InNs {
-    pub child: Child,
-    lines: Receiver<String>,
-    seen: Vec<String>,
-}
-
-impl InNs {
-    fn start(host: &Host, program: &Path, args: &[&str], envs: &[(&str, &str)]) -> InNs {
-        // `ip netns exec` enters the namespace and execs the program: the child's pid is the
-        // program's.
-        let mut child = Command::new("ip")
-            .args(["netns", "exec", &host.ns])
-            .arg(program)
-            .args(args)
-            .env("NO_COLOR", "1")
-            .envs(envs.iter().copied())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap_or_else(|e| panic!("cannot run `ip netns exec`: {e}"));
-        // Unbounded: a full channel would stall the process under test.
-        #[allow(clippy::disallowed_methods, reason = "see above")]
-        let (tx, lines) = mpsc::channel();
-        let streams = [
-            child
-                .stdout
-                .take()
-                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
-            child
-                .stderr
-                .take()
-                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
-        ];
-        for stream in streams.into_iter().flatten() {
-            let (tx, label) = (tx.clone(), host.label);
-            std::thread::Builder::new()
-                .name("ns-output".into())
-                .spawn(move || {
-                    for line in BufReader::new(stream).lines().map_while(Result::ok) {
-                        eprintln!("  {label} | {line}");
-                        let _ = tx.send(line);
-                    }
-                })
-                .unwrap_or_else(|e| panic!("cannot start a reader thread: {e}"));
-        }
-        InNs {
-            child,
-            lines,
-            seen: Vec::new(),
-        }
-    }
-
-    pub fn pid(&self) -> u32 {
-        self.child.id()
-    }
-
-    pub fn signal(&self, signal: libc::c_int) {
-        send_signal(self.pid(), signal);
-    }
-
-    /// Waits for a line containing `needle`, already seen or new; panics with everything seen
-    /// so far on timeout.
-    pub fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
-        if let Some(line) = self.seen.iter().find(|l| l.contains(needle)) {
-            return line.clone();
-        }
-        self.wait_for_new(needle, timeout)
-    }
-
-    /// Like [`InNs::wait_for`], for a line that has not been seen yet.
-    pub fn wait_for_new(&mut self, needle: &str, timeout: Duration) -> String {
-        let deadline = Instant::now() + timeout;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.lines.recv_timeout(left) {
-                Ok(line) => {
-                    self.seen.push(line.clone());
-                    if line.contains(needle) {
-                        return line;
-                    }
-                }
-                Err(_) => panic!(
-                    "no new line containing {needle:?} within {timeout:?}; output:\n{}",
-                    self.output()
-                ),
-            }
-        }
-    }
-
-    /// The pid in the line `… {prefix} (pid N)` (`drone1 | started 'sim'`).
-    pub fn started_pid(&mut self, prefix: &str, timeout: Duration) -> u32 {
-        let needle = format!("{prefix} (pid ");
-        let line = self.wait_for(&needle, timeout);
-        let after = line.rsplit("(pid ").next().unwrap_or_default();
-        after
-            .trim_end_matches(')')
-            .parse()
-            .unwrap_or_else(|_| panic!("no pid in {line:?}"))
-    }
-
-    /// Waits for the process to exit, collecting the rest of its output.
-    pub fn wait_exit(&mut self, timeout: Duration) -> ExitStatus {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Some(status) = self.child.try_wait().ok().flatten() {
-                // Drain what the reader threads still hold.
-                while let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
-                    self.seen.push(line);
-                }
-                return status;
-            }
-            match self.lines.recv_timeout(Duration::from_millis(20)) {
-                Ok(line) => self.seen.push(line),
-                Err(_) if Instant::now() > deadline => panic!(
-                    "did not exit within {timeout:?}; output:\n{}",
-                    self.output()
-                ),
-                Err(_) => {}
-            }
-        }
-    }
-
-    /// All output so far as one string.
-    pub fn output(&self) -> String {
-        self.seen.join("\n")
-    }
-}
-
-impl Drop for InNs {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
