@@ -64,8 +64,7 @@ fn every_seq_recorded(run: &Path, flow: &Path, episodes: u64) {
     let text = output_text(&output);
     assert!(output.status.success(), "recording_check failed:\n{text}");
     let summary: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
-    eprintln!("LOST-CHECK {}", summary["lost"]); //TEMP
-                                                 //assert_eq!(summary["lost"], serde_json::json!({}), "{run:?}: {text}");
+    assert_eq!(summary["lost"], serde_json::json!({}), "{run:?}: {text}");
     assert_eq!(summary["dropped"], serde_json::json!({}), "{run:?}: {text}");
 }
 
