@@ -17,7 +17,8 @@
 //!   on the drone's side of the link sees the flow but its e-stop reaches nothing; the ground
 //!   station's own e-stop stops both sides.
 //!
-//! Needs root (`ip netns`); without it each test says why and passes without running.
+//! Needs root (`ip netns`); without it each test says why and passes without running, unless
+//! `HITL_REQUIRE_NETNS=1` (as in CI, `.ci/run`) makes that a failure.
 
 #![allow(
     clippy::unwrap_used,
@@ -67,10 +68,19 @@ impl TwoHosts {
         let dir = temp_dir(test);
         let net = match Net::new() {
             Ok(net) => net,
+            // CI sets it: there a missing namespace is a broken machine, and a skip would pass
+            // every two-hosts test without running one.
+            Err(reason) if std::env::var_os("HITL_REQUIRE_NETNS").is_some_and(|v| v == "1") => {
+                panic!(
+                    "two_hosts::{test}: network namespaces are not available here ({reason}), \
+                     and HITL_REQUIRE_NETNS=1 requires them; run as root with iproute2"
+                )
+            }
             Err(reason) => {
                 eprintln!(
                     "SKIPPED two_hosts::{test}: network namespaces are not available here \
-                     ({reason}); run as root with iproute2"
+                     ({reason}); run as root with iproute2 (HITL_REQUIRE_NETNS=1 makes this a \
+                     failure)"
                 );
                 return None;
             }
