@@ -3,11 +3,15 @@
 use std::path::Path;
 
 use hitl_schemas::{Features, Image, TagDetections};
-use hitl_sdk::{Node, NodeError, Operator, ParamsError, PortSpec, Rejects};
+use hitl_sdk::{In, Node, NodeError, Operator, Out, ParamsError, PortSpec, Rejects};
 
 use crate::{AprilTagError, Extractor, Params};
 
 pub struct AprilTag;
+
+const IMAGE: In<Image> = In::latest("image");
+const DETECTIONS: Out<TagDetections> = Out::new("detections");
+const FEATURES: Out<Features> = Out::new("features");
 
 impl Operator for AprilTag {
     const KIND: &'static str = "apriltag";
@@ -16,14 +20,11 @@ impl Operator for AprilTag {
     type Params = Params;
 
     fn inputs() -> Vec<PortSpec> {
-        vec![PortSpec::of::<Image>("image")]
+        vec![IMAGE.spec()]
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![
-            PortSpec::of::<TagDetections>("detections"),
-            PortSpec::of::<Features>("features"),
-        ]
+        vec![DETECTIONS.spec(), FEATURES.spec()]
     }
 
     fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
@@ -32,9 +33,9 @@ impl Operator for AprilTag {
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
         let mut extractor = Extractor::new(&params).map_err(NodeError::operator)?;
-        let mut images = node.input::<Image>("image")?;
-        let mut detections_out = node.output::<TagDetections>("detections")?;
-        let mut features_out = node.output::<Features>("features")?;
+        let mut images = node.input_for(IMAGE)?;
+        let mut detections_out = node.output_for(DETECTIONS)?;
+        let mut features_out = node.output_for(FEATURES)?;
         let mut rejects = Rejects::default();
         while let Some(event) = images.next_event() {
             // Stamped on arrival, as every other stage is, not after the wake-up and decode.
@@ -48,7 +49,10 @@ impl Operator for AprilTag {
                     detections_out.send(detections)?;
                 }
                 Err(AprilTagError::Refused(why)) => {
-                    rejects.reject("image", format_args!("image {}: {why}", image.header.seq));
+                    rejects.reject(
+                        IMAGE.name(),
+                        format_args!("image {}: {why}", image.header.seq),
+                    );
                 }
                 Err(error) => return Err(NodeError::operator(error)),
             }

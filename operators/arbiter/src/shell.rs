@@ -14,7 +14,8 @@ use hitl_schemas::{
 };
 use hitl_sdk::{
     control::{EstopReply, EstopRequest},
-    keys, now_ns, Node, NodeError, Operator, ParamsError, PortSpec, Rejects, Request,
+    keys, now_ns, In, Node, NodeError, Operator, Optional, Out, ParamsError, PortSpec, Rejects,
+    Request,
 };
 
 use crate::machine::{Arbiter as Machine, Input, Peer, Step, Trigger};
@@ -22,6 +23,16 @@ pub use params::Params;
 use params::{config, tick_period};
 
 pub struct Arbiter;
+
+const HUMAN: In<HumanInput> = In::latest("human");
+const POLICY: In<PolicyAction, Optional> = In::latest("policy").optional();
+const VEHICLE: In<VehicleState> = In::latest("vehicle");
+const TASK: In<TaskStatus, Optional> = In::every("task").optional();
+/// The recorder's acknowledgement that an episode is on disk.
+const SAVED: In<EpisodeEvent, Optional> = In::every("saved").optional();
+const COMMAND: Out<VehicleCommand> = Out::new("command");
+const TICK: Out<ControlTick> = Out::new("tick");
+const EPISODE: Out<EpisodeEvent> = Out::new("episode");
 
 enum Event {
     Estop(Request),
@@ -43,20 +54,16 @@ impl Operator for Arbiter {
 
     fn inputs() -> Vec<PortSpec> {
         vec![
-            PortSpec::of::<HumanInput>("human"),
-            PortSpec::of::<PolicyAction>("policy").optional(),
-            PortSpec::of::<VehicleState>("vehicle"),
-            PortSpec::of::<TaskStatus>("task").every().optional(),
-            PortSpec::of::<EpisodeEvent>("saved").every().optional(),
+            HUMAN.spec(),
+            POLICY.spec(),
+            VEHICLE.spec(),
+            TASK.spec(),
+            SAVED.spec(),
         ]
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![
-            PortSpec::of::<VehicleCommand>("command"),
-            PortSpec::of::<ControlTick>("tick"),
-            PortSpec::of::<EpisodeEvent>("episode"),
-        ]
+        vec![COMMAND.spec(), TICK.spec(), EPISODE.spec()]
     }
 
     fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
@@ -65,35 +72,26 @@ impl Operator for Arbiter {
     }
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        let mut machine = Machine::new(config(&params, node.has_input("saved"))?, now_ns());
+        // Whether to wait for the recorder's acknowledgement is the wiring's to say.
+        let mut machine = Machine::new(config(&params, node.is_wired(SAVED))?, now_ns());
         let mut events = node.events::<Event>();
         // Priority when several are ready: e-stop, then the human, then everything else.
         events.control(keys::ESTOP, Event::Estop)?;
-        events.input("human", Event::Human)?;
-        if node.has_input("policy") {
-            events.input("policy", Event::Policy)?;
-        }
-        events.input("vehicle", Event::Vehicle)?;
-        if node.has_input("task") {
-            events.input("task", Event::Task)?;
-        }
-        if node.has_input("saved") {
-            events.input("saved", Event::Saved)?;
-        }
-        for (input, peer) in [
-            ("human", Peer::Human),
-            ("policy", Peer::Policy),
-            ("vehicle", Peer::Vehicle),
-        ] {
-            if let Some(operator) = node.input_source(input) {
+        events.on(HUMAN, Event::Human)?;
+        events.on_if_wired(POLICY, Event::Policy)?;
+        events.on(VEHICLE, Event::Vehicle)?;
+        events.on_if_wired(TASK, Event::Task)?;
+        events.on_if_wired(SAVED, Event::Saved)?;
+        for peer in [Peer::Human, Peer::Policy, Peer::Vehicle] {
+            if let Some(operator) = node.input_source(input_of(peer)) {
                 events.liveliness(operator, move |alive| Event::Link(peer, alive))?;
             }
         }
         events.timer(tick_period(&params)?, || Event::Tick)?;
         let mut out = Outputs {
-            command: node.output("command")?,
-            tick: node.output("tick")?,
-            episode: node.output("episode")?,
+            command: node.output_for(COMMAND)?,
+            tick: node.output_for(TICK)?,
+            episode: node.output_for(EPISODE)?,
         };
         tracing::info!(
             "{} episodes; waiting in {}",
@@ -125,7 +123,7 @@ impl Operator for Arbiter {
                     Ok(input) => (input, None),
                     Err(why) => {
                         let seq = h.header.seq;
-                        rejects.reject("human", format_args!("input {seq}: {why}"));
+                        rejects.reject(HUMAN.name(), format_args!("input {seq}: {why}"));
                         continue;
                     }
                 },
@@ -133,7 +131,7 @@ impl Operator for Arbiter {
                     Ok(input) => (input, None),
                     Err(why) => {
                         let seq = action.header.seq;
-                        rejects.reject("policy", format_args!("action {seq}: {why}"));
+                        rejects.reject(POLICY.name(), format_args!("action {seq}: {why}"));
                         continue;
                     }
                 },
@@ -142,7 +140,7 @@ impl Operator for Arbiter {
                     Err(field) => {
                         let seq = state.header.seq;
                         rejects.reject(
-                            "vehicle",
+                            VEHICLE.name(),
                             format_args!("state {seq}: {field} is not finite"),
                         );
                         continue;
@@ -191,8 +189,17 @@ impl Operator for Arbiter {
     }
 }
 
+/// The input a peer's messages arrive on (its liveliness is that input's source's).
+fn input_of(peer: Peer) -> &'static str {
+    match peer {
+        Peer::Human => HUMAN.name(),
+        Peer::Policy => POLICY.name(),
+        Peer::Vehicle => VEHICLE.name(),
+    }
+}
+
 fn operator_of(node: &Node, peer: Peer) -> String {
-    node.input_source(peer.name()).unwrap_or("?").to_string()
+    node.input_source(input_of(peer)).unwrap_or("?").to_string()
 }
 
 struct Outputs {

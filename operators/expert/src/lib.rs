@@ -16,7 +16,10 @@ mod supervisor;
 use std::path::Path;
 
 use hitl_schemas::{EpisodeEvent, EpisodeKind, HumanInput, Pose};
-use hitl_sdk::{now_ns, Events, Node, NodeError, Operator, Output, ParamsError, PortSpec, Rejects};
+use hitl_sdk::{
+    now_ns, Events, In, Node, NodeError, Operator, Optional, Out, Output, ParamsError, PortSpec,
+    Rejects,
+};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -89,6 +92,14 @@ impl Default for Params {
 
 pub struct Expert;
 
+const POSE: In<Pose> = In::every("pose");
+const TARGET: In<Pose> = In::latest("target");
+const EPISODE: In<EpisodeEvent, Optional> = In::every("episode").optional();
+/// The nearest obstacle point (the sim's ground truth), for going round obstacles and
+/// supervising.
+const OBSTACLE: In<Pose, Optional> = In::latest("obstacle").optional();
+const HUMAN: Out<HumanInput> = Out::new("human");
+
 enum Event {
     Episode(EpisodeEvent),
     Pose(Pose),
@@ -105,18 +116,11 @@ impl Operator for Expert {
     const CONTROL_PATH: bool = true;
 
     fn inputs() -> Vec<PortSpec> {
-        vec![
-            PortSpec::of::<Pose>("pose").every(),
-            PortSpec::of::<Pose>("target"),
-            PortSpec::of::<EpisodeEvent>("episode").every().optional(),
-            // The nearest obstacle point (the sim's ground truth), for going round obstacles
-            // and supervising.
-            PortSpec::of::<Pose>("obstacle").optional(),
-        ]
+        vec![POSE.spec(), TARGET.spec(), EPISODE.spec(), OBSTACLE.spec()]
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![PortSpec::of::<HumanInput>("human")]
+        vec![HUMAN.spec()]
     }
 
     /// Every range and consistency rule of the params (`params.rs`).
@@ -127,22 +131,17 @@ impl Operator for Expert {
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
         // The SDK ran the same check; this is where the settings come from.
         let (config, stick_period) = params::config(&params)?;
+        let mut events = node.events::<Event>();
+        let episodes = events.on_if_wired(EPISODE, Event::Episode)?;
+        events.on(POSE, Event::Pose)?;
+        events.on(TARGET, Event::Target)?;
+        events.on_if_wired(OBSTACLE, Event::Obstacle)?;
+        events.timer(stick_period, || Event::Stick)?;
+        let mut human_out = node.output_for(HUMAN)?;
         // Without episode events the pilot simply flies; with them, it flies each episode the
         // way its kind asks and keeps its hands off between episodes.
-        let flying = (!node.has_input("episode")).then_some(EpisodeKind::Demonstration);
+        let flying = (!episodes).then_some(EpisodeKind::Demonstration);
         let mut human = ScriptedHuman::new(&config, flying).map_err(NodeError::operator)?;
-
-        let mut events = node.events::<Event>();
-        if node.has_input("episode") {
-            events.input("episode", Event::Episode)?;
-        }
-        events.input("pose", Event::Pose)?;
-        events.input("target", Event::Target)?;
-        if node.has_input("obstacle") {
-            events.input("obstacle", Event::Obstacle)?;
-        }
-        events.timer(stick_period, || Event::Stick)?;
-        let mut human_out = node.output::<HumanInput>("human")?;
 
         let mut rejects = Rejects::default();
         let served = serve(&mut events, &mut human, &mut human_out, &mut rejects);
@@ -167,9 +166,11 @@ fn serve(
                 human.episode(&e);
                 Ok(())
             }
-            Event::Pose(pose) => human.pose(pose, event.received_ns).map_err(|e| ("pose", e)),
-            Event::Target(t) => human.target(t).map_err(|e| ("target", e)),
-            Event::Obstacle(o) => human.obstacle(o).map_err(|e| ("obstacle", e)),
+            Event::Pose(pose) => human
+                .pose(pose, event.received_ns)
+                .map_err(|e| (POSE.name(), e)),
+            Event::Target(t) => human.target(t).map_err(|e| (TARGET.name(), e)),
+            Event::Obstacle(o) => human.obstacle(o).map_err(|e| (OBSTACLE.name(), e)),
             Event::Stick => {
                 human_out.send(human.tick(now_ns()))?;
                 Ok(())

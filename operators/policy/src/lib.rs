@@ -25,7 +25,8 @@ use std::{
 
 use hitl_schemas::{Features, Header, ModelFile, PolicyAction, PolicyInfo};
 use hitl_sdk::{
-    keys, Events, Node, NodeError, Operator, Output, ParamsError, PortSpec, Rejects, Request,
+    keys, Events, In, Node, NodeError, Operator, Out, Output, ParamsError, PortSpec, Rejects,
+    Request,
 };
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -63,6 +64,12 @@ fn default_unit_speed() -> Option<f32> {
 
 pub struct Policy;
 
+const FEATURES: In<Features> = In::every("features");
+const ACTION: Out<PolicyAction> = Out::new("action");
+const INFO: Out<PolicyInfo> = Out::new("info");
+/// Each model as it takes over, file and all: the recorder attaches it.
+const MODEL: Out<ModelFile> = Out::new("model");
+
 impl Operator for Policy {
     const KIND: &'static str = "policy";
     // The model is trained on the ground station; a policy on the drone gets it from there.
@@ -72,16 +79,11 @@ impl Operator for Policy {
     type Params = Params;
 
     fn inputs() -> Vec<PortSpec> {
-        vec![PortSpec::of::<Features>("features").every()]
+        vec![FEATURES.spec()]
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![
-            PortSpec::of::<PolicyAction>("action"),
-            PortSpec::of::<PolicyInfo>("info"),
-            // Each model as it takes over, file and all: the recorder attaches it.
-            PortSpec::of::<ModelFile>("model"),
-        ]
+        vec![ACTION.spec(), INFO.spec(), MODEL.spec()]
     }
 
     /// One of `model` and `watch` must be set; the start model must be a file; the contract's
@@ -128,7 +130,7 @@ impl Operator for Policy {
 
         let mut events = node.events::<Event>();
         // The inference path first: a waiting feature vector is never delayed by a verb.
-        events.input("features", Event::Features)?;
+        events.on(FEATURES, Event::Features)?;
         let verdicts = events.channel();
         events.control(keys::POLICY_LOAD, Event::Load)?;
         events.control(keys::POLICY_INFO, Event::Info)?;
@@ -156,9 +158,9 @@ impl Operator for Policy {
                 ..Info::default()
             },
             current: None,
-            action_out: node.output::<PolicyAction>("action")?,
-            info_out: node.output::<PolicyInfo>("info")?,
-            model_out: node.output::<ModelFile>("model")?,
+            action_out: node.output_for(ACTION)?,
+            info_out: node.output_for(INFO)?,
+            model_out: node.output_for(MODEL)?,
             offers,
             params,
             answering,
@@ -264,7 +266,7 @@ impl Serving {
                 self.info.unanswered = self.info.unanswered.saturating_add(1);
                 let seq = f.header.seq;
                 self.rejects
-                    .reject("features", format_args!("seq {seq} unanswered: {why}"));
+                    .reject(FEATURES.name(), format_args!("seq {seq} unanswered: {why}"));
                 return Ok(());
             }
         };

@@ -29,7 +29,7 @@ mod validate;
 use std::path::PathBuf;
 
 use hitl_schemas::{EpisodeEvent, Image, Imu, Pose, VehicleCommand, VehicleState};
-use hitl_sdk::{Node, NodeError, Operator, ParamsError, PortSpec};
+use hitl_sdk::{In, Node, NodeError, Operator, Optional, Out, ParamsError, PortSpec};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -118,6 +118,16 @@ fn default_write_every() -> u32 {
 
 pub struct Sim;
 
+const COMMAND: In<VehicleCommand, Optional> = In::latest("command").optional();
+const EPISODE: In<EpisodeEvent, Optional> = In::every("episode").optional();
+const IMAGE: Out<Image> = Out::new("image");
+const IMU: Out<Imu> = Out::new("imu");
+const STATE: Out<VehicleState> = Out::new("state");
+const POSE: Out<Pose> = Out::new("pose");
+const TARGET: Out<Pose> = Out::new("target");
+/// The nearest point of the nearest obstacle, with `pose` (ground truth).
+const OBSTACLE: Out<Pose> = Out::new("obstacle");
+
 impl Operator for Sim {
     const KIND: &'static str = "sim";
     const SUMMARY: &'static str =
@@ -128,21 +138,17 @@ impl Operator for Sim {
     const CONTROL_PATH: bool = true;
 
     fn inputs() -> Vec<PortSpec> {
-        vec![
-            PortSpec::of::<VehicleCommand>("command").optional(),
-            PortSpec::of::<EpisodeEvent>("episode").every().optional(),
-        ]
+        vec![COMMAND.spec(), EPISODE.spec()]
     }
 
     fn outputs() -> Vec<PortSpec> {
         vec![
-            PortSpec::of::<Image>("image"),
-            PortSpec::of::<Imu>("imu"),
-            PortSpec::of::<VehicleState>("state"),
-            PortSpec::of::<Pose>("pose"),
-            PortSpec::of::<Pose>("target"),
-            // The nearest point of the nearest obstacle, with `pose` (ground truth).
-            PortSpec::of::<Pose>("obstacle"),
+            IMAGE.spec(),
+            IMU.spec(),
+            STATE.spec(),
+            POSE.spec(),
+            TARGET.spec(),
+            OBSTACLE.spec(),
         ]
     }
 

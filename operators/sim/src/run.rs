@@ -5,7 +5,7 @@
 
 use std::{sync::Arc, time::Instant};
 
-use hitl_schemas::{EpisodeEvent, Image, Imu, Pose, VehicleCommand, VehicleState};
+use hitl_schemas::{EpisodeEvent, Imu, Pose, VehicleCommand, VehicleState};
 use hitl_sdk::{
     control::{EstopReply, EstopRequest},
     keys, now_ns, Events, Node, NodeError, Output, Rejects, Request,
@@ -18,7 +18,7 @@ use crate::{
     shutter::Shutter,
     validate::{self, Timing},
     watchdog::Hold,
-    Params, SimError, World,
+    Params, SimError, World, COMMAND, EPISODE, IMAGE, IMU, OBSTACLE, POSE, STATE, TARGET,
 };
 
 /// Everything the operator's loop waits for, in priority order.
@@ -42,13 +42,9 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
 
     let mut events = node.events::<Event>();
     // Commands first: a fresh command is served before anything else that is ready.
-    if node.has_input("command") {
-        events.input("command", Event::Command)?;
-    }
+    events.on_if_wired(COMMAND, Event::Command)?;
     events.control(keys::ESTOP, Event::Estop)?;
-    if node.has_input("episode") {
-        events.input("episode", Event::Episode)?;
-    }
+    events.on_if_wired(EPISODE, Event::Episode)?;
     events.timer(timing.physics_period, || Event::Physics)?;
     events.timer(timing.imu_period, || Event::Imu)?;
     events.timer(timing.state_period, || Event::State)?;
@@ -64,16 +60,16 @@ pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
     let flight = Flight::new(world.clone(), settings, now).map_err(NodeError::operator)?;
     let stepped_ns = now_ns();
     let view = Arc::new(Shutter::new(flight.view(stepped_ns)));
-    let image_out = node.output::<Image>("image")?;
+    let image_out = node.output_for(IMAGE)?;
     let camera = camera_loop::spawn(&node, &params, &world, image_out, Arc::clone(&view))?;
     let mut sim = Sim {
         name: node.name().to_owned(),
         flight,
-        imu_out: node.output::<Imu>("imu")?,
-        state_out: node.output::<VehicleState>("state")?,
-        pose_out: node.output::<Pose>("pose")?,
-        target_out: node.output::<Pose>("target")?,
-        obstacle_out: node.output::<Pose>("obstacle")?,
+        imu_out: node.output_for(IMU)?,
+        state_out: node.output_for(STATE)?,
+        pose_out: node.output_for(POSE)?,
+        target_out: node.output_for(TARGET)?,
+        obstacle_out: node.output_for(OBSTACLE)?,
         params,
         timing,
         view,
@@ -156,7 +152,7 @@ impl Sim {
                 }
             }
             Accepted::NonFinite { component } => self.rejects.reject(
-                "command",
+                COMMAND.name(),
                 format_args!(
                     "{component} of command {} from {:?} is not finite (as if it never came: \
                      the watchdog applies)",

@@ -9,7 +9,7 @@ use std::{
 };
 
 use hitl_schemas::Tick;
-use hitl_sdk::{seconds_param, Node, NodeError, Operator, ParamsError, PortSpec};
+use hitl_sdk::{seconds_param, In, Node, NodeError, Operator, ParamsError, PortSpec};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -49,13 +49,16 @@ pub enum SinkError {
 
 pub struct Sink;
 
+/// Every tick is accounted for, so a gap the sink reports must be a real loss (gap-free).
+const TICKS: In<Tick> = In::every("tick").gapless();
+
 impl Operator for Sink {
     const KIND: &'static str = "sink";
     const SUMMARY: &'static str = "checks that every tick arrives, in order (example checking end)";
     type Params = Params;
 
     fn inputs() -> Vec<PortSpec> {
-        vec![PortSpec::of::<Tick>("tick").every()]
+        vec![TICKS.spec()]
     }
 
     fn outputs() -> Vec<PortSpec> {
@@ -68,7 +71,7 @@ impl Operator for Sink {
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
         let report_every = report_every(&params)?;
-        let mut input = node.input_gapless::<Tick>("tick")?;
+        let mut input = node.input_for(TICKS)?;
         let mut tally = Tally::default();
         let mut last_report = Instant::now();
         while let Some(tick) = input.recv()? {

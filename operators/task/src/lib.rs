@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use hitl_schemas::{EpisodeEvent, Features, Header, TaskOutcome, TaskStatus, VehicleState};
 use hitl_sdk::{
-    rate_param, seconds_param, Node, NodeError, Operator, ParamsError, PortSpec, Rejects,
+    rate_param, seconds_param, In, Node, NodeError, Operator, Out, ParamsError, PortSpec, Rejects,
 };
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -44,6 +44,11 @@ impl Default for Params {
 
 pub struct Task;
 
+const EPISODE: In<EpisodeEvent> = In::every("episode");
+const FEATURES: In<Features> = In::every("features");
+const STATE: In<VehicleState> = In::latest("state");
+const STATUS: Out<TaskStatus> = Out::new("status");
+
 enum Event {
     Episode(EpisodeEvent),
     State(VehicleState),
@@ -58,15 +63,11 @@ impl Operator for Task {
     type Params = Params;
 
     fn inputs() -> Vec<PortSpec> {
-        vec![
-            PortSpec::of::<EpisodeEvent>("episode").every(),
-            PortSpec::of::<Features>("features").every(),
-            PortSpec::of::<VehicleState>("state"),
-        ]
+        vec![EPISODE.spec(), FEATURES.spec(), STATE.spec()]
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![PortSpec::of::<TaskStatus>("status")]
+        vec![STATUS.spec()]
     }
 
     fn check(params: &Params, _base: &std::path::Path) -> Result<(), ParamsError> {
@@ -77,22 +78,22 @@ impl Operator for Task {
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
         let mut judge = Judge::new(rules(&params)?);
         let mut events = node.events::<Event>();
-        events.input("episode", Event::Episode)?;
-        events.input("state", Event::State)?;
-        events.input("features", Event::Features)?;
+        events.on(EPISODE, Event::Episode)?;
+        events.on(STATE, Event::State)?;
+        events.on(FEATURES, Event::Features)?;
         events.timer(status_period(&params)?, || Event::Status)?;
-        let mut status_out = node.output::<TaskStatus>("status")?;
+        let mut status_out = node.output_for(STATUS)?;
         let mut rejects = Rejects::default();
         while let Some(event) = events.next() {
             let now = event.received_ns;
             let verdict = match event.value {
                 Event::Episode(e) => judge.on_episode(&e, now),
                 Event::State(state) => judge.on_state(&state, now).unwrap_or_else(|absurd| {
-                    rejects.reject("state", absurd);
+                    rejects.reject(STATE.name(), absurd);
                     None
                 }),
                 Event::Features(f) => judge.on_features(&f, now).unwrap_or_else(|absurd| {
-                    rejects.reject("features", absurd);
+                    rejects.reject(FEATURES.name(), absurd);
                     None
                 }),
                 Event::Status => match judge.on_time(now) {

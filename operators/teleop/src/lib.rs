@@ -25,7 +25,7 @@ use std::{
 };
 
 use hitl_schemas::HumanInput;
-use hitl_sdk::{rate_param, Node, NodeError, Operator, ParamsError, PortSpec};
+use hitl_sdk::{rate_param, Node, NodeError, Operator, Out, ParamsError, PortSpec};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -145,6 +145,8 @@ impl Params {
 /// The `teleop` operator.
 pub struct Teleop;
 
+const HUMAN: Out<HumanInput> = Out::new("human");
+
 impl Operator for Teleop {
     const KIND: &'static str = "teleop";
     const SUMMARY: &'static str =
@@ -157,7 +159,7 @@ impl Operator for Teleop {
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![PortSpec::of::<HumanInput>("human")]
+        vec![HUMAN.spec()]
     }
 
     fn check(params: &Params, base: &Path) -> Result<(), ParamsError> {
@@ -170,7 +172,7 @@ impl Operator for Teleop {
         // The launcher runs the operator in the dataflow's directory.
         let mapping = params.load_mapping(Path::new("."))?;
         let period = params.period()?;
-        let mut human = node.output::<HumanInput>("human")?;
+        let mut human = node.output_for(HUMAN)?;
 
         let mut events = node.events::<Update>();
         // Ctrl-C, a failed reader and button changes come before the timer.

@@ -4,7 +4,9 @@
 use std::{path::Path, time::Duration};
 
 use hitl_schemas::Tick;
-use hitl_sdk::{rate_param, seconds_param, Node, NodeError, Operator, ParamsError, PortSpec, Rate};
+use hitl_sdk::{
+    rate_param, seconds_param, Node, NodeError, Operator, Out, ParamsError, PortSpec, Rate,
+};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
@@ -34,6 +36,8 @@ impl Default for Params {
 }
 
 pub struct Ticker;
+
+const TICK: Out<Tick> = Out::new("tick");
 
 /// Fastest tick rate: the loop sleeps between ticks, and beyond this the sleep is noise.
 const MAX_RATE_HZ: f64 = 100_000.0;
@@ -77,7 +81,7 @@ impl Operator for Ticker {
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![PortSpec::of::<Tick>("tick")]
+        vec![TICK.spec()]
     }
 
     fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
@@ -98,7 +102,7 @@ impl Operator for Ticker {
     fn run(node: Node, params: Params) -> Result<(), NodeError> {
         let mut rate = rate(&params)?;
         let wait = wait_for_subscribers(&params)?;
-        let mut output = node.output::<Tick>("tick")?;
+        let mut output = node.output_for(TICK)?;
         if !output.wait_for_subscribers(wait)? && node.is_running() {
             tracing::warn!("no subscriber after {wait:?}; ticking anyway");
         }
