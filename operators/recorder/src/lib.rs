@@ -20,7 +20,7 @@ pub mod writer;
 use std::path::Path;
 
 use hitl_schemas::EpisodeEvent;
-use hitl_sdk::{Node, NodeError, Operator, ParamsError, PortSpec};
+use hitl_sdk::{Node, NodeError, Operator, Out, ParamsError, PortSpec};
 
 pub use params::Params;
 
@@ -39,6 +39,9 @@ pub enum RecorderError {
     Untyped(String),
 }
 
+/// An episode's file is closed and on disk (its inputs are whatever the YAML wires: by name).
+const SAVED: Out<EpisodeEvent> = Out::new("saved");
+
 pub struct Recorder;
 
 impl Operator for Recorder {
@@ -53,7 +56,7 @@ impl Operator for Recorder {
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![PortSpec::of::<EpisodeEvent>("saved")]
+        vec![SAVED.spec()]
     }
 
     fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {

@@ -90,7 +90,7 @@ pub fn run(node: &Node, params: &Params) -> Result<(), NodeError> {
         commands,
         shared,
         queue: settings.queue,
-        saved: node.output::<EpisodeEvent>("saved")?,
+        saved: node.output_for(crate::SAVED)?,
         ledger,
         ends: BTreeMap::new(),
         full: BTreeMap::new(),
