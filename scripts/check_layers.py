@@ -10,7 +10,8 @@ that `cargo tree --edges normal` would not show:
     hitl-launch    hitl-sdk, hitl-schemas
     hitl-testkit   hitl-sdk, hitl-schemas            (dev-only: nobody's normal dependency)
     hitl-tag-pattern   nothing internal              (a leaf: the tag36h11 cells, for operators)
-    operators/*    hitl-sdk, hitl-schemas, hitl-tag-pattern; hitl-testkit as a dev-dependency only
+    hitl-recording     hitl-schemas                  (the recording format, for recorder and player)
+    operators/*    hitl-sdk, hitl-schemas, the leaves; hitl-testkit as a dev-dependency only
     hitl-bench     anything but the CLI
     hitl-flow, hitl-flow-e2e   anything
 
@@ -34,13 +35,15 @@ SCHEMAS, SDK, LAUNCH, TESTKIT = "hitl-schemas", "hitl-sdk", "hitl-launch", "hitl
 CLI, BENCH, E2E = "hitl-flow", "hitl-bench", "hitl-flow-e2e"
 # Leaves: code two operators share, which may not depend on each other; they depend on nothing
 # internal, so an operator using one reaches no other layer through it.
-TAG_PATTERN = "hitl-tag-pattern"
-LEAVES = {TAG_PATTERN}
+TAG_PATTERN, RECORDING = "hitl-tag-pattern", "hitl-recording"
+# Each leaf, and the internal crates it may itself depend on.
+LEAVES = {TAG_PATTERN: set(), RECORDING: {SCHEMAS}}
 
 # What each crate's tree (normal edges) must never contain, and why.
 FORBIDDEN_IN_TREE = {
     SCHEMAS: {"zenoh", "tokio", "ort", "mcap"},  # messages are plain data
     SDK: {"marked-yaml", "mcap", "ort", LAUNCH},  # an operator links this
+    RECORDING: {"zenoh", "tokio", "ort"},  # a file format reads without a network
 }
 # What a crate must not name itself (Zenoh's QUIC link brings tokio, x509-parser and rcgen).
 FORBIDDEN_DIRECT = {SDK: {"tokio", "x509-parser", "rcgen", "marked-yaml"}}
@@ -80,8 +83,10 @@ def allowed(name: str, directory: Path, kind: str, dependency: str, root: Path) 
     operator = directory.parent == root / "operators"
     if dependency == TESTKIT and kind != "dev-dependencies" and name != BENCH:
         return False
-    if name == SCHEMAS or name in LEAVES:
+    if name == SCHEMAS:
         return False
+    if name in LEAVES:
+        return dependency in LEAVES[name]
     if name == SDK:
         return dependency == SCHEMAS or (dependency == TESTKIT and kind == "dev-dependencies")
     if name in (LAUNCH, TESTKIT):

@@ -18,7 +18,7 @@ pub struct BadMessage(pub String);
 pub type Attachments = HashMap<String, Vec<u8>>;
 
 /// A message type as a recording holds it.
-pub trait Recorded: Message {
+pub trait Recorded: Message + Clone {
     /// Moves the message's other wall-clock times (beside its stamp) to the replay's clock.
     fn shift_times(&mut self, shift: &dyn Fn(u64) -> u64) {
         let _ = shift;

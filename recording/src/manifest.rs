@@ -3,6 +3,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use hitl_schemas::{EpisodeKind, TaskOutcome};
 use serde::{Deserialize, Serialize};
 
 use crate::gaps::Seqs;
@@ -64,11 +65,12 @@ pub struct FileEntry {
 pub struct EpisodeEntry {
     pub id: u64,
     /// `demonstration` or `rollout`.
-    pub kind: String,
-    /// `ended`, `discarded`, or `unfinished` (the run stopped, or another began, first).
-    pub end: String,
-    /// The task's outcome (`success`, `timeout`, ...), as the episode's last event said.
-    pub outcome: String,
+    pub kind: EpisodeKind,
+    pub end: EpisodeEnd,
+    /// The task's outcome, as the episode's last event said; written as its name (`success`,
+    /// `target lost`, ...), which is what every recording since format 1 holds.
+    #[serde(with = "outcome_by_name")]
+    pub outcome: TaskOutcome,
     pub started_ns: u64,
     pub ended_ns: Option<u64>,
     pub duration_s: f64,
@@ -85,6 +87,56 @@ pub struct EpisodeEntry {
     pub saved: bool,
 }
 
+/// How an episode's recording ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EpisodeEnd {
+    /// Its end event arrived: the episode is whole.
+    Ended,
+    /// The arbiter discarded it (its data is kept, marked so).
+    Discarded,
+    /// The run stopped, or another episode began, before its end event.
+    Unfinished,
+}
+
+impl EpisodeEnd {
+    pub fn name(self) -> &'static str {
+        match self {
+            EpisodeEnd::Ended => "ended",
+            EpisodeEnd::Discarded => "discarded",
+            EpisodeEnd::Unfinished => "unfinished",
+        }
+    }
+}
+
+/// [`TaskOutcome`] as [`TaskOutcome::name`] spells it, the manifest's form since format 1.
+mod outcome_by_name {
+    use hitl_schemas::TaskOutcome;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    const ALL: [TaskOutcome; 6] = [
+        TaskOutcome::Running,
+        TaskOutcome::Success,
+        TaskOutcome::Collision,
+        TaskOutcome::Timeout,
+        TaskOutcome::TargetLost,
+        TaskOutcome::Aborted,
+    ];
+
+    pub fn serialize<S: Serializer>(outcome: &TaskOutcome, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(outcome.name())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<TaskOutcome, D::Error> {
+        let name = String::deserialize(d)?;
+        ALL.into_iter()
+            .find(|o| o.name() == name || o.name().replace(' ', "_") == name)
+            .ok_or_else(|| {
+                serde::de::Error::custom(format!("unknown episode outcome {name:?}"))
+            })
+    }
+}
+
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct InputEntry {
     pub r#type: String,
@@ -92,4 +144,46 @@ pub struct InputEntry {
     pub seqs: Seqs,
     /// Messages that arrived but were dropped because the writer's queue was full.
     pub dropped: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
+
+    use super::*;
+
+    /// An episode entry as recorders before the enums wrote it (outcomes by name, with the
+    /// space of `target lost`): it reads as the enums and writes back the same JSON.
+    #[test]
+    fn an_entry_written_with_strings_reads_and_writes_back_the_same() {
+        for (kind, end, outcome) in [
+            ("rollout", "ended", "target lost"),
+            ("demonstration", "discarded", "success"),
+            ("rollout", "unfinished", "running"),
+            ("demonstration", "ended", "collision"),
+        ] {
+            let written = serde_json::json!({
+                "id": 3, "kind": kind, "end": end, "outcome": outcome,
+                "started_ns": 1, "ended_ns": 2, "duration_s": 1.5, "interventions": 1,
+                "human_samples": 4, "ticks": 9, "models": ["abc"], "file": "episode-0003.mcap",
+                "saved": true
+            });
+            let entry: EpisodeEntry = serde_json::from_value(written.clone()).unwrap();
+            assert_eq!(entry.outcome.name(), outcome);
+            assert_eq!(entry.end.name(), end);
+            assert_eq!(entry.kind.name(), kind);
+            assert_eq!(serde_json::to_value(&entry).unwrap(), written);
+        }
+    }
+
+    #[test]
+    fn an_unknown_outcome_is_an_error_naming_it() {
+        let written = serde_json::json!({
+            "id": 3, "kind": "rollout", "end": "ended", "outcome": "teleported",
+            "started_ns": 1, "ended_ns": null, "duration_s": 0.0, "interventions": 0,
+            "human_samples": 0, "ticks": 0, "models": [], "file": "f", "saved": false
+        });
+        let error = serde_json::from_value::<EpisodeEntry>(written).unwrap_err();
+        assert!(error.to_string().contains("teleported"), "{error}");
+    }
 }

@@ -120,22 +120,21 @@ fn not_a_run(path: &Path) -> String {
     }
 }
 
-/// One file's records as a stream; reading stops at the first damage, which is returned.
+/// One file's records as a stream ([`crate::walk::walk`]); reading stops at the first damage,
+/// which is returned.
 pub fn read(bytes: &[u8], visit: &mut dyn FnMut(Record<'_>)) -> Option<String> {
-    let records = match mcap::read::ChunkFlattener::new_with_options(
+    let walked = crate::walk::walk::<crate::walk::NotMcap>(
         bytes,
-        mcap::read::Options::IgnoreEndMagic.into(),
-    ) {
-        Ok(records) => records,
-        Err(e) => return Some(e.to_string()),
-    };
-    for record in records {
-        match record {
-            Ok(record) => visit(record),
-            Err(e) => return Some(e.to_string()),
-        }
+        &mut |record| {
+            visit(record);
+            Ok(())
+        },
+        &mut |_| {},
+    );
+    match walked {
+        Ok(walked) => walked.damage,
+        Err(e) => Some(e.to_string()),
     }
-    None
 }
 
 /// Every topic the files record, with the types (`hitl.type`) it is recorded as.

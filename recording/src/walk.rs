@@ -1,6 +1,7 @@
 //! Reading an MCAP file record by record up to where it is damaged — the way to read a file
 //! whose writer died (a SIGKILLed recorder leaves its open chunk half written and no summary).
-//! `recover` copies what this reads into a whole file; `export` reads episodes with it.
+//! The one reader of recorded files: `recover` copies what it reads into a whole file; `export`,
+//! `metrics`, the player and `play` read recordings with it (whole or not).
 //!
 //! The framing (opcode, length, body) is walked here so that the offset of the damage is known
 //! exactly; each record is parsed by the `mcap` crate. A chunk counts only when all of it
@@ -35,14 +36,20 @@ impl Walked {
 
 const RECORD_PREFIX: usize = 1 + 8; // opcode, then the body's length (u64 LE)
 
+/// A file that is not an MCAP file at all (damage inside one is [`Walked::damage`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("not an MCAP file: it does not start with MCAP's magic bytes")]
+pub struct NotMcap;
+
 /// Reads `bytes` as an MCAP file up to its end or its first damage, handing `visit` every
 /// record of the data section (chunks replaced by the records inside them; message indexes,
 /// which a reader rebuilds, left out). `progress` is told the file offset as reading goes.
-pub fn walk(
+/// `visit`'s own error stops the walk and is returned.
+pub fn walk<E: From<NotMcap>>(
     bytes: &[u8],
-    visit: &mut dyn FnMut(Record<'_>) -> anyhow::Result<()>,
+    visit: &mut dyn FnMut(Record<'_>) -> Result<(), E>,
     progress: &mut dyn FnMut(u64),
-) -> anyhow::Result<Walked> {
+) -> Result<Walked, E> {
     let magic = mcap::MAGIC;
     if bytes.len() < magic.len() && magic.starts_with(bytes) {
         // Created, then killed before its first flush: nothing in it, but it is one of ours.
@@ -52,10 +59,9 @@ pub fn walk(
             ..Walked::default()
         });
     }
-    anyhow::ensure!(
-        bytes.starts_with(magic),
-        "not an MCAP file: it does not start with MCAP's magic bytes"
-    );
+    if !bytes.starts_with(magic) {
+        return Err(NotMcap.into());
+    }
     let mut walked = Walked {
         len: bytes.len() as u64,
         readable: magic.len() as u64,
@@ -214,7 +220,7 @@ mod tests {
 
     fn walked(bytes: &[u8]) -> (Walked, u64) {
         let mut messages = 0;
-        let walked = walk(
+        let walked = walk::<NotMcap>(
             bytes,
             &mut |r| {
                 messages += u64::from(matches!(r, Record::Message { .. }));
@@ -249,7 +255,7 @@ mod tests {
     fn an_empty_file_is_cut_short_and_a_foreign_one_is_refused() {
         let (empty, _) = walked(&[]);
         assert!(!empty.whole && empty.damage.is_some() && empty.chunks == 0);
-        let foreign = walk(b"{\"format\": 1}", &mut |_| Ok(()), &mut |_| {});
+        let foreign = walk::<NotMcap>(b"{\"format\": 1}", &mut |_| Ok(()), &mut |_| {});
         assert!(foreign.is_err_and(|e| e.to_string().contains("not an MCAP file")));
     }
 }

@@ -7,6 +7,7 @@
     reason = "test helpers: a failure is a test failure"
 )]
 
+pub mod events;
 pub mod logfile;
 pub mod netns;
 pub mod process;

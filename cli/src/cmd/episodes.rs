@@ -3,6 +3,8 @@
 
 use std::{path::PathBuf, process::ExitCode};
 
+use hitl_recording::manifest::EpisodeEnd;
+
 /// List the recorded episodes: id, kind, outcome, duration, interventions, human samples, model.
 ///
 /// DIR is a run directory (one `manifest.json`, as the recorder writes) or a directory of runs
@@ -23,10 +25,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for run in &runs {
         let manifest = &run.manifest;
         for e in &manifest.episodes {
-            let outcome = if e.end == "ended" {
-                e.outcome.clone()
-            } else {
-                format!("{} ({})", e.outcome, e.end)
+            let outcome = match e.end {
+                EpisodeEnd::Ended => e.outcome.name().to_owned(),
+                end => format!("{} ({})", e.outcome.name(), end.name()),
             };
             let models: Vec<String> = e
                 .models
@@ -40,7 +41,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "| {} | {} | {} | {outcome} | {:.1} | {} | {} | {} | {} | {} |",
                 manifest.run,
                 e.id,
-                e.kind,
+                e.kind.name(),
                 e.duration_s,
                 e.interventions,
                 e.human_samples,

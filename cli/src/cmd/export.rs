@@ -12,7 +12,7 @@ use std::{
     process::ExitCode,
 };
 
-use hitl_op_recorder::manifest::FileRole;
+use hitl_recording::manifest::FileRole;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::runs::{self, Run};
@@ -211,7 +211,9 @@ fn episode_files(runs: &[Run]) -> Vec<Listed> {
                 index,
                 run.dir.join(&file.name),
                 file.episode_id.or(episode.map(|e| e.id)),
-                episode.map(|e| e.outcome.clone()).unwrap_or_default(),
+                episode
+                    .map(|e| e.outcome.name().to_owned())
+                    .unwrap_or_default(),
                 episode.map_or(0, |e| e.interventions),
             ));
         }
@@ -219,7 +221,7 @@ fn episode_files(runs: &[Run]) -> Vec<Listed> {
     listed
 }
 
-fn cut_short_warning(path: &Path, walked: &super::recover::salvage::Walked) -> String {
+fn cut_short_warning(path: &Path, walked: &hitl_recording::walk::Walked) -> String {
     let why = walked
         .damage
         .clone()

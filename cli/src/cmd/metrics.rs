@@ -7,6 +7,9 @@ mod stats;
 
 use std::{path::PathBuf, process::ExitCode};
 
+use hitl_recording::manifest::EpisodeEnd;
+use hitl_schemas::TaskOutcome;
+
 use super::runs::{self, Run};
 
 /// Task completion, collision rate, SPL, the share of ticks under human control and the human
@@ -51,14 +54,16 @@ impl Metrics {
         let mut m = Metrics::default();
         for run in runs {
             for e in &run.manifest.episodes {
-                if e.end != "ended" || matches!(e.outcome.as_str(), "aborted" | "running") {
+                if e.end != EpisodeEnd::Ended
+                    || matches!(e.outcome, TaskOutcome::Aborted | TaskOutcome::Running)
+                {
                     m.unjudged += 1;
                     continue;
                 }
-                let success = e.outcome == "success";
+                let success = e.outcome == TaskOutcome::Success;
                 m.episodes += 1;
                 m.successes += u64::from(success);
-                m.collisions += u64::from(e.outcome == "collision");
+                m.collisions += u64::from(e.outcome == TaskOutcome::Collision);
                 m.human_samples = m.human_samples.saturating_add(e.human_samples);
                 m.ticks = m.ticks.saturating_add(e.ticks);
                 let file = run.dir.join(&e.file);

@@ -62,9 +62,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.speed
     );
     let episodes = (!args.episodes.is_empty()).then_some(args.episodes.as_slice());
-    let files = hitl_op_player::recording::files(&args.run, episodes)
+    let files = hitl_recording::read::files(&args.run, episodes)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let topics = hitl_op_player::recording::topics(&files).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let topics = hitl_recording::read::topics(&files).map_err(|e| anyhow::anyhow!("{e}"))?;
     let (text, original) = match &args.flow {
         Some(file) => (
             std::fs::read_to_string(file)
@@ -160,7 +160,7 @@ fn replace(
     anyhow::ensure!(
         !outputs.is_empty(),
         "--replace {id}: the recording has nothing of '{id}' (no {prefix}... topics; it has: {})",
-        hitl_op_player::recording::describe(topics)
+        hitl_recording::read::describe(topics)
     );
     let mut params = json!({ "recording": run.display().to_string(), "speed": speed });
     if let Some(episodes) = episodes {

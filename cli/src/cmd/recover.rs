@@ -2,7 +2,7 @@
 //! chunk's messages, the schemas, channels, metadata and attachments, with a fresh summary and
 //! index, so indexed readers (`mcap info`, Foxglove, Python's `make_reader`) open it as usual.
 
-pub mod salvage;
+
 
 use std::{
     collections::BTreeSet,
@@ -13,6 +13,7 @@ use std::{
 };
 
 use anyhow::Context;
+use hitl_recording::walk;
 use mcap::{records::Record, Attachment, Compression, WriteOptions, Writer};
 
 use super::export::{progress, warn};
@@ -117,7 +118,7 @@ fn recover(
     let mut writer: Option<Writer<BufWriter<File>>> = None;
     let mut kept = Kept::default();
     let start = bar.position();
-    let walked = salvage::walk(
+    let walked = walk::walk(
         &bytes,
         &mut |record| {
             if let Record::Header(header) = &record {

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use hitl_op_recorder::manifest::{Manifest, FORMAT};
+use hitl_recording::manifest::{Manifest, FORMAT};
 
 /// One run: its directory and its manifest.
 pub struct Run {

@@ -32,7 +32,7 @@ pub enum FlowEvent {
         signal: Option<i32>,
         restarting: bool,
     },
-    /// An arbiter started an episode.
+    /// An arbiter started an episode (once per episode, however often it re-sends the start).
     EpisodeStarted {
         operator: String,
         episode: u64,
@@ -46,7 +46,8 @@ pub enum FlowEvent {
         elapsed_s: f64,
         detail: String,
     },
-    /// An arbiter's control tick entered a safety state: `failsafe` or `e_stop`.
+    /// An arbiter's control tick entered a safety state: `failsafe` or `e_stop`; `episode` is
+    /// the one it interrupted (the last its ticks named; 0 when none had begun).
     SafetyState {
         operator: String,
         state: String,

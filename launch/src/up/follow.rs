@@ -123,6 +123,7 @@ pub fn follow_flow(
                 count,
                 outcomes: Vec::new(),
                 states: BTreeMap::new(),
+                started: BTreeMap::new(),
                 done: Some(done),
             };
             while let Ok(seen) = arrived.recv() {
@@ -138,8 +139,12 @@ struct Follower {
     logs: Logs,
     count: Option<u64>,
     outcomes: Vec<TaskOutcome>,
-    /// Each arbiter's last control state, to report a change once.
-    states: BTreeMap<String, String>,
+    /// Each arbiter's last control state, to report a change once, and the last episode its
+    /// ticks named (the tick that enters failsafe or e-stop already names none: the episode
+    /// ends on it).
+    states: BTreeMap<String, (String, u64)>,
+    /// Episodes reported started, per arbiter: it re-sends `Started` until the vehicle confirms.
+    started: BTreeMap<String, u64>,
     done: Option<tokio::sync::oneshot::Sender<String>>,
 }
 
@@ -148,6 +153,10 @@ impl Follower {
         match seen {
             Seen::Status(operator, status) => self.status(operator, status),
             Seen::Episode(operator, event) if event.kind == EpisodeEventKind::Started => {
+                if self.started.get(&operator) == Some(&event.episode_id) {
+                    return;
+                }
+                self.started.insert(operator.clone(), event.episode_id);
                 self.logs.event(&FlowEvent::EpisodeStarted {
                     operator,
                     episode: event.episode_id,
@@ -155,14 +164,23 @@ impl Follower {
                 });
             }
             Seen::Episode(..) => {}
+            // A tick without a state is no arbiter's (a peer's malformed one): it must not make
+            // the state look changed.
+            Seen::Tick(_, tick) if tick.state.is_empty() => {}
             Seen::Tick(operator, tick) => {
-                let previous = self.states.insert(operator.clone(), tick.state.clone());
-                let entered = previous.as_deref() != Some(tick.state.as_str());
+                let (last_state, last_episode) = self.states.get(&operator).cloned().unzip();
+                let episode = match tick.episode_id {
+                    0 => last_episode.unwrap_or(0),
+                    id => id,
+                };
+                let entered = last_state.as_deref() != Some(tick.state.as_str());
+                self.states
+                    .insert(operator.clone(), (tick.state.clone(), episode));
                 if entered && matches!(tick.state.as_str(), "failsafe" | "e_stop") {
                     self.logs.event(&FlowEvent::SafetyState {
                         operator,
                         state: tick.state,
-                        episode: tick.episode_id,
+                        episode,
                     });
                 }
             }

@@ -3,9 +3,7 @@
 //! (times `speed`), stamps moved to now — so a detector or a policy can be re-run on what
 //! really flew. Docs: docs/recording.md ("Replaying a recording").
 
-pub mod decode;
 mod params;
-pub mod recording;
 mod replay;
 pub mod schedule;
 
@@ -19,7 +17,7 @@ pub use params::Params;
 #[derive(Debug, thiserror::Error)]
 pub enum PlayerError {
     #[error(transparent)]
-    Recording(#[from] recording::RecordingError),
+    Recording(#[from] hitl_recording::read::RecordingError),
     #[error("output '{output}' carries {type_name}, which the player cannot replay")]
     UnknownType { output: String, type_name: String },
     #[error(transparent)]
@@ -55,13 +53,13 @@ impl Operator for Player {
         outputs: &[(String, String)],
     ) -> Result<(), OutputsError> {
         let from = params.from.as_deref().unwrap_or(operator);
-        let topics = recording::topics(&files(params, base)?).map_err(recording_param)?;
+        let topics = hitl_recording::read::topics(&files(params, base)?).map_err(recording_param)?;
         if outputs.is_empty() {
             return Err(ParamsError::Invalid {
                 path: "recording".into(),
                 message: format!(
                     "the player declares no outputs to replay; declare what it replays of '{from}', e.g. `outputs: {{ image: Image }}` (the recording has: {})",
-                    recording::describe(&topics)
+                    hitl_recording::read::describe(&topics)
                 ),
             }
             .into());
@@ -71,7 +69,7 @@ impl Operator for Player {
             let message = match topics.get(&topic) {
                 None => format!(
                     "the recording has no {topic} to replay; it has: {}",
-                    recording::describe(&topics)
+                    hitl_recording::read::describe(&topics)
                 ),
                 Some(types) if types.len() == 1 && types.contains(ty) => continue,
                 Some(types) => format!(
@@ -101,13 +99,13 @@ impl Operator for Player {
 
 /// The recording's files, relative paths against `base`; an error points at `recording`.
 fn files(params: &Params, base: &Path) -> Result<Vec<std::path::PathBuf>, ParamsError> {
-    recording::files(&base.join(&params.recording), params.episodes.as_deref())
+    hitl_recording::read::files(&base.join(&params.recording), params.episodes.as_deref())
         .map_err(recording_param)
 }
 
-fn recording_param(error: recording::RecordingError) -> ParamsError {
+fn recording_param(error: hitl_recording::read::RecordingError) -> ParamsError {
     let path = match &error {
-        recording::RecordingError::Unusable { why, .. }
+        hitl_recording::read::RecordingError::Unusable { why, .. }
             if why.contains("`episodes`") || why.contains("no episode") =>
         {
             "episodes"

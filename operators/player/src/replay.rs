@@ -8,12 +8,10 @@ use std::{
     time::{Duration, Instant},
 };
 
+use hitl_recording::decode::{with_type, Attachments, BadMessage, Recorded, Visit};
 use hitl_sdk::{now_ns, Node, NodeError, Output};
 
-use crate::{
-    decode::{with_type, Attachments, BadMessage, Recorded, Visit},
-    recording, schedule,
-};
+use crate::schedule;
 
 /// One output's publisher, whatever its type.
 trait Publish {
@@ -112,7 +110,7 @@ pub fn run(
                 continue;
             }
         };
-        let content = recording::content(&bytes, &topics);
+        let content = hitl_recording::read::content(&bytes, &topics);
         drop(bytes);
         if let Some(damage) = &content.damage {
             tracing::warn!(

@@ -9,7 +9,9 @@
 
 use hitl_schemas::{ControlSource, ControlTick, EpisodeEvent, EpisodeEventKind, PolicyAction};
 
-use crate::manifest::{EpisodeEntry, FileEntry, FileRole, InputEntry, Manifest, FORMAT};
+use hitl_recording::manifest::{
+    EpisodeEnd, EpisodeEntry, FileEntry, FileRole, InputEntry, Manifest, FORMAT,
+};
 
 /// What a message says that the manifest keeps.
 #[derive(Debug, Clone, PartialEq)]
@@ -144,7 +146,7 @@ impl Ledger {
             .episodes
             .iter_mut()
             .rev()
-            .find(|e| e.id == id && e.file == file && e.end != "unfinished")?;
+            .find(|e| e.id == id && e.file == file && e.end != EpisodeEnd::Unfinished)?;
         episode.saved = true;
         Some(episode)
     }
@@ -154,7 +156,7 @@ impl Ledger {
     pub fn finish(&mut self, undecodable: u64) -> Vec<Step> {
         self.manifest.undecodable = undecodable;
         if let Some(index) = self.open_episode.take() {
-            self.manifest.episodes[index].end = "unfinished".into();
+            self.manifest.episodes[index].end = EpisodeEnd::Unfinished;
         }
         self.manifest.complete = true;
         vec![
@@ -177,7 +179,7 @@ impl Ledger {
     fn start_episode(&mut self, event: &EpisodeEvent, steps: &mut Vec<Step>) {
         if let Some(index) = self.open_episode.take() {
             // Its end never came (a restarted arbiter): it is kept, marked unfinished.
-            self.manifest.episodes[index].end = "unfinished".into();
+            self.manifest.episodes[index].end = EpisodeEnd::Unfinished;
         }
         steps.push(Step::Close {
             file: self.manifest.files[self.current].name.clone(),
@@ -187,9 +189,9 @@ impl Ledger {
         self.push_file(&name, FileRole::Episode, Some(event.episode_id));
         self.manifest.episodes.push(EpisodeEntry {
             id: event.episode_id,
-            kind: event.episode_kind.name().into(),
-            end: "unfinished".into(),
-            outcome: event.outcome.name().into(),
+            kind: event.episode_kind,
+            end: EpisodeEnd::Unfinished,
+            outcome: event.outcome,
             started_ns: event.header.stamp_ns,
             ended_ns: None,
             duration_s: 0.0,
@@ -226,9 +228,13 @@ impl Ledger {
                 }
                 EpisodeEventKind::Ended | EpisodeEventKind::Discarded => {
                     let discarded = event.kind == EpisodeEventKind::Discarded;
-                    episode.end = if discarded { "discarded" } else { "ended" }.into();
-                    episode.outcome = event.outcome.name().into();
-                    episode.kind = event.episode_kind.name().into();
+                    episode.end = if discarded {
+                        EpisodeEnd::Discarded
+                    } else {
+                        EpisodeEnd::Ended
+                    };
+                    episode.outcome = event.outcome;
+                    episode.kind = event.episode_kind;
                     episode.ended_ns = Some(event.header.stamp_ns);
                     let ns = event.header.stamp_ns.saturating_sub(episode.started_ns);
                     episode.duration_s = ns as f64 / 1e9;

@@ -4,14 +4,12 @@
 //! episode's file is closed and on disk it says so (`saved`), which the arbiter's `Sleep` waits
 //! for. Format and layout: docs/recording.md.
 //!
-//! The pure core is [`ledger`] (files, episodes, manifest) and [`gaps`] (sequence gaps); the
+//! The pure core is [`ledger`] (files, episodes, manifest); the format itself — encodings,
+//! manifest, sequence gaps — is `hitl_recording`'s; the
 //! disk is only touched by the writer thread ([`writer`]).
 
-pub mod encode;
 mod extras;
-pub mod gaps;
 pub mod ledger;
-pub mod manifest;
 mod params;
 mod shell;
 mod subscribe;

@@ -11,11 +11,11 @@ use std::{
 use hitl_schemas::{EpisodeEvent, EpisodeEventKind, Header};
 use hitl_sdk::{now_ns, Node, NodeError, Output, Throttle};
 
+use hitl_recording::{encode::Topic, manifest::Manifest};
+
 use crate::{
-    encode::Topic,
     extras,
     ledger::{Fact, Ledger, Step},
-    manifest::Manifest,
     params::{settings, Params},
     subscribe::{subscribe, Arrival, Ev},
     writer::{self, Command, Report, Shared},
@@ -292,7 +292,7 @@ fn finish(
     if let Err(e) = writer::replace(&dir.join("manifest.json"), &manifest_json(manifest)) {
         tracing::warn!("cannot write the manifest: {e}");
     }
-    let total = |f: fn(&crate::manifest::InputEntry) -> u64| -> u64 {
+    let total = |f: fn(&hitl_recording::manifest::InputEntry) -> u64| -> u64 {
         // Counts from peers' seqs may be anything: a sum must saturate, not overflow.
         manifest.inputs.values().map(f).fold(0, u64::saturating_add)
     };

@@ -5,7 +5,9 @@
 use hitl_schemas::*;
 use hitl_sdk::{Events, NodeError};
 
-use crate::{encode::Body, ledger::Fact, writer::Report};
+use hitl_recording::encode::Body;
+
+use crate::{ledger::Fact, writer::Report};
 
 /// One message that arrived on the recorder's input number `index`.
 pub struct Arrival {

@@ -22,7 +22,7 @@ use mcap::{records::MessageHeader, Attachment, Compression, WriteOptions, Writer
 
 use hitl_schemas::Blob;
 
-use crate::encode::{model_attachment, Body, Topic};
+use hitl_recording::encode::{model_attachment, Body, Topic};
 
 /// What travels inside every file: the flow, its params, its models.
 #[derive(Debug, Default)]

@@ -10,7 +10,7 @@ use hitl_schemas::{
 };
 use mcap::records::Record;
 
-use crate::cmd::recover::salvage::{self, Walked};
+use hitl_recording::walk::{self, Walked};
 
 /// The messages of one type on one topic, in the order they were recorded.
 pub type Series<T> = BTreeMap<String, Vec<(u64, T)>>;
@@ -63,7 +63,7 @@ pub fn read(path: &Path, progress: &mut dyn FnMut(u64)) -> anyhow::Result<Record
     let mut recorded = Recorded::default();
     // Channel id → (topic, hitl.type), as channels are read.
     let mut channels: BTreeMap<u16, (String, String)> = BTreeMap::new();
-    let walked = salvage::walk(
+    let walked = walk::walk::<anyhow::Error>(
         &bytes,
         &mut |record| {
             match record {

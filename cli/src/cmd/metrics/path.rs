@@ -7,7 +7,7 @@ use std::{collections::BTreeSet, path::Path};
 use anyhow::Context;
 use mcap::records::Record;
 
-use crate::cmd::recover::salvage;
+use hitl_recording::walk;
 
 /// The flown path length and the straight-line distance from the first pose to the last.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -24,7 +24,7 @@ pub fn of_file(file: &Path) -> anyhow::Result<Option<Flown>> {
     let mut positions = Vec::new();
     // A file cut short by a crash is read up to the damage (as export and recover read it):
     // what came before counts.
-    salvage::walk(
+    walk::walk::<anyhow::Error>(
         &bytes,
         &mut |record| {
             match record {

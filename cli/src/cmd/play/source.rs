@@ -13,7 +13,7 @@ pub fn recorded_flow(files: &[PathBuf]) -> anyhow::Result<(String, PathBuf)> {
         };
         let mut text = None;
         let mut path = None;
-        hitl_op_player::recording::read(&bytes, &mut |record| match record {
+        hitl_recording::read::read(&bytes, &mut |record| match record {
             Record::Attachment { header, data, .. } if header.name == "dataflow.yaml" => {
                 text = String::from_utf8(data.into_owned()).ok();
             }

@@ -111,8 +111,8 @@ fn an_episode_gets_its_own_file_from_start_to_end() {
 
     let episode = &ledger.manifest().episodes[0];
     assert_eq!(
-        (episode.end.as_str(), episode.outcome.as_str()),
-        ("ended", "success")
+        (episode.end, episode.outcome),
+        (EpisodeEnd::Ended, TaskOutcome::Success)
     );
     assert_eq!(
         (episode.ticks, episode.human_samples, episode.interventions),
@@ -159,7 +159,7 @@ fn a_failed_file_is_not_acknowledged_and_a_repeated_id_gets_a_new_name() {
     assert!(ledger
         .closed("episode-000001.mcap", BTreeMap::new(), error)
         .is_none());
-    assert_eq!(ledger.manifest().episodes[0].end, "discarded");
+    assert_eq!(ledger.manifest().episodes[0].end, EpisodeEnd::Discarded);
     let finish = ledger.finish(0);
     assert_eq!(
         finish[0],
@@ -168,7 +168,7 @@ fn a_failed_file_is_not_acknowledged_and_a_repeated_id_gets_a_new_name() {
             ack: None
         }
     );
-    assert_eq!(ledger.manifest().episodes[1].end, "unfinished");
+    assert_eq!(ledger.manifest().episodes[1].end, EpisodeEnd::Unfinished);
 }
 
 fn any_fact() -> impl Strategy<Value = Fact> {
