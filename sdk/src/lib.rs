@@ -53,8 +53,11 @@ pub use input::Input;
 pub use kind::{builtin, BuiltinKind, Operator, OutputsError, PortSpec};
 pub use logging::{init_logging, Throttle};
 pub use node::{Node, RunningFlag};
-pub use output::Output;
-pub use params::{parse_params, rate_param, seconds_param, ParamsError};
+pub use output::{Barrier, Output};
+pub use params::{
+    consumer_wait_param, parse_params, rate_param, seconds_param, ParamsError,
+    DEFAULT_CONSUMER_WAIT, DEFAULT_CONSUMER_WAIT_S,
+};
 pub use port::{In, Optional, Out, Required};
 pub use priority::{is_real_time, leave_real_time};
 pub use rejects::Rejects;

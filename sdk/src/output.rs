@@ -125,20 +125,50 @@ impl<M: Message> Output<M> {
         self.next_seq
     }
 
-    /// Waits until at least one subscriber matches this output, at most `timeout`, returning
-    /// whether one did. A finite source calls this before its first message so none is lost.
-    pub fn wait_for_subscribers(&self, timeout: Duration) -> Result<bool, NodeError> {
-        let deadline = Instant::now() + timeout;
+    /// The start barrier: waits until this output has a consumer (a matching subscriber),
+    /// shutdown is requested, or `bound` has passed, and says which. A source calls it before
+    /// its first message so that a consumer started with the flow loses none; the bound comes
+    /// from a param ([`crate::consumer_wait_param`]) or is [`crate::DEFAULT_CONSUMER_WAIT`].
+    pub fn wait_for_consumer(&self, bound: Duration) -> Result<Barrier, NodeError> {
+        // A bound too far to represent is no bound.
+        let deadline = Instant::now().checked_add(bound);
         loop {
             if self.publisher.matching_status().wait()?.matching() {
-                return Ok(true);
+                return Ok(Barrier::Consumer);
             }
-            if Instant::now() >= deadline || self.shutdown.is_requested() {
-                return Ok(false);
+            if self.shutdown.is_requested() {
+                return Ok(Barrier::Shutdown);
             }
+            if deadline.is_some_and(|deadline| Instant::now() >= deadline) {
+                return Ok(Barrier::TimedOut);
+            }
+            // Polled: what is waited for is another process starting, beside which 5 ms is
+            // noise.
             std::thread::sleep(Duration::from_millis(5));
         }
     }
+
+    /// [`Self::wait_for_consumer`] as a bool: whether a consumer came (for a tool that only
+    /// probes; an operator wants to tell a timeout from a shutdown).
+    pub fn wait_for_subscribers(&self, timeout: Duration) -> Result<bool, NodeError> {
+        Ok(self.wait_for_consumer(timeout)? == Barrier::Consumer)
+    }
+
+    /// The output's name, as the operator declared it.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// How [`Output::wait_for_consumer`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Barrier {
+    /// A consumer subscribes: what is sent now reaches it.
+    Consumer,
+    /// None came within the bound; what is sent goes to whoever subscribes later.
+    TimedOut,
+    /// Shutdown was requested while waiting.
+    Shutdown,
 }
 
 /// A segment as a Zenoh buffer; neither kind is copied.

@@ -82,6 +82,22 @@ pub fn seconds_param(
         })
 }
 
+/// How long a source's start barrier ([`crate::Output::wait_for_consumer`]) waits for a first
+/// consumer when its params do not say: 10 s, time for the consumers started with the flow to
+/// subscribe on a loaded machine, short enough that a flow without one starts anyway.
+pub const DEFAULT_CONSUMER_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// [`DEFAULT_CONSUMER_WAIT`] in seconds, the default of a params field such as the ticker's
+/// `wait_for_subscribers_s`.
+pub const DEFAULT_CONSUMER_WAIT_S: f64 = DEFAULT_CONSUMER_WAIT.as_secs_f64();
+
+/// The start barrier's bound from params field `field` in seconds: in [0, 1 day) (0: do not
+/// wait).
+pub fn consumer_wait_param(field: &str, seconds: f64) -> Result<std::time::Duration, ParamsError> {
+    let day = std::time::Duration::ZERO..std::time::Duration::from_secs(86_400);
+    seconds_param(field, seconds, day)
+}
+
 /// The period of a rate param given in Hz, which must be in (0, `max_hz`].
 pub fn rate_param(field: &str, hz: f64, max_hz: f64) -> Result<std::time::Duration, ParamsError> {
     std::time::Duration::try_from_secs_f64(1.0 / hz)

@@ -53,7 +53,8 @@ impl Operator for Player {
         outputs: &[(String, String)],
     ) -> Result<(), OutputsError> {
         let from = params.from.as_deref().unwrap_or(operator);
-        let topics = hitl_recording::read::topics(&files(params, base)?).map_err(recording_param)?;
+        let topics =
+            hitl_recording::read::topics(&files(params, base)?).map_err(recording_param)?;
         if outputs.is_empty() {
             return Err(ParamsError::Invalid {
                 path: "recording".into(),
@@ -93,7 +94,11 @@ impl Operator for Player {
             .unwrap_or_else(|| node.name().to_owned());
         // Checked: in [0, 60].
         let lead_in = Duration::try_from_secs_f64(params.lead_in_s).unwrap_or_default();
-        replay::run(&node, &files, &from, params.speed, lead_in)
+        let start = replay::Start {
+            wait: params::wait_for_subscribers(&params)?,
+            lead_in,
+        };
+        replay::run(&node, &files, &from, params.speed, start)
     }
 }
 

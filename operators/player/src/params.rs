@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use hitl_sdk::ParamsError;
+use hitl_sdk::{consumer_wait_param, ParamsError, DEFAULT_CONSUMER_WAIT_S};
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
@@ -26,10 +26,23 @@ pub struct Params {
     /// the flow is listening before the first message. In [0, 60].
     #[serde(default = "one")]
     pub lead_in_s: f64,
+    /// Wait at most this long (seconds, under a day; default 10) for each output's first
+    /// subscriber, then replay anyway.
+    #[serde(default = "default_wait")]
+    pub wait_for_subscribers_s: f64,
 }
 
 fn one() -> f64 {
     1.0
+}
+
+fn default_wait() -> f64 {
+    DEFAULT_CONSUMER_WAIT_S
+}
+
+/// The start barrier's bound for each output.
+pub fn wait_for_subscribers(params: &Params) -> Result<std::time::Duration, ParamsError> {
+    consumer_wait_param("wait_for_subscribers_s", params.wait_for_subscribers_s)
 }
 
 /// The fastest replay allowed: beyond it the timing means nothing.
@@ -49,6 +62,7 @@ pub fn check(params: &Params) -> Result<(), ParamsError> {
             message: format!("must be seconds in [0, 60], got {}", params.lead_in_s),
         });
     }
+    wait_for_subscribers(params)?;
     if params.episodes.as_ref().is_some_and(Vec::is_empty) {
         return Err(ParamsError::Invalid {
             path: "episodes".into(),

@@ -9,13 +9,13 @@ use std::{
 };
 
 use hitl_recording::decode::{with_type, Attachments, BadMessage, Recorded, Visit};
-use hitl_sdk::{now_ns, Node, NodeError, Output};
+use hitl_sdk::{now_ns, Barrier, Node, NodeError, Output};
 
 use crate::schedule;
 
 /// One output's publisher, whatever its type.
 trait Publish {
-    fn wait_for_subscribers(&self, timeout: Duration) -> Result<bool, NodeError>;
+    fn wait_for_consumer(&self, bound: Duration) -> Result<Barrier, NodeError>;
     fn publish(
         &mut self,
         data: &[u8],
@@ -32,8 +32,8 @@ enum Failure {
 struct Typed<M>(Output<M>);
 
 impl<M: Recorded> Publish for Typed<M> {
-    fn wait_for_subscribers(&self, timeout: Duration) -> Result<bool, NodeError> {
-        self.0.wait_for_subscribers(timeout)
+    fn wait_for_consumer(&self, bound: Duration) -> Result<Barrier, NodeError> {
+        self.0.wait_for_consumer(bound)
     }
 
     fn publish(
@@ -68,13 +68,20 @@ struct Replayed {
     bad: u64,
 }
 
+/// How the replay starts: each output waits at most `wait` for a subscriber, then all of them
+/// `lead_in` more.
+pub struct Start {
+    pub wait: Duration,
+    pub lead_in: Duration,
+}
+
 /// Replays `files` on the node's outputs, each from `/<from>/<output>`.
 pub fn run(
     node: &Node,
     files: &[PathBuf],
     from: &str,
     speed: f64,
-    lead_in: Duration,
+    start: Start,
 ) -> Result<(), NodeError> {
     let mut outputs = Vec::new();
     let mut topics = HashMap::new();
@@ -94,7 +101,7 @@ pub fn run(
             bad: 0,
         });
     }
-    wait_for_listeners(node, &outputs, lead_in)?;
+    wait_for_listeners(node, &outputs, start)?;
     let started = Instant::now();
     let start_ns = now_ns();
     let mut file_start = 0u64;
@@ -155,26 +162,21 @@ pub fn run(
     Ok(())
 }
 
-/// Waits until every output has a subscriber (at most 10 s each), then `lead_in`, so that what
-/// started with the flow is listening before the first message.
-fn wait_for_listeners(
-    node: &Node,
-    outputs: &[Replayed],
-    lead_in: Duration,
-) -> Result<(), NodeError> {
+/// Waits until every output has a subscriber (at most `start.wait` each), then
+/// `start.lead_in`, so that what started with the flow is listening before the first message.
+fn wait_for_listeners(node: &Node, outputs: &[Replayed], start: Start) -> Result<(), NodeError> {
     for output in outputs {
-        if !output
-            .publisher
-            .wait_for_subscribers(Duration::from_secs(10))?
-            && node.is_running()
-        {
-            tracing::warn!(
-                "nobody subscribes to output '{}' after 10 s; replaying anyway",
-                output.name
-            );
+        match output.publisher.wait_for_consumer(start.wait)? {
+            Barrier::Consumer => {}
+            Barrier::TimedOut => tracing::warn!(
+                "nobody subscribes to output '{}' after {:?}; replaying anyway",
+                output.name,
+                start.wait
+            ),
+            Barrier::Shutdown => return Ok(()),
         }
     }
-    let due = Instant::now() + lead_in;
+    let due = Instant::now() + start.lead_in;
     while node.is_running() && Instant::now() < due {
         std::thread::sleep((due - Instant::now()).min(Duration::from_millis(100)));
     }

@@ -1,16 +1,35 @@
 //! `relay`: forwards every [`Tick`] it receives, carrying the ticker's count, under its own seq —
 //! the example flow's middle hop, showing an operator that is both consumer and producer.
 
-use std::time::Duration;
+use std::path::Path;
 
 use hitl_schemas::Tick;
-use hitl_sdk::{In, Node, NodeError, Operator, Out, PortSpec};
+use hitl_sdk::{
+    consumer_wait_param, In, Node, NodeError, Operator, Out, ParamsError, PortSpec,
+    DEFAULT_CONSUMER_WAIT_S,
+};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
-#[derive(Debug, Default, Deserialize, JsonSchema)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(default)]
-pub struct Params {}
+pub struct Params {
+    /// Subscribe upstream once a consumer listens downstream, waiting at most this long
+    /// (seconds, under a day; default 10), so a finite source loses nothing here.
+    pub wait_for_subscribers_s: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            wait_for_subscribers_s: DEFAULT_CONSUMER_WAIT_S,
+        }
+    }
+}
+
+fn wait_for_subscribers(params: &Params) -> Result<std::time::Duration, ParamsError> {
+    consumer_wait_param("wait_for_subscribers_s", params.wait_for_subscribers_s)
+}
 
 pub struct Relay;
 
@@ -30,10 +49,15 @@ impl Operator for Relay {
         vec![RELAYED.spec()]
     }
 
-    fn run(node: Node, _params: Params) -> Result<(), NodeError> {
+    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
+        wait_for_subscribers(params).map(drop)
+    }
+
+    fn run(node: Node, params: Params) -> Result<(), NodeError> {
         let mut output = node.output_for(RELAYED)?;
-        // Subscribe upstream only once downstream listens, so a finite source loses nothing here.
-        output.wait_for_subscribers(Duration::from_secs(10))?;
+        // Subscribe upstream only once downstream listens, so a finite source loses nothing
+        // here; without a consumer it relays all the same (to whoever comes later).
+        output.wait_for_consumer(wait_for_subscribers(&params)?)?;
         let mut input = node.input_for(TICKS)?;
         while let Some(tick) = input.recv()? {
             output.send(Tick {

@@ -5,7 +5,8 @@ use std::{path::Path, time::Duration};
 
 use hitl_schemas::Tick;
 use hitl_sdk::{
-    rate_param, seconds_param, Node, NodeError, Operator, Out, ParamsError, PortSpec, Rate,
+    consumer_wait_param, rate_param, Barrier, Node, NodeError, Operator, Out, ParamsError,
+    PortSpec, Rate, DEFAULT_CONSUMER_WAIT_S,
 };
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -19,8 +20,8 @@ pub struct Params {
     pub count: Option<u64>,
     /// Bytes of payload in each tick (the count in its first 8 bytes), at most 256 MiB.
     pub payload_bytes: usize,
-    /// Wait at most this long (seconds, under a day) for a subscriber before the first tick, so
-    /// none is lost.
+    /// Wait at most this long (seconds, under a day; default 10) for a subscriber before the
+    /// first tick, so none is lost.
     pub wait_for_subscribers_s: f64,
 }
 
@@ -30,7 +31,7 @@ impl Default for Params {
             rate_hz: 10.0,
             count: None,
             payload_bytes: 0,
-            wait_for_subscribers_s: 10.0,
+            wait_for_subscribers_s: DEFAULT_CONSUMER_WAIT_S,
         }
     }
 }
@@ -57,8 +58,7 @@ fn rate(params: &Params) -> Result<Rate, ParamsError> {
 }
 
 fn wait_for_subscribers(params: &Params) -> Result<Duration, ParamsError> {
-    let day = Duration::ZERO..Duration::from_secs(86_400);
-    seconds_param("wait_for_subscribers_s", params.wait_for_subscribers_s, day)
+    consumer_wait_param("wait_for_subscribers_s", params.wait_for_subscribers_s)
 }
 
 /// A fresh payload per tick, as a camera makes a fresh frame: zeros, with the count in the first
@@ -103,7 +103,7 @@ impl Operator for Ticker {
         let mut rate = rate(&params)?;
         let wait = wait_for_subscribers(&params)?;
         let mut output = node.output_for(TICK)?;
-        if !output.wait_for_subscribers(wait)? && node.is_running() {
+        if output.wait_for_consumer(wait)? == Barrier::TimedOut {
             tracing::warn!("no subscriber after {wait:?}; ticking anyway");
         }
         let mut late = 0u64;
