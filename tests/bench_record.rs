@@ -1,4 +1,4 @@
-//! `hitl-flow bench record`, briefly: a 20 s soak of the shipped flow and two 5 s headroom
+//! `hitl-bench record`, briefly: a 20 s soak of the shipped flow and two 5 s headroom
 //! steps. Every count the report gives is the one in the run's real manifest, the accounting of
 //! each headroom step closes (published = written + lost + dropped + unseen), and the
 //! recordings read back by the Python `mcap` package (tests/python/recording_check.py) hold
@@ -11,9 +11,10 @@
 )]
 
 use std::{
+    fs::File,
     path::{Path, PathBuf},
-    process::Command,
-    time::Duration,
+    process::{Command, Stdio},
+    time::{Duration, Instant},
 };
 
 use hitl_flow_e2e::*;
@@ -49,14 +50,57 @@ fn written(manifest: &Value, input: &str) -> u64 {
         .sum()
 }
 
+/// `hitl-bench`, which `cargo build --workspace` (scripts/test) builds beside `hitl-flow`; it
+/// finds that `hitl-flow` for the flows it runs.
+fn hitl_bench() -> PathBuf {
+    let bench = bin().with_file_name("hitl-bench");
+    assert!(
+        bench.is_file(),
+        "{} not found: run `cargo build -p hitl-flow -p hitl-bench` first (scripts/test does)",
+        bench.display()
+    );
+    bench
+}
+
+/// Runs `hitl-bench ARGS` to its end, at most `timeout`; its exit status and its output
+/// (stdout, then stderr), kept in `dir`.
+fn run_bench(dir: &Path, args: &[&str], timeout: Duration) -> (bool, String) {
+    let (out, err) = (dir.join("bench.out"), dir.join("bench.err"));
+    let mut child = Command::new(hitl_bench())
+        .args(args)
+        .env("NO_COLOR", "1")
+        // So that it finds the hitl-flow beside it, as a user's build does.
+        .env_remove("HITL_FLOW_BIN")
+        .stdin(Stdio::null())
+        .stdout(File::create(&out).unwrap())
+        .stderr(File::create(&err).unwrap())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + timeout;
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(200)); // polling the exit, not timing the run
+    };
+    let text = |p: &Path| std::fs::read_to_string(p).unwrap_or_default();
+    let output = format!("{}{}", text(&out), text(&err));
+    let status = status.unwrap_or_else(|| panic!("did not exit within {timeout:?}:\n{output}"));
+    (status.success(), output)
+}
+
 #[test]
 fn a_short_soak_and_headroom_report_what_the_manifests_say() {
     let dir = temp_dir("bench-record");
     let report_path = dir.join("report.json");
     let port = free_port().to_string();
     let flow = repo().join("dataflows/sim-goto-tag.yaml");
-    let mut bench = Running::start(&[
-        "bench",
+    let args = [
         "record",
         "--flow",
         flow.to_str().unwrap(),
@@ -75,11 +119,12 @@ fn a_short_soak_and_headroom_report_what_the_manifests_say() {
         "--keep",
         "--json",
         report_path.to_str().unwrap(),
-    ]);
-    let status = bench.wait_exit(Duration::from_secs(300));
-    assert!(status.success(), "{}", bench.output());
-    bench.wait_for("| input | type | rate (Hz) |", Duration::ZERO);
-    bench.wait_for("| k | achieved |", Duration::ZERO);
+    ];
+    let (success, output) = run_bench(&dir, &args, Duration::from_secs(300));
+    assert!(success, "{output}");
+    assert!(output.contains("(beside hitl-bench)"), "{output}");
+    assert!(output.contains("| input | type | rate (Hz) |"), "{output}");
+    assert!(output.contains("| k | achieved |"), "{output}");
     let report = read_json(&report_path);
     assert!(report["cores"].as_u64().unwrap() >= 1);
     assert!(report["disk_write_mb_s"].as_f64().unwrap() > 0.0);

@@ -1,7 +1,8 @@
 //! The sim's camera: frames rendered per second, and — on those same frames — the apriltag
 //! operator's time per frame against the C library's `apriltag_detector_detect` called directly.
 //!
-//! `cargo bench -p hitl-op-sim --bench frames` (docs/benchmarks.md).
+//! `cargo bench -p hitl-bench --bench frames` (docs/benchmarks.md). Here, not in the sim's crate:
+//! it runs two operators together, and an operator may not depend on another.
 
 #![allow(
     clippy::unwrap_used,
@@ -23,7 +24,7 @@ const ROUNDS: usize = 9;
 fn main() {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../configs/worlds/goto-tag.yaml"
+        "/../configs/worlds/goto-tag.yaml"
     );
     let world = World::load(Path::new(path)).unwrap();
     let scene = Scene::new(&world);

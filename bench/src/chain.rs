@@ -1,4 +1,4 @@
-//! `hitl-flow bench chain`: where a camera frame's time goes on its way to a vehicle command,
+//! `hitl-bench chain`: where a camera frame's time goes on its way to a vehicle command,
 //! per stage, from the `Trace` each stage stamps (schemas `Trace`), in the running sim flow.
 //!
 //! The shipped flow runs as it is (`hitl-flow up` of a copy with its file params made
@@ -24,7 +24,7 @@ use hitl_sdk::{InputMode, Node};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use super::{
+use crate::{
     flows::{self, Scratch, Up},
     stats::{mark, ms, Summary},
 };
@@ -59,7 +59,7 @@ pub struct Args {
     keep: bool,
 }
 
-/// The probe (hidden `bench chain-probe`), run by `up` as an operator of the flow.
+/// The probe (hidden `hitl-bench chain-probe`), run by `up` as an operator of the flow.
 #[derive(Debug, clap::Args)]
 pub struct ProbeArgs {
     #[arg(long)]
@@ -178,7 +178,7 @@ fn analyse(report: &ProbeReport) -> Vec<Stages> {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
-        eprintln!("warning: this is a debug build; numbers mean little. Use `cargo run --release -p hitl-flow -- bench chain`.");
+        eprintln!("warning: this is a debug build; numbers mean little. Build with `cargo build --release -p hitl-flow -p hitl-bench` and run `target/release/hitl-bench chain`.");
     }
     let measure = Duration::try_from_secs_f64(args.seconds)
         .ok()
@@ -188,6 +188,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         (0.0..600.0).contains(&args.warmup_s),
         "--warmup-s must be in [0, 600)"
     );
+    crate::exe::hitl_flow()?;
     let shipped = flows::load(&args.flow)?;
     let arbiter = flows::of_kind(&shipped, "arbiter")?.id.clone();
     let mut scratch = Scratch::new("chain")?;
@@ -206,8 +207,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         PROBE.into(),
         json!({
             "run": [
-                std::env::current_exe()?.display().to_string(),
-                "bench", "chain-probe",
+                crate::exe::bench()?.display().to_string(),
+                "chain-probe",
                 "--seconds", args.seconds.to_string(),
                 "--warmup-s", args.warmup_s.to_string(),
                 "--report", report_path.display().to_string(),

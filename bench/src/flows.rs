@@ -1,5 +1,5 @@
-//! Generated flows for `bench override` and `bench chain`: operators taken from a shipped flow
-//! file, a measuring `run:` operator (the *probe*, this same executable) added, written to a
+//! Generated flows for `hitl-bench override`, `chain` and `record`: operators taken from a shipped flow
+//! file, a measuring `run:` operator (the *probe*, `hitl-bench` itself) added, written to a
 //! scratch directory and run with `hitl-flow up --until <probe>`. The probe writes its report
 //! to a file; `up` ends the flow when the probe is done.
 
@@ -183,7 +183,7 @@ impl Up {
         let log = file.with_extension("log");
         let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
         let err = out.try_clone()?;
-        let child = Command::new(std::env::current_exe()?)
+        let child = Command::new(crate::exe::hitl_flow()?)
             .arg("up")
             .arg(file)
             .args([

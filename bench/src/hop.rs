@@ -1,25 +1,9 @@
-//! `hitl-flow bench`: the SDK against raw Zenoh pub/sub, same payloads, same run, two processes.
+//! `hitl-bench` without a subcommand: the SDK against raw Zenoh pub/sub, same payloads, same
+//! run, two processes.
 //!
 //! Latency: the sender fires every 5 ms with its CLOCK_REALTIME send time (ns) in the first 8
 //! bytes of the payload; the receiver records arrival − send. Throughput: the sender goes flat
 //! out; the receiver counts over a fixed window. Reported as ratios SDK/raw (docs/benchmarks.md).
-//!
-//! Subcommands measure the rest of docs/benchmarks.md: `override` (human input → vehicle
-//! command through the arbiter), `chain` (camera → command per stage), `wake` (the event
-//! loop against a bare blocking receive) and `record` (the recorder's soak and headroom);
-//! `link` the ground station → vehicle command across two network namespaces, plain and secured.
-
-mod chain;
-mod flows;
-mod link;
-mod link_peer;
-mod netns;
-pub mod peer;
-#[cfg(feature = "recorder")]
-mod record;
-mod stats;
-mod takeover;
-mod wake;
 
 use std::{
     process::{Command, ExitCode, Stdio},
@@ -27,64 +11,27 @@ use std::{
 };
 
 use anyhow::Context;
-pub use peer::PeerArgs;
 use serde::Deserialize;
-
-/// Measure the SDK's hop against raw Zenoh pub/sub (latency p50/p99, throughput); with a
-/// subcommand, the arbiter's override latency, the camera → command chain, the event loop's
-/// wake-up, the recorder's soak and headroom, or the command's latency between two hosts.
-/// Each prints a Markdown table (docs/benchmarks.md).
-///
-/// Build with `--release` first: `cargo run --release -p hitl-flow -- bench`.
-#[derive(Debug, clap::Args)]
-#[command(args_conflicts_with_subcommands = true)]
-pub struct Args {
-    #[command(subcommand)]
-    what: Option<What>,
-    #[command(flatten)]
-    hop: HopArgs,
-}
-
-#[derive(Debug, clap::Subcommand)]
-enum What {
-    Override(takeover::Args),
-    Chain(chain::Args),
-    Wake(wake::Args),
-    Link(link::Args),
-    #[cfg(feature = "recorder")]
-    Record(record::Args),
-    #[command(hide = true)]
-    OverrideProbe(takeover::ProbeArgs),
-    #[command(hide = true)]
-    ChainProbe(chain::ProbeArgs),
-    #[command(hide = true)]
-    WakePeer(wake::PeerArgs),
-    #[command(hide = true)]
-    LinkPeer(link_peer::Args),
-    #[cfg(feature = "recorder")]
-    #[command(hide = true)]
-    RecordLoad(record::LoadArgs),
-}
 
 /// The default benchmark's options: the SDK's hop against raw Zenoh.
 #[derive(Debug, clap::Args)]
-pub struct HopArgs {
+pub struct Args {
     /// Latency samples per payload size.
     #[arg(long, default_value_t = 2000)]
-    samples: u64,
+    pub samples: u64,
     /// Payload sizes in bytes.
     #[arg(long, value_delimiter = ',', default_value = "64,1024,1048576")]
-    sizes: Vec<usize>,
+    pub sizes: Vec<usize>,
     /// Seconds of flat-out sending per throughput measurement.
     #[arg(long, default_value_t = 3.0)]
-    throughput_seconds: f64,
+    pub throughput_seconds: f64,
     /// Throughput rounds per size (raw and SDK alternate); the median of each is reported, since
     /// a flat-out run on a shared 2-core machine varies by tens of percent from run to run.
     #[arg(long, default_value_t = 3)]
-    rounds: usize,
+    pub rounds: usize,
     /// Router port for the benchmark's own processes.
     #[arg(long, default_value_t = 7460)]
-    port: u16,
+    pub port: u16,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -110,26 +57,8 @@ pub struct Report {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    match args.what {
-        None => hop(args.hop),
-        Some(What::Override(args)) => takeover::run(args),
-        Some(What::Chain(args)) => chain::run(args),
-        Some(What::Wake(args)) => wake::run(args),
-        Some(What::OverrideProbe(args)) => takeover::probe(args),
-        Some(What::ChainProbe(args)) => chain::probe(args),
-        Some(What::WakePeer(args)) => wake::peer(args),
-        Some(What::Link(args)) => link::run(args),
-        Some(What::LinkPeer(args)) => link_peer::run(args),
-        #[cfg(feature = "recorder")]
-        Some(What::Record(args)) => record::run(args),
-        #[cfg(feature = "recorder")]
-        Some(What::RecordLoad(args)) => record::load::run(args),
-    }
-}
-
-fn hop(args: HopArgs) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
-        eprintln!("warning: this is a debug build; numbers mean little. Use `cargo run --release -p hitl-flow -- bench`.");
+        eprintln!("warning: this is a debug build; numbers mean little. Build with `cargo build --release -p hitl-flow -p hitl-bench` and run `target/release/hitl-bench`.");
     }
     let _router = hitl_launch::up::host_router(args.port)
         .map_err(|e| anyhow::anyhow!("{e}"))?
@@ -173,7 +102,7 @@ fn hop(args: HopArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// Alternating raw and SDK throughput rounds; the round with the median messages/s of each.
-fn median_throughput(args: &HopArgs, size: usize) -> anyhow::Result<(Report, Report)> {
+fn median_throughput(args: &Args, size: usize) -> anyhow::Result<(Report, Report)> {
     let mut raw = Vec::new();
     let mut sdk = Vec::new();
     for _ in 0..args.rounds.max(1) {
@@ -196,12 +125,12 @@ fn human(size: usize) -> String {
 }
 
 /// One measurement: a receiver and a sender process; the receiver's report.
-fn measure(args: &HopArgs, api: Api, what: Measure, size: usize) -> anyhow::Result<Report> {
-    let exe = std::env::current_exe()?;
+pub fn measure(args: &Args, api: Api, what: Measure, size: usize) -> anyhow::Result<Report> {
+    let exe = crate::exe::bench()?;
     let peer = |role: &str| {
         let mut command = Command::new(&exe);
         command.args([
-            "bench-peer",
+            "peer",
             "--role",
             role,
             "--size",

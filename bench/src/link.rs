@@ -1,4 +1,4 @@
-//! `hitl-flow bench link`: one-way command latency from the ground station to the vehicle
+//! `hitl-bench link`: one-way command latency from the ground station to the vehicle
 //! across two network namespaces joined by a veth pair (netns.rs), the SDK against raw Zenoh,
 //! on plain TCP and on the secured link (QUIC with mutual TLS, and the flow's access control),
 //! in one run.
@@ -30,12 +30,12 @@ use hitl_launch::{
 use hitl_sdk::zenoh_config;
 use serde_json::{json, Value};
 
-use super::{
+use crate::{
     flows::Scratch,
+    hop::Api,
     link_peer::{self, Arrivals, FLOW, RECEIVER, SENDER},
     netns::{Host, Net},
     stats::{mark, Summary},
-    Api,
 };
 
 /// The ratio SDK/raw the issue asks for (docs/benchmarks.md).
@@ -57,9 +57,9 @@ const EDGE: &str = "edge";
 /// Build with `--release` first.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Example:\n  \
-    cargo build --release -p hitl-flow\n  \
-    sudo target/release/hitl-flow bench link                 # ~4 minutes\n  \
-    sudo target/release/hitl-flow bench link --samples 300 --rounds 1 --rates 50   # a quick look")]
+    cargo build --release -p hitl-flow -p hitl-bench\n  \
+    sudo target/release/hitl-bench link                 # ~4 minutes\n  \
+    sudo target/release/hitl-bench link --samples 300 --rounds 1 --rates 50   # a quick look")]
 pub struct Args {
     /// Latency samples per rate, link and API, split over the rounds.
     #[arg(long, default_value_t = 1500)]
@@ -148,7 +148,7 @@ impl Results {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
-        eprintln!("warning: this is a debug build; numbers mean little. Build with `cargo build --release -p hitl-flow`.");
+        eprintln!("warning: this is a debug build; numbers mean little. Build with `cargo build --release -p hitl-flow -p hitl-bench`.");
     }
     anyhow::ensure!(
         args.rounds > 0 && args.samples >= args.rounds,
@@ -162,14 +162,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.keep {
         scratch.keep();
     }
-    let exe = std::env::current_exe().context("cannot find the hitl-flow executable")?;
+    // Both found before the namespaces exist: a missing hitl-flow is said at once.
+    let exe = crate::exe::bench()?;
+    let hitl_flow = crate::exe::hitl_flow()?;
     let (dir, keep) = (scratch.dir.clone(), args.keep);
     let net = Net::new(move || {
         if !keep {
             let _ = std::fs::remove_dir_all(&dir);
         }
     })?;
-    let lab = make_lab(&exe, &scratch.dir)?;
+    let lab = make_lab(&hitl_flow, &scratch.dir)?;
     let size = link_peer::command_size()?;
     eprintln!(
         "{} → {} over a veth pair; commands of {size} bytes; {} samples per case and rate in {} rounds",
@@ -226,14 +228,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 }
 
 /// A lab CA and certificates for both ends, made by `hitl-flow certs` as a user would.
-fn make_lab(exe: &Path, dir: &Path) -> anyhow::Result<Lab> {
+fn make_lab(hitl_flow: &Path, dir: &Path) -> anyhow::Result<Lab> {
     let certs = dir.join("certs");
     let certs_arg = certs.display().to_string();
     for args in [
         vec!["certs", "init", "--dir", &certs_arg],
         vec!["certs", "issue", GCS, EDGE, "--dir", &certs_arg],
     ] {
-        let out = Command::new(exe)
+        let out = Command::new(hitl_flow)
             .args(&args)
             .output()
             .context("cannot run `hitl-flow certs`")?;
@@ -327,7 +329,7 @@ impl Measurement<'_> {
         Ok(arrivals.latencies_us)
     }
 
-    /// Starts `bench link-peer` as `role` in `host`'s namespace, its stderr to a log file.
+    /// Starts `hitl-bench link-peer` as `role` in `host`'s namespace, its stderr to a log file.
     fn start(
         &self,
         host: &Host,
@@ -342,7 +344,7 @@ impl Measurement<'_> {
         let log = self.dir.join(format!("{name}.log"));
         let mut command = host.command(self.exe);
         command
-            .args(["bench", "link-peer", "--role", role])
+            .args(["link-peer", "--role", role])
             .args(["--api", api_name(self.api)])
             .arg("--config")
             .arg(&config_path)

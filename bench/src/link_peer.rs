@@ -1,6 +1,6 @@
-//! One side of a `bench link` measurement (hidden `bench link-peer`), run inside a network
+//! One side of a `hitl-bench link` measurement (hidden `hitl-bench link-peer`), run inside a network
 //! namespace: the ground station's sender or the vehicle's receiver, raw Zenoh or the SDK, on
-//! the session configuration `bench link` wrote for the link under test.
+//! the session configuration `hitl-bench link` wrote for the link under test.
 //!
 //! The SDK side is what a flow does: the sender is the arbiter's `command` output
 //! (`Output<VehicleCommand>`, which stamps each message as it sends it), the receiver the
@@ -29,7 +29,10 @@ use zenoh::{
     Wait,
 };
 
-use super::{stats::us, Api, PEER_TIMEOUT};
+use crate::{
+    hop::{Api, PEER_TIMEOUT},
+    stats::us,
+};
 
 pub const FLOW: &str = "bench-link";
 /// The ground station's operator and the vehicle's, as in the shipped flows.
@@ -51,7 +54,7 @@ pub struct Args {
     role: Role,
     #[arg(long, value_enum)]
     api: Api,
-    /// The session's Zenoh configuration (JSON), as `bench link` made it for this link.
+    /// The session's Zenoh configuration (JSON), as `hitl-bench link` made it for this link.
     #[arg(long)]
     config: PathBuf,
     /// Commands per second (sender).
@@ -123,8 +126,8 @@ trait Commander {
     fn heard(&self) -> anyhow::Result<bool>;
 }
 
-/// Sends until killed by `bench link`, or until the receiver is gone (checked once a second:
-/// `bench link` itself may have been stopped without it).
+/// Sends until killed by `hitl-bench link`, or until the receiver is gone (checked once a second:
+/// `hitl-bench link` itself may have been stopped without it).
 fn send_loop(args: &Args, commander: &mut impl Commander) -> anyhow::Result<()> {
     let mut rate = Rate::new(args.rate_hz)
         .ok_or_else(|| anyhow::anyhow!("--rate-hz {} is not a rate", args.rate_hz))?;

@@ -1,4 +1,4 @@
-//! Two hosts on one machine for `bench link`: a network namespace for the ground station and
+//! Two hosts on one machine for `hitl-bench link`: a network namespace for the ground station and
 //! one for the companion computer, joined by a veth pair, and programs run inside them. Made by
 //! the benchmark and removed again when it ends — also on an error, on Ctrl-C and on SIGTERM;
 //! after a SIGKILL the next run removes what a dead run left behind. Needs root and iproute2.
@@ -101,8 +101,8 @@ fn preflight() -> anyhow::Result<()> {
         .uid();
     anyhow::ensure!(
         uid == 0,
-        "`bench link` makes two network namespaces and a veth pair, which needs root: run it \
-         with sudo (`sudo target/release/hitl-flow bench link`)"
+        "`hitl-bench link` makes two network namespaces and a veth pair, which needs root: run it \
+         with sudo (`sudo target/release/hitl-bench link`)"
     );
     let found = Command::new("ip")
         .args(["netns", "list"])

@@ -1,4 +1,4 @@
-//! One side of a benchmark measurement, raw Zenoh or the SDK (hidden `bench-peer` command).
+//! One side of a benchmark measurement, raw Zenoh or the SDK (hidden `hitl-bench peer`).
 
 use std::{
     process::ExitCode,
@@ -13,14 +13,14 @@ use hitl_sdk::{
 };
 use zenoh::{handlers::FifoChannel, qos::CongestionControl, Wait};
 
-use super::{Api, Measure, Report, PEER_TIMEOUT};
+use crate::hop::{Api, Measure, Report, PEER_TIMEOUT};
 
 const KEY: &str = "hitl/bench/peer/tick";
 const LATENCY_PERIOD_HZ: f64 = 200.0;
 const QUEUE: usize = 1024;
 
 #[derive(Debug, clap::Args)]
-pub struct PeerArgs {
+pub struct Args {
     #[arg(long)]
     role: String,
     #[arg(long, value_enum)]
@@ -41,7 +41,7 @@ fn zerr(e: zenoh::Error) -> anyhow::Error {
     anyhow::anyhow!("{e}")
 }
 
-pub fn run(args: PeerArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let config = zenoh_config::peer(args.port);
     match (args.role.as_str(), args.api) {
         ("send", Api::Raw) => send_raw(&args, &config),
@@ -103,7 +103,7 @@ fn send_loop(measure: Measure, mut send: impl FnMut() -> anyhow::Result<()>) -> 
     Ok(())
 }
 
-fn send_raw(args: &PeerArgs, config: &serde_json::Value) -> anyhow::Result<()> {
+fn send_raw(args: &Args, config: &serde_json::Value) -> anyhow::Result<()> {
     let session = zenoh::open(zenoh_config::to_config(config).map_err(zerr)?)
         .wait()
         .map_err(zerr)?;
@@ -123,7 +123,7 @@ fn send_raw(args: &PeerArgs, config: &serde_json::Value) -> anyhow::Result<()> {
     })
 }
 
-fn send_sdk(args: &PeerArgs, config: &serde_json::Value) -> anyhow::Result<()> {
+fn send_sdk(args: &Args, config: &serde_json::Value) -> anyhow::Result<()> {
     let node = Node::from_wiring(wiring(config, "send"))?;
     let mut output = node.output::<Tick>("tick")?;
     output.wait_for_subscribers(PEER_TIMEOUT)?;
@@ -149,7 +149,7 @@ struct Collector {
 }
 
 impl Collector {
-    fn new(args: &PeerArgs) -> Self {
+    fn new(args: &Args) -> Self {
         Collector {
             measure: args.measure,
             samples: args.samples,
@@ -202,7 +202,7 @@ impl Collector {
     }
 }
 
-fn receive_raw(args: &PeerArgs, config: &serde_json::Value) -> anyhow::Result<()> {
+fn receive_raw(args: &Args, config: &serde_json::Value) -> anyhow::Result<()> {
     let session = zenoh::open(zenoh_config::to_config(config).map_err(zerr)?)
         .wait()
         .map_err(zerr)?;
@@ -225,7 +225,7 @@ fn receive_raw(args: &PeerArgs, config: &serde_json::Value) -> anyhow::Result<()
     Ok(())
 }
 
-fn receive_sdk(args: &PeerArgs, config: &serde_json::Value) -> anyhow::Result<()> {
+fn receive_sdk(args: &Args, config: &serde_json::Value) -> anyhow::Result<()> {
     let node = Node::from_wiring(wiring(config, "receive"))?;
     let mut input = node.input::<Tick>("tick")?;
     let mut collector = Collector::new(args);

@@ -1,4 +1,4 @@
-//! `hitl-flow bench record`: the recorder under the nominal flow for a long time (the soak), and
+//! `hitl-bench record`: the recorder under the nominal flow for a long time (the soak), and
 //! how far beyond it the recorder goes before it loses anything (the headroom).
 //!
 //! Soak ([`soak`]): the shipped flow runs as it is, recorder included, for `--duration`; the
@@ -12,6 +12,7 @@
 
 mod headroom;
 pub mod load;
+mod runs;
 mod sample;
 mod soak;
 mod watch;
@@ -21,7 +22,7 @@ use std::{path::PathBuf, process::ExitCode, time::Duration};
 use anyhow::Context;
 use serde::Serialize;
 
-use super::flows::{self, Scratch};
+use crate::flows::{self, Scratch};
 
 pub use load::LoadArgs;
 
@@ -48,13 +49,13 @@ const DISK_ANCHOR_MIB: usize = 512;
 /// first that loses anything, then --bisect steps between the last clean and the first lossy
 /// one. Prints each step and the highest multiple recorded with zero loss, and why loss began.
 ///
-/// Build with `--release` first: `cargo run --release -p hitl-flow -- bench record`.
+/// Build with `--release` first: `cargo build --release -p hitl-flow -p hitl-bench`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
-    hitl-flow bench record                                   # 10 min soak, then the headroom\n  \
-    hitl-flow bench record --duration 20s --window 5s        # a quick look\n  \
-    hitl-flow bench record --duration 0 --replay RUN_DIR     # the headroom alone, from a recording\n  \
-    hitl-flow bench record --duration 0 --replay RUN_DIR --zstd-level 1   # what zstd costs")]
+    hitl-bench record                                   # 10 min soak, then the headroom\n  \
+    hitl-bench record --duration 20s --window 5s        # a quick look\n  \
+    hitl-bench record --duration 0 --replay RUN_DIR     # the headroom alone, from a recording\n  \
+    hitl-bench record --duration 0 --replay RUN_DIR --zstd-level 1   # what zstd costs")]
 pub struct Args {
     /// The flow to soak; its recorder's params are the headroom's too.
     #[arg(long, default_value = "dataflows/sim-goto-tag.yaml")]
@@ -99,7 +100,7 @@ pub struct Args {
     keep: bool,
 }
 
-/// Everything `bench record` measured (`--json`).
+/// Everything `hitl-bench record` measured (`--json`).
 #[derive(Debug, Serialize)]
 struct Report {
     cores: usize,
@@ -113,7 +114,7 @@ struct Report {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
-        eprintln!("warning: this is a debug build; numbers mean little. Use `cargo run --release -p hitl-flow -- bench record`.");
+        eprintln!("warning: this is a debug build; numbers mean little. Build with `cargo build --release -p hitl-flow -p hitl-bench` and run `target/release/hitl-bench record`.");
     }
     anyhow::ensure!(
         !args.duration.is_zero() || args.replay.is_some() || args.no_headroom,
@@ -127,6 +128,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         !args.window.is_zero() && !args.span.is_zero(),
         "--window and --span must be positive"
     );
+    crate::exe::hitl_flow()?;
     let mut shipped = flows::load(&args.flow)?;
     let recorder_id = flows::of_kind(&shipped, "recorder")
         .with_context(|| format!("{} has no recorder to measure", args.flow.display()))?
@@ -278,7 +280,7 @@ fn print_soak(soak: &soak::Soak) {
         soak.episodes,
         soak.undecodable,
         soak.complete,
-        super::stats::mark(soak.zero_loss)
+        crate::stats::mark(soak.zero_loss)
     );
 }
 
@@ -338,7 +340,7 @@ fn print_headroom(h: &headroom::Headroom) {
             s.lost,
             s.dropped,
             s.unseen,
-            super::stats::mark(s.zero_loss),
+            crate::stats::mark(s.zero_loss),
             s.loadavg
         );
     }
@@ -348,7 +350,7 @@ fn print_headroom(h: &headroom::Headroom) {
             "Highest multiple recorded with zero loss: {k:.2}× the recorded flow, {nominal:.2}× \
              the nominal flow on its slowest stream (goal ≥ {GOAL}×: {}).",
             // As printed: the rates at 1× are measured, 29.98 Hz is the 30 Hz camera.
-            super::stats::mark((nominal * 100.0).round() / 100.0 >= GOAL)
+            crate::stats::mark((nominal * 100.0).round() / 100.0 >= GOAL)
         ),
         (Some(k), None) => println!(
             "Highest multiple recorded with zero loss: {k:.2}× the recorded flow (it has none of \

@@ -1,4 +1,4 @@
-//! `hitl-flow bench override`: a human input published → the vehicle command that answers it
+//! `hitl-bench override`: a human input published → the vehicle command that answers it
 //! received by the vehicle's side, through the arbiter, on an idle flow and with the camera,
 //! detector and policy at full rate; anchored on raw Zenoh's one hop in the same run.
 //!
@@ -36,11 +36,11 @@ use hitl_sdk::{now_ns, Events, InputMode, Node, Output};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use super::{
+use crate::{
     flows::{self, Scratch, Up},
+    hop::{self, Api, Measure},
     stats::{mark, us, Summary},
     wake::Jitter,
-    Api, HopArgs, Measure,
 };
 
 const PROBE: &str = "probe";
@@ -81,7 +81,7 @@ pub struct Args {
     control_priority: Option<u8>,
 }
 
-/// The probe (hidden `bench override-probe`), run by `up` as an operator of the flow.
+/// The probe (hidden `hitl-bench override-probe`), run by `up` as an operator of the flow.
 #[derive(Debug, clap::Args)]
 pub struct ProbeArgs {
     #[arg(long)]
@@ -121,9 +121,10 @@ struct ProbeReport {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
-        eprintln!("warning: this is a debug build; numbers mean little. Use `cargo run --release -p hitl-flow -- bench override`.");
+        eprintln!("warning: this is a debug build; numbers mean little. Build with `cargo build --release -p hitl-flow -p hitl-bench` and run `target/release/hitl-bench override`.");
     }
     anyhow::ensure!(args.samples > 0, "--samples must be positive");
+    crate::exe::hitl_flow()?;
     let shipped = flows::load(&args.flow)?;
     let mut scratch = Scratch::new("override")?;
     if args.keep {
@@ -132,7 +133,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let _router = hitl_launch::up::host_router(args.port)
         .map_err(|e| anyhow::anyhow!("{e}"))?
         .ok_or_else(|| anyhow::anyhow!("port {} is taken; pass --port", args.port))?;
-    let anchor_args = HopArgs {
+    let anchor_args = hop::Args {
         samples: args.anchor_samples,
         sizes: vec![64],
         throughput_seconds: 3.0,
@@ -141,19 +142,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let measured = (|| {
         eprintln!("raw Zenoh one hop, idle…");
-        let raw = super::measure(&anchor_args, Api::Raw, Measure::Latency, 64)?;
+        let raw = hop::measure(&anchor_args, Api::Raw, Measure::Latency, 64)?;
         eprintln!("override, idle flow…");
         let idle = run_flow(&args, &scratch, None, || Ok(()))?;
         eprintln!("override, under load…");
         let mut raw_loaded = None;
         let loaded = run_flow(&args, &scratch, Some((&shipped, Vehicle::Probe)), || {
             eprintln!("raw Zenoh one hop, under the same load…");
-            raw_loaded = Some(super::measure(
-                &anchor_args,
-                Api::Raw,
-                Measure::Latency,
-                64,
-            )?);
+            raw_loaded = Some(hop::measure(&anchor_args, Api::Raw, Measure::Latency, 64)?);
             Ok(())
         })?;
         eprintln!("override, under load, the sim as the vehicle…");
@@ -259,10 +255,9 @@ fn run_flow(
     };
     let report = scratch.path(&format!("{name}.json"));
     let done = report.with_extension("done");
-    let exe = std::env::current_exe()?.display().to_string();
+    let exe = crate::exe::bench()?.display().to_string();
     let mut probe_run = vec![
         exe,
-        "bench".into(),
         "override-probe".into(),
         "--samples".into(),
         args.samples.to_string(),

@@ -1,4 +1,4 @@
-//! `hitl-flow bench wake`: how soon the receiving operator's code runs after a message is
+//! `hitl-bench wake`: how soon the receiving operator's code runs after a message is
 //! published, with the SDK's event loop ([`hitl_sdk::Events`]) against a bare blocking
 //! receive, same payload, same run, two processes.
 //!
@@ -25,9 +25,9 @@ use hitl_sdk::{
 use serde::{Deserialize, Serialize};
 use zenoh::{handlers::FifoChannel, Wait};
 
-use super::{
+use crate::{
+    hop::PEER_TIMEOUT,
     stats::{mark, us, Summary},
-    PEER_TIMEOUT,
 };
 
 const FLOW: &str = "bench-wake";
@@ -63,7 +63,7 @@ pub struct Args {
     port: u16,
 }
 
-/// One side of `bench wake` (hidden `bench wake-peer`).
+/// One side of `hitl-bench wake` (hidden `hitl-bench wake-peer`).
 #[derive(Debug, clap::Args)]
 pub struct PeerArgs {
     #[arg(long, value_enum)]
@@ -138,7 +138,7 @@ impl Report {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
-        eprintln!("warning: this is a debug build; numbers mean little. Use `cargo run --release -p hitl-flow -- bench wake`.");
+        eprintln!("warning: this is a debug build; numbers mean little. Build with `cargo build --release -p hitl-flow -p hitl-bench` and run `target/release/hitl-bench wake`.");
     }
     anyhow::ensure!(
         args.rounds > 0 && args.samples > 0,
@@ -198,10 +198,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 
 /// A receiver and a sender process; the receiver's report.
 fn measure(args: &Args) -> anyhow::Result<Report> {
-    let exe = std::env::current_exe()?;
+    let exe = crate::exe::bench()?;
     let peer = |role: &str| {
         let mut command = Command::new(&exe);
-        command.args(["bench", "wake-peer", "--role", role]);
+        command.args(["wake-peer", "--role", role]);
         command.args(["--rounds", &args.rounds.to_string()]);
         command.args(["--samples", &args.samples.to_string()]);
         command.args(["--size", &args.size.to_string()]);

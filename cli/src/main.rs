@@ -50,9 +50,6 @@ enum Command {
     #[cfg(feature = "player")]
     Play(cmd::play::Args),
     Schema(cmd::schema::Args),
-    Bench(cmd::bench::Args),
-    #[command(hide = true)]
-    BenchPeer(cmd::bench::PeerArgs),
 }
 
 fn main() -> ExitCode {
@@ -88,8 +85,6 @@ fn main() -> ExitCode {
         #[cfg(feature = "player")]
         Command::Play(args) => cmd::play::run(args),
         Command::Schema(args) => cmd::schema::run(args),
-        Command::Bench(args) => cmd::bench::run(args),
-        Command::BenchPeer(args) => cmd::bench::peer::run(args),
     };
     match result {
         Ok(code) => code,

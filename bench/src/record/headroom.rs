@@ -1,4 +1,4 @@
-//! Part 2 of `bench record`, the headroom: a flow of just a recorder (the shipped flow's, with
+//! Part 2 of `hitl-bench record`, the headroom: a flow of just a recorder (the shipped flow's, with
 //! its params) and the synthetic load ([`super::load`]), which replays a stretch of a recording
 //! of the nominal flow at k × its pace over real Zenoh; one window per k, stepping up until the
 //! recorder loses something, then bisecting between the last clean k and the first lossy one.
@@ -16,13 +16,11 @@ use serde_json::{json, Map, Value};
 
 use super::{
     load::LoadReport,
+    runs,
     sample::Sample,
     watch::{Usage, Watch},
 };
-use crate::cmd::{
-    bench::flows::{self, Scratch, Up},
-    runs,
-};
+use crate::flows::{self, Scratch, Up};
 
 const LOAD: &str = "load";
 const POLL: Duration = Duration::from_millis(500);
@@ -108,13 +106,13 @@ pub fn pick(run_dir: &Path) -> anyhow::Result<PathBuf> {
     let run = runs
         .last()
         .ok_or_else(|| anyhow::anyhow!("no run in {}", run_dir.display()))?;
-    let messages = |f: &hitl_op_recorder::manifest::FileEntry| -> u64 {
+    let messages = |f: &hitl_recording::manifest::FileEntry| -> u64 {
         f.written.iter().flatten().map(|(_, n)| n).sum()
     };
     let closed = run.manifest.files.iter().filter(|f| f.closed);
     let best = closed
         .max_by_key(|f| {
-            let episode = f.role == hitl_op_recorder::manifest::FileRole::Episode;
+            let episode = f.role == hitl_recording::manifest::FileRole::Episode;
             (episode, messages(f))
         })
         .ok_or_else(|| {
@@ -224,8 +222,8 @@ fn flow(
         .collect();
     let load = json!({
         "run": [
-            std::env::current_exe()?.display().to_string(),
-            "bench", "record-load",
+            crate::exe::bench()?.display().to_string(),
+            "record-load",
             "--sample", sample.file.display().to_string(),
             "--span-s", span.as_secs_f64().to_string(),
             "--factor", factor.to_string(),

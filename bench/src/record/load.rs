@@ -1,4 +1,4 @@
-//! The synthetic load of `bench record` (hidden `bench record-load`, run by `up` as an operator
+//! The synthetic load of `hitl-bench record` (hidden `hitl-bench record-load`, run by `up` as an operator
 //! of the generated flow): a stretch of a recording of the nominal flow ([`super::sample`]),
 //! published again over Zenoh, each message as its own type through the SDK (`Output::send`:
 //! numbered, stamped now), at `factor` × the recorded pace, the stretch repeated until the
@@ -17,7 +17,7 @@ use hitl_sdk::{now_ns, Node, Output};
 use serde::{Deserialize, Serialize};
 
 use super::sample::{self, Channel, Sample};
-use crate::cmd::bench::flows;
+use crate::flows;
 
 /// How long the load waits for the recorder to subscribe to each output.
 const SUBSCRIBERS_WITHIN: Duration = Duration::from_secs(30);

@@ -1,5 +1,5 @@
 //! The nominal flow's message mix, taken from a recording of it: every message of a stretch of
-//! one MCAP file, with its channel and when it arrived. `bench record`'s synthetic load replays
+//! one MCAP file, with its channel and when it arrived. `hitl-bench record`'s synthetic load replays
 //! it, faster, so the load has the flow's own types, sizes, contents and timing.
 
 use std::path::{Path, PathBuf};
@@ -139,7 +139,7 @@ pub fn output_name(topic: &str) -> String {
 }
 
 /// Decodes standard base64 with padding (RFC 4648), as the recorder writes image data
-/// (`hitl_op_recorder::encode::base64`); `None` for anything else.
+/// (`hitl_recording::encode::base64`); `None` for anything else.
 pub fn unbase64(text: &str) -> Option<Vec<u8>> {
     fn value(c: u8) -> Option<u32> {
         Some(u32::from(match c {
@@ -181,7 +181,7 @@ mod tests {
     fn base64_round_trips_with_the_recorders_encoder() {
         for length in 0..40usize {
             let plain: Vec<u8> = (0..length).map(|i| (i * 37 + 11) as u8).collect();
-            let encoded = hitl_op_recorder::encode::base64(&plain);
+            let encoded = hitl_recording::encode::base64(&plain);
             assert_eq!(unbase64(&encoded), Some(plain));
         }
         assert_eq!(unbase64("Zm9vYmFy").as_deref(), Some(&b"foobar"[..]));

@@ -1,4 +1,4 @@
-//! Part 1 of `bench record`, the soak: the shipped flow as it is — its recorder included,
+//! Part 1 of `hitl-bench record`, the soak: the shipped flow as it is — its recorder included,
 //! recording into the benchmark's scratch directory instead of the flow's `recordings/` — for
 //! the whole duration; then the run's manifest says what arrived, what went missing and what was
 //! dropped, per input, and `/proc` what the recorder cost.
@@ -13,11 +13,11 @@ use hitl_launch::spec::{Dataflow, InputSpec};
 use serde::Serialize;
 use serde_json::{json, Map, Value};
 
-use super::watch::{self, Usage, Watch};
-use crate::cmd::{
-    bench::flows::{self, Up},
+use super::{
     runs,
+    watch::{self, Usage, Watch},
 };
+use crate::flows::{self, Up};
 
 /// Seconds after the recorder starts that its CPU is not counted (opening its first file,
 /// reading the models it attaches).

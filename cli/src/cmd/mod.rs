@@ -1,5 +1,4 @@
 pub mod agent;
-pub mod bench;
 pub mod certs;
 pub mod check;
 #[cfg(feature = "recorder")]
