@@ -12,7 +12,6 @@
 
 mod headroom;
 pub mod load;
-mod runs;
 mod sample;
 mod soak;
 mod watch;

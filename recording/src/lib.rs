@@ -5,4 +5,5 @@ pub mod encode;
 pub mod gaps;
 pub mod manifest;
 pub mod read;
+pub mod runs;
 pub mod walk;

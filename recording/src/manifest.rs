@@ -131,9 +131,7 @@ mod outcome_by_name {
         let name = String::deserialize(d)?;
         ALL.into_iter()
             .find(|o| o.name() == name || o.name().replace(' ', "_") == name)
-            .ok_or_else(|| {
-                serde::de::Error::custom(format!("unknown episode outcome {name:?}"))
-            })
+            .ok_or_else(|| serde::de::Error::custom(format!("unknown episode outcome {name:?}")))
     }
 }
 

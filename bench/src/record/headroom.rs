@@ -14,9 +14,10 @@ use hitl_launch::spec::OperatorSpec;
 use serde::Serialize;
 use serde_json::{json, Map, Value};
 
+use hitl_recording::runs;
+
 use super::{
     load::LoadReport,
-    runs,
     sample::Sample,
     watch::{Usage, Watch},
 };

@@ -16,6 +16,8 @@ use hitl_schemas::*;
 use hitl_sdk::{now_ns, Node, Output};
 use serde::{Deserialize, Serialize};
 
+use hitl_recording::decode::{with_type, Attachments, Recorded, Visit};
+
 use super::sample::{self, Channel, Sample};
 use crate::flows;
 
@@ -183,82 +185,39 @@ fn build(node: &Node, sample: &Sample) -> anyhow::Result<(Vec<Box<dyn Replay>>, 
 }
 
 fn replay(node: &Node, channel: &Channel, recorded: &[&[u8]]) -> anyhow::Result<Box<dyn Replay>> {
-    fn typed<M: Message + Clone>(
-        node: &Node,
-        channel: &Channel,
-        recorded: &[&[u8]],
-        decode: fn(&[u8]) -> anyhow::Result<M>,
-    ) -> anyhow::Result<Box<dyn Replay>> {
-        let messages = recorded
-            .iter()
-            .map(|data| decode(data))
-            .collect::<anyhow::Result<Vec<M>>>()?;
-        Ok(Box::new(Typed {
-            output: node.output::<M>(&channel.output)?,
-            messages,
-        }))
+    /// Decodes every recorded message of the channel's type (the recording crate's catalogue
+    /// and recorded forms) and declares its output.
+    struct Declare<'a> {
+        node: &'a Node,
+        channel: &'a Channel,
+        recorded: &'a [&'a [u8]],
     }
-    fn json<M: Message>(data: &[u8]) -> anyhow::Result<M> {
-        serde_json::from_slice(data).context("not the recorded JSON of its type")
-    }
-    match channel.type_name.as_str() {
-        "Image" => typed::<Image>(node, channel, recorded, image),
-        "Imu" => typed::<Imu>(node, channel, recorded, json),
-        "Pose" => typed::<Pose>(node, channel, recorded, json),
-        "Gaze" => typed::<Gaze>(node, channel, recorded, json),
-        "VehicleState" => typed::<VehicleState>(node, channel, recorded, json),
-        "VehicleCommand" => typed::<VehicleCommand>(node, channel, recorded, json),
-        "TagDetections" => typed::<TagDetections>(node, channel, recorded, json),
-        "Features" => typed::<Features>(node, channel, recorded, json),
-        "PolicyAction" => typed::<PolicyAction>(node, channel, recorded, json),
-        "PolicyInfo" => typed::<PolicyInfo>(node, channel, recorded, json),
-        "HumanInput" => typed::<HumanInput>(node, channel, recorded, json),
-        "TaskStatus" => typed::<TaskStatus>(node, channel, recorded, json),
-        "EpisodeEvent" => typed::<EpisodeEvent>(node, channel, recorded, json),
-        "ControlTick" => typed::<ControlTick>(node, channel, recorded, json),
-        "Tick" => typed::<Tick>(node, channel, recorded, json),
-        other => anyhow::bail!("the load cannot publish {other} again"),
-    }
-}
-
-/// An image as the recorder writes it: Foxglove's `RawImage` (`mono8`, `rgb8`) or
-/// `CompressedImage` (`jpeg`), with the hitl header beside.
-#[derive(Deserialize)]
-struct RecordedImage {
-    header: Header,
-    #[serde(default)]
-    width: u32,
-    #[serde(default)]
-    height: u32,
-    #[serde(default)]
-    encoding: Option<String>,
-    #[serde(default)]
-    format: Option<String>,
-    #[serde(default)]
-    sent_ns: u64,
-    data: String,
-}
-
-fn image(data: &[u8]) -> anyhow::Result<Image> {
-    let recorded: RecordedImage =
-        serde_json::from_slice(data).context("not a recorded foxglove image")?;
-    let encoding = match (recorded.encoding.as_deref(), recorded.format.as_deref()) {
-        (Some("mono8"), _) => ImageEncoding::Mono8,
-        (Some("rgb8"), _) => ImageEncoding::Rgb8,
-        (None, Some("jpeg")) => ImageEncoding::Jpeg,
-        (encoding, format) => {
-            anyhow::bail!(
-                "an image encoded as {encoding:?} / {format:?}, which the load does not know"
-            )
+    impl Visit for Declare<'_> {
+        type Out = anyhow::Result<Box<dyn Replay>>;
+        fn visit<M: Recorded>(self) -> Self::Out {
+            let attachments = Attachments::new();
+            let messages = self
+                .recorded
+                .iter()
+                .map(|data| {
+                    M::from_recorded(data, &attachments).map_err(|e| anyhow::anyhow!("{}", e.0))
+                })
+                .collect::<anyhow::Result<Vec<M>>>()?;
+            Ok(Box::new(Typed {
+                output: self.node.output::<M>(&self.channel.output)?,
+                messages,
+            }))
         }
+    }
+    let declare = Declare {
+        node,
+        channel,
+        recorded,
     };
-    let pixels = sample::unbase64(&recorded.data).context("image data is not base64")?;
-    Ok(Image {
-        header: recorded.header,
-        width: recorded.width,
-        height: recorded.height,
-        encoding,
-        sent_ns: recorded.sent_ns,
-        data: pixels.into(),
-    })
+    match channel.type_name.as_str() {
+        // A model travels as an attachment the load does not carry.
+        "ModelFile" => anyhow::bail!("the load cannot publish ModelFile again"),
+        name => with_type(name, declare)
+            .unwrap_or_else(|| anyhow::bail!("the load cannot publish {name} again")),
+    }
 }

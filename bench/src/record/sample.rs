@@ -138,57 +138,9 @@ pub fn output_name(topic: &str) -> String {
         .collect()
 }
 
-/// Decodes standard base64 with padding (RFC 4648), as the recorder writes image data
-/// (`hitl_recording::encode::base64`); `None` for anything else.
-pub fn unbase64(text: &str) -> Option<Vec<u8>> {
-    fn value(c: u8) -> Option<u32> {
-        Some(u32::from(match c {
-            b'A'..=b'Z' => c - b'A',
-            b'a'..=b'z' => c - b'a' + 26,
-            b'0'..=b'9' => c - b'0' + 52,
-            b'+' => 62,
-            b'/' => 63,
-            _ => return None,
-        }))
-    }
-    let bytes = text.as_bytes();
-    if !bytes.len().is_multiple_of(4) {
-        return None;
-    }
-    let mut out = Vec::with_capacity(bytes.len() / 4 * 3);
-    for (index, quad) in bytes.chunks(4).enumerate() {
-        let last = index + 1 == bytes.len() / 4;
-        let pad = quad.iter().rev().take_while(|c| **c == b'=').count();
-        if pad > 2 || (pad > 0 && !last) {
-            return None;
-        }
-        let mut n = 0u32;
-        for c in &quad[..4 - pad] {
-            n = (n << 6) | value(*c)?;
-        }
-        n <<= 6 * pad as u32;
-        let decoded = [(n >> 16) as u8, (n >> 8) as u8, n as u8];
-        out.extend_from_slice(&decoded[..3 - pad]);
-    }
-    Some(out)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn base64_round_trips_with_the_recorders_encoder() {
-        for length in 0..40usize {
-            let plain: Vec<u8> = (0..length).map(|i| (i * 37 + 11) as u8).collect();
-            let encoded = hitl_recording::encode::base64(&plain);
-            assert_eq!(unbase64(&encoded), Some(plain));
-        }
-        assert_eq!(unbase64("Zm9vYmFy").as_deref(), Some(&b"foobar"[..]));
-        for bad in ["Zm9", "Zm9v!mFy", "Zg==Zm9v", "Z==="] {
-            assert_eq!(unbase64(bad), None, "{bad}");
-        }
-    }
 
     #[test]
     fn topics_become_output_names() {

@@ -10,13 +10,11 @@ use std::{
 };
 
 use hitl_launch::spec::{Dataflow, InputSpec};
+use hitl_recording::runs;
 use serde::Serialize;
 use serde_json::{json, Map, Value};
 
-use super::{
-    runs,
-    watch::{self, Usage, Watch},
-};
+use super::watch::{self, Usage, Watch};
 use crate::flows::{self, Up};
 
 /// Seconds after the recorder starts that its CPU is not counted (opening its first file,

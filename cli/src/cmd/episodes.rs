@@ -19,7 +19,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let runs = super::runs::load(&args.dir)?;
+    let runs = hitl_recording::runs::load(&args.dir)?;
     println!("| run | episode | kind | outcome | duration (s) | interventions | human samples | ticks | model | file |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for run in &runs {

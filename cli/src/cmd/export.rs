@@ -15,7 +15,7 @@ use std::{
 use hitl_recording::manifest::FileRole;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::runs::{self, Run};
+use hitl_recording::runs::{self, Run};
 use rows::EpisodeFile;
 
 /// The export's `format` array: a reader refuses a format it does not know.

@@ -10,7 +10,7 @@ use std::{path::PathBuf, process::ExitCode};
 use hitl_recording::manifest::EpisodeEnd;
 use hitl_schemas::TaskOutcome;
 
-use super::runs::{self, Run};
+use hitl_recording::runs::{self, Run};
 
 /// Task completion, collision rate, SPL, the share of ticks under human control and the human
 /// samples of the recorded episodes; with --compare, the same for a second set and a

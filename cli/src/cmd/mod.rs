@@ -17,8 +17,6 @@ pub mod policy;
 pub mod ps;
 #[cfg(feature = "recorder")]
 pub mod recover;
-#[cfg(feature = "recorder")]
-pub mod runs;
 pub mod schema;
 pub mod topic;
 pub mod up;
