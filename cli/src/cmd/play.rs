@@ -62,8 +62,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.speed
     );
     let episodes = (!args.episodes.is_empty()).then_some(args.episodes.as_slice());
-    let files = hitl_recording::read::files(&args.run, episodes)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let files =
+        hitl_recording::read::files(&args.run, episodes).map_err(|e| anyhow::anyhow!("{e}"))?;
     let topics = hitl_recording::read::topics(&files).map_err(|e| anyhow::anyhow!("{e}"))?;
     let (text, original) = match &args.flow {
         Some(file) => (

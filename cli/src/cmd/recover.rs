@@ -2,8 +2,6 @@
 //! chunk's messages, the schemas, channels, metadata and attachments, with a fresh summary and
 //! index, so indexed readers (`mcap info`, Foxglove, Python's `make_reader`) open it as usual.
 
-
-
 use std::{
     collections::BTreeSet,
     fs::File,
