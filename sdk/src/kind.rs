@@ -61,18 +61,25 @@ impl PortSpec {
     }
 }
 
-/// A built-in operator: a kind name, its ports, its params type and its main loop.
+/// A built-in operator: a kind name, its ports, its params and config types and its main loop.
 ///
 /// Lifecycle: the launcher starts `hitl-flow op KIND` with the wiring in its environment; the SDK
-/// opens the [`Node`], parses [`Operator::Params`] strictly and calls [`Operator::run`], which
-/// returns when `node.is_running()` turns false (or the work is done). An `Err` exits non-zero,
-/// which the launcher's restart policy sees.
+/// opens the [`Node`], parses [`Operator::Params`] strictly, turns them into the
+/// [`Operator::Config`] with [`Operator::configure`] — the very call `hitl-flow check` makes —
+/// and hands that to [`Operator::run`], which returns when `node.is_running()` turns false (or
+/// the work is done). An `Err` exits non-zero, which the launcher's restart policy sees.
 pub trait Operator {
     /// The `op:` value in the YAML.
     const KIND: &'static str;
     /// One line for `hitl-flow op --list` and the docs.
     const SUMMARY: &'static str;
+    /// The `params:` as written, deserialised strictly (their JSON Schema is the docs').
     type Params: DeserializeOwned + schemars::JsonSchema;
+    /// What [`Operator::run`] receives: the params checked and converted once (durations,
+    /// loaded files), so what `hitl-flow check` accepted is exactly what runs. `Self::Params`
+    /// itself for an operator with nothing to convert (Rust has no default for an associated
+    /// type: such an operator writes `type Config = Params;` and returns `Ok(params)`).
+    type Config;
     /// On the path from the human to the vehicle (arbiter, teleop, a scripted human, the
     /// vehicle): `up` runs it with real-time scheduling where the machine allows, so a takeover
     /// is not kept waiting behind rendering and detection on a busy machine. Only light,
@@ -96,21 +103,23 @@ pub trait Operator {
 
     fn inputs() -> Vec<PortSpec>;
     fn outputs() -> Vec<PortSpec>;
-    fn run(node: Node, params: Self::Params) -> Result<(), NodeError>;
 
-    /// What `hitl-flow check` can verify beyond the params' shape without starting anything:
-    /// that the files they name exist and make sense. Relative paths resolve against `base`
-    /// (the dataflow's directory, where the operator will run).
-    fn check(_params: &Self::Params, _base: &Path) -> Result<(), ParamsError> {
-        Ok(())
-    }
+    /// Every rule on the params that their type cannot express, and the conversion into what
+    /// runs: ranges, consistency, that the files they name exist and make sense. Relative paths
+    /// resolve against `base` (the dataflow's directory, where the operator will run; `.` when
+    /// it runs). `hitl-flow check` calls it without starting anything, and so does the operator
+    /// before [`Operator::run`], which gets the result. What depends on the wiring (an optional
+    /// input wired or not) is not known here: `run` decides it.
+    fn configure(params: Self::Params, base: &Path) -> Result<Self::Config, ParamsError>;
+
+    fn run(node: Node, config: Self::Config) -> Result<(), NodeError>;
 
     /// For an [`Operator::ANY_OUTPUTS`] kind: whether operator `operator` (its id in the flow)
-    /// can publish the outputs the YAML declares (name, type), given params that passed
-    /// [`Operator::check`]. Called by `hitl-flow check` and again when the operator starts.
+    /// can publish the outputs the YAML declares (name, type), given what
+    /// [`Operator::configure`] made. Called by `hitl-flow check` and again when the operator
+    /// starts.
     fn check_outputs(
-        _params: &Self::Params,
-        _base: &Path,
+        _config: &Self::Config,
         _operator: &str,
         _outputs: &[(String, String)],
     ) -> Result<(), OutputsError> {
@@ -141,10 +150,12 @@ pub struct BuiltinKind {
     pub summary: &'static str,
     pub inputs: fn() -> Vec<PortSpec>,
     pub outputs: fn() -> Vec<PortSpec>,
-    /// Validates `params:` exactly as the operator will parse them, then [`Operator::check`]
-    /// with relative paths resolved against the given directory.
+    /// Validates `params:` exactly as the operator will parse them, then
+    /// [`Operator::configure`]s them with relative paths resolved against the given directory
+    /// (and drops the result).
     pub check_params: fn(&serde_json::Value, &Path) -> Result<(), ParamsError>,
-    /// Parses `params:` and runs [`Operator::check_outputs`] on the declared outputs.
+    /// Parses and configures `params:` and runs [`Operator::check_outputs`] on the declared
+    /// outputs.
     pub check_outputs: CheckOutputs,
     /// JSON Schema of the params, for docs and editor completion.
     pub params_schema: fn() -> serde_json::Value,
@@ -167,9 +178,10 @@ pub fn builtin<O: Operator>() -> BuiltinKind {
         summary: O::SUMMARY,
         inputs: O::inputs,
         outputs: O::outputs,
-        check_params: |value, base| O::check(&parse_params::<O::Params>(value)?, base),
+        check_params: |value, base| O::configure(parse_params(value)?, base).map(drop),
         check_outputs: |value, base, operator, outputs| {
-            O::check_outputs(&parse_params::<O::Params>(value)?, base, operator, outputs)
+            let config = O::configure(parse_params(value)?, base)?;
+            O::check_outputs(&config, operator, outputs)
         },
         params_schema: || {
             serde_json::to_value(schemars::schema_for!(O::Params)).unwrap_or_default()
@@ -194,20 +206,16 @@ fn declared_outputs(node: &Node) -> Vec<(String, String)> {
 fn run_main<O: Operator>() -> ExitCode {
     let result = Node::from_env().and_then(|node| {
         let params = node.params::<O::Params>()?;
-        // The very check `hitl-flow check` ran, so the two cannot disagree; `up` starts every
-        // operator in the dataflow's directory, against which relative paths resolve.
-        O::check(&params, Path::new("."))?;
+        // The very call `hitl-flow check` made, so the two cannot disagree, and what it made is
+        // what runs; `up` starts every operator in the dataflow's directory, against which
+        // relative paths resolve.
+        let config = O::configure(params, Path::new("."))?;
         if O::ANY_OUTPUTS {
-            O::check_outputs(
-                &params,
-                Path::new("."),
-                node.name(),
-                &declared_outputs(&node),
-            )
-            .map_err(NodeError::operator)?;
+            O::check_outputs(&config, node.name(), &declared_outputs(&node))
+                .map_err(NodeError::operator)?;
         }
         tracing::debug!("{} starting", O::KIND);
-        O::run(node, params)
+        O::run(node, config)
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -497,7 +497,7 @@ mod tests {
 
     use hitl_schemas::{PolicyAction, VehicleCommand};
 
-    use hitl_sdk::{BuiltinKind, Node, NodeError, Operator, PortSpec};
+    use hitl_sdk::{BuiltinKind, Node, NodeError, Operator, ParamsError, PortSpec};
 
     use crate::spec::{load_str, Code, Loc};
 
@@ -513,11 +513,15 @@ mod tests {
                 const KIND: &'static str = $kind;
                 const SUMMARY: &'static str = "test kind";
                 type Params = NoParams;
+                type Config = NoParams;
                 fn inputs() -> Vec<PortSpec> {
                     $inputs
                 }
                 fn outputs() -> Vec<PortSpec> {
                     $outputs
+                }
+                fn configure(params: NoParams, _: &Path) -> Result<NoParams, ParamsError> {
+                    Ok(params)
                 }
                 fn run(_: Node, _: NoParams) -> Result<(), NodeError> {
                     Ok(())
@@ -541,11 +545,15 @@ mod tests {
         const SUMMARY: &'static str = "test kind";
         const ANY_INPUTS: bool = true;
         type Params = NoParams;
+        type Config = NoParams;
         fn inputs() -> Vec<PortSpec> {
             vec![]
         }
         fn outputs() -> Vec<PortSpec> {
             vec![PortSpec::of::<PolicyAction>("saved")]
+        }
+        fn configure(params: NoParams, _: &Path) -> Result<NoParams, ParamsError> {
+            Ok(params)
         }
         fn run(_: Node, _: NoParams) -> Result<(), NodeError> {
             Ok(())
@@ -559,18 +567,21 @@ mod tests {
         const SUMMARY: &'static str = "test kind";
         const ANY_OUTPUTS: bool = true;
         type Params = NoParams;
+        type Config = NoParams;
         fn inputs() -> Vec<PortSpec> {
             vec![]
         }
         fn outputs() -> Vec<PortSpec> {
             vec![]
         }
+        fn configure(params: NoParams, _: &Path) -> Result<NoParams, ParamsError> {
+            Ok(params)
+        }
         fn run(_: Node, _: NoParams) -> Result<(), NodeError> {
             Ok(())
         }
         fn check_outputs(
             _: &NoParams,
-            _: &Path,
             _: &str,
             outputs: &[(String, String)],
         ) -> Result<(), hitl_sdk::OutputsError> {

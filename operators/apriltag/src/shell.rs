@@ -18,6 +18,9 @@ impl Operator for AprilTag {
     const SUMMARY: &'static str =
         "AprilTag detections and the tag feature vector from camera images";
     type Params = Params;
+    /// The params themselves once checked: the detector is built from them in `run` (not
+    /// here, where `hitl-flow check` would allocate its decode table).
+    type Config = Params;
 
     fn inputs() -> Vec<PortSpec> {
         vec![IMAGE.spec()]
@@ -27,8 +30,9 @@ impl Operator for AprilTag {
         vec![DETECTIONS.spec(), FEATURES.spec()]
     }
 
-    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
-        params.check()
+    fn configure(params: Params, _base: &Path) -> Result<Params, ParamsError> {
+        params.check()?;
+        Ok(params)
     }
 
     fn run(node: Node, params: Params) -> Result<(), NodeError> {

@@ -11,4 +11,4 @@ pub use machine::{
 mod shell;
 
 /// The operator (`op: arbiter`); the machine is [`machine::Arbiter`].
-pub use shell::{Arbiter as ArbiterOperator, Params};
+pub use shell::{Arbiter as ArbiterOperator, Params, Settings};

@@ -19,8 +19,7 @@ use hitl_sdk::{
 };
 
 use crate::machine::{Arbiter as Machine, Input, Peer, Step, Trigger};
-pub use params::Params;
-use params::{config, tick_period};
+pub use params::{Params, Settings};
 
 pub struct Arbiter;
 
@@ -50,6 +49,7 @@ impl Operator for Arbiter {
     const SUMMARY: &'static str =
         "the safety core: decides who drives the vehicle (human, policy, failsafe, e-stop) and runs the episodes";
     type Params = Params;
+    type Config = Settings;
     const CONTROL_PATH: bool = true;
 
     fn inputs() -> Vec<PortSpec> {
@@ -66,14 +66,16 @@ impl Operator for Arbiter {
         vec![COMMAND.spec(), TICK.spec(), EPISODE.spec()]
     }
 
-    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
-        config(params, false).map(|_| ())?;
-        tick_period(params).map(|_| ())
+    fn configure(params: Params, _base: &Path) -> Result<Settings, ParamsError> {
+        params::settings(&params)
     }
 
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        // Whether to wait for the recorder's acknowledgement is the wiring's to say.
-        let mut machine = Machine::new(config(&params, node.is_wired(SAVED))?, now_ns());
+    fn run(node: Node, settings: Settings) -> Result<(), NodeError> {
+        // Whether to wait for the recorder's acknowledgement is the wiring's to say, so that
+        // part of the machine's config is made here, not in `configure` (which `hitl-flow
+        // check` calls with the params alone).
+        let config = settings.machine(node.is_wired(SAVED));
+        let mut machine = Machine::new(config, now_ns());
         let mut events = node.events::<Event>();
         // Priority when several are ready: e-stop, then the human, then everything else.
         events.control(keys::ESTOP, Event::Estop)?;
@@ -87,7 +89,7 @@ impl Operator for Arbiter {
                 events.liveliness(operator, move |alive| Event::Link(peer, alive))?;
             }
         }
-        events.timer(tick_period(&params)?, || Event::Tick)?;
+        events.timer(settings.tick_period, || Event::Tick)?;
         let mut out = Outputs {
             command: node.output_for(COMMAND)?,
             tick: node.output_for(TICK)?,
@@ -95,7 +97,7 @@ impl Operator for Arbiter {
         };
         tracing::info!(
             "{} episodes; waiting in {}",
-            params.episode_kind.name(),
+            config.episode_kind.name(),
             machine.state().name()
         );
         let mut rejects = Rejects::default();

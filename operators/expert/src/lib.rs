@@ -25,7 +25,7 @@ use serde::Deserialize;
 
 pub use error::ExpertError;
 pub use human::{Absurd, ScriptedHuman};
-pub use params::Config;
+pub use params::{Config, Settings};
 pub use pilot::{bearing, decide, decide_around, Situation, Sticks, Style};
 pub use route::{Detour, Router};
 pub use supervisor::{Supervisor, Thresholds};
@@ -113,6 +113,7 @@ impl Operator for Expert {
     const SUMMARY: &'static str =
         "scripted human pilot: flies demonstrations and supervises rollouts from ground truth, with delay, quantised sticks, noise";
     type Params = Params;
+    type Config = Settings;
     const CONTROL_PATH: bool = true;
 
     fn inputs() -> Vec<PortSpec> {
@@ -124,13 +125,15 @@ impl Operator for Expert {
     }
 
     /// Every range and consistency rule of the params (`params.rs`).
-    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
-        params::config(params).map(|_| ())
+    fn configure(params: Params, _base: &Path) -> Result<Settings, ParamsError> {
+        params::settings(&params)
     }
 
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        // The SDK ran the same check; this is where the settings come from.
-        let (config, stick_period) = params::config(&params)?;
+    fn run(node: Node, settings: Settings) -> Result<(), NodeError> {
+        let Settings {
+            pilot: config,
+            stick_period,
+        } = settings;
         let mut events = node.events::<Event>();
         let episodes = events.on_if_wired(EPISODE, Event::Episode)?;
         events.on(POSE, Event::Pose)?;

@@ -1,7 +1,7 @@
-//! Every range and consistency rule of the expert's params, in one place: `Expert::check` runs
-//! it for `hitl-flow check` (which reports the field with its file and line), the SDK runs that
-//! check before `run`, and `run` takes its settings from the same conversion. Durations are
-//! made fallibly, so a bad value is an error naming the field, never a panic.
+//! Every range and consistency rule of the expert's params, in one place: [`settings`] runs them
+//! for `hitl-flow check` (which reports the field with its file and line) and, through the SDK,
+//! before `run`, which gets the [`Settings`] it made. Durations are made fallibly, so a bad
+//! value is an error naming the field, never a panic.
 
 use std::time::Duration;
 
@@ -29,6 +29,22 @@ pub struct Config {
     pub thresholds: Thresholds,
     /// Keep this far from obstacles (0: ignore them when flying).
     pub clearance_m: f64,
+}
+
+/// What the operator runs with: the pilot's settings and how often it reports its sticks.
+#[derive(Debug, Clone, Copy)]
+pub struct Settings {
+    pub pilot: Config,
+    pub stick_period: Duration,
+}
+
+/// Checks every rule; the operator's settings when all hold.
+pub(crate) fn settings(params: &Params) -> Result<Settings, ParamsError> {
+    let (pilot, stick_period) = config(params)?;
+    Ok(Settings {
+        pilot,
+        stick_period,
+    })
 }
 
 /// Checks every rule; the pilot's settings and the stick period when all hold.

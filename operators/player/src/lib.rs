@@ -7,7 +7,10 @@ mod params;
 mod replay;
 pub mod schedule;
 
-use std::{path::Path, time::Duration};
+use std::{
+    path::{Path, PathBuf},
+    time::Duration,
+};
 
 use hitl_sdk::{Node, NodeError, Operator, OutputsError, ParamsError, PortSpec};
 
@@ -26,12 +29,22 @@ pub enum PlayerError {
 
 pub struct Player;
 
+/// What the player runs with: its params, checked, and the recording's files they select.
+pub struct Config {
+    files: Vec<PathBuf>,
+    /// The recorded operator; `None`: the player's own id (known only when it runs).
+    from: Option<String>,
+    speed: f64,
+    start: replay::Start,
+}
+
 impl Operator for Player {
     const KIND: &'static str = "player";
     const SUMMARY: &'static str =
         "replays a recording's topics as the outputs the YAML declares (`from:` the operator that recorded them)";
     const ANY_OUTPUTS: bool = true;
     type Params = Params;
+    type Config = Config;
 
     fn inputs() -> Vec<PortSpec> {
         Vec::new()
@@ -41,20 +54,28 @@ impl Operator for Player {
         Vec::new()
     }
 
-    fn check(params: &Params, base: &Path) -> Result<(), ParamsError> {
-        params::check(params)?;
-        files(params, base).map(drop)
+    fn configure(params: Params, base: &Path) -> Result<Config, ParamsError> {
+        params::check(&params)?;
+        let start = replay::Start {
+            wait: params::wait_for_subscribers(&params)?,
+            // Checked: in [0, 60].
+            lead_in: Duration::try_from_secs_f64(params.lead_in_s).unwrap_or_default(),
+        };
+        Ok(Config {
+            files: files(&params, base)?,
+            from: params.from,
+            speed: params.speed,
+            start,
+        })
     }
 
     fn check_outputs(
-        params: &Params,
-        base: &Path,
+        config: &Config,
         operator: &str,
         outputs: &[(String, String)],
     ) -> Result<(), OutputsError> {
-        let from = params.from.as_deref().unwrap_or(operator);
-        let topics =
-            hitl_recording::read::topics(&files(params, base)?).map_err(recording_param)?;
+        let from = config.from.as_deref().unwrap_or(operator);
+        let topics = hitl_recording::read::topics(&config.files).map_err(recording_param)?;
         if outputs.is_empty() {
             return Err(ParamsError::Invalid {
                 path: "recording".into(),
@@ -86,24 +107,14 @@ impl Operator for Player {
         Ok(())
     }
 
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        let files = files(&params, Path::new(".")).map_err(NodeError::from)?;
-        let from = params
-            .from
-            .clone()
-            .unwrap_or_else(|| node.name().to_owned());
-        // Checked: in [0, 60].
-        let lead_in = Duration::try_from_secs_f64(params.lead_in_s).unwrap_or_default();
-        let start = replay::Start {
-            wait: params::wait_for_subscribers(&params)?,
-            lead_in,
-        };
-        replay::run(&node, &files, &from, params.speed, start)
+    fn run(node: Node, config: Config) -> Result<(), NodeError> {
+        let from = config.from.unwrap_or_else(|| node.name().to_owned());
+        replay::run(&node, &config.files, &from, config.speed, config.start)
     }
 }
 
 /// The recording's files, relative paths against `base`; an error points at `recording`.
-fn files(params: &Params, base: &Path) -> Result<Vec<std::path::PathBuf>, ParamsError> {
+fn files(params: &Params, base: &Path) -> Result<Vec<PathBuf>, ParamsError> {
     hitl_recording::read::files(&base.join(&params.recording), params.episodes.as_deref())
         .map_err(recording_param)
 }

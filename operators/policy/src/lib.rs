@@ -77,6 +77,9 @@ impl Operator for Policy {
     const SUMMARY: &'static str =
         "ONNX policy inference on every feature vector, with a checked contract and hot-swap";
     type Params = Params;
+    /// The params themselves once checked: the models they name are loaded in `run` (and
+    /// again whenever one is swapped in), not by `hitl-flow check`.
+    type Config = Params;
 
     fn inputs() -> Vec<PortSpec> {
         vec![FEATURES.spec()]
@@ -89,7 +92,7 @@ impl Operator for Policy {
     /// One of `model` and `watch` must be set; the start model must be a file; the contract's
     /// shapes and `unit_speed` in range. The running operator makes the same check first (the
     /// SDK calls it before `run`).
-    fn check(params: &Params, base: &std::path::Path) -> Result<(), ParamsError> {
+    fn configure(params: Params, base: &std::path::Path) -> Result<Params, ParamsError> {
         let invalid = |path: &str, message: String| ParamsError::Invalid {
             path: path.into(),
             message,
@@ -115,7 +118,7 @@ impl Operator for Policy {
                 "unit_speed",
                 format!("must be a fraction of full stick in (0, 1], or null; got {speed}"),
             )),
-            _ => Ok(()),
+            _ => Ok(params),
         }
     }
 
@@ -378,7 +381,7 @@ mod tests {
     use super::*;
 
     fn check(params: serde_json::Value) -> Result<(), ParamsError> {
-        Policy::check(&parse_params(&params)?, Path::new("."))
+        Policy::configure(parse_params(&params)?, Path::new(".")).map(drop)
     }
 
     #[test]

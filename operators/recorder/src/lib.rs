@@ -20,7 +20,7 @@ use std::path::Path;
 use hitl_schemas::EpisodeEvent;
 use hitl_sdk::{Node, NodeError, Operator, Out, ParamsError, PortSpec};
 
-pub use params::Params;
+pub use params::{Params, Settings};
 
 /// Why the recorder stopped.
 #[derive(Debug, thiserror::Error)]
@@ -48,6 +48,7 @@ impl Operator for Recorder {
         "writes every message it is given to MCAP files per episode, with a run manifest";
     const ANY_INPUTS: bool = true;
     type Params = Params;
+    type Config = Settings;
 
     fn inputs() -> Vec<PortSpec> {
         Vec::new()
@@ -57,11 +58,11 @@ impl Operator for Recorder {
         vec![SAVED.spec()]
     }
 
-    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
-        params::settings(params).map(drop)
+    fn configure(params: Params, _base: &Path) -> Result<Settings, ParamsError> {
+        params::settings(&params)
     }
 
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        shell::run(&node, &params)
+    fn run(node: Node, settings: Settings) -> Result<(), NodeError> {
+        shell::run(&node, settings)
     }
 }

@@ -1,4 +1,5 @@
-//! The recorder's params and their rules, checked by `hitl-flow check` and again at start.
+//! The recorder's params and their rules, checked by `hitl-flow check` and again at start, when
+//! the recorder runs with the [`Settings`] they give.
 
 use std::time::Duration;
 
@@ -35,6 +36,8 @@ impl Default for Params {
 /// What the params mean once checked.
 #[derive(Debug, Clone)]
 pub struct Settings {
+    /// Where runs go, as written (the recorder runs in the dataflow's directory).
+    pub dir: String,
     pub flush_every: Duration,
     pub queue: usize,
     pub zstd_level: u32,
@@ -60,6 +63,7 @@ pub fn settings(params: &Params) -> Result<Settings, ParamsError> {
         return Err(invalid("zstd_level", message));
     }
     Ok(Settings {
+        dir: params.dir.clone(),
         flush_every,
         queue: params.queue,
         zstd_level: params.zstd_level,

@@ -16,22 +16,21 @@ use hitl_recording::{encode::Topic, manifest::Manifest};
 use crate::{
     extras,
     ledger::{Fact, Ledger, Step},
-    params::{settings, Params},
+    params::Settings,
     subscribe::{subscribe, Arrival, Ev},
     writer::{self, Command, Report, Shared},
     RecorderError,
 };
 
-pub fn run(node: &Node, params: &Params) -> Result<(), NodeError> {
-    let settings = settings(params)?;
+pub fn run(node: &Node, settings: Settings) -> Result<(), NodeError> {
     let started_ns = now_ns();
     let (dir, run) = extras::create_run_dir(
-        Path::new(&params.dir),
+        Path::new(&settings.dir),
         &extras::run_name(started_ns, node.flow()),
     )
     .map_err(|source| {
         NodeError::operator(RecorderError::RunDir {
-            dir: params.dir.clone(),
+            dir: settings.dir.clone(),
             source,
         })
     })?;

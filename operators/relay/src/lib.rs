@@ -1,7 +1,7 @@
 //! `relay`: forwards every [`Tick`] it receives, carrying the ticker's count, under its own seq —
 //! the example flow's middle hop, showing an operator that is both consumer and producer.
 
-use std::path::Path;
+use std::{path::Path, time::Duration};
 
 use hitl_schemas::Tick;
 use hitl_sdk::{
@@ -27,10 +27,6 @@ impl Default for Params {
     }
 }
 
-fn wait_for_subscribers(params: &Params) -> Result<std::time::Duration, ParamsError> {
-    consumer_wait_param("wait_for_subscribers_s", params.wait_for_subscribers_s)
-}
-
 pub struct Relay;
 
 const TICKS: In<Tick> = In::every("tick");
@@ -40,6 +36,8 @@ impl Operator for Relay {
     const KIND: &'static str = "relay";
     const SUMMARY: &'static str = "forwards every tick it receives (example middle hop)";
     type Params = Params;
+    /// How long to wait for a consumer downstream.
+    type Config = Duration;
 
     fn inputs() -> Vec<PortSpec> {
         vec![TICKS.spec()]
@@ -49,15 +47,15 @@ impl Operator for Relay {
         vec![RELAYED.spec()]
     }
 
-    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
-        wait_for_subscribers(params).map(drop)
+    fn configure(params: Params, _base: &Path) -> Result<Duration, ParamsError> {
+        consumer_wait_param("wait_for_subscribers_s", params.wait_for_subscribers_s)
     }
 
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
+    fn run(node: Node, wait: Duration) -> Result<(), NodeError> {
         let mut output = node.output_for(RELAYED)?;
         // Subscribe upstream only once downstream listens, so a finite source loses nothing
         // here; without a consumer it relays all the same (to whoever comes later).
-        output.wait_for_consumer(wait_for_subscribers(&params)?)?;
+        output.wait_for_consumer(wait)?;
         let mut input = node.input_for(TICKS)?;
         while let Some(tick) = input.recv()? {
             output.send(Tick {

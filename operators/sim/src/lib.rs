@@ -26,12 +26,13 @@ mod run;
 mod shutter;
 mod validate;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use hitl_schemas::{EpisodeEvent, Image, Imu, Pose, VehicleCommand, VehicleState};
 use hitl_sdk::{In, Node, NodeError, Operator, Optional, Out, ParamsError, PortSpec};
 use schemars::JsonSchema;
 use serde::Deserialize;
+use validate::Config;
 
 pub use camera::{Camera, CameraParams};
 pub use error::SimError;
@@ -133,6 +134,7 @@ impl Operator for Sim {
     const SUMMARY: &'static str =
         "simulated quadrotor: velocity commands in; camera, IMU, state and ground truth out";
     type Params = Params;
+    type Config = Config;
     /// The vehicle is where a takeover ends: its commands are served at real-time priority.
     /// The one thread that computes for long, the camera's renderer, gives the priority up.
     const CONTROL_PATH: bool = true;
@@ -152,19 +154,13 @@ impl Operator for Sim {
         ]
     }
 
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        run::run(node, params)
+    /// Every rule of the params (`validate`), and the world file must exist and be a valid
+    /// world: the one `run` flies in.
+    fn configure(params: Params, base: &Path) -> Result<Config, ParamsError> {
+        validate::configure(params, base)
     }
 
-    /// Every rule of the params (`validate`), and the world file must exist and be a valid
-    /// world.
-    fn check(params: &Params, base: &std::path::Path) -> Result<(), ParamsError> {
-        validate::check(params)?;
-        World::load(&base.join(&params.world))
-            .map(|_| ())
-            .map_err(|e| ParamsError::Invalid {
-                path: "world".into(),
-                message: e.to_string(),
-            })
+    fn run(node: Node, config: Config) -> Result<(), NodeError> {
+        run::run(node, config)
     }
 }

@@ -16,9 +16,9 @@ use crate::{
     flight::{Flight, Settings},
     gate::Accepted,
     shutter::Shutter,
-    validate::{self, Timing},
+    validate::{self, Config, Timing},
     watchdog::Hold,
-    Params, SimError, World, COMMAND, EPISODE, IMAGE, IMU, OBSTACLE, POSE, STATE, TARGET,
+    Params, SimError, COMMAND, EPISODE, IMAGE, IMU, OBSTACLE, POSE, STATE, TARGET,
 };
 
 /// Everything the operator's loop waits for, in priority order.
@@ -31,14 +31,12 @@ enum Event {
     State,
 }
 
-pub fn run(node: Node, params: Params) -> Result<(), NodeError> {
-    // The SDK ran the same check; this is where the durations come from.
-    let timing = validate::check(&params)?;
-    // Absolute, so an error names the file wherever the flow was started from.
-    let world_path = std::fs::canonicalize(&params.world)
-        .or_else(|_| std::path::absolute(&params.world))
-        .unwrap_or_else(|_| params.world.clone());
-    let world = World::load(&world_path).map_err(NodeError::operator)?;
+pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
+    let Config {
+        params,
+        timing,
+        world,
+    } = config;
 
     let mut events = node.events::<Event>();
     // Commands first: a fresh command is served before anything else that is ready.

@@ -1,14 +1,14 @@
-//! Every range and consistency rule of the sim's params, in one place: `Sim::check` runs it for
-//! `hitl-flow check` (which reports the field with its file and line), the SDK runs that check
-//! before `run`, and `run` takes its durations from the same conversion, so what passes the
-//! check is exactly what runs. Every duration is made fallibly: a bad value is an error naming
-//! the field, never a panic.
+//! Every range and consistency rule of the sim's params, in one place: [`configure`] runs them
+//! for `hitl-flow check` (which reports the field with its file and line) and, through the SDK,
+//! before `run`, which gets the [`Config`] it made — the durations and the loaded world — so
+//! what passes the check is exactly what runs. Every duration is made fallibly: a bad value is
+//! an error naming the field, never a panic.
 
-use std::{ops::RangeInclusive, time::Duration};
+use std::{ops::RangeInclusive, path::Path, time::Duration};
 
 use hitl_sdk::{rate_param, seconds_param, ParamsError, Rate};
 
-use crate::{watchdog::Watchdog, Params};
+use crate::{watchdog::Watchdog, Params, World};
 
 /// The sensor and loop rates have no use beyond this (a physics step takes microseconds).
 const MAX_RATE_HZ: f64 = 10_000.0;
@@ -27,8 +27,30 @@ pub(crate) struct Timing {
     pub state_period: Duration,
 }
 
+/// What the sim runs with: its params, checked, the durations they give and the world file
+/// they name, loaded.
+pub struct Config {
+    pub(crate) params: Params,
+    pub(crate) timing: Timing,
+    pub(crate) world: World,
+}
+
+/// Every rule of the params, and the world file (relative to `base`) must be a valid world.
+pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsError> {
+    let timing = check(&params)?;
+    let world = World::load(&base.join(&params.world)).map_err(|e| ParamsError::Invalid {
+        path: "world".into(),
+        message: e.to_string(),
+    })?;
+    Ok(Config {
+        params,
+        timing,
+        world,
+    })
+}
+
 /// Checks every param rule; the durations they give when all hold.
-pub(crate) fn check(params: &Params) -> Result<Timing, ParamsError> {
+fn check(params: &Params) -> Result<Timing, ParamsError> {
     let timing = Timing {
         watchdog: Watchdog {
             command_timeout: seconds("command_timeout_s", params.command_timeout_s)?,

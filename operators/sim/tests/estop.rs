@@ -314,12 +314,13 @@ fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
     let port = free_port();
     let node = Node::from_wiring(wiring(&flow, port)).unwrap();
     let params = node.params::<hitl_op_sim::Params>().unwrap();
+    let config = Sim::configure(params, std::path::Path::new(".")).unwrap();
     let running = node.running_flag();
     let (ended_tx, ended) = mpsc::sync_channel(1);
     std::thread::Builder::new()
         .name("sim-under-test".into())
         .spawn(move || {
-            let _ = ended_tx.send(Sim::run(node, params).map_err(|e| e.to_string()));
+            let _ = ended_tx.send(Sim::run(node, config).map_err(|e| e.to_string()));
         })
         .unwrap();
 

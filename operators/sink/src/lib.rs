@@ -49,6 +49,12 @@ pub enum SinkError {
 
 pub struct Sink;
 
+/// The params, checked, and the report period they give.
+pub struct Config {
+    params: Params,
+    report_every: Duration,
+}
+
 /// Every tick is accounted for, so a gap the sink reports must be a real loss (gap-free).
 const TICKS: In<Tick> = In::every("tick").gapless();
 
@@ -56,6 +62,7 @@ impl Operator for Sink {
     const KIND: &'static str = "sink";
     const SUMMARY: &'static str = "checks that every tick arrives, in order (example checking end)";
     type Params = Params;
+    type Config = Config;
 
     fn inputs() -> Vec<PortSpec> {
         vec![TICKS.spec()]
@@ -65,12 +72,19 @@ impl Operator for Sink {
         Vec::new()
     }
 
-    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
-        report_every(params).map(drop)
+    fn configure(params: Params, _base: &Path) -> Result<Config, ParamsError> {
+        let report_every = report_every(&params)?;
+        Ok(Config {
+            params,
+            report_every,
+        })
     }
 
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        let report_every = report_every(&params)?;
+    fn run(node: Node, config: Config) -> Result<(), NodeError> {
+        let Config {
+            params,
+            report_every,
+        } = config;
         let mut input = node.input_for(TICKS)?;
         let mut tally = Tally::default();
         let mut last_report = Instant::now();
@@ -126,7 +140,7 @@ mod tests {
     use super::*;
 
     fn check(params: serde_json::Value) -> Result<(), ParamsError> {
-        Sink::check(&parse_params(&params)?, Path::new("."))
+        Sink::configure(parse_params(&params)?, Path::new(".")).map(drop)
     }
 
     #[test]

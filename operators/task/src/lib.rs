@@ -44,6 +44,12 @@ impl Default for Params {
 
 pub struct Task;
 
+/// The judge's rules and the status period, from the checked params.
+pub struct Config {
+    rules: Rules,
+    status_period: Duration,
+}
+
 const EPISODE: In<EpisodeEvent> = In::every("episode");
 const FEATURES: In<Features> = In::every("features");
 const STATE: In<VehicleState> = In::latest("state");
@@ -61,6 +67,7 @@ impl Operator for Task {
     const SUMMARY: &'static str =
         "judges go-to-tag episodes the arbiter starts: success on tag area, failure on collision, timeout, lost tag";
     type Params = Params;
+    type Config = Config;
 
     fn inputs() -> Vec<PortSpec> {
         vec![EPISODE.spec(), FEATURES.spec(), STATE.spec()]
@@ -70,18 +77,20 @@ impl Operator for Task {
         vec![STATUS.spec()]
     }
 
-    fn check(params: &Params, _base: &std::path::Path) -> Result<(), ParamsError> {
-        rules(params).map(|_| ())?;
-        status_period(params).map(|_| ())
+    fn configure(params: Params, _base: &std::path::Path) -> Result<Config, ParamsError> {
+        Ok(Config {
+            rules: rules(&params)?,
+            status_period: status_period(&params)?,
+        })
     }
 
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        let mut judge = Judge::new(rules(&params)?);
+    fn run(node: Node, config: Config) -> Result<(), NodeError> {
+        let mut judge = Judge::new(config.rules);
         let mut events = node.events::<Event>();
         events.on(EPISODE, Event::Episode)?;
         events.on(STATE, Event::State)?;
         events.on(FEATURES, Event::Features)?;
-        events.timer(status_period(&params)?, || Event::Status)?;
+        events.timer(config.status_period, || Event::Status)?;
         let mut status_out = node.output_for(STATUS)?;
         let mut rejects = Rejects::default();
         while let Some(event) = events.next() {
@@ -180,7 +189,7 @@ mod tests {
 
     #[test]
     fn every_range_rule_names_its_param() {
-        let check = |params: Params| Task::check(&params, Path::new("."));
+        let check = |params: Params| Task::configure(params, Path::new(".")).map(drop);
         check(Params::default()).unwrap();
         let bad = [
             (

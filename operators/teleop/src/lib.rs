@@ -145,6 +145,14 @@ impl Params {
 /// The `teleop` operator.
 pub struct Teleop;
 
+/// What teleop runs with: its params, checked, the mapping they name, loaded, and the publish
+/// period.
+pub struct Config {
+    params: Params,
+    mapping: Mapping,
+    period: Duration,
+}
+
 const HUMAN: Out<HumanInput> = Out::new("human");
 
 impl Operator for Teleop {
@@ -152,6 +160,7 @@ impl Operator for Teleop {
     const SUMMARY: &'static str =
         "a human at a gamepad (Xbox layout, or a mapping file) or the terminal keyboard";
     type Params = Params;
+    type Config = Config;
     const CONTROL_PATH: bool = true;
 
     fn inputs() -> Vec<PortSpec> {
@@ -162,16 +171,22 @@ impl Operator for Teleop {
         vec![HUMAN.spec()]
     }
 
-    fn check(params: &Params, base: &Path) -> Result<(), ParamsError> {
+    /// The SDK calls this before `run` too, so `run` takes the mapping it loaded.
+    fn configure(params: Params, base: &Path) -> Result<Config, ParamsError> {
         params.validate()?;
-        params.load_mapping(base).map(drop)
+        Ok(Config {
+            mapping: params.load_mapping(base)?,
+            period: params.period()?,
+            params,
+        })
     }
 
-    /// The SDK calls this before `run` too, so `run` takes its params as checked.
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        // The launcher runs the operator in the dataflow's directory.
-        let mapping = params.load_mapping(Path::new("."))?;
-        let period = params.period()?;
+    fn run(node: Node, config: Config) -> Result<(), NodeError> {
+        let Config {
+            params,
+            mapping,
+            period,
+        } = config;
         let mut human = node.output_for(HUMAN)?;
 
         let mut events = node.events::<Update>();
@@ -219,7 +234,7 @@ mod tests {
 
     fn check(params: serde_json::Value) -> Result<(), ParamsError> {
         let params: Params = parse_params(&params)?;
-        Teleop::check(&params, Path::new(env!("CARGO_MANIFEST_DIR")))
+        Teleop::configure(params, Path::new(env!("CARGO_MANIFEST_DIR"))).map(drop)
     }
 
     #[test]

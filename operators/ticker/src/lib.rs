@@ -38,6 +38,14 @@ impl Default for Params {
 
 pub struct Ticker;
 
+/// The params, checked, with what they convert to.
+pub struct Config {
+    params: Params,
+    /// Made just before `run` (as it always was: the wait for a subscriber counts as late).
+    rate: Rate,
+    wait: Duration,
+}
+
 const TICK: Out<Tick> = Out::new("tick");
 
 /// Fastest tick rate: the loop sleeps between ticks, and beyond this the sleep is noise.
@@ -75,6 +83,7 @@ impl Operator for Ticker {
     const KIND: &'static str = "ticker";
     const SUMMARY: &'static str = "numbered ticks at a fixed rate (example source, load generator)";
     type Params = Params;
+    type Config = Config;
 
     fn inputs() -> Vec<PortSpec> {
         Vec::new()
@@ -84,9 +93,9 @@ impl Operator for Ticker {
         vec![TICK.spec()]
     }
 
-    fn check(params: &Params, _base: &Path) -> Result<(), ParamsError> {
-        rate(params)?;
-        wait_for_subscribers(params)?;
+    fn configure(params: Params, _base: &Path) -> Result<Config, ParamsError> {
+        let rate = rate(&params)?;
+        let wait = wait_for_subscribers(&params)?;
         if params.payload_bytes > MAX_PAYLOAD_BYTES {
             return Err(ParamsError::Invalid {
                 path: "payload_bytes".into(),
@@ -96,12 +105,15 @@ impl Operator for Ticker {
                 ),
             });
         }
-        Ok(())
+        Ok(Config { params, rate, wait })
     }
 
-    fn run(node: Node, params: Params) -> Result<(), NodeError> {
-        let mut rate = rate(&params)?;
-        let wait = wait_for_subscribers(&params)?;
+    fn run(node: Node, config: Config) -> Result<(), NodeError> {
+        let Config {
+            params,
+            mut rate,
+            wait,
+        } = config;
         let mut output = node.output_for(TICK)?;
         if output.wait_for_consumer(wait)? == Barrier::TimedOut {
             tracing::warn!("no subscriber after {wait:?}; ticking anyway");
@@ -136,7 +148,7 @@ mod tests {
     use super::*;
 
     fn check(params: serde_json::Value) -> Result<(), ParamsError> {
-        Ticker::check(&parse_params(&params)?, Path::new("."))
+        Ticker::configure(parse_params(&params)?, Path::new(".")).map(drop)
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! The arbiter's params and every rule on them: `hitl-flow check` and the running operator
-//! (the SDK calls `Operator::check` before `run`) both go through [`config`] and
-//! [`tick_period`], so what passes the check is what runs.
+//! (the SDK calls `Operator::configure` before `run`) both go through [`settings`], and `run`
+//! gets the [`Settings`] it made, so what passes the check is what runs.
 
 use std::time::Duration;
 
@@ -84,7 +84,34 @@ fn invalid(path: &str, message: String) -> ParamsError {
     }
 }
 
-pub(super) fn tick_period(params: &Params) -> Result<Duration, ParamsError> {
+/// What the arbiter runs with, from its checked params.
+#[derive(Debug, Clone, Copy)]
+pub struct Settings {
+    /// The machine's config as if no `saved` input were wired ([`Settings::machine`]).
+    machine: Config,
+    /// With a `saved` input: how long to wait for its acknowledgement.
+    save_timeout_ns: u64,
+    /// Between `ControlTick`s (and heartbeat commands).
+    pub(super) tick_period: Duration,
+}
+
+impl Settings {
+    /// The machine's config. How it learns that an episode's data is saved depends on the
+    /// wiring, which the params cannot know (`hitl-flow check` sees params alone): with a
+    /// `saved` input it waits for the recorder's acknowledgement, at most `save_timeout_s`;
+    /// without one it assumes the data saved `save_delay_s` after the episode's end.
+    pub(super) fn machine(&self, saved_input: bool) -> Config {
+        let mut config = self.machine;
+        if saved_input {
+            config.save_ack = SaveAck::Input {
+                timeout_ns: self.save_timeout_ns,
+            };
+        }
+        config
+    }
+}
+
+fn tick_period(params: &Params) -> Result<Duration, ParamsError> {
     rate_param("control_hz", params.control_hz, 1000.0)
 }
 
@@ -95,7 +122,8 @@ fn ns(field: &str, seconds: f64) -> Result<u64, ParamsError> {
     Ok(u64::try_from(ns).unwrap_or(u64::MAX))
 }
 
-pub(super) fn config(params: &Params, saved_input: bool) -> Result<Config, ParamsError> {
+/// Every rule on the params; the settings they give when all hold.
+pub(super) fn settings(params: &Params) -> Result<Settings, ParamsError> {
     if !(params.override_threshold > 0.0 && params.override_threshold < 1.0) {
         return Err(invalid(
             "override_threshold",
@@ -128,7 +156,7 @@ pub(super) fn config(params: &Params, saved_input: bool) -> Result<Config, Param
     // Both checked whichever applies, so a bad one is reported before it would matter.
     let save_delay_ns = ns("save_delay_s", params.save_delay_s)?;
     let save_timeout_ns = ns("save_timeout_s", params.save_timeout_s)?;
-    Ok(Config {
+    let machine = Config {
         episode_kind: params.episode_kind,
         human_timeout_ns,
         policy_timeout_ns: ns("policy_timeout_s", params.policy_timeout_s)?,
@@ -142,19 +170,24 @@ pub(super) fn config(params: &Params, saved_input: bool) -> Result<Config, Param
             .map(|s| ns("auto_start_s", s))
             .transpose()?,
         restart_after_ns: ns("restart_after_s", params.restart_after_s)?,
-        save_ack: if saved_input {
-            SaveAck::Input {
-                timeout_ns: save_timeout_ns,
-            }
-        } else {
-            SaveAck::Delay(save_delay_ns)
-        },
+        save_ack: SaveAck::Delay(save_delay_ns),
         limits: Limits {
             max_velocity_m_s: params.max_velocity_m_s,
             max_yaw_rate_rad_s: params.max_yaw_rate_deg_s.to_radians(),
         },
         first_episode: params.first_episode,
+    };
+    Ok(Settings {
+        machine,
+        save_timeout_ns,
+        tick_period: tick_period(params)?,
     })
+}
+
+/// The machine's config from the params and the wiring's part (for the shell's tests).
+#[cfg(test)]
+pub(super) fn config(params: &Params, saved_input: bool) -> Result<Config, ParamsError> {
+    settings(params).map(|s| s.machine(saved_input))
 }
 
 #[cfg(test)]
@@ -166,7 +199,7 @@ mod tests {
 
     #[test]
     fn every_range_rule_names_its_param() {
-        let check = |params: &Params| config(params, false).and(tick_period(params).map(drop));
+        let check = |params: &Params| settings(params).map(drop);
         check(&Params::default()).unwrap();
         let bad: [(Spoil, &str); 10] = [
             (|p| p.control_hz = 0.0, "control_hz"),
