@@ -41,9 +41,13 @@ from typing import Any, Dict, Iterator, List, Optional
 import cbor2
 import zenoh
 
-__all__ = ["Node", "Input", "Output", "Control", "Event", "WiringError", "first_non_finite", "now_ns", "log"]
+__all__ = ["Node", "Input", "Output", "Control", "Event", "WiringError", "DEFAULT_CONSUMER_WAIT_S", "first_non_finite", "now_ns", "log"]
 
 ENV_VAR = "HITL_NODE"
+
+# How long a source's start barrier (:meth:`Output.wait_for_subscribers`) waits for a first
+# consumer when the operator does not say: the Rust SDK's ``DEFAULT_CONSUMER_WAIT``.
+DEFAULT_CONSUMER_WAIT_S = 10.0
 
 
 class WiringError(RuntimeError):
@@ -222,9 +226,10 @@ class Event:
 class Output:
     """A publisher. ``send`` numbers messages (``header.seq`` from 0) and stamps them."""
 
-    def __init__(self, session: zenoh.Session, name: str, wiring: dict):
+    def __init__(self, session: zenoh.Session, name: str, wiring: dict, hub: Optional[_Hub] = None):
         self.name = name
         self.type = wiring.get("type")
+        self._hub = hub
         encoding = zenoh.Encoding.APPLICATION_CBOR
         if self.type:
             encoding = encoding.with_schema(self.type)
@@ -259,11 +264,13 @@ class Output:
         self._publisher.put(cbor2.dumps(body))
         return seq
 
-    def wait_for_subscribers(self, timeout: float) -> bool:
-        """Waits until a subscriber matches, at most ``timeout`` seconds."""
+    def wait_for_subscribers(self, timeout: float = DEFAULT_CONSUMER_WAIT_S) -> bool:
+        """The start barrier: waits until a subscriber matches, at most ``timeout`` seconds
+        (default :data:`DEFAULT_CONSUMER_WAIT_S`, as in the Rust SDK), or until shutdown is
+        requested; whether one did (after a shutdown ``node.running`` is false)."""
         deadline = time.monotonic() + timeout
         while not self._publisher.matching_status.matching:
-            if time.monotonic() >= deadline:
+            if (self._hub is not None and self._hub.stopped) or time.monotonic() >= deadline:
                 return False
             time.sleep(0.005)
         return True
@@ -409,7 +416,7 @@ class Node:
                 f"operator '{self.name}' has no output '{name}' (declared: {', '.join(outputs) or 'none'}); "
                 "declare it under `outputs:` in the dataflow"
             )
-        return Output(self.session, name, outputs[name])
+        return Output(self.session, name, outputs[name], self._hub)
 
     def close(self) -> None:
         self._hub.stop()  # frees any callback blocked on a full queue before Zenoh shuts down

@@ -5,7 +5,10 @@
 use std::time::Duration;
 
 use hitl_schemas::Tick;
-use hitl_sdk::{Node, NodeError, Request};
+use hitl_sdk::{In, Node, NodeError, Out, Request};
+
+const TICKS: In<Tick> = In::every("tick");
+const RELAYED: Out<Tick> = Out::new("tick");
 
 enum Ev {
     Tick(Tick),
@@ -15,10 +18,10 @@ enum Ev {
 
 fn main() -> Result<(), NodeError> {
     let node = Node::from_env()?;
-    let mut relayed = node.output::<Tick>("tick")?;
+    let mut relayed = node.output_for(RELAYED)?;
     let mut events = node.events::<Ev>();
     events.control("stats", Ev::Stats)?; // declared first: served first when several are ready
-    events.input("tick", Ev::Tick)?;
+    events.on(TICKS, Ev::Tick)?;
     events.timer(Duration::from_secs(1), || Ev::Report)?;
     let (mut total, mut this_second) = (0u64, 0u64);
     while let Some(event) = events.next() {
