@@ -33,8 +33,8 @@ from pathlib import Path
 
 SCHEMAS, SDK, LAUNCH, TESTKIT = "hitl-schemas", "hitl-sdk", "hitl-launch", "hitl-testkit"
 CLI, BENCH, E2E = "hitl-flow", "hitl-bench", "hitl-flow-e2e"
-# Leaves: code two operators share, which may not depend on each other; they depend on nothing
-# internal, so an operator using one reaches no other layer through it.
+# Leaves: code operators share, since they may not depend on each other; a leaf depends on
+# nothing internal but hitl-schemas, so an operator using one reaches no other layer through it.
 TAG_PATTERN, RECORDING = "hitl-tag-pattern", "hitl-recording"
 # Each leaf, and the internal crates it may itself depend on.
 LEAVES = {TAG_PATTERN: set(), RECORDING: {SCHEMAS}}
@@ -81,7 +81,7 @@ def internal_edges(manifest: dict, internal: set[str]):
 
 def allowed(name: str, directory: Path, kind: str, dependency: str, root: Path) -> bool:
     operator = directory.parent == root / "operators"
-    if dependency == TESTKIT and kind != "dev-dependencies" and name != BENCH:
+    if dependency == TESTKIT and kind != "dev-dependencies":
         return False
     if name == SCHEMAS:
         return False

@@ -3,11 +3,11 @@
 //! allows real-time scheduling they crowd the recorder's threads the way the simulator does)
 //! and a recorder of everything, started a few times; every recorded input must have `lost` 0.
 //!
-//! Before `sdk/settle.rs`, about one start in three lost a few ticks: a peer that linked just
+//! Before `sdk/src/settle.rs`, about one start in three lost a few ticks: a peer that linked just
 //! before the recorder subscribed sent it some samples blindly, then none until the recorder's
 //! subscription reached it (docs/dataflow.md, "Zenoh topology"). With the settle alone, about
 //! one start in a hundred on a loaded machine still did (`21, 22, 23, 24, 28…`); the recorder's
-//! gap-free inputs (`sdk/probation.rs`) close the rest.
+//! gap-free inputs (`sdk/src/probation.rs`) close the rest.
 
 #![allow(
     clippy::unwrap_used,

@@ -20,7 +20,7 @@ pub struct Node {
     wiring: Wiring,
     session: Session,
     shutdown: Arc<Shutdown>,
-    /// The peers whose links have settled, for every event loop of this node (sdk/settle.rs).
+    /// The peers whose links have settled, for every event loop of this node (sdk/src/settle.rs).
     settle: Arc<Settle>,
     _alive: LivelinessToken,
 }

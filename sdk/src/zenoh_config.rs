@@ -29,7 +29,7 @@ pub fn peer(router_port: u16) -> Value {
         // A lost peer is noticed in 2 s instead of Zenoh's default 10 s (DESIGN §10).
         "transport": { "link": { "tx": { "lease": 2000 } } },
         // Read-only admin space (`@/<zid>/peer`): what an input queries, once per peer, before
-        // it subscribes, so no peer is still sending it samples blindly (sdk/settle.rs).
+        // it subscribes, so no peer is still sending it samples blindly (sdk/src/settle.rs).
         "adminspace": { "enabled": true, "permissions": { "read": true, "write": false } },
     })
 }

@@ -62,14 +62,16 @@ pub enum FlowEvent {
 /// Where events go: nowhere (the default), or stdout as JSON lines. Cheap to clone.
 #[derive(Debug, Clone, Default)]
 pub struct Events {
-    out: Option<Arc<Mutex<()>>>,
+    /// Held while a line is written; `true` once `flow_stopped` went out: it is the last line,
+    /// whatever a thread still following the flow reports after it.
+    out: Option<Arc<Mutex<bool>>>,
 }
 
 impl Events {
     /// Events as JSON lines on stdout.
     pub fn json_lines() -> Self {
         Events {
-            out: Some(Arc::new(Mutex::new(()))),
+            out: Some(Arc::new(Mutex::new(false))),
         }
     }
 
@@ -84,7 +86,11 @@ impl Events {
             return;
         };
         // One writer at a time, one whole line each: a reader never sees two events in one line.
-        let _guard = lock.lock().unwrap_or_else(|e| e.into_inner());
+        let mut stopped = lock.lock().unwrap_or_else(|e| e.into_inner());
+        if *stopped {
+            return;
+        }
+        *stopped = matches!(event, FlowEvent::FlowStopped { .. });
         let mut out = std::io::stdout().lock();
         let _ = writeln!(out, "{line}");
         let _ = out.flush();

@@ -96,7 +96,7 @@ impl LogFiles {
             let mut failed = self.failed.lock().unwrap_or_else(|e| e.into_inner());
             if !*failed {
                 *failed = true;
-                println!(
+                eprintln!(
                     "hitl-flow | cannot write the log files in {}: {error} (the terminal still \
                      shows everything)",
                     self.dir.display()

@@ -1,7 +1,7 @@
 //! Hands the physics thread's view of the vehicle to the camera thread. The camera, once its
 //! frame is due, waits for the *next* physics step and renders that step's view, so a frame
 //! shows the vehicle as it was when rendering began — not up to one physics period earlier,
-//! which is latency no stage computes (2–3 ms at 200 Hz, measured by `hitl-flow bench chain`).
+//! which is latency no stage computes (2–3 ms at 200 Hz, measured by `hitl-bench chain`).
 
 use std::{
     sync::{Condvar, Mutex},
