@@ -84,7 +84,7 @@ pub fn collect(flow: &str, run: &str, recorder: &str) -> (Extras, Vec<String>) {
     extras.attachments.push((
         "dataflow.yaml".into(),
         "application/yaml".into(),
-        Arc::new(text.clone().into_bytes()),
+        Arc::new(text.into_bytes()),
     ));
     let flow_params = match flow_params() {
         Ok(flow_params) => flow_params,
