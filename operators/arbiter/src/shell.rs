@@ -71,10 +71,13 @@ impl Operator for Arbiter {
     }
 
     fn run(node: Node, settings: Settings) -> Result<(), NodeError> {
-        // Whether to wait for the recorder's acknowledgement is the wiring's to say, so that
-        // part of the machine's config is made here, not in `configure` (which `hitl-flow
-        // check` calls with the params alone).
-        let config = settings.machine(node.is_wired(SAVED));
+        // Whether to wait for the recorder's acknowledgement and the task's report is the
+        // wiring's to say, so that part of the machine's config is made here, not in
+        // `configure` (which `hitl-flow check` calls with the params alone).
+        let config = settings.machine(params::Wired {
+            saved: node.is_wired(SAVED),
+            task: node.is_wired(TASK),
+        });
         let mut machine = Machine::new(config, now_ns());
         let mut events = node.events::<Event>();
         // Priority when several are ready: e-stop, then the human, then everything else.

@@ -274,6 +274,42 @@ fn started_is_sent_again_until_the_vehicle_confirms() {
 }
 
 #[test]
+fn where_a_task_judges_started_is_sent_again_until_it_reports_on_the_episode() {
+    let judged = Config {
+        task_confirms: true,
+        ..config(DEMO)
+    };
+    let mut world = repositioning(judged);
+    world.press_start();
+    world.confirm_episode();
+    let started_events = |steps: Vec<Step>| {
+        steps
+            .iter()
+            .flat_map(|s| &s.events)
+            .filter(|e| e.kind == EpisodeEventKind::Started && e.episode_id == 1)
+            .count()
+    };
+    assert_eq!(
+        started_events(world.run_steps(2_500 * MS)),
+        2,
+        "the vehicle confirmed, the task did not: every second"
+    );
+    let status = |episode_id| Input::Task {
+        episode_id,
+        outcome: TaskOutcome::Running,
+    };
+    world.send(status(0));
+    assert_eq!(
+        started_events(world.run_steps(1_000 * MS)),
+        1,
+        "a report on another episode confirms nothing"
+    );
+    world.send(status(1));
+    assert_eq!(started_events(world.run_steps(3_000 * MS)), 0);
+    expect(&world, State::Manual);
+}
+
+#[test]
 fn sleep_waits_for_the_save_and_a_delay_counts_as_one() {
     let mut world = sleeping(config(DEMO));
     world.send(Input::Saved { episode_id: 7 });

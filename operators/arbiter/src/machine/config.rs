@@ -71,8 +71,13 @@ pub struct Config {
     /// after entering `Repositioning`) without the start button — for scripted flows.
     /// `None`: wait for the human's start button.
     pub auto_start_after_ns: Option<u64>,
-    /// Send `Started` again this often while the vehicle has not confirmed the episode id.
+    /// Send `Started` again this often while the vehicle (and, with `task_confirms`, the task)
+    /// has not confirmed the episode id.
     pub restart_after_ns: u64,
+    /// A task judges the episodes and reports on them (its status is wired): `Started` is sent
+    /// again until the task, too, names the episode — a task that subscribed after the first
+    /// `Started` would otherwise never judge it and the episode would run until the end button.
+    pub task_confirms: bool,
     pub save_ack: SaveAck,
     pub limits: Limits,
     /// The id of the first episode; each next one adds 1.
@@ -92,6 +97,7 @@ impl Default for Config {
             end_hold_ns: 500 * MS,
             auto_start_after_ns: None,
             restart_after_ns: 1_000 * MS,
+            task_confirms: false,
             save_ack: SaveAck::Input {
                 timeout_ns: 10_000_000_000,
             },

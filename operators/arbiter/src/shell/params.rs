@@ -84,6 +84,16 @@ fn invalid(path: &str, message: String) -> ParamsError {
     }
 }
 
+/// Which of the arbiter's optional inputs the flow wires: the part of the machine's config
+/// that the params alone cannot say.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Wired {
+    /// The recorder's acknowledgements: `Sleep` waits for them.
+    pub saved: bool,
+    /// The task's status: `Started` is re-sent until the task reports on the episode.
+    pub task: bool,
+}
+
 /// What the arbiter runs with, from its checked params.
 #[derive(Debug, Clone, Copy)]
 pub struct Settings {
@@ -100,9 +110,10 @@ impl Settings {
     /// wiring, which the params cannot know (`hitl-flow check` sees params alone): with a
     /// `saved` input it waits for the recorder's acknowledgement, at most `save_timeout_s`;
     /// without one it assumes the data saved `save_delay_s` after the episode's end.
-    pub(super) fn machine(&self, saved_input: bool) -> Config {
+    pub(super) fn machine(&self, wired: Wired) -> Config {
         let mut config = self.machine;
-        if saved_input {
+        config.task_confirms = wired.task;
+        if wired.saved {
             config.save_ack = SaveAck::Input {
                 timeout_ns: self.save_timeout_ns,
             };
@@ -170,6 +181,8 @@ pub(super) fn settings(params: &Params) -> Result<Settings, ParamsError> {
             .map(|s| ns("auto_start_s", s))
             .transpose()?,
         restart_after_ns: ns("restart_after_s", params.restart_after_s)?,
+        // The wiring's to say (`Settings::machine`).
+        task_confirms: false,
         save_ack: SaveAck::Delay(save_delay_ns),
         limits: Limits {
             max_velocity_m_s: params.max_velocity_m_s,
@@ -186,8 +199,8 @@ pub(super) fn settings(params: &Params) -> Result<Settings, ParamsError> {
 
 /// The machine's config from the params and the wiring's part (for the shell's tests).
 #[cfg(test)]
-pub(super) fn config(params: &Params, saved_input: bool) -> Result<Config, ParamsError> {
-    settings(params).map(|s| s.machine(saved_input))
+pub(super) fn config(params: &Params, wired: Wired) -> Result<Config, ParamsError> {
+    settings(params).map(|s| s.machine(wired))
 }
 
 #[cfg(test)]

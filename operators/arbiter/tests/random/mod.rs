@@ -233,7 +233,14 @@ pub fn config() -> impl Strategy<Value = Config> {
     let durations = (0..3 * S, 0..S, prop::option::of(0..S), 0..2 * S, recover);
     let first = prop_oneof![9 => Just(1u64), 1 => Just(u64::MAX - 1)];
     (
-        kind, timeouts, threshold, durations, save_ack, limits, first,
+        kind,
+        timeouts,
+        threshold,
+        durations,
+        save_ack,
+        limits,
+        first,
+        any::<bool>(),
     )
         .prop_map(
             |(
@@ -244,6 +251,7 @@ pub fn config() -> impl Strategy<Value = Config> {
                 ack,
                 l,
                 f,
+                task_confirms,
             )| {
                 Config {
                     episode_kind: kind,
@@ -256,6 +264,7 @@ pub fn config() -> impl Strategy<Value = Config> {
                     end_hold_ns: hold,
                     auto_start_after_ns: auto,
                     restart_after_ns: restart,
+                    task_confirms,
                     save_ack: ack,
                     limits: l,
                     first_episode: f,

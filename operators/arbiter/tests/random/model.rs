@@ -44,6 +44,9 @@ pub struct Model {
     /// The episode running, per the events so far.
     running: Option<u64>,
     last_started: Option<u64>,
+    /// The episode the vehicle last said it was reset for, and the one the task last reported.
+    vehicle_episode: Option<u64>,
+    task_episode: u64,
     /// Every transition seen.
     pub rows: HashSet<Row>,
 }
@@ -77,6 +80,8 @@ impl Model {
             ticks: 0,
             running: None,
             last_started: None,
+            vehicle_episode: None,
+            task_episode: 0,
             rows: HashSet::new(),
         }
     }
@@ -162,8 +167,11 @@ impl Model {
                 self.lost.remove(&Peer::Policy);
             }
             Input::Vehicle {
-                received_ns, mode, ..
+                received_ns,
+                mode,
+                episode_id,
             } => {
+                self.vehicle_episode = Some(episode_id);
                 self.vehicle_received_ns = Some(received_ns);
                 self.vehicle_mode = Some(mode);
                 self.lost.remove(&Peer::Vehicle);
@@ -174,6 +182,7 @@ impl Model {
             Input::PeerAlive(peer) => {
                 self.lost.remove(&peer);
             }
+            Input::Task { episode_id, .. } => self.task_episode = episode_id,
             _ => {}
         }
     }
@@ -472,14 +481,24 @@ impl Model {
         Ok(())
     }
 
-    /// Episodes start in order, end once, and interventions happen inside rollouts.
+    /// Episodes start in order, end once, and interventions happen inside rollouts; a start
+    /// is announced again only while the vehicle or (where it judges) the task has not
+    /// confirmed it.
     fn check_events(&mut self, after: State, step: &Step) -> Result<(), TestCaseError> {
         for event in &step.events {
             prop_assert_eq!(event.episode_kind, self.config.episode_kind);
             prop_assert_eq!(event.header, Header::default());
             let id = event.episode_id;
             match event.kind {
-                EpisodeEventKind::Started if self.running == Some(id) => {}
+                EpisodeEventKind::Started if self.running == Some(id) => {
+                    let vehicle_confirmed = self.vehicle_episode == Some(id);
+                    let task_confirmed = !self.config.task_confirms || self.task_episode == id;
+                    prop_assert!(
+                        !(vehicle_confirmed && task_confirmed),
+                        "episode {} announced again although the vehicle and the task confirmed it",
+                        id
+                    );
+                }
                 EpisodeEventKind::Started => {
                     prop_assert_eq!(self.running, None, "started while one runs");
                     let first = self.last_started.is_none();

@@ -10,15 +10,19 @@ use crate::machine::output::{command, event, velocity};
 use crate::machine::State;
 
 impl Arbiter {
-    /// Ask the vehicle again to reset for the running episode while it reports another.
+    /// Announce the running episode again while the vehicle reports another (it has not reset
+    /// for it) or, where a task judges, while the task has not reported on it (it has not heard
+    /// the start).
     pub(super) fn resend_started(&mut self, events: &mut Vec<EpisodeEvent>) {
         let now = self.clock_ns;
-        let confirmed = self.vehicle.latest().map(|(_, id)| id);
+        let vehicle_episode = self.vehicle.latest().map(|(_, id)| id);
+        let (task_confirms, task_episode) = (self.config.task_confirms, self.task_episode);
         let every = self.config.restart_after_ns.max(1);
         let Some(e) = self.episode.as_mut() else {
             return;
         };
-        if confirmed != Some(e.id) && now.saturating_sub(e.started_sent_ns) >= every {
+        let confirmed = vehicle_episode == Some(e.id) && (!task_confirms || task_episode == e.id);
+        if !confirmed && now.saturating_sub(e.started_sent_ns) >= every {
             e.started_sent_ns = now;
             events.push(event(
                 e.id,

@@ -9,7 +9,7 @@ use proptest::prelude::*;
 use super::*;
 use crate::{
     machine::{Arbiter as Machine, Peer, Step},
-    shell::params::{config, Params},
+    shell::params::{config, Params, Wired},
 };
 
 const MS: u64 = 1_000_000;
@@ -318,7 +318,7 @@ proptest! {
             auto_start_s: Some(0.1),
             ..Params::default()
         };
-        let mut machine = Machine::new(config(&params, false).unwrap(), start);
+        let mut machine = Machine::new(config(&params, Wired::default()).unwrap(), start);
         let mut now = start;
         for ((clock, dt), raw) in messages {
             now = decode_clock(clock, dt, now);
