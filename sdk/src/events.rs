@@ -309,7 +309,7 @@ impl<E: Send + 'static> Events<E> {
         let (slot, holding) = match wiring.mode {
             InputMode::Latest => (Slot::Latest(None), Arc::new(AtomicBool::new(false))),
             InputMode::Every => {
-                let queue = EveryQueue::new(wiring.queue, gapless);
+                let queue = EveryQueue::new(wiring.queue, gapless, name);
                 let holding = queue.holding();
                 (Slot::Every(queue), holding)
             }

@@ -40,15 +40,15 @@ impl<T> Default for Held<T> {
 }
 
 impl<T> Held<T> {
-    /// Holds `item`; the hold starts at the first one. Returns the held items, trimmed, once
-    /// the hold is over or `limit` items wait (a flood must not grow memory for 250 ms).
+    /// Holds `item`; the hold starts at the first one. Returns the held items, trimmed (with
+    /// the count trimmed away), once the hold is over or `limit` items wait (a flood must not grow memory for 250 ms).
     pub(crate) fn hold(
         &mut self,
         seq: Option<u64>,
         item: T,
         now: Instant,
         limit: usize,
-    ) -> Option<Vec<T>> {
+    ) -> Option<(Vec<T>, usize)> {
         let until = *self.until.get_or_insert(now + HOLD);
         self.items.push((seq, item));
         (now >= until || self.items.len() >= limit).then(|| self.release())
@@ -59,30 +59,45 @@ impl<T> Held<T> {
         self.until
     }
 
-    /// The held items without what came before the last gap, in arrival order.
-    pub(crate) fn release(&mut self) -> Vec<T> {
-        trim(std::mem::take(&mut self.items))
+    /// The held items without what came before the last gap, in arrival order, and how many
+    /// were dropped as from before it.
+    pub(crate) fn release(&mut self) -> (Vec<T>, usize) {
+        let held = self.items.len();
+        let kept = trim(std::mem::take(&mut self.items));
+        let dropped = held - kept.len();
+        (kept, dropped)
     }
 }
 
-/// Drops every item before the last gap in seqs (a seq that is not its predecessor's plus
-/// one: a skip, a repeat or a restart). Items without a seq are kept where they are.
+/// Drops every item before the last gap in seqs (a skip forward, or a restart below the
+/// stream's start) and every repeat of a seq already kept — the same message by a second
+/// route, which loses nothing. Items without a seq are kept where they are.
 pub(crate) fn trim<T>(items: Vec<(Option<u64>, T)>) -> Vec<T> {
     let mut start = 0;
-    let mut previous: Option<u64> = None;
+    // The seqs kept so far run first..=last without a hole.
+    let mut run: Option<(u64, u64)> = None;
+    let mut repeats = vec![false; items.len()];
     for (index, (seq, _)) in items.iter().enumerate() {
-        if let Some(seq) = *seq {
-            if previous.is_some_and(|p| p.checked_add(1) != Some(seq)) {
-                start = index;
+        let Some(seq) = *seq else { continue };
+        run = match run {
+            Some((first, last)) if last.checked_add(1) == Some(seq) => Some((first, seq)),
+            Some((first, last)) if (first..=last).contains(&seq) => {
+                repeats[index] = true;
+                Some((first, last))
             }
-            previous = Some(seq);
-        }
+            Some(_) => {
+                start = index;
+                Some((seq, seq))
+            }
+            None => Some((seq, seq)),
+        };
     }
     items
         .into_iter()
+        .zip(repeats)
         .enumerate()
-        .filter(|(index, (seq, _))| *index >= start || seq.is_none())
-        .map(|(_, (_, item))| item)
+        .filter(|(index, ((seq, _), repeat))| (*index >= start && !repeat) || seq.is_none())
+        .map(|(_, ((_, item), _))| item)
         .collect()
 }
 
@@ -105,6 +120,21 @@ mod tests {
     }
 
     #[test]
+    fn a_message_that_came_twice_is_kept_once() {
+        // The router's copy of 0..=4, then the direct route from 3 on: nothing was lost.
+        assert_eq!(
+            seqs(&[0, 1, 2, 3, 4, 3, 4, 5, 6]),
+            vec![0, 1, 2, 3, 4, 5, 6]
+        );
+        assert_eq!(seqs(&[0, 1, 0, 1, 2]), vec![0, 1, 2]);
+        assert_eq!(
+            seqs(&[4, 5, 3, 4]),
+            vec![3, 4],
+            "below the start is a restart"
+        );
+    }
+
+    #[test]
     fn undecodable_items_stay_for_the_loop_to_count() {
         let kept = trim(vec![(Some(1), 'a'), (None, 'x'), (Some(3), 'b')]);
         assert_eq!(kept, vec!['x', 'b']);
@@ -117,26 +147,42 @@ mod tests {
         assert_eq!(held.hold(Some(0), 0, start, 10), None);
         assert_eq!(held.until(), Some(start + HOLD));
         assert_eq!(held.hold(Some(1), 1, start + HOLD / 2, 10), None);
-        assert_eq!(held.hold(Some(2), 2, start + HOLD, 10), Some(vec![0, 1, 2]));
+        assert_eq!(
+            held.hold(Some(2), 2, start + HOLD, 10),
+            Some((vec![0, 1, 2], 0))
+        );
 
         let mut held = Held::default();
-        assert_eq!(held.hold(Some(0), 0, start, 2), None);
-        assert_eq!(held.hold(Some(1), 1, start, 2), Some(vec![0, 1]));
+        assert_eq!(held.hold(Some(0), 0, start, 3), None);
+        assert_eq!(held.hold(Some(2), 2, start, 3), None);
+        assert_eq!(held.hold(Some(3), 3, start, 3), Some((vec![2, 3], 1)));
     }
 
     proptest! {
-        /// Whatever arrived, what comes out is gap-free, ends as the stream did, and is the
-        /// longest such tail.
+        /// Whatever arrived, what comes out is gap-free, made of what arrived, and as long as
+        /// the stream's last run.
         #[test]
         fn the_longest_gap_free_tail_comes_out(items in prop::collection::vec(0u64..30, 0..60)) {
             let kept = seqs(&items);
-            prop_assert!(items.ends_with(&kept));
             prop_assert!(items.is_empty() || !kept.is_empty());
             prop_assert!(kept.windows(2).all(|w| w[0].checked_add(1) == Some(w[1])));
-            if let (Some(first), true) = (kept.first(), items.len() > kept.len()) {
-                let before = items[items.len() - kept.len() - 1];
-                prop_assert_ne!(before.checked_add(1), Some(*first));
+            prop_assert!(kept.iter().all(|k| items.contains(k)));
+            if let Some(last) = items.last() {
+                prop_assert!(kept.contains(last), "{:?} left out the last item", kept);
             }
+        }
+
+        /// A stream that came partly twice (a second route's copy of a window of it) comes
+        /// out whole, once.
+        #[test]
+        fn a_window_that_came_twice_loses_nothing(
+            (len, from, to) in (1u64..40).prop_flat_map(|n| (Just(n), 0..n)).prop_flat_map(
+                |(n, from)| (Just(n), Just(from), from..n)
+            )
+        ) {
+            let mut items: Vec<u64> = (0..=to).collect();
+            items.extend(from..len);
+            prop_assert_eq!(seqs(&items), (0..len).collect::<Vec<_>>());
         }
     }
 }

@@ -18,6 +18,8 @@ pub(crate) struct EveryQueue<T> {
     capacity: usize,
     /// Messages dropped, oldest first, because the operator was slower than the input.
     overflowed: u64,
+    /// The input's name, for the line that says what the hold dropped.
+    name: String,
     /// While a gap-free input's stream is young: what it holds back.
     held: Option<Held<T>>,
     /// Mirrors `held.is_some()` for Zenoh's callback, which decodes a seq only while holding
@@ -26,12 +28,13 @@ pub(crate) struct EveryQueue<T> {
 }
 
 impl<T> EveryQueue<T> {
-    /// A queue of `capacity` (at least 1); `gapless` holds its stream's start.
-    pub(crate) fn new(capacity: usize, gapless: bool) -> Self {
+    /// A queue of `capacity` (at least 1) for input `name`; `gapless` holds its stream's start.
+    pub(crate) fn new(capacity: usize, gapless: bool, name: &str) -> Self {
         EveryQueue {
             queue: VecDeque::new(),
             capacity: capacity.max(1),
             overflowed: 0,
+            name: name.into(),
             held: gapless.then(Held::default),
             holding: Arc::new(AtomicBool::new(gapless)),
         }
@@ -77,9 +80,18 @@ impl<T> EveryQueue<T> {
         self.held.as_ref().and_then(Held::until)
     }
 
-    fn end_hold(&mut self, released: Vec<T>) {
+    fn end_hold(&mut self, (released, trimmed): (Vec<T>, usize)) {
         self.held = None;
         self.holding.store(false, Ordering::Release);
+        if trimmed > 0 {
+            // Said once: these never reach the operator, so its own count starts after them.
+            tracing::info!(
+                "input '{}': the stream starts after a gap in its first {} ms; {trimmed} \
+                 message(s) before it came by a route that closed and were dropped",
+                self.name,
+                super::probation::HOLD.as_millis()
+            );
+        }
         released.into_iter().for_each(|item| self.enqueue(item));
     }
 
@@ -100,7 +112,7 @@ mod tests {
     #[test]
     fn a_plain_queue_delivers_at_once_and_drops_the_oldest_when_full() {
         let now = Instant::now();
-        let mut queue = EveryQueue::new(2, false);
+        let mut queue = EveryQueue::new(2, false, "in");
         for i in 0..3 {
             queue.push(i, None, now);
         }
@@ -112,7 +124,7 @@ mod tests {
     #[test]
     fn a_gapless_queue_holds_its_start_then_delivers_from_the_last_gap() {
         let start = Instant::now();
-        let mut queue = EveryQueue::new(100, true);
+        let mut queue = EveryQueue::new(100, true, "in");
         for seq in [21, 22, 23, 24, 28, 29] {
             queue.push(seq, Some(seq), start);
         }
@@ -129,7 +141,7 @@ mod tests {
     #[test]
     fn draining_releases_a_hold_at_once() {
         let start = Instant::now();
-        let mut queue = EveryQueue::new(100, true);
+        let mut queue = EveryQueue::new(100, true, "in");
         queue.push(5, Some(5), start);
         assert_eq!(queue.pop(None), Some((5, 0)));
     }
