@@ -62,8 +62,8 @@ fn detected_corners_match_the_projected_ground_truth() {
             width: camera.width,
             height: camera.height,
             encoding: ImageEncoding::Mono8,
-            sent_ns: 0,
             data: pixels.into(),
+            chain: Default::default(),
         };
         frames += 1;
         let (detections, _) = extractor.extract(&image).unwrap();
@@ -118,8 +118,8 @@ fn lighting_blur_and_noise_do_not_hide_the_tag() {
             width: camera.width,
             height: camera.height,
             encoding: ImageEncoding::Mono8,
-            sent_ns: 0,
             data: pixels.into(),
+            chain: Default::default(),
         };
         let (detections, features) = extractor.extract(&image).unwrap();
         assert_eq!(detections.detections.len(), 1, "{lighting:?}");

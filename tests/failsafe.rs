@@ -271,9 +271,22 @@ fn an_intervention_shows_in_episode_events_and_ticks_and_control_returns_to_the_
         t.source == ControlSource::Policy
     });
     assert!(tick.deadman && !tick.intervention, "{tick:?}");
+    // The command it sent carries its provenance: the frame's way through each operator.
+    let chain = &tick.command_chain;
+    let operators: Vec<&str> = chain.hops.iter().map(|h| h.operator.as_str()).collect();
+    assert_eq!(
+        operators,
+        ["sim", "apriltag", "policy", "arbiter"],
+        "{chain:?}"
+    );
+    assert_eq!(chain.hops[3].seq, tick.command_seq, "{chain:?}");
+    let mut stamps = vec![chain.origin_ns, chain.hops[0].sent_ns];
+    for hop in &chain.hops[1..] {
+        stamps.extend([hop.received_ns, hop.sent_ns]);
+    }
     assert!(
-        tick.trace.camera_ns > 0 && tick.trace.command_ns >= tick.trace.action_ns,
-        "{tick:?}"
+        chain.origin_ns > 0 && stamps.windows(2).all(|w| w[0] <= w[1]),
+        "stamps in order on one clock: {chain:?}"
     );
     up.signal(libc::SIGINT);
     assert!(

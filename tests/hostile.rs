@@ -68,8 +68,8 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
                     width,
                     height,
                     encoding,
-                    sent_ns: u64::MAX,
                     data: vec![0x5a; len].into(),
+                    chain: absurd_chain(),
                 }));
             }
         }
@@ -86,7 +86,7 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
                     names: vec!["x".into(); values.len()],
                     values,
                     valid: true,
-                    trace: Trace::default(),
+                    chain: absurd_chain(),
                 }));
             }
             if huge {
@@ -133,6 +133,7 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
                     buttons: vec![true, true],
                     deadman: false,
                     estop: false,
+                    chain: absurd_chain(),
                 }));
             }
             if huge {
@@ -150,6 +151,7 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
                 mode: FlightMode::Velocity,
                 velocity: nan_velocity,
                 source: ControlSource::Policy,
+                chain: absurd_chain(),
             }));
         }
         "VehicleState" => {
@@ -448,4 +450,20 @@ fn while_flying(seen: &[FlowEvent]) -> &[FlowEvent] {
         .position(|e| matches!(e, FlowEvent::FlowStopping { .. }))
         .unwrap_or(seen.len());
     &seen[..stopping]
+}
+
+/// A provenance chain no SDK would send: a thousand hops of stamps at the ends of the range,
+/// which a stage that carries it on must bound, not grow.
+fn absurd_chain() -> Chain {
+    Chain {
+        origin_ns: u64::MAX,
+        hops: (0..1000u64)
+            .map(|i| Hop {
+                operator: "x".repeat(8),
+                seq: u64::MAX - i,
+                received_ns: u64::MAX,
+                sent_ns: i,
+            })
+            .collect(),
+    }
 }

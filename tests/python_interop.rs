@@ -82,16 +82,25 @@ fn velocity(vx_m_s: f64, vy_m_s: f64, vz_m_s: f64, yaw_rate_rad_s: f64) -> Veloc
     }
 }
 
-const TRACE: Trace = Trace {
-    camera_ns: 1,
-    image_sent_ns: 2,
-    image_received_ns: 3,
-    features_ns: 4,
-    features_received_ns: 5,
-    action_ns: 6,
-    action_received_ns: 7,
-    command_ns: U64_MAX,
-};
+fn chain() -> Chain {
+    Chain {
+        origin_ns: 1,
+        hops: vec![
+            Hop {
+                operator: "sim".into(),
+                seq: U64_MAX,
+                received_ns: 0,
+                sent_ns: 2,
+            },
+            Hop {
+                operator: "apriltag".into(),
+                seq: 3,
+                received_ns: 3,
+                sent_ns: U64_MAX,
+            },
+        ],
+    }
+}
 
 /// The values of interop_check.py's MESSAGES, as Rust structs.
 fn cases() -> Vec<Case> {
@@ -106,8 +115,8 @@ fn cases() -> Vec<Case> {
             width: 2,
             height: 1,
             encoding: ImageEncoding::Rgb8,
-            sent_ns: U64_MAX,
             data: (0..6).collect::<Vec<u8>>().into(),
+            chain: chain(),
         }),
         case(Imu {
             header: Header::default(),
@@ -144,6 +153,7 @@ fn cases() -> Vec<Case> {
             mode: FlightMode::Velocity,
             velocity: velocity(0.5, 1.5, -1.5, 0.25),
             source: ControlSource::Human,
+            chain: chain(),
         }),
         case(TagDetections {
             header: Header::default(),
@@ -166,7 +176,7 @@ fn cases() -> Vec<Case> {
                 .map(String::from)
                 .into(),
             valid: true,
-            trace: TRACE,
+            chain: chain(),
         }),
         case(PolicyAction {
             header: Header::default(),
@@ -175,7 +185,7 @@ fn cases() -> Vec<Case> {
             input_seq: U64_MAX,
             inference_us: u32::MAX,
             uncertainty: Some(0.5),
-            trace: TRACE,
+            chain: chain(),
         }),
         case(PolicyInfo {
             header: Header::default(),
@@ -199,6 +209,7 @@ fn cases() -> Vec<Case> {
             buttons: vec![true, false],
             deadman: true,
             estop: false,
+            chain: chain(),
         }),
         case(TaskStatus {
             header: Header::default(),
@@ -230,7 +241,8 @@ fn cases() -> Vec<Case> {
             episode_kind: Some(EpisodeKind::Rollout),
             human_stamp_ns: U64_MAX,
             human_received_ns: 0,
-            trace: TRACE,
+            command_seq: U64_MAX,
+            command_chain: chain(),
         }),
     ]
 }

@@ -129,6 +129,7 @@ fn climb() -> Vec<u8> {
             ..Velocity::default()
         },
         source: ControlSource::Policy,
+        chain: Default::default(),
     })
     .unwrap()
 }

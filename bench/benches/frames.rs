@@ -85,8 +85,8 @@ fn main() {
             width: 640,
             height: 480,
             encoding: ImageEncoding::Mono8,
-            sent_ns: 0,
             data: f.clone().into(),
+            chain: Default::default(),
         })
         .collect();
     let c = CDetector::new(&params);

@@ -1,45 +1,44 @@
 //! `hitl-bench chain`: where a camera frame's time goes on its way to a vehicle command,
-//! per stage, from the `Trace` each stage stamps (schemas `Trace`), in the running sim flow.
+//! stage by stage, from the provenance chain each command carries (schemas `Chain`), in the
+//! running sim flow.
 //!
 //! The shipped flow runs as it is (`hitl-flow up` of a copy with its file params made
-//! absolute) with one more operator, the probe, on the arbiter's `tick` and `command` outputs.
-//! After the policy first drives and a warm-up, the probe keeps every `ControlTick` whose source
-//! is the policy and whose trace is complete, and every command the policy's decisions became.
-//!
-//! A tick is the arbiter's 50 Hz timer; its trace is that of the latest action, and its
-//! `command_ns` is when the *timer's* command went out — 0 to 20 ms after the action. But the
-//! arbiter commands at once on each action while the policy flies, so the arbiter stage is
-//! measured to that command: the first policy command stamped after the action's receipt with
-//! exactly the velocity the tick says the action became (`policy_command`). The timer's wait is
-//! reported apart. Each action counts once, however many ticks repeat it.
+//! absolute) with one more operator, the probe, on the arbiter's `command` output. After the
+//! policy first drives and a warm-up, the probe keeps the chain of every command whose source
+//! is the policy: the camera's exposure, then each operator's receipt and send — the sim's
+//! rendering, the detector, the policy, the arbiter. A policy action becomes a command at once
+//! and again on each timer tick until the next action; the first command made from an action
+//! (the one its arrival made) is the one measured, so each action counts once and the timer's
+//! wait is reported apart.
 
 use std::{
+    collections::{HashMap, HashSet},
     path::PathBuf,
     process::ExitCode,
     time::{Duration, Instant},
 };
 
-use hitl_schemas::{ControlSource, ControlTick, Trace, VehicleCommand, Velocity};
+use hitl_schemas::{Chain, ControlSource, VehicleCommand};
 use hitl_sdk::{InputMode, Node};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::{
     flows::{self, Scratch, Up},
-    stats::{mark, ms, Summary},
+    stats::{mark, Summary},
 };
 
 const PROBE: &str = "chain_probe";
-/// The budget (docs/benchmarks.md): everything but rendering, detection and inference, p50.
+/// The budget (docs/benchmarks.md): everything but the stages' own compute before the arbiter
+/// (rendering, detection, inference), p50.
 const BUDGET_BEYOND_COMPUTE_MS: f64 = 3.0;
-/// A command later than this after the action's receipt is not the one made from it.
-const MATCH_WITHIN_NS: u64 = 100_000_000;
 
 /// Camera → vehicle command, per stage, in the running sim flow.
 ///
 /// Runs --flow (the sim, the detector, the policy, the expert and the arbiter) for --seconds
-/// and reports p50/p90/max of each stage of every policy action that became a command: render,
-/// the image's hop, detection, the features' hop, inference, the action's hop, the arbiter.
+/// and reports p50/p90/max of each stage of every policy action that became a command, read
+/// from the command's provenance chain: each operator's own time and the wait before it (the
+/// link and the queues).
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Seconds measured.
@@ -72,107 +71,97 @@ pub struct ProbeArgs {
 
 #[derive(Debug, Default, Serialize, Deserialize)]
 struct ProbeReport {
-    /// Policy ticks with a complete trace, in arrival order.
-    ticks: Vec<TickRecord>,
-    /// Commands whose source is the policy, in arrival order.
-    commands: Vec<CommandRecord>,
-    /// Every tick seen while measuring, and those whose source was the policy.
-    ticks_seen: u64,
-    policy_ticks: u64,
+    /// The chains of the policy's commands, in arrival order.
+    chains: Vec<Chain>,
+    /// Every command seen while measuring, and those whose source was the policy.
+    commands_seen: u64,
+    policy_commands: u64,
     seconds: f64,
 }
 
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-struct TickRecord {
-    trace: Trace,
-    policy_command: Velocity,
+/// One action's way: per hop, the wait before it and its own time, ms; and the timer's wait
+/// (the first timer command made from the same action after this one, ms after the action's
+/// receipt — `None` when the next action came first).
+#[derive(Debug, Clone, PartialEq)]
+struct Way {
+    operators: Vec<String>,
+    waited: Vec<f64>,
+    took: Vec<f64>,
+    tick_wait: Option<f64>,
 }
 
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-struct CommandRecord {
-    stamp_ns: u64,
-    velocity: Velocity,
-}
-
-/// One action's way, in ms per stage.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Stages {
-    render: f64,
-    image_hop: f64,
-    detect: f64,
-    features_hop: f64,
-    infer: f64,
-    action_hop: f64,
-    /// To the command made from the action (`None`: not found).
-    arbiter: Option<f64>,
-    /// To the next timer tick's command.
-    tick_wait: f64,
-}
-
-impl Stages {
-    fn of(t: &Trace, command_ns: Option<u64>) -> Stages {
-        Stages {
-            render: ms(t.image_sent_ns, t.camera_ns),
-            image_hop: ms(t.image_received_ns, t.image_sent_ns),
-            detect: ms(t.features_ns, t.image_received_ns),
-            features_hop: ms(t.features_received_ns, t.features_ns),
-            infer: ms(t.action_ns, t.features_received_ns),
-            action_hop: ms(t.action_received_ns, t.action_ns),
-            arbiter: command_ns.map(|c| ms(c, t.action_received_ns)),
-            tick_wait: ms(t.command_ns, t.action_received_ns),
+impl Way {
+    fn of(chain: &Chain, tick_wait: Option<f64>) -> Way {
+        let stages = chain.stages();
+        let ms = |ns: u64| ns as f64 / 1e6;
+        Way {
+            operators: stages.iter().map(|s| s.operator.to_string()).collect(),
+            waited: stages.iter().map(|s| ms(s.waited_ns)).collect(),
+            took: stages.iter().map(|s| ms(s.took_ns)).collect(),
+            tick_wait,
         }
     }
 
-    fn camera_to_action(&self) -> f64 {
-        self.render + self.image_hop + self.detect + self.features_hop + self.infer
+    fn total(&self) -> f64 {
+        self.waited.iter().chain(&self.took).sum()
     }
 
-    fn total(&self) -> Option<f64> {
-        self.arbiter
-            .map(|a| self.camera_to_action() + self.action_hop + a)
-    }
-
-    /// Everything but rendering, detection and inference.
-    fn beyond_compute(&self) -> Option<f64> {
-        self.total()
-            .map(|t| t - self.render - self.detect - self.infer)
+    /// Everything but the compute of the stages before the last (the arbiter): the links,
+    /// the queues, and the arbiter turning an action into a command.
+    fn beyond_compute(&self) -> f64 {
+        let compute: f64 = self.took.iter().rev().skip(1).sum();
+        self.total() - compute
     }
 }
 
-fn complete(t: &Trace) -> bool {
-    [
-        t.camera_ns,
-        t.image_sent_ns,
-        t.image_received_ns,
-        t.features_ns,
-        t.features_received_ns,
-        t.action_ns,
-        t.action_received_ns,
-        t.command_ns,
-    ]
-    .iter()
-    .all(|s| *s > 0)
+/// The action a policy command was made from: the policy's hop (its operator and seq), the
+/// hop before the arbiter's.
+fn action_of(chain: &Chain) -> Option<(&str, u64)> {
+    let [.., action, _arbiter] = chain.hops.as_slice() else {
+        return None;
+    };
+    Some((action.operator.as_str(), action.seq))
 }
 
-/// Each action once (the first tick that carries it), with the command made from it.
-fn analyse(report: &ProbeReport) -> Vec<Stages> {
-    let mut commands = report.commands.clone();
-    commands.sort_by_key(|c| c.stamp_ns);
-    let mut seen = std::collections::HashSet::new();
-    report
-        .ticks
+/// Each action once — its first command, the one its arrival made — among the chains of the
+/// most common shape (the operators in order), with the timer's later command from the same
+/// action as the tick wait.
+fn analyse(report: &ProbeReport) -> Vec<Way> {
+    let shape = |c: &Chain| -> Vec<String> { c.hops.iter().map(|h| h.operator.clone()).collect() };
+    let mut shapes: HashMap<Vec<String>, usize> = HashMap::new();
+    for chain in &report.chains {
+        *shapes.entry(shape(chain)).or_default() += 1;
+    }
+    let Some(common) = shapes
+        .into_iter()
+        .filter(|(s, _)| s.len() >= 2)
+        .max_by_key(|(_, n)| *n)
+        .map(|(s, _)| s)
+    else {
+        return Vec::new();
+    };
+    let chains: Vec<&Chain> = report
+        .chains
         .iter()
-        .filter(|t| seen.insert((t.trace.camera_ns, t.trace.action_ns)))
-        .map(|t| {
-            let received = t.trace.action_received_ns;
-            let from = commands.partition_point(|c| c.stamp_ns < received);
-            let command = commands[from..]
-                .iter()
-                .take_while(|c| c.stamp_ns.saturating_sub(received) <= MATCH_WITHIN_NS)
-                .find(|c| c.velocity == t.policy_command)
-                .map(|c| c.stamp_ns);
-            Stages::of(&t.trace, command)
-        })
+        .filter(|c| shape(c) == common)
+        .collect();
+    let mut later: HashMap<(&str, u64), u64> = HashMap::new();
+    let mut seen = HashSet::new();
+    let mut firsts = Vec::new();
+    for chain in &chains {
+        let (Some(action), Some(arbiter)) = (action_of(chain), chain.hops.last()) else {
+            continue;
+        };
+        if seen.insert(action) {
+            firsts.push((action, *chain));
+        } else {
+            let wait = arbiter.sent_ns.saturating_sub(arbiter.received_ns);
+            later.entry(action).or_insert(wait);
+        }
+    }
+    firsts
+        .into_iter()
+        .map(|(action, chain)| Way::of(chain, later.get(&action).map(|ns| *ns as f64 / 1e6)))
         .collect()
 }
 
@@ -214,7 +203,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "--report", report_path.display().to_string(),
             ],
             "inputs": {
-                "tick": flows::input(&format!("{arbiter}/tick"), every, Some(4096)),
                 "command": flows::input(&format!("{arbiter}/command"), every, Some(4096)),
             },
         }),
@@ -248,75 +236,67 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             return Err(e);
         }
     };
-    let stages = analyse(&report);
-    if stages.len() < 10 {
+    let ways = analyse(&report);
+    if ways.len() < 10 {
         scratch.keep();
         anyhow::bail!(
-            "only {} policy actions in {:.0} s: the policy had control in {} of {} ticks — the \
+            "only {} policy actions in {:.0} s: {} of {} commands came from the policy — the \
              flow did not fly on the policy (see its log)",
-            stages.len(),
+            ways.len(),
             report.seconds,
-            report.policy_ticks,
-            report.ticks_seen
+            report.policy_commands,
+            report.commands_seen
         );
     }
-    print_table(&report, &stages);
+    print_table(&report, &ways);
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_table(report: &ProbeReport, stages: &[Stages]) {
-    let column = |f: &dyn Fn(&Stages) -> Option<f64>| -> Summary {
-        Summary::of(&stages.iter().filter_map(f).collect::<Vec<_>>())
+fn print_table(report: &ProbeReport, ways: &[Way]) {
+    let column = |f: &dyn Fn(&Way) -> Option<f64>| -> Summary {
+        Summary::of(&ways.iter().filter_map(f).collect::<Vec<_>>())
     };
-    let rows: [(&str, &str, Summary); 11] = [
-        ("render", "image_sent − camera", column(&|s| Some(s.render))),
-        (
-            "image hop",
-            "image_received − image_sent",
-            column(&|s| Some(s.image_hop)),
-        ),
-        (
-            "detect",
-            "features − image_received",
-            column(&|s| Some(s.detect)),
-        ),
-        (
-            "features hop",
-            "features_received − features",
-            column(&|s| Some(s.features_hop)),
-        ),
-        (
-            "infer",
-            "action − features_received",
-            column(&|s| Some(s.infer)),
-        ),
-        (
-            "action hop",
-            "action_received − action",
-            column(&|s| Some(s.action_hop)),
-        ),
-        (
-            "arbiter",
-            "command made from the action − action_received",
-            column(&|s| s.arbiter),
-        ),
-        ("**total**", "command − camera", column(&|s| s.total())),
-        (
-            "camera → action",
-            "action − camera",
-            column(&|s| Some(s.camera_to_action())),
-        ),
-        (
-            "beyond compute",
-            "total − render − detect − infer",
-            column(&|s| s.beyond_compute()),
-        ),
-        (
-            "(timer tick's wait)",
-            "tick's command − action_received",
-            column(&|s| Some(s.tick_wait)),
-        ),
-    ];
+    let operators = ways
+        .first()
+        .map(|w| w.operators.clone())
+        .unwrap_or_default();
+    let mut rows: Vec<(String, String, Summary)> = Vec::new();
+    for (index, operator) in operators.iter().enumerate() {
+        if index > 0 {
+            rows.push((
+                format!("→ {operator}"),
+                format!("{operator} received − {} sent", operators[index - 1]),
+                column(&|w| w.waited.get(index).copied()),
+            ));
+        }
+        let what = if index == 0 {
+            format!("{operator} sent − exposure")
+        } else {
+            format!("{operator} sent − {operator} received")
+        };
+        rows.push((
+            operator.clone(),
+            what,
+            column(&|w| w.took.get(index).copied()),
+        ));
+    }
+    let last = operators.last().cloned().unwrap_or_default();
+    let beyond = column(&|w| Some(w.beyond_compute()));
+    rows.push((
+        "**total**".into(),
+        format!("{last} sent − exposure"),
+        column(&|w| Some(w.total())),
+    ));
+    rows.push((
+        "beyond compute".into(),
+        format!("total − each stage's own time before {last}"),
+        beyond,
+    ));
+    rows.push((
+        "(timer tick's wait)".into(),
+        format!("{last}'s next timer command from the same action − its receipt"),
+        column(&|w| w.tick_wait),
+    ));
     println!("| stage | measured as | p50 (ms) | p90 (ms) | max (ms) |");
     println!("|---|---|---|---|---|");
     for (stage, what, s) in &rows {
@@ -325,32 +305,24 @@ fn print_table(report: &ProbeReport, stages: &[Stages]) {
             s.p50, s.p90, s.max
         );
     }
-    let beyond = rows[9].2;
-    let matched = stages.iter().filter(|s| s.arbiter.is_some()).count();
     println!();
     println!(
-        "{} policy actions in {:.0} s ({matched} matched to their command); {} of {} ticks had \
-         the policy in control. Budget: beyond compute ≤ {BUDGET_BEYOND_COMPUTE_MS} ms at p50: \
-         {:.2} ms {}.",
-        stages.len(),
+        "{} policy actions in {:.0} s ({} policy commands of {} seen), each from its command's \
+         chain ({}). Budget: beyond compute ≤ {BUDGET_BEYOND_COMPUTE_MS} ms at p50: {:.2} ms \
+         {}.",
+        ways.len(),
         report.seconds,
-        report.policy_ticks,
-        report.ticks_seen,
+        report.policy_commands,
+        report.commands_seen,
+        operators.join(" → "),
         beyond.p50,
         mark(beyond.p50 <= BUDGET_BEYOND_COMPUTE_MS)
     );
 }
 
-enum Ev {
-    Tick(ControlTick),
-    Command(VehicleCommand),
-}
-
 pub fn probe(args: ProbeArgs) -> anyhow::Result<ExitCode> {
     let node = Node::from_env()?;
-    let mut events = node.events::<Ev>();
-    events.input("command", Ev::Command)?;
-    events.input("tick", Ev::Tick)?;
+    let mut commands = node.input::<VehicleCommand>("command")?;
     let warmup = Duration::try_from_secs_f64(args.warmup_s)?;
     let seconds = Duration::try_from_secs_f64(args.seconds)?;
     // Until the policy first drives, then the warm-up, then the measurement.
@@ -367,38 +339,21 @@ pub fn probe(args: ProbeArgs) -> anyhow::Result<ExitCode> {
             start.is_some() || now < first_deadline,
             "the policy did not drive within 120 s"
         );
-        let Some(event) = events.next_timeout(Duration::from_millis(100)) else {
-            anyhow::ensure!(events.is_running(), "stopped");
+        let Some(command) = commands.recv_timeout(Duration::from_millis(100))? else {
+            anyhow::ensure!(node.is_running(), "stopped");
             continue;
         };
-        match event.value {
-            Ev::Tick(tick) => {
-                let policy = tick.source == ControlSource::Policy;
-                if policy && start.is_none() {
-                    start = Some(Instant::now() + warmup);
-                }
-                if !measuring {
-                    continue;
-                }
-                report.ticks_seen += 1;
-                report.policy_ticks += u64::from(policy);
-                if let (true, Some(policy_command)) = (policy, tick.policy_command) {
-                    if complete(&tick.trace) {
-                        report.ticks.push(TickRecord {
-                            trace: tick.trace,
-                            policy_command,
-                        });
-                    }
-                }
-            }
-            Ev::Command(command) => {
-                if measuring && command.source == ControlSource::Policy {
-                    report.commands.push(CommandRecord {
-                        stamp_ns: command.header.stamp_ns,
-                        velocity: command.velocity,
-                    });
-                }
-            }
+        let policy = command.source == ControlSource::Policy;
+        if policy && start.is_none() {
+            start = Some(Instant::now() + warmup);
+        }
+        if !measuring {
+            continue;
+        }
+        report.commands_seen += 1;
+        if policy {
+            report.policy_commands += 1;
+            report.chains.push(command.chain);
         }
     }
     report.seconds = args.seconds;
@@ -408,77 +363,55 @@ pub fn probe(args: ProbeArgs) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
+    use hitl_schemas::Hop;
+
     use super::*;
 
     const MS: u64 = 1_000_000;
 
-    fn v(vx_m_s: f64) -> Velocity {
-        Velocity {
-            vx_m_s,
-            ..Velocity::default()
+    fn hop(operator: &str, seq: u64, received_ms: u64, sent_ms: u64) -> Hop {
+        Hop {
+            operator: operator.into(),
+            seq,
+            received_ns: received_ms * MS,
+            sent_ns: sent_ms * MS,
         }
     }
 
-    fn trace(camera_ms: u64) -> Trace {
-        let at = |offset: u64| (camera_ms + offset) * MS;
-        Trace {
-            camera_ns: at(0),
-            image_sent_ns: at(15),
-            image_received_ns: at(16),
-            features_ns: at(25),
-            features_received_ns: at(26),
-            action_ns: at(27),
-            action_received_ns: at(28),
-            command_ns: at(40),
-        }
+    /// Exposure at `t`, then the sim, the detector, the policy (action `seq`) and the arbiter
+    /// sending `after` ms after the action's receipt.
+    fn chain(t: u64, seq: u64, after: u64) -> Chain {
+        Chain::starting(t * MS)
+            .extended(hop("sim", seq, 0, t + 15))
+            .extended(hop("apriltag", seq, t + 16, t + 25))
+            .extended(hop("policy", seq, t + 26, t + 27))
+            .extended(hop("arbiter", 0, t + 28, t + 28 + after))
     }
 
     #[test]
-    fn each_action_once_with_the_command_made_from_it() {
+    fn each_action_once_from_its_first_command_with_the_timers_wait_apart() {
         let report = ProbeReport {
-            ticks: vec![
-                TickRecord {
-                    trace: trace(1000),
-                    policy_command: v(0.5),
-                },
-                // The same action in the next tick: not counted again.
-                TickRecord {
-                    trace: Trace {
-                        command_ns: 1060 * MS,
-                        ..trace(1000)
-                    },
-                    policy_command: v(0.5),
-                },
-                TickRecord {
-                    trace: trace(2000),
-                    policy_command: v(0.7),
-                },
-            ],
-            commands: vec![
-                // A timer command with the previous velocity, then the action's own.
-                CommandRecord {
-                    stamp_ns: 1028 * MS + 100_000,
-                    velocity: v(0.4),
-                },
-                CommandRecord {
-                    stamp_ns: 1028 * MS + 300_000,
-                    velocity: v(0.5),
-                },
-                // No command for the second action.
+            chains: vec![
+                chain(1000, 1, 0),
+                // The timer's command from the same action, 12 ms later: not a second action.
+                chain(1000, 1, 12),
+                chain(2000, 2, 0),
+                // A command of another shape (the policy's chain without the detector).
+                Chain::starting(5)
+                    .extended(hop("policy", 9, 0, 6))
+                    .extended(hop("arbiter", 0, 7, 8)),
             ],
             ..ProbeReport::default()
         };
-        let stages = analyse(&report);
-        assert_eq!(stages.len(), 2);
-        let s = stages[0];
-        assert_eq!((s.render, s.image_hop, s.detect), (15.0, 1.0, 9.0));
-        assert_eq!((s.features_hop, s.infer, s.action_hop), (1.0, 1.0, 1.0));
-        assert!((s.arbiter.unwrap() - 0.3).abs() < 1e-9);
-        assert_eq!(s.tick_wait, 12.0);
-        assert!((s.total().unwrap() - 28.3).abs() < 1e-9);
-        assert!((s.beyond_compute().unwrap() - 3.3).abs() < 1e-9);
-        assert_eq!(stages[1].arbiter, None);
-        assert!(complete(&trace(5)));
-        assert!(!complete(&Trace::default()));
+        let ways = analyse(&report);
+        assert_eq!(ways.len(), 2);
+        let w = &ways[0];
+        assert_eq!(w.operators, ["sim", "apriltag", "policy", "arbiter"]);
+        assert_eq!(w.took, vec![15.0, 9.0, 1.0, 0.0]);
+        assert_eq!(w.waited, vec![0.0, 1.0, 1.0, 1.0]);
+        assert_eq!(w.total(), 28.0);
+        assert_eq!(w.beyond_compute(), 3.0);
+        assert_eq!(w.tick_wait, Some(12.0));
+        assert_eq!(ways[1].tick_wait, None);
     }
 }

@@ -108,6 +108,7 @@ pub fn command() -> VehicleCommand {
             yaw_rate_rad_s: 0.254_321,
         },
         source: ControlSource::Policy,
+        chain: Default::default(),
     }
 }
 

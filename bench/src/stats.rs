@@ -37,11 +37,6 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted.get(index).copied().unwrap_or(0.0)
 }
 
-/// `later − earlier` in ms (negative if the stamps are out of order).
-pub fn ms(later_ns: u64, earlier_ns: u64) -> f64 {
-    (later_ns as f64 - earlier_ns as f64) / 1e6
-}
-
 /// `later − earlier` in µs, 0 if out of order.
 pub fn us(later_ns: u64, earlier_ns: u64) -> f64 {
     later_ns.saturating_sub(earlier_ns) as f64 / 1e3
@@ -74,8 +69,7 @@ mod tests {
 
     #[test]
     fn differences() {
-        assert_eq!(ms(3_000_000, 1_000_000), 2.0);
-        assert_eq!(ms(1_000_000, 3_000_000), -2.0);
+        assert_eq!(us(3_000, 1_000), 2.0);
         assert_eq!(us(1_000, 3_000), 0.0);
     }
 }

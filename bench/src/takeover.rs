@@ -473,6 +473,7 @@ impl Probe {
             buttons: vec![false, false],
             deadman,
             estop: false,
+            chain: Default::default(),
         })?;
         Ok(stamp_ns)
     }

@@ -1,6 +1,6 @@
 //! A recorded message back into its type: structured messages are serde's own JSON form of the
 //! type; images are Foxglove's `RawImage` / `CompressedImage` JSON (base64 pixels, the `header`
-//! and `sent_ns` kept beside); a `ModelFile` is a small record naming its attachment. Whatever a
+//! and provenance chain kept beside); a `ModelFile` is a small record naming its attachment. Whatever a
 //! file holds, decoding returns an error naming what is wrong — never a panic.
 
 use std::collections::HashMap;
@@ -19,9 +19,17 @@ pub type Attachments = HashMap<String, Vec<u8>>;
 
 /// A message type as a recording holds it.
 pub trait Recorded: Message + Clone {
-    /// Moves the message's other wall-clock times (beside its stamp) to the replay's clock.
+    /// Moves the message's other wall-clock times (beside its stamp) to the replay's clock:
+    /// those of its provenance chain (0, "did not happen", stays 0).
     fn shift_times(&mut self, shift: &dyn Fn(u64) -> u64) {
-        let _ = shift;
+        if let Some(chain) = self.chain_mut() {
+            let moved = |t: u64| if t == 0 { 0 } else { shift(t) };
+            chain.origin_ns = moved(chain.origin_ns);
+            for hop in &mut chain.hops {
+                hop.received_ns = moved(hop.received_ns);
+                hop.sent_ns = moved(hop.sent_ns);
+            }
+        }
     }
 
     fn from_recorded(data: &[u8], attachments: &Attachments) -> Result<Self, BadMessage> {
@@ -108,18 +116,12 @@ struct FoxgloveImage {
     format: Option<String>,
     data: String,
     header: Header,
+    /// Absent in recordings made before chains (which kept a `sent_ns` instead, ignored now).
     #[serde(default)]
-    sent_ns: u64,
+    chain: Chain,
 }
 
 impl Recorded for Image {
-    fn shift_times(&mut self, shift: &dyn Fn(u64) -> u64) {
-        // 0: the source did not say.
-        if self.sent_ns != 0 {
-            self.sent_ns = shift(self.sent_ns);
-        }
-    }
-
     fn from_recorded(data: &[u8], _: &Attachments) -> Result<Self, BadMessage> {
         within(data, Self::MAX_BYTES)?;
         let json: FoxgloveImage = serde_json::from_slice(data)
@@ -158,8 +160,8 @@ impl Recorded for Image {
             width: json.width,
             height: json.height,
             encoding,
-            sent_ns: json.sent_ns,
             data: pixels.into(),
+            chain: json.chain,
         })
     }
 }
@@ -241,7 +243,12 @@ mod tests {
             (2, 1, ImageEncoding::Rgb8)
         );
         assert_eq!(&image.data[..], &[1, 2, 3, 4, 5, 6]);
-        assert_eq!((image.header.stamp_ns, image.sent_ns), (3_000_000_007, 9));
+        assert_eq!(image.header.stamp_ns, 3_000_000_007);
+        assert_eq!(
+            image.chain,
+            Chain::default(),
+            "a recording from before chains"
+        );
         let wrong_shape = br#"{"width":3,"height":1,"encoding":"rgb8","data":"AQIDBAUG","header":{"seq":0,"stamp_ns":1}}"#;
         let error = Image::from_recorded(wrong_shape, &Attachments::new()).unwrap_err();
         assert!(error.0.contains("3x1 image has 6 bytes"), "{error}");
@@ -252,6 +259,25 @@ mod tests {
             .contains("base64"));
         let huge = br#"{"width":4294967295,"height":4294967295,"encoding":"rgb8","data":"AA==","header":{"seq":0,"stamp_ns":1}}"#;
         assert!(Image::from_recorded(huge, &Attachments::new()).is_err());
+    }
+
+    #[test]
+    fn a_replay_moves_a_chain_to_its_clock_and_leaves_what_did_not_happen_at_zero() {
+        let mut features = Features {
+            chain: Chain::starting(100).extended(Hop {
+                operator: "apriltag".into(),
+                seq: 3,
+                received_ns: 0,
+                sent_ns: 150,
+            }),
+            ..Features::default()
+        };
+        features.shift_times(&|t| t + 1_000);
+        let hop = &features.chain.hops[0];
+        assert_eq!(
+            (features.chain.origin_ns, hop.received_ns, hop.sent_ns),
+            (1_100, 0, 1_150)
+        );
     }
 
     #[test]

@@ -6,7 +6,7 @@
 
 use std::sync::Arc;
 
-use hitl_schemas::{Blob, Header, Image, ImageEncoding, Message, ModelFile};
+use hitl_schemas::{Blob, Chain, Header, Image, ImageEncoding, Message, ModelFile};
 use serde::Serialize;
 
 /// One recorded channel: an input of the recorder and the output it comes from.
@@ -58,8 +58,8 @@ pub const RAW_IMAGE: &str = "foxglove.RawImage";
 pub const COMPRESSED_IMAGE: &str = "foxglove.CompressedImage";
 
 /// Foxglove's schemas, as JSON Schema (the fields Foxglove reads; extra fields are allowed).
-const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","description":"A raw image (hitl Image; header and sent_ns kept beside Foxglove's fields)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}}},"frame_id":{"type":"string"},"width":{"type":"integer","minimum":0},"height":{"type":"integer","minimum":0},"encoding":{"type":"string"},"step":{"type":"integer","minimum":0},"data":{"type":"string","contentEncoding":"base64"}}}"#;
-const COMPRESSED_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.CompressedImage","description":"A compressed image (hitl Image; header and sent_ns kept beside Foxglove's fields)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}}},"frame_id":{"type":"string"},"format":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
+const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","description":"A raw image (hitl Image; header and provenance chain kept beside Foxglove's fields)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}}},"frame_id":{"type":"string"},"width":{"type":"integer","minimum":0},"height":{"type":"integer","minimum":0},"encoding":{"type":"string"},"step":{"type":"integer","minimum":0},"data":{"type":"string","contentEncoding":"base64"}}}"#;
+const COMPRESSED_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.CompressedImage","description":"A compressed image (hitl Image; header and provenance chain kept beside Foxglove's fields)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0}}},"frame_id":{"type":"string"},"format":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
 
 /// What a recording's `/…/model` channel holds: the model's message without its bytes, which
 /// are in the attachment it names.
@@ -105,7 +105,7 @@ struct FoxgloveImage<'a> {
     format: Option<&'static str>,
     data: String,
     header: Header,
-    sent_ns: u64,
+    chain: &'a Chain,
 }
 
 impl Body {
@@ -156,7 +156,7 @@ impl Body {
             format: None,
             data: base64(&image.data),
             header: image.header,
-            sent_ns: image.sent_ns,
+            chain: &image.chain,
         };
         let (schema_name, schema) = match image.encoding {
             ImageEncoding::Jpeg => {

@@ -7,6 +7,7 @@ mod header;
 mod lenient;
 mod message;
 mod msg;
+mod provenance;
 pub mod registry;
 
 pub use blob::{Blob, Segment, SHARE_THRESHOLD_BYTES};
@@ -15,3 +16,4 @@ pub use finite::first_non_finite;
 pub use header::Header;
 pub use message::{Delivery, Message};
 pub use msg::*;
+pub use provenance::{Chain, Hop, Stage};

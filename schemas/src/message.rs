@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{de::DeserializeOwned, Serialize};
 
-use crate::Header;
+use crate::{Chain, Header};
 
 /// How the transport treats a message type, above all when a consumer's link is congested
 /// (its queue full because that consumer stopped reading). Only [`Delivery::Reliable`] makes
@@ -35,10 +35,39 @@ pub trait Message: Serialize + DeserializeOwned + JsonSchema + Send + 'static {
 
     fn header(&self) -> &Header;
     fn header_mut(&mut self) -> &mut Header;
+
+    /// The message's provenance, for a type on the way from a sensor to a command (see
+    /// [`Chain`]); `None` for the others.
+    fn chain(&self) -> Option<&Chain> {
+        None
+    }
+    fn chain_mut(&mut self) -> Option<&mut Chain> {
+        None
+    }
 }
 
-/// Implements [`Message`] for a struct with a `header: Header` field.
+/// Implements [`Message`] for a struct with a `header: Header` field (and, after `chained`, a
+/// `chain: Chain` field).
 macro_rules! message {
+    (chained $ty:ident, $delivery:expr, $max_bytes:expr) => {
+        impl $crate::Message for $ty {
+            const TYPE_NAME: &'static str = stringify!($ty);
+            const DELIVERY: $crate::Delivery = $delivery;
+            const MAX_BYTES: usize = $max_bytes;
+            fn header(&self) -> &$crate::Header {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut $crate::Header {
+                &mut self.header
+            }
+            fn chain(&self) -> Option<&$crate::Chain> {
+                Some(&self.chain)
+            }
+            fn chain_mut(&mut self) -> Option<&mut $crate::Chain> {
+                Some(&mut self.chain)
+            }
+        }
+    };
     ($ty:ident) => {
         $crate::message::message!($ty, $crate::Delivery::Stream);
     };

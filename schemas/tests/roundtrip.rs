@@ -58,8 +58,8 @@ fn every_type_roundtrips() {
         width: 2,
         height: 1,
         encoding: ImageEncoding::Rgb8,
-        sent_ns: 0,
         data: vec![0, 1, 2, 3, 4, 5].into(),
+        chain: chain(),
     });
     roundtrip(Imu {
         header: header(),
@@ -96,6 +96,7 @@ fn every_type_roundtrips() {
         mode: FlightMode::Velocity,
         velocity,
         source: ControlSource::Human,
+        chain: chain(),
     });
     roundtrip(TagDetections {
         header: header(),
@@ -116,13 +117,7 @@ fn every_type_roundtrips() {
         values: vec![0.1; 8],
         names: (0..8).map(|i| format!("c{i}")).collect(),
         valid: true,
-        trace: Trace {
-            camera_ns: 1,
-            image_sent_ns: 2,
-            image_received_ns: 3,
-            features_ns: 4,
-            ..Trace::default()
-        },
+        chain: chain(),
     });
     roundtrip(PolicyAction {
         header: header(),
@@ -131,7 +126,7 @@ fn every_type_roundtrips() {
         input_seq: 40,
         inference_us: 35,
         uncertainty: Some(0.2),
-        trace: Trace::default(),
+        chain: Chain::default(),
     });
     roundtrip(PolicyInfo {
         header: header(),
@@ -155,6 +150,7 @@ fn every_type_roundtrips() {
         buttons: vec![true, false],
         deadman: true,
         estop: false,
+        chain: chain(),
     });
     roundtrip(TaskStatus {
         header: header(),
@@ -186,12 +182,18 @@ fn every_type_roundtrips() {
         episode_kind: Some(EpisodeKind::Rollout),
         human_stamp_ns: 5,
         human_received_ns: 6,
-        trace: Trace {
-            action_ns: 7,
-            command_ns: 8,
-            ..Trace::default()
-        },
+        command_seq: 7,
+        command_chain: chain(),
     });
+}
+
+fn chain() -> Chain {
+    Chain::starting(1).extended(Hop {
+        operator: "sim".into(),
+        seq: 2,
+        received_ns: 0,
+        sent_ns: 3,
+    })
 }
 
 #[test]

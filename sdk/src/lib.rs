@@ -53,7 +53,7 @@ pub use input::Input;
 pub use kind::{builtin, BuiltinKind, Operator, OutputsError, PortSpec};
 pub use logging::{init_logging, Throttle};
 pub use node::{Node, RunningFlag};
-pub use output::{Barrier, Output};
+pub use output::{Barrier, Cause, Output, Sent};
 pub use params::{
     consumer_wait_param, parse_params, rate_param, seconds_param, ParamsError,
     DEFAULT_CONSUMER_WAIT, DEFAULT_CONSUMER_WAIT_S,

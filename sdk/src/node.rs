@@ -123,7 +123,13 @@ impl Node {
                 declared: list(self.wiring.outputs.keys()),
             })?;
         check_type::<M>(&self.wiring, name, wiring.r#type.as_deref())?;
-        Output::declare(&self.session, name, &wiring.key, Arc::clone(&self.shutdown))
+        Output::declare(
+            &self.session,
+            self.name(),
+            name,
+            &wiring.key,
+            Arc::clone(&self.shutdown),
+        )
     }
 
     /// False once shutdown was requested (SIGINT, SIGTERM from the launcher, or [`Self::stop`]).

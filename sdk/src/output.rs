@@ -4,7 +4,7 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_schemas::{Delivery, Message, Segment};
+use hitl_schemas::{Chain, Delivery, Hop, Message, Segment};
 use zenoh::{
     bytes::{Encoding, ZBytes},
     pubsub::Publisher,
@@ -23,6 +23,8 @@ use crate::{now_ns, shutdown::Shutdown, NodeError, Throttle};
 /// SDK operator are finite, whatever went wrong upstream.
 pub struct Output<M> {
     name: String,
+    /// The operator's name, for the hop it adds to a chained message.
+    operator: String,
     publisher: Publisher<'static>,
     non_finite: Throttle,
     next_seq: u64,
@@ -32,9 +34,40 @@ pub struct Output<M> {
     _type: PhantomData<fn(M)>,
 }
 
+/// What a message to send was computed from, for its provenance (see [`Output::send_from`]).
+#[derive(Debug, Clone)]
+pub enum Cause {
+    /// Nothing that came in: the message starts a chain (a sensor's frame, a stick, a
+    /// scripted command) or keeps the one it carries.
+    Origin,
+    /// A message that arrived at `received_ns`, with its chain.
+    Message { chain: Chain, received_ns: u64 },
+}
+
+impl Cause {
+    /// `upstream`, received at `received_ns`: its chain, or one that starts at its stamp when
+    /// its type carries none.
+    pub fn of<U: Message>(upstream: &U, received_ns: u64) -> Cause {
+        let chain = match upstream.chain() {
+            Some(chain) => chain.clone(),
+            None => Chain::starting(upstream.header().stamp_ns),
+        };
+        Cause::Message { chain, received_ns }
+    }
+}
+
+/// What [`Output::send_from`] sent: the seq, and the chain the message carried (empty for a
+/// type without provenance, or a message not sent because it was not finite).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Sent {
+    pub seq: u64,
+    pub chain: Chain,
+}
+
 impl<M: Message> Output<M> {
     pub(crate) fn declare(
         session: &Session,
+        operator: &str,
         name: &str,
         key: &str,
         shutdown: Arc<Shutdown>,
@@ -61,6 +94,7 @@ impl<M: Message> Output<M> {
         };
         Ok(Output {
             name: name.to_owned(),
+            operator: operator.to_owned(),
             publisher: builder.wait()?,
             non_finite: Throttle::default(),
             next_seq: 0,
@@ -71,14 +105,38 @@ impl<M: Message> Output<M> {
     }
 
     /// Publishes `message`, setting its `seq` (and `stamp_ns` if it is 0). Returns the seq used.
-    /// A message with a non-finite float is dropped instead (see [`Output`]).
-    pub fn send(&mut self, mut message: M) -> Result<u64, NodeError> {
+    /// A message with a non-finite float is dropped instead (see [`Output`]). A chained message
+    /// (one with provenance, see [`hitl_schemas::Chain`]) keeps the chain it carries, or starts
+    /// one at its stamp, and gets this operator's hop; for one computed from a message that
+    /// came in, [`Self::send_from`] carries that message's chain on.
+    pub fn send(&mut self, message: M) -> Result<u64, NodeError> {
+        self.send_from(Cause::Origin, message).map(|sent| sent.seq)
+    }
+
+    /// Publishes `message`, computed from `cause`: its chain is the cause's chain followed by
+    /// this operator's hop (the cause's receipt, now). Returns the seq and the chain as sent.
+    pub fn send_from(&mut self, cause: Cause, mut message: M) -> Result<Sent, NodeError> {
         let seq = self.next_seq;
         let header = message.header_mut();
         header.seq = seq;
         if header.stamp_ns == 0 {
             header.stamp_ns = now_ns();
         }
+        let stamp_ns = header.stamp_ns;
+        let chain = message.chain_mut().map(|chain| {
+            let (upstream, received_ns) = match cause {
+                Cause::Origin if chain.hops.is_empty() => (Chain::starting(stamp_ns), 0),
+                Cause::Origin => (std::mem::take(chain), 0),
+                Cause::Message { chain, received_ns } => (chain, received_ns),
+            };
+            *chain = upstream.extended(Hop {
+                operator: self.operator.clone(),
+                seq,
+                received_ns,
+                sent_ns: now_ns(),
+            });
+            chain.clone()
+        });
         if let Some(field) = hitl_schemas::first_non_finite(&message) {
             self.next_seq += 1;
             if let Some(count) = self.non_finite.hit() {
@@ -88,7 +146,10 @@ impl<M: Message> Output<M> {
                     field
                 );
             }
-            return Ok(seq);
+            return Ok(Sent {
+                seq,
+                chain: Chain::default(),
+            });
         }
         // Large blobs (image pixels) go to Zenoh as their own buffers, not copied into the CBOR.
         let segments = hitl_schemas::encode_segments(&message, self.encoded_len)?;
@@ -117,7 +178,10 @@ impl<M: Message> Output<M> {
         };
         self.publisher.put(payload).wait()?;
         self.next_seq += 1;
-        Ok(seq)
+        Ok(Sent {
+            seq,
+            chain: chain.unwrap_or_default(),
+        })
     }
 
     /// The seq the next [`Self::send`] will use (= messages sent so far).

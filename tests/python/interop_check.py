@@ -24,21 +24,18 @@ def velocity(vx, vy, vz, yaw):
     return {"vx_m_s": vx, "vy_m_s": vy, "vz_m_s": vz, "yaw_rate_rad_s": yaw}
 
 
-TRACE = {
-    "camera_ns": 1,
-    "image_sent_ns": 2,
-    "image_received_ns": 3,
-    "features_ns": 4,
-    "features_received_ns": 5,
-    "action_ns": 6,
-    "action_received_ns": 7,
-    "command_ns": U64_MAX,
+CHAIN = {
+    "origin_ns": 1,
+    "hops": [
+        {"operator": "sim", "seq": U64_MAX, "received_ns": 0, "sent_ns": 2},
+        {"operator": "apriltag", "seq": 3, "received_ns": 3, "sent_ns": U64_MAX},
+    ],
 }
 
 # Floats are exact in f32 (binary fractions), so a value is the same on both sides.
 MESSAGES = {
     "Tick": {"count": U64_MAX, "payload": b"\x00\x01\xff"},
-    "Image": {"width": 2, "height": 1, "encoding": "rgb8", "sent_ns": U64_MAX, "data": bytes(range(6))},
+    "Image": {"width": 2, "height": 1, "encoding": "rgb8", "data": bytes(range(6)), "chain": CHAIN},
     "Imu": {"accel_m_s2": [0.5, -1.5, 9.75], "gyro_rad_s": [1.5, 0.125, -0.25]},
     "Pose": {"position_m": [0.5, 1.5, -1.5], "orientation": [1.0, 0.0, -0.0, 0.25]},
     "Gaze": {"x": 0.5, "y": 1.5, "valid": True, "confidence": -1.5},
@@ -54,7 +51,12 @@ MESSAGES = {
         "command_stamp_ns": 41,
         "command_handled_ns": U64_MAX,
     },
-    "VehicleCommand": {"mode": "velocity", "velocity": velocity(0.5, 1.5, -1.5, 0.25), "source": "human"},
+    "VehicleCommand": {
+        "mode": "velocity",
+        "velocity": velocity(0.5, 1.5, -1.5, 0.25),
+        "source": "human",
+        "chain": CHAIN,
+    },
     "TagDetections": {
         "image_seq": U64_MAX,
         "image_width": 640,
@@ -74,7 +76,7 @@ MESSAGES = {
         "values": [0.5, 1.5, -1.5, 0.0, 2.0**-140, 2.0**127],
         "names": ["a", "b", "c", "d", "subnormal", "huge"],
         "valid": True,
-        "trace": TRACE,
+        "chain": CHAIN,
     },
     "PolicyAction": {
         "action": [0.5, -1.5, 1.5, 0.25],
@@ -82,7 +84,7 @@ MESSAGES = {
         "input_seq": U64_MAX,
         "inference_us": 4294967295,
         "uncertainty": 0.5,
-        "trace": TRACE,
+        "chain": CHAIN,
     },
     "PolicyInfo": {
         "model_id": "0123456789ab",
@@ -98,7 +100,13 @@ MESSAGES = {
         "source": "models/model.onnx",
         "onnx": bytes([8, 1, 0, 0xFF]),
     },
-    "HumanInput": {"axes": [0.5, 1.5, -1.5, 0.0], "buttons": [True, False], "deadman": True, "estop": False},
+    "HumanInput": {
+        "axes": [0.5, 1.5, -1.5, 0.0],
+        "buttons": [True, False],
+        "deadman": True,
+        "estop": False,
+        "chain": CHAIN,
+    },
     "TaskStatus": {"episode_id": 9, "outcome": "target_lost", "elapsed_s": 1.5, "detail": "lost the tag"},
     "EpisodeEvent": {
         "episode_id": U64_MAX,
@@ -121,7 +129,8 @@ MESSAGES = {
         "episode_kind": "rollout",
         "human_stamp_ns": U64_MAX,
         "human_received_ns": 0,
-        "trace": TRACE,
+        "command_seq": U64_MAX,
+        "command_chain": CHAIN,
     },
 }
 

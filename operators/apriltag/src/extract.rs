@@ -1,7 +1,7 @@
 //! One image in, detections and features out: the operator's work without its I/O.
 
 use apriltag::Detector;
-use hitl_schemas::{Features, Header, Image, TagDetection, TagDetections, Trace};
+use hitl_schemas::{Features, Header, Image, TagDetection, TagDetections};
 
 use crate::{
     admit::{copy_grey, Admission},
@@ -107,11 +107,8 @@ impl Extractor {
             values,
             names: feature_names(),
             valid,
-            trace: Trace {
-                camera_ns: image.header.stamp_ns,
-                image_sent_ns: image.sent_ns,
-                ..Trace::default()
-            },
+            // The SDK's send_from carries the image's chain on.
+            chain: Default::default(),
         }
     }
 }

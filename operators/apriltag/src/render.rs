@@ -40,8 +40,8 @@ pub fn tag36h11_on_canvas(
         width: u32::try_from(width).unwrap_or(u32::MAX),
         height: u32::try_from(height).unwrap_or(u32::MAX),
         encoding: ImageEncoding::Mono8,
-        sent_ns: 0,
         data: canvas.into(),
+        chain: Default::default(),
     };
     (image, cells)
 }

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use hitl_schemas::{Features, Image, TagDetections};
-use hitl_sdk::{In, Node, NodeError, Operator, Out, ParamsError, PortSpec, Rejects};
+use hitl_sdk::{Cause, In, Node, NodeError, Operator, Out, ParamsError, PortSpec, Rejects};
 
 use crate::{AprilTagError, Extractor, Params};
 
@@ -45,11 +45,9 @@ impl Operator for AprilTag {
             // Stamped on arrival, as every other stage is, not after the wake-up and decode.
             let (image, received_ns) = (event.value, event.received_ns);
             match extractor.extract(&image) {
-                Ok((detections, mut features)) => {
+                Ok((detections, features)) => {
                     // Features first: they are on the way to a vehicle command.
-                    features.trace.image_received_ns = received_ns;
-                    features.trace.features_ns = hitl_sdk::now_ns();
-                    features_out.send(features)?;
+                    features_out.send_from(Cause::of(&image, received_ns), features)?;
                     detections_out.send(detections)?;
                 }
                 Err(AprilTagError::Refused(why)) => {

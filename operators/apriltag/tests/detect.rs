@@ -188,7 +188,6 @@ fn rgb8_images_are_detected_like_mono8() {
     let (mono, _) = rendered_tag(3, 170, 90);
     let rgb = Image {
         encoding: ImageEncoding::Rgb8,
-        sent_ns: 0,
         data: mono
             .data
             .iter()

@@ -12,7 +12,7 @@ use std::cell::RefCell;
 use hitl_op_apriltag::{
     render, AprilTagError, Extractor, Params, RefusedImage, MAX_PIXELS, MAX_SIDE,
 };
-use hitl_schemas::{Header, Image, ImageEncoding};
+use hitl_schemas::{Chain, Header, Image, ImageEncoding};
 use hitl_testkit::edge_u64;
 use proptest::prelude::*;
 
@@ -91,7 +91,8 @@ struct Frame {
     content: Content,
     seq: u64,
     stamp_ns: u64,
-    sent_ns: u64,
+    /// The chain's origin stamp, which may be anything a peer sends.
+    origin_ns: u64,
 }
 
 fn side() -> impl Strategy<Value = u32> {
@@ -134,7 +135,7 @@ fn frame() -> impl Strategy<Value = Frame> {
         edge_u64(),
     )
         .prop_map(
-            |(width, height, encoding, length, content, seq, stamp_ns, sent_ns)| Frame {
+            |(width, height, encoding, length, content, seq, stamp_ns, origin_ns)| Frame {
                 width,
                 height,
                 encoding,
@@ -142,7 +143,7 @@ fn frame() -> impl Strategy<Value = Frame> {
                 content,
                 seq,
                 stamp_ns,
-                sent_ns,
+                origin_ns,
             },
         )
 }
@@ -197,8 +198,8 @@ fn image(frame: &Frame) -> Image {
         width: frame.width,
         height: frame.height,
         encoding: frame.encoding,
-        sent_ns: frame.sent_ns,
         data: data.into(),
+        chain: Chain::starting(frame.origin_ns),
     }
 }
 
@@ -268,8 +269,6 @@ fn check(extractor: &mut Extractor, min_side: usize, image: &Image) -> Result<()
             );
             prop_assert_eq!(features.header.stamp_ns, image.header.stamp_ns);
             prop_assert_eq!(features.source_seq, image.header.seq);
-            prop_assert_eq!(features.trace.camera_ns, image.header.stamp_ns);
-            prop_assert_eq!(features.trace.image_sent_ns, image.sent_ns);
         }
     }
     Ok(())
@@ -315,7 +314,7 @@ fn every_small_size_is_taken_or_refused_exactly_at_the_smallest_side() {
                                 content,
                                 seq: u64::MAX,
                                 stamp_ns: u64::MAX,
-                                sent_ns: u64::MAX,
+                                origin_ns: u64::MAX,
                             };
                             check(extractor, *min_side, &image(&frame)).unwrap();
                         }

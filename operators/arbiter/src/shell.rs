@@ -9,13 +9,13 @@ mod params;
 use std::path::Path;
 
 use hitl_schemas::{
-    ControlTick, EpisodeEvent, EpisodeEventKind, HumanInput, PolicyAction, TaskStatus,
-    VehicleCommand, VehicleState,
+    ControlSource, ControlTick, EpisodeEvent, EpisodeEventKind, HumanInput, PolicyAction,
+    TaskStatus, VehicleCommand, VehicleState,
 };
 use hitl_sdk::{
     control::{EstopReply, EstopRequest},
-    keys, now_ns, In, Node, NodeError, Operator, Optional, Out, ParamsError, PortSpec, Rejects,
-    Request,
+    keys, now_ns, Cause, In, Node, NodeError, Operator, Optional, Out, ParamsError, PortSpec,
+    Rejects, Request,
 };
 
 use crate::machine::{Arbiter as Machine, Input, Peer, Step, Trigger};
@@ -104,6 +104,7 @@ impl Operator for Arbiter {
             machine.state().name()
         );
         let mut rejects = Rejects::default();
+        let mut upstream = Upstream::default();
         while let Some(event) = events.next() {
             let now = event.received_ns;
             let (input, request) = match event.value {
@@ -125,7 +126,10 @@ impl Operator for Arbiter {
                     )
                 }
                 Event::Human(h) => match inputs::human(&h, now) {
-                    Ok(input) => (input, None),
+                    Ok(input) => {
+                        upstream.human = Cause::of(&h, now);
+                        (input, None)
+                    }
                     Err(why) => {
                         let seq = h.header.seq;
                         rejects.reject(HUMAN.name(), format_args!("input {seq}: {why}"));
@@ -133,7 +137,10 @@ impl Operator for Arbiter {
                     }
                 },
                 Event::Policy(action) => match inputs::policy(&action, now) {
-                    Ok(input) => (input, None),
+                    Ok(input) => {
+                        upstream.policy = Cause::of(&action, now);
+                        (input, None)
+                    }
                     Err(why) => {
                         let seq = action.header.seq;
                         rejects.reject(POLICY.name(), format_args!("action {seq}: {why}"));
@@ -171,7 +178,7 @@ impl Operator for Arbiter {
                 Event::Tick => (Input::Tick, None),
             };
             let step = machine.step(now, input);
-            out.publish(step)?;
+            out.publish(step, &upstream)?;
             if let Some((request, reset)) = request {
                 let state = machine.state().name();
                 request.reply(&EstopReply {
@@ -207,6 +214,37 @@ fn operator_of(node: &Node, peer: Peer) -> String {
     node.input_source(input_of(peer)).unwrap_or("?").to_string()
 }
 
+/// The latest human input and policy action the machine heard, as what a command computed
+/// from them continues (its provenance).
+struct Upstream {
+    human: Cause,
+    policy: Cause,
+}
+
+impl Default for Upstream {
+    fn default() -> Upstream {
+        Upstream {
+            human: Cause::Origin,
+            policy: Cause::Origin,
+        }
+    }
+}
+
+impl Upstream {
+    /// What a command from `source` was computed from: the human's input or the policy's
+    /// action; nothing for a scripted, failsafe or e-stop command.
+    fn of(&self, source: ControlSource) -> Cause {
+        match source {
+            ControlSource::Human => self.human.clone(),
+            ControlSource::Policy => self.policy.clone(),
+            ControlSource::None
+            | ControlSource::Script
+            | ControlSource::Failsafe
+            | ControlSource::Estop => Cause::Origin,
+        }
+    }
+}
+
 struct Outputs {
     command: hitl_sdk::Output<VehicleCommand>,
     tick: hitl_sdk::Output<ControlTick>,
@@ -215,14 +253,14 @@ struct Outputs {
 
 impl Outputs {
     /// The command first: it is what the vehicle waits for.
-    fn publish(&mut self, step: Step) -> Result<(), NodeError> {
-        let mut command_ns = 0;
-        if let Some(command) = step.command {
-            command_ns = now_ns();
-            let mut command = command;
-            command.header.stamp_ns = command_ns;
-            self.command.send(command)?;
-        }
+    fn publish(&mut self, step: Step, upstream: &Upstream) -> Result<(), NodeError> {
+        let sent = match step.command {
+            Some(command) => Some(
+                self.command
+                    .send_from(upstream.of(command.source), command)?,
+            ),
+            None => None,
+        };
         if let Some((from, trigger, to)) = step.transition {
             tracing::info!("{} → {} ({})", from.name(), to.name(), trigger.name());
             if trigger == Trigger::SaveTimedOut {
@@ -237,7 +275,11 @@ impl Outputs {
             self.episode.send(event)?;
         }
         if let Some(mut tick) = step.tick {
-            tick.trace.command_ns = command_ns;
+            // The command this tick's step sent, as it went (a tick always comes with one).
+            if let Some(sent) = sent {
+                tick.command_seq = sent.seq;
+                tick.command_chain = sent.chain;
+            }
             self.tick.send(tick)?;
         }
         Ok(())

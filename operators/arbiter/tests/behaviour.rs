@@ -341,7 +341,6 @@ fn control_ticks_carry_the_record() {
     assert_eq!(Some(tick.executed_command), tick.policy_command);
     assert_eq!(tick.human_received_ns, world.human.received_ns);
     assert_eq!(tick.human_stamp_ns, world.human.stamp_ns);
-    assert!(tick.trace.action_received_ns > 0 && tick.trace.camera_ns > 0);
     assert!(tick.deadman);
 
     let mut world = World::new(config(DEMO));
@@ -349,5 +348,9 @@ fn control_ticks_carry_the_record() {
     assert_eq!((first.tick_id, first.state.as_str()), (0, "landed"));
     assert_eq!((first.episode_id, first.episode_kind), (0, None));
     assert_eq!(first.policy_command, None);
-    assert_eq!(first.trace, Default::default());
+    assert_eq!(
+        (first.command_seq, first.command_chain.hops.len()),
+        (0, 0),
+        "the shell's to fill: the SDK makes the chain as it sends"
+    );
 }

@@ -53,7 +53,6 @@ fn policy_sample(axes: [f32; 4]) -> PolicySample {
     PolicySample {
         received_ns: 0,
         axes,
-        trace: Default::default(),
     }
 }
 

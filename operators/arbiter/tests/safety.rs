@@ -52,7 +52,6 @@ fn talk_all(world: &mut World, t: u64) -> Option<Row> {
     let policy = Input::Policy(PolicySample {
         received_ns: t,
         axes: [0.1; 4],
-        trace: Default::default(),
     });
     let first = world.arbiter.step(t, policy).transition;
     first.or(talk(world, t))

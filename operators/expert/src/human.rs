@@ -151,6 +151,7 @@ impl ScriptedHuman {
             buttons: vec![],
             deadman,
             estop: false,
+            chain: Default::default(),
         }
     }
 

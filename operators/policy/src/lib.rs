@@ -25,8 +25,8 @@ use std::{
 
 use hitl_schemas::{Features, Header, ModelFile, PolicyAction, PolicyInfo};
 use hitl_sdk::{
-    keys, Events, In, Node, NodeError, Operator, Out, Output, ParamsError, PortSpec, Rejects,
-    Request,
+    keys, Cause, Events, In, Node, NodeError, Operator, Out, Output, ParamsError, PortSpec,
+    Rejects, Request,
 };
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -274,19 +274,17 @@ impl Serving {
             }
         };
         self.info.inferences = self.info.inferences.saturating_add(1);
-        self.action_out.send(PolicyAction {
+        let action = PolicyAction {
             header: Header::default(),
             action,
             model_id: model.id.clone(),
             input_seq: f.header.seq,
             inference_us,
             uncertainty: None,
-            trace: hitl_schemas::Trace {
-                features_received_ns: received_ns,
-                action_ns: hitl_sdk::now_ns(),
-                ..f.trace
-            },
-        })?;
+            chain: Default::default(),
+        };
+        self.action_out
+            .send_from(Cause::of(&f, received_ns), action)?;
         Ok(())
     }
 

@@ -162,19 +162,35 @@ fn actions_carry_the_trace_and_a_load_is_answered_after_the_swap() {
             header: Header { seq, stamp_ns: 0 },
             values: vec![0.1; 8],
             valid: true,
-            trace: hitl_schemas::Trace {
-                camera_ns: 7,
-                ..hitl_schemas::Trace::default()
-            },
+            chain: hitl_schemas::Chain::starting(7).extended(hitl_schemas::Hop {
+                operator: "detector".into(),
+                seq,
+                received_ns: 5,
+                sent_ns: 6,
+            }),
             ..Features::default()
         };
         features.put(encode(&f).unwrap()).wait().unwrap();
         let action = actions.recv_timeout(WAIT).expect("no action");
         assert_eq!(action.input_seq, seq);
-        let t = &action.trace;
-        assert_eq!(t.camera_ns, 7, "the features' trace is carried on");
-        assert!(t.features_received_ns >= sent_ns, "{t:?}");
-        assert!(t.action_ns >= t.features_received_ns, "{t:?}");
+        let chain = &action.chain;
+        assert_eq!(
+            chain.origin_ns, 7,
+            "the features' chain is carried on: {chain:?}"
+        );
+        let [detector, policy] = chain.hops.as_slice() else {
+            panic!("the detector's hop and the policy's: {chain:?}");
+        };
+        assert_eq!(
+            (detector.operator.as_str(), detector.seq),
+            ("detector", seq)
+        );
+        assert_eq!(
+            (policy.operator.as_str(), policy.seq),
+            ("policy", action.header.seq)
+        );
+        assert!(policy.received_ns >= sent_ns, "{chain:?}");
+        assert!(policy.sent_ns >= policy.received_ns, "{chain:?}");
         action
     };
 

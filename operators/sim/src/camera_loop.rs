@@ -76,8 +76,9 @@ pub(crate) fn spawn(
                 width: camera.width,
                 height: camera.height,
                 encoding: ImageEncoding::Mono8,
-                sent_ns: hitl_sdk::now_ns(),
                 data: std::mem::take(&mut pixels).into(),
+                // Begun by the SDK at the exposure's stamp; the sim's hop is the rendering.
+                chain: Default::default(),
             })?;
         }
         Ok(())

@@ -299,6 +299,7 @@ impl Mapping {
             buttons: vec![pad.button(b.start_episode), pad.button(b.end_episode)],
             deadman: pad.button(b.deadman),
             estop: !b.estop.is_empty() && b.estop.iter().all(|&button| pad.button(button)),
+            chain: Default::default(),
         }
     }
 }

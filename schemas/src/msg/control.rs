@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, ControlSource, EpisodeKind, Header, Velocity};
+use crate::{message::message, Chain, ControlSource, EpisodeKind, Header, Velocity};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -39,34 +39,12 @@ pub struct ControlTick {
     pub human_stamp_ns: u64,
     #[serde(default)]
     pub human_received_ns: u64,
-    /// The camera frame → features → action chain behind the policy command, completed by the
-    /// arbiter's receipt of the action (`action_received_ns`) and this tick's command
-    /// (`command_ns`).
+    /// The `header.seq` of the command this tick sent, and its chain: what it was computed
+    /// from (for a policy command the camera frame → features → action → command, with each
+    /// stage's receipt and send), as the vehicle received it.
     #[serde(default)]
-    pub trace: Trace,
+    pub command_seq: u64,
+    #[serde(default)]
+    pub command_chain: Chain,
 }
 message!(ControlTick, crate::Delivery::Stream, 64 << 10);
-
-/// Stamps (ns since the Unix epoch) of one camera frame's way to a vehicle command, filled in
-/// by each stage it passes, so photon-to-command latency is known per stage and per tick.
-/// A stage that did not run leaves its stamp at 0.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
-#[serde(default)]
-pub struct Trace {
-    /// The frame's time of exposure (the image's `header.stamp_ns`).
-    pub camera_ns: u64,
-    /// The frame was published (rendering or capture done).
-    pub image_sent_ns: u64,
-    /// The detector received the frame.
-    pub image_received_ns: u64,
-    /// The features were published.
-    pub features_ns: u64,
-    /// The policy received the features.
-    pub features_received_ns: u64,
-    /// The action was published.
-    pub action_ns: u64,
-    /// The arbiter received the action.
-    pub action_received_ns: u64,
-    /// The arbiter published the command the action became.
-    pub command_ns: u64,
-}

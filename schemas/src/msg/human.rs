@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Delivery, Header};
+use crate::{message::message, Chain, Delivery, Header};
 
 /// What the human does with the controller, as a gamepad (or the scripted human) reports it.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -14,8 +14,11 @@ pub struct HumanInput {
     /// True while the deadman trigger is held.
     pub deadman: bool,
     pub estop: bool,
+    /// From the stick's movement (`header.stamp_ns`) to this message's publication.
+    #[serde(default)]
+    pub chain: Chain,
 }
-message!(HumanInput, Delivery::Control, 64 << 10);
+message!(chained HumanInput, Delivery::Control, 64 << 10);
 
 impl HumanInput {
     /// What each entry of `axes` commands, in order (body frame, FLU).

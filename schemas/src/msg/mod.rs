@@ -9,7 +9,7 @@ mod sensors;
 mod task;
 mod vehicle;
 
-pub use control::{ControlTick, InterventionCause, Trace};
+pub use control::{ControlTick, InterventionCause};
 pub use example::Tick;
 pub use human::HumanInput;
 pub use perception::{Features, TagDetection, TagDetections};

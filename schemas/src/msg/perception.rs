@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Header, Trace};
+use crate::{message::message, Chain, Header};
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TagDetection {
@@ -34,9 +34,9 @@ pub struct Features {
     pub names: Vec<String>,
     /// False when the thing the features describe (the tag) is not visible; `values` are then zeros.
     pub valid: bool,
-    /// Where the time between the camera and these features went (`header.stamp_ns` is the
-    /// camera frame's stamp).
+    /// The way from the camera to these features (`header.stamp_ns` is the camera frame's
+    /// stamp).
     #[serde(default)]
-    pub trace: Trace,
+    pub chain: Chain,
 }
-message!(Features);
+message!(chained Features, crate::Delivery::Stream, 1 << 20);

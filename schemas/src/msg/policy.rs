@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Blob, Header, Trace};
+use crate::{message::message, Blob, Chain, Header};
 
 /// One inference of a policy.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -14,11 +14,11 @@ pub struct PolicyAction {
     pub input_seq: u64,
     pub inference_us: u32,
     pub uncertainty: Option<f32>,
-    /// The features' trace, extended by the policy's receipt and this action's time.
+    /// The features' chain, extended by the policy's hop.
     #[serde(default)]
-    pub trace: Trace,
+    pub chain: Chain,
 }
-message!(PolicyAction, crate::Delivery::Stream, 64 << 10);
+message!(chained PolicyAction, crate::Delivery::Stream, 64 << 10);
 
 /// What model a policy operator is running, published on every change.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]

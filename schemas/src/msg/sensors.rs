@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Blob, Delivery, Header};
+use crate::{message::message, Blob, Chain, Delivery, Header};
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -19,14 +19,13 @@ pub struct Image {
     pub width: u32,
     pub height: u32,
     pub encoding: ImageEncoding,
-    /// When the frame was published (rendering or capture done), for the latency chain; 0 when
-    /// the source does not say.
-    #[serde(default)]
-    pub sent_ns: u64,
     pub data: Blob,
+    /// The frame's way so far: from its exposure (`header.stamp_ns`) to its publication.
+    #[serde(default)]
+    pub chain: Chain,
 }
 // 64 Mpx of rgb8 and then some.
-message!(Image, Delivery::Droppable, 256 << 20);
+message!(chained Image, Delivery::Droppable, 256 << 20);
 
 /// Body-frame IMU sample (FLU axes).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]

@@ -1,7 +1,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{message::message, Delivery, Header};
+use crate::{message::message, Chain, Delivery, Header};
 
 /// Who produced a command (DESIGN §6, invariant 5).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
@@ -44,8 +44,13 @@ pub struct VehicleCommand {
     pub mode: FlightMode,
     pub velocity: Velocity,
     pub source: ControlSource,
+    /// What the command was computed from: the policy action's chain (camera → … → policy)
+    /// or the human input's, then the arbiter's hop; only the arbiter's hop for a scripted,
+    /// failsafe or e-stop command.
+    #[serde(default)]
+    pub chain: Chain,
 }
-message!(VehicleCommand, Delivery::Control, 64 << 10);
+message!(chained VehicleCommand, Delivery::Control, 64 << 10);
 
 /// What the vehicle reports about itself.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]

@@ -1,7 +1,7 @@
 //! What the arbiter is fed. Everything from a peer may be garbage: axes are sanitised here and
 //! times are only ever compared with saturating arithmetic.
 
-use hitl_schemas::{FlightMode, HumanInput, TaskOutcome, Trace};
+use hitl_schemas::{FlightMode, HumanInput, TaskOutcome};
 
 /// A peer whose link the shell watches (liveliness).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -64,8 +64,6 @@ pub struct PolicySample {
     pub received_ns: u64,
     /// Forward, left, up, yaw, in -1..1.
     pub axes: [f32; 4],
-    /// The frame → features → action stamps behind this action.
-    pub trace: Trace,
 }
 
 /// A policy action as axes: 3 values are forward, left, yaw (up 0); 4 are forward, left, up,
@@ -165,6 +163,7 @@ mod tests {
             buttons: vec![false, true],
             deadman: true,
             estop: false,
+            chain: Default::default(),
         };
         let sample = HumanSample::from_input(&input, 99);
         assert_eq!(sample.axes, [0.1, 0.0, 0.3, 0.0]);

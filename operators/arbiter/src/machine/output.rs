@@ -29,6 +29,7 @@ pub(super) fn command(
         mode,
         velocity,
         source,
+        chain: Default::default(),
     }
 }
 

@@ -2,7 +2,7 @@
 //! a peer sends, received at `received_ns` (the operator's own clock, never the sender's).
 //!
 //! Peers may send anything well-typed. The machine copes with any number (axes are sanitised,
-//! times saturate), so most messages pass as they are: stamps and traces are only passed on,
+//! times saturate), so most messages pass as they are: stamps are only passed on,
 //! extra buttons are not read. An absurd human input — not four axes, or one not finite — is
 //! dropped ([`RefusedHuman`]): a controller that sends such things is broken, and its input
 //! going stale puts the vehicle in Failsafe, where a NaN read as "centred" would let the policy
@@ -85,11 +85,7 @@ pub fn policy(action: &PolicyAction, received_ns: u64) -> Result<Input, RefusedA
         return Err(RefusedAction::NotFinite { index, value });
     }
     let axes = policy_axes(values).ok_or(RefusedAction::Length(values.len()))?;
-    Ok(Input::Policy(PolicySample {
-        received_ns,
-        axes,
-        trace: action.trace,
-    }))
+    Ok(Input::Policy(PolicySample { received_ns, axes }))
 }
 
 /// A vehicle state with a non-finite value is no state: a vehicle that reports NaN is broken,

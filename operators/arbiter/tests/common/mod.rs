@@ -4,7 +4,7 @@
 #![allow(dead_code)] // each test file uses part of it
 
 use hitl_op_arbiter::{Arbiter, Config, HumanSample, Input, PolicySample, State, Step};
-use hitl_schemas::{EpisodeKind, FlightMode, Trace, VehicleCommand};
+use hitl_schemas::{EpisodeKind, FlightMode, VehicleCommand};
 
 pub const MS: u64 = 1_000_000;
 
@@ -129,11 +129,6 @@ impl World {
         self.send(Input::Policy(PolicySample {
             received_ns: at,
             axes,
-            trace: Trace {
-                camera_ns: at - 30 * MS,
-                action_ns: at - MS,
-                ..Trace::default()
-            },
         }))
     }
 

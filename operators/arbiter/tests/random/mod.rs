@@ -6,7 +6,7 @@
 pub mod model;
 
 use hitl_op_arbiter::{Config, HumanSample, Input, Limits, Peer, PolicySample, SaveAck};
-use hitl_schemas::{EpisodeKind, FlightMode, TaskOutcome, Trace};
+use hitl_schemas::{EpisodeKind, FlightMode, TaskOutcome};
 use proptest::prelude::*;
 
 pub const MS: u64 = 1_000_000;
@@ -156,14 +156,9 @@ fn decode_event((pick, value, axes, flags, received, received_value): Raw) -> Ev
             Event::Human(sample, received)
         }
         580..780 => {
-            let trace = Trace {
-                camera_ns: value,
-                ..Trace::default()
-            };
             let sample = PolicySample {
                 received_ns: 0,
                 axes,
-                trace,
             };
             Event::Policy(sample, received)
         }

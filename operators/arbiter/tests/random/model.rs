@@ -470,8 +470,6 @@ impl Model {
             prop_assert!(self.policy_fresh());
             let axes = self.policy.map(|p| p.axes).unwrap_or_default();
             prop_assert_eq!(tick.policy_command, Some(self.velocity(axes)));
-            let received = self.policy.map(|p| p.received_ns);
-            prop_assert_eq!(Some(tick.trace.action_received_ns), received);
         }
         if tick.intervention {
             prop_assert_eq!(after, State::Manual);

@@ -82,6 +82,7 @@ fn command() -> impl Strategy<Value = VehicleCommand> {
                 yaw_rate_rad_s: yaw,
             },
             source,
+            chain: Default::default(),
         })
 }
 

@@ -35,7 +35,7 @@ fn features(area: Option<f32>, t: u64) -> Features {
         names: vec![],
         valid: area.is_some(),
         source_seq: 0,
-        trace: Default::default(),
+        chain: Default::default(),
     }
 }
 

@@ -2,7 +2,7 @@
 
 use hitl_schemas::{
     ControlSource, ControlTick, EpisodeEvent, EpisodeEventKind, FlightMode, InterventionCause,
-    TaskOutcome, Trace, VehicleCommand, Velocity,
+    TaskOutcome, VehicleCommand, Velocity,
 };
 
 use super::Arbiter;
@@ -66,13 +66,6 @@ impl Arbiter {
     pub(super) fn control_tick(&self, command: &VehicleCommand) -> ControlTick {
         let human = self.human.latest();
         let policy_command = self.policy_velocity();
-        let trace = match (policy_command, self.policy.latest()) {
-            (Some(_), Some(p)) => Trace {
-                action_received_ns: p.received_ns,
-                ..p.trace
-            },
-            _ => Trace::default(),
-        };
         let intervention = self.episode.and_then(|e| e.intervention);
         ControlTick {
             header: Default::default(),
@@ -90,7 +83,9 @@ impl Arbiter {
             episode_kind: self.episode.map(|e| e.kind),
             human_stamp_ns: human.map_or(0, |h| h.stamp_ns),
             human_received_ns: human.map_or(0, |h| h.received_ns),
-            trace,
+            // The shell's: what the SDK sent the command with.
+            command_seq: 0,
+            command_chain: Default::default(),
         }
     }
 

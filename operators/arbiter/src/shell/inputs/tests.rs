@@ -3,7 +3,7 @@
 //! and episode ids at `u64::MAX`, and a receipt clock that stalls, jumps and runs backwards.
 //! (The machine's own properties, over its inputs, are in `tests/invariants.rs`.)
 
-use hitl_schemas::{ControlSource, EpisodeKind, FlightMode, Header, TaskOutcome, Trace};
+use hitl_schemas::{Chain, ControlSource, EpisodeKind, FlightMode, Header, TaskOutcome};
 use proptest::prelude::*;
 
 use super::*;
@@ -58,6 +58,7 @@ fn an_absurd_human_input_is_dropped_but_its_estop_is_heard() {
         buttons: vec![true; 1_000_000],
         deadman: true,
         estop: false,
+        chain: Default::default(),
     };
     assert_eq!(
         human(&odd, 7).unwrap_err().to_string(),
@@ -212,14 +213,12 @@ fn decode_message((kind, pick, len_pick, a, b, values): Raw) -> Message {
                 .collect(),
             deadman: pick % 4 != 0,
             estop: pick % 64 == 0,
+            chain: Default::default(),
         }),
         4..8 => Message::Policy(PolicyAction {
             header,
             action: decode_values(len_pick, &values),
-            trace: Trace {
-                camera_ns: decode_u64(pick, b),
-                ..Trace::default()
-            },
+            chain: Chain::starting(decode_u64(pick, b)),
             ..PolicyAction::default()
         }),
         8..11 => Message::Vehicle(VehicleState {
