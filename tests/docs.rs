@@ -199,3 +199,24 @@ fn printing_tools_end_quietly_when_the_reader_goes_away() {
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn operator_guide_shows_the_provenance_example_that_the_doc_tests_build() {
+    let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
+    let source = std::fs::read_to_string(repo().join("sdk/src/output.rs")).unwrap();
+    let example: String = source
+        .lines()
+        .skip_while(|l| *l != "/// ```no_run")
+        .skip(1)
+        .take_while(|l| *l != "/// ```")
+        .map(|l| {
+            let code = l.strip_prefix("///").unwrap_or(l);
+            format!("{}\n", code.strip_prefix(' ').unwrap_or(code))
+        })
+        .collect();
+    assert!(example.contains("send_from"), "{example}");
+    assert!(
+        guide.contains(&format!("```rust\n{example}```")),
+        "docs/operators.md must show the example of sdk/src/output.rs:\n{example}"
+    );
+}

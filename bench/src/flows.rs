@@ -103,7 +103,9 @@ pub fn operator(op: &OperatorSpec, base: &Path, keep: impl Fn(&InputSpec) -> boo
             if let Some(ty) = &i.r#type {
                 value["type"] = json!(ty);
             }
-            (i.name.clone(), value)
+            // An input a `"**"` expanded is named after its source (`sim/state`), which is no
+            // name a flow file may give: written back, it becomes `sim.state`.
+            (i.name.replace('/', "."), value)
         })
         .collect();
     out.insert("inputs".into(), Value::Object(inputs));

@@ -11,7 +11,7 @@ use hitl_sdk::{
     wiring::{InputWiring, OutputWiring, Wiring},
     zenoh_config, InputMode, Node, Rate,
 };
-use zenoh::{handlers::FifoChannel, qos::CongestionControl, Wait};
+use zenoh::{handlers::RingChannel, qos::CongestionControl, Wait};
 
 use crate::hop::{Api, Measure, Report, PEER_TIMEOUT};
 
@@ -208,7 +208,10 @@ fn receive_raw(args: &Args, config: &serde_json::Value) -> anyhow::Result<()> {
         .map_err(zerr)?;
     let subscriber = session
         .declare_subscriber(KEY)
-        .with(FifoChannel::new(QUEUE))
+        // The SDK's `every` queue drops its oldest message when full (a slow operator never
+        // stalls Zenoh's threads); a ring of the same depth does the same, where a FIFO would
+        // block the network thread and so hold the sender back instead of dropping.
+        .with(RingChannel::new(QUEUE))
         .wait()
         .map_err(zerr)?;
     let mut collector = Collector::new(args);

@@ -35,6 +35,27 @@ pub struct Output<M> {
 }
 
 /// What a message to send was computed from, for its provenance (see [`Output::send_from`]).
+///
+/// (docs/operators.md shows this example; a test keeps the two equal.)
+///
+/// ```no_run
+/// use hitl_schemas::{Features, Image};
+/// use hitl_sdk::{Cause, Node, NodeError};
+///
+/// fn run(node: Node) -> Result<(), NodeError> {
+///     let mut images = node.input::<Image>("image")?;
+///     let mut features = node.output::<Features>("features")?;
+///     while let Some(event) = images.next_event() {
+///         let computed = Features {
+///             valid: event.value.width > 0,
+///             ..Features::default()
+///         };
+///         // The image's chain, then this operator's hop: received then, sent now.
+///         features.send_from(Cause::of(&event.value, event.received_ns), computed)?;
+///     }
+///     Ok(())
+/// }
+/// ```
 #[derive(Debug, Clone)]
 pub enum Cause {
     /// Nothing that came in: the message starts a chain (a sensor's frame, a stick, a
