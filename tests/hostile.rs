@@ -452,14 +452,16 @@ fn while_flying(seen: &[FlowEvent]) -> &[FlowEvent] {
     &seen[..stopping]
 }
 
-/// A provenance chain no SDK would send: a thousand hops of stamps at the ends of the range,
-/// which a stage that carries it on must bound, not grow.
+/// A provenance chain no SDK would send: 300 hops of stamps at the ends of the range, the first
+/// with a 10 kB name, which a stage that carries it on must bound, not grow. (Small enough that
+/// a command or human input carrying it, ~35 kB, is still decoded: the test is what the stages
+/// do with it, not the size limit.)
 fn absurd_chain() -> Chain {
     Chain {
         origin_ns: u64::MAX,
-        hops: (0..1000u64)
+        hops: (0..300u64)
             .map(|i| Hop {
-                operator: "x".repeat(8),
+                operator: if i == 0 { "é".repeat(5_000) } else { "x".repeat(8) },
                 seq: u64::MAX - i,
                 received_ns: u64::MAX,
                 sent_ns: i,

@@ -8,7 +8,7 @@ use std::fmt;
 
 use serde::{ser, Serialize};
 
-/// The path of the first non-finite float in `value` (`"action[2]"`, `"trace.camera_ns"`), or
+/// The path of the first non-finite float in `value` (`"action[2]"`, `"velocity.vx_m_s"`), or
 /// `None` when every float is finite.
 pub fn first_non_finite<T: Serialize + ?Sized>(value: &T) -> Option<String> {
     let mut walker = Walker { path: Vec::new() };

@@ -20,7 +20,8 @@ pub struct Hop {
     /// When what it was computed from arrived (ns since the Unix epoch); 0 where this operator
     /// is the chain's origin.
     pub received_ns: u64,
-    /// When it sent the message.
+    /// When it sent the message: stamped as the SDK takes it to send, before encoding it (the
+    /// encoding falls in the next hop's wait).
     pub sent_ns: u64,
 }
 
@@ -38,6 +39,10 @@ impl Chain {
     /// The most hops a chain keeps: a longer one (a loop in a flow, or a peer's absurd message)
     /// loses its oldest hops after the first, so a chain never grows without bound.
     pub const MAX_HOPS: usize = 16;
+    /// The longest operator name a hop keeps (bytes): flow files name operators in a few
+    /// characters; a peer's megabyte name is cut, so a chain stays small enough for every type
+    /// that carries it on (a `VehicleCommand` decodes at most 64 KiB).
+    pub const MAX_OPERATOR_BYTES: usize = 64;
 
     /// A chain that begins at `origin_ns`, with no hop yet.
     pub fn starting(origin_ns: u64) -> Chain {
@@ -56,6 +61,9 @@ impl Chain {
             self.hops.drain(1..=excess);
         }
         self.hops.push(hop);
+        for hop in &mut self.hops {
+            cut(&mut hop.operator, Chain::MAX_OPERATOR_BYTES);
+        }
         self
     }
 
@@ -97,6 +105,17 @@ impl Chain {
                 }
             })
             .collect()
+    }
+}
+
+/// `name` within `max` bytes, cut at a character boundary.
+fn cut(name: &mut String, max: usize) {
+    if name.len() > max {
+        let end = (0..=max)
+            .rev()
+            .find(|&i| name.is_char_boundary(i))
+            .unwrap_or(0);
+        name.truncate(end);
     }
 }
 
@@ -154,6 +173,13 @@ mod tests {
             chain.hops.last().map(|h| h.operator.as_str()),
             Some("stage99")
         );
+    }
+
+    #[test]
+    fn a_peers_long_operator_name_is_cut_at_a_character_boundary() {
+        let long = Chain::starting(0).extended(hop(&"é".repeat(1_000_000), 0, 1));
+        let name = &long.hops[0].operator;
+        assert!(name.len() <= Chain::MAX_OPERATOR_BYTES && name.starts_with('é'));
     }
 
     #[test]

@@ -323,17 +323,17 @@ impl<E: Send + 'static> Events<E> {
             .declare_subscriber(wiring.key.clone())
             .callback(move |sample| {
                 // Decoded outside the lock, and only while the stream's start is held.
-                let seq = holding.load(Ordering::Acquire).then(|| {
+                let header = holding.load(Ordering::Acquire).then(|| {
                     super::payload::decode::<M>(sample.payload())
                         .ok()
-                        .map(|m| m.header().seq)
+                        .map(|m| *m.header())
                 });
                 let arrival = Arrival::now(sample);
                 shared.fill(slot, |s| match s {
                     Slot::Latest(latest) => *latest = Some(arrival),
                     Slot::Every(queue) => {
                         let now = arrival.received;
-                        queue.push(arrival, seq.flatten(), now);
+                        queue.push(arrival, header.flatten(), now);
                     }
                     _ => {}
                 })

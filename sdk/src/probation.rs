@@ -17,17 +17,19 @@
 
 use std::time::{Duration, Instant};
 
+use hitl_schemas::Header;
+
 /// How long a gap-free input holds its stream's first messages. Routes settle within a few
 /// round trips (the gap above closed after 1.7 ms); the margin is for a loaded machine. Only
 /// the start of a stream waits this long.
 pub const HOLD: Duration = Duration::from_millis(250);
 
-/// What a gap-free input holds while its stream is young: each item with its seq (`None`:
+/// What a gap-free input holds while its stream is young: each item with its header (`None`:
 /// undecodable, kept for the loop to count).
 #[derive(Debug)]
 pub(crate) struct Held<T> {
     until: Option<Instant>,
-    items: Vec<(Option<u64>, T)>,
+    items: Vec<(Option<Header>, T)>,
 }
 
 impl<T> Default for Held<T> {
@@ -39,18 +41,27 @@ impl<T> Default for Held<T> {
     }
 }
 
+/// What a hold released: the items to deliver, and how many it dropped as from before the
+/// stream's last gap (repeats of a message already kept are dropped but not counted: they
+/// lose nothing).
+#[derive(Debug, PartialEq)]
+pub(crate) struct Released<T> {
+    pub items: Vec<T>,
+    pub before_gap: usize,
+}
+
 impl<T> Held<T> {
-    /// Holds `item`; the hold starts at the first one. Returns the held items, trimmed (with
-    /// the count trimmed away), once the hold is over or `limit` items wait (a flood must not grow memory for 250 ms).
+    /// Holds `item`; the hold starts at the first one. Returns what it releases, trimmed, once
+    /// the hold is over or `limit` items wait (a flood must not grow memory for 250 ms).
     pub(crate) fn hold(
         &mut self,
-        seq: Option<u64>,
+        header: Option<Header>,
         item: T,
         now: Instant,
         limit: usize,
-    ) -> Option<(Vec<T>, usize)> {
+    ) -> Option<Released<T>> {
         let until = *self.until.get_or_insert(now + HOLD);
-        self.items.push((seq, item));
+        self.items.push((header, item));
         (now >= until || self.items.len() >= limit).then(|| self.release())
     }
 
@@ -59,46 +70,58 @@ impl<T> Held<T> {
         self.until
     }
 
-    /// The held items without what came before the last gap, in arrival order, and how many
-    /// were dropped as from before it.
-    pub(crate) fn release(&mut self) -> (Vec<T>, usize) {
-        let held = self.items.len();
-        let kept = trim(std::mem::take(&mut self.items));
-        let dropped = held - kept.len();
-        (kept, dropped)
+    /// The held items without what came before the last gap, in arrival order.
+    pub(crate) fn release(&mut self) -> Released<T> {
+        let (items, before_gap) = trim(std::mem::take(&mut self.items));
+        Released { items, before_gap }
     }
 }
 
-/// Drops every item before the last gap in seqs (a skip forward, or a restart below the
-/// stream's start) and every repeat of a seq already kept — the same message by a second
-/// route, which loses nothing. Items without a seq are kept where they are.
-pub(crate) fn trim<T>(items: Vec<(Option<u64>, T)>) -> Vec<T> {
+/// Drops every item before the last gap in seqs — a skip forward, or a seq that starts over
+/// (below the run, or within it with another stamp: a restarted publisher) — and every repeat
+/// of a message already kept (its seq and stamp again: the same message by a second route,
+/// which loses nothing). Items without a header are kept where they are. Returns the items
+/// and how many were dropped as from before the gap.
+pub(crate) fn trim<T>(items: Vec<(Option<Header>, T)>) -> (Vec<T>, usize) {
     let mut start = 0;
-    // The seqs kept so far run first..=last without a hole.
-    let mut run: Option<(u64, u64)> = None;
+    // The run kept so far: its first seq and the stamp of each seq from there, in order.
+    let mut run: Option<(u64, Vec<u64>)> = None;
     let mut repeats = vec![false; items.len()];
-    for (index, (seq, _)) in items.iter().enumerate() {
-        let Some(seq) = *seq else { continue };
-        run = match run {
-            Some((first, last)) if last.checked_add(1) == Some(seq) => Some((first, seq)),
-            Some((first, last)) if (first..=last).contains(&seq) => {
-                repeats[index] = true;
-                Some((first, last))
-            }
-            Some(_) => {
-                start = index;
-                Some((seq, seq))
-            }
-            None => Some((seq, seq)),
+    for (index, (header, _)) in items.iter().enumerate() {
+        let Some(Header { seq, stamp_ns }) = *header else {
+            continue;
         };
+        match &mut run {
+            Some((first, stamps)) => {
+                let offset = seq
+                    .checked_sub(*first)
+                    .and_then(|o| usize::try_from(o).ok());
+                match offset {
+                    Some(o) if o == stamps.len() => stamps.push(stamp_ns),
+                    Some(o) if stamps.get(o) == Some(&stamp_ns) => repeats[index] = true,
+                    _ => {
+                        start = index;
+                        run = Some((seq, vec![stamp_ns]));
+                    }
+                }
+            }
+            None => run = Some((seq, vec![stamp_ns])),
+        }
     }
-    items
+    let mut before_gap = 0;
+    let kept = items
         .into_iter()
         .zip(repeats)
         .enumerate()
-        .filter(|(index, ((seq, _), repeat))| (*index >= start && !repeat) || seq.is_none())
-        .map(|(_, ((_, item), _))| item)
-        .collect()
+        .filter_map(|(index, ((header, item), repeat))| {
+            let keep = header.is_none() || (index >= start && !repeat);
+            if !keep && index < start && header.is_some() {
+                before_gap += 1;
+            }
+            keep.then_some(item)
+        })
+        .collect();
+    (kept, before_gap)
 }
 
 #[cfg(test)]
@@ -107,8 +130,16 @@ mod tests {
 
     use super::*;
 
+    /// Each seq with a stamp of its own (a seq's every copy has the same stamp).
+    fn header(seq: u64) -> Option<Header> {
+        Some(Header {
+            seq,
+            stamp_ns: 1_000 + seq,
+        })
+    }
+
     fn seqs(seqs: &[u64]) -> Vec<u64> {
-        trim(seqs.iter().map(|&s| (Some(s), s)).collect())
+        trim(seqs.iter().map(|&s| (header(s), s)).collect()).0
     }
 
     #[test]
@@ -136,26 +167,27 @@ mod tests {
 
     #[test]
     fn undecodable_items_stay_for_the_loop_to_count() {
-        let kept = trim(vec![(Some(1), 'a'), (None, 'x'), (Some(3), 'b')]);
-        assert_eq!(kept, vec!['x', 'b']);
+        let (kept, before_gap) = trim(vec![(header(1), 'a'), (None, 'x'), (header(3), 'b')]);
+        assert_eq!((kept, before_gap), (vec!['x', 'b'], 1));
     }
 
     #[test]
     fn the_hold_ends_after_its_time_or_at_the_limit() {
         let start = Instant::now();
         let mut held = Held::default();
-        assert_eq!(held.hold(Some(0), 0, start, 10), None);
+        let released = |items, before_gap| Some(Released { items, before_gap });
+        assert_eq!(held.hold(header(0), 0, start, 10), None);
         assert_eq!(held.until(), Some(start + HOLD));
-        assert_eq!(held.hold(Some(1), 1, start + HOLD / 2, 10), None);
+        assert_eq!(held.hold(header(1), 1, start + HOLD / 2, 10), None);
         assert_eq!(
-            held.hold(Some(2), 2, start + HOLD, 10),
-            Some((vec![0, 1, 2], 0))
+            held.hold(header(2), 2, start + HOLD, 10),
+            released(vec![0, 1, 2], 0)
         );
 
         let mut held = Held::default();
-        assert_eq!(held.hold(Some(0), 0, start, 3), None);
-        assert_eq!(held.hold(Some(2), 2, start, 3), None);
-        assert_eq!(held.hold(Some(3), 3, start, 3), Some((vec![2, 3], 1)));
+        assert_eq!(held.hold(header(0), 0, start, 3), None);
+        assert_eq!(held.hold(header(2), 2, start, 3), None);
+        assert_eq!(held.hold(header(3), 3, start, 3), released(vec![2, 3], 1));
     }
 
     proptest! {

@@ -10,7 +10,9 @@ use std::{
     time::Instant,
 };
 
-use super::probation::Held;
+use hitl_schemas::Header;
+
+use super::probation::{Held, Released};
 
 #[derive(Debug)]
 pub(crate) struct EveryQueue<T> {
@@ -22,7 +24,7 @@ pub(crate) struct EveryQueue<T> {
     name: String,
     /// While a gap-free input's stream is young: what it holds back.
     held: Option<Held<T>>,
-    /// Mirrors `held.is_some()` for Zenoh's callback, which decodes a seq only while holding
+    /// Mirrors `held.is_some()` for Zenoh's callback, which decodes a header only while holding
     /// and looks before it takes the lock.
     holding: Arc<AtomicBool>,
 }
@@ -40,18 +42,18 @@ impl<T> EveryQueue<T> {
         }
     }
 
-    /// True while arrivals are held (so [`Self::push`] wants their seqs); readable without
+    /// True while arrivals are held (so [`Self::push`] wants their headers); readable without
     /// the queue's lock. It turns false once, when the hold ends.
     pub(crate) fn holding(&self) -> Arc<AtomicBool> {
         Arc::clone(&self.holding)
     }
 
-    /// Queues an arrival (`seq` matters only while holding); beyond the capacity the oldest
+    /// Queues an arrival (`header` matters only while holding); beyond the capacity the oldest
     /// one is dropped and counted, so a stalled operator cannot stall Zenoh's threads.
-    pub(crate) fn push(&mut self, item: T, seq: Option<u64>, now: Instant) {
+    pub(crate) fn push(&mut self, item: T, header: Option<Header>, now: Instant) {
         match &mut self.held {
             Some(held) => {
-                if let Some(released) = held.hold(seq, item, now, self.capacity) {
+                if let Some(released) = held.hold(header, item, now, self.capacity) {
                     self.end_hold(released);
                 }
             }
@@ -80,19 +82,20 @@ impl<T> EveryQueue<T> {
         self.held.as_ref().and_then(Held::until)
     }
 
-    fn end_hold(&mut self, (released, trimmed): (Vec<T>, usize)) {
+    fn end_hold(&mut self, Released { items, before_gap }: Released<T>) {
         self.held = None;
         self.holding.store(false, Ordering::Release);
-        if trimmed > 0 {
+        if before_gap > 0 {
             // Said once: these never reach the operator, so its own count starts after them.
             tracing::info!(
                 "input '{}': the stream starts after a gap in its first {} ms; {trimmed} \
                  message(s) before it came by a route that closed and were dropped",
                 self.name,
-                super::probation::HOLD.as_millis()
+                super::probation::HOLD.as_millis(),
+                trimmed = before_gap
             );
         }
-        released.into_iter().for_each(|item| self.enqueue(item));
+        items.into_iter().for_each(|item| self.enqueue(item));
     }
 
     fn enqueue(&mut self, item: T) {
@@ -125,13 +128,14 @@ mod tests {
     fn a_gapless_queue_holds_its_start_then_delivers_from_the_last_gap() {
         let start = Instant::now();
         let mut queue = EveryQueue::new(100, true, "in");
+        let header = |seq| Some(Header { seq, stamp_ns: seq });
         for seq in [21, 22, 23, 24, 28, 29] {
-            queue.push(seq, Some(seq), start);
+            queue.push(seq, header(seq), start);
         }
         assert_eq!(queue.pop(Some(start)), None, "held");
         assert_eq!(queue.deadline(), Some(start + HOLD));
         assert_eq!(queue.pop(Some(start + HOLD)), Some((28, 0)));
-        queue.push(30, Some(30), start + HOLD);
+        queue.push(30, header(30), start + HOLD);
         assert!(!queue.holding().load(Ordering::Acquire));
         assert_eq!(queue.pop(Some(start + HOLD)), Some((29, 0)));
         assert_eq!(queue.pop(Some(start + HOLD)), Some((30, 0)));
@@ -142,7 +146,14 @@ mod tests {
     fn draining_releases_a_hold_at_once() {
         let start = Instant::now();
         let mut queue = EveryQueue::new(100, true, "in");
-        queue.push(5, Some(5), start);
+        queue.push(
+            5,
+            Some(Header {
+                seq: 5,
+                stamp_ns: 5,
+            }),
+            start,
+        );
         assert_eq!(queue.pop(None), Some((5, 0)));
     }
 }

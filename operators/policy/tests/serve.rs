@@ -1,5 +1,5 @@
 //! The policy operator in this process over real Zenoh on loopback and the real ONNX Runtime:
-//! every feature vector gets one action carrying its trace; `policy/load` is answered only once
+//! every feature vector gets one action carrying its provenance chain on; `policy/load` is answered only once
 //! the new model has taken over (the next action and `policy/info` show it); a bad model is
 //! refused with its reason and the running one stays. Models from make_models.py.
 

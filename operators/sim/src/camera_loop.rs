@@ -1,10 +1,14 @@
-//! The camera loop: on its own thread at the camera's rate, it takes the vehicle's latest pose,
-//! renders the frame, publishes it, and writes sample frames to disk when asked.
+//! The camera thread: renders each view the sim's loop hands it, publishes the frame, and writes
+//! sample frames to disk when asked. The sim's own event loop is the camera's clock: its camera
+//! timer steps the physics to the frame's instant and hands that view over, so a frame shows
+//! the vehicle as it was when rendering began, with no second clock to align. A view that comes
+//! while the thread is still rendering the last one is not queued but skipped (and counted by
+//! the loop): a frame is either fresh or not rendered.
 
-use std::{sync::Arc, time::Duration};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 
 use hitl_schemas::{Image, ImageEncoding};
-use hitl_sdk::{Node, NodeError};
+use hitl_sdk::NodeError;
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -14,7 +18,7 @@ use crate::{
     flight::stamped,
     frames,
     render::{Lighting, Scene},
-    validate, Params, SimError, World,
+    Params, SimError, World,
 };
 
 /// What the camera thread needs of the physics state.
@@ -26,22 +30,49 @@ pub(crate) struct View {
     pub stamp_ns: u64,
 }
 
+/// The sim loop's end of the camera: hands views over, counts the ones the camera was too busy
+/// for. Dropping it ends the camera thread.
+pub(crate) struct Shutter {
+    views: SyncSender<View>,
+    pub taken: u64,
+    pub skipped: u64,
+    gone: bool,
+}
+
+impl Shutter {
+    /// Hands `view` to the camera if it is waiting for one; else the frame is skipped.
+    pub(crate) fn expose(&mut self, view: View) {
+        match self.views.try_send(view) {
+            Ok(()) => self.taken += 1,
+            Err(TrySendError::Full(_)) => self.skipped += 1,
+            Err(TrySendError::Disconnected(_)) => {
+                // The thread ended (its error is reported when it is joined).
+                if !self.gone {
+                    tracing::warn!("the camera thread has stopped: no more frames");
+                    self.gone = true;
+                }
+            }
+        }
+    }
+}
+
+pub(crate) type CameraThread = std::thread::JoinHandle<Result<(), NodeError>>;
+
+/// Starts the camera thread, which renders what the returned [`Shutter`] exposes.
 pub(crate) fn spawn(
-    node: &Node,
     params: &Params,
     world: &World,
-    mut image_out: hitl_sdk::Output<Image>,
-    view: Arc<crate::shutter::Shutter>,
-) -> Result<std::thread::JoinHandle<Result<(), NodeError>>, NodeError> {
+    image_out: hitl_sdk::Output<Image>,
+) -> Result<(Shutter, CameraThread), NodeError> {
+    // A rendezvous: a view is handed over only to a camera waiting for one.
+    let (views, exposed) = std::sync::mpsc::sync_channel(0);
     let scene = Scene::new(world);
     let corners = world.tag_corners();
     let camera_params = params.camera.clone();
     let image_params = params.image.clone();
     let frames_dir = params.write_frames.clone();
     let write_every = u64::from(params.write_every.max(1));
-    let mut rate = validate::rate("camera.rate_hz", camera_params.rate_hz)?;
-    let running = node.running_flag();
-    let mut rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
+    let rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
     let thread = std::thread::Builder::new().name("sim-camera".into());
     let camera = thread.spawn(move || {
         // `up` runs the sim at real-time priority for its commands' sake; rendering is long
@@ -49,28 +80,57 @@ pub(crate) fn spawn(
         if let Err(e) = hitl_sdk::leave_real_time() {
             tracing::warn!("the camera thread keeps the sim's real-time priority: {e}");
         }
+        let render = Render {
+            scene,
+            corners,
+            camera_params,
+            image_params,
+            frames_dir,
+            write_every,
+            rng,
+            frames_failed: false,
+        };
+        render.serve(&exposed, image_out)
+    });
+    let camera = camera.map_err(|e| NodeError::operator(SimError::CameraThread(e)))?;
+    let shutter = Shutter {
+        views,
+        taken: 0,
+        skipped: 0,
+        gone: false,
+    };
+    Ok((shutter, camera))
+}
+
+struct Render {
+    scene: Scene,
+    corners: [Vector3<f64>; 4],
+    camera_params: crate::CameraParams,
+    image_params: crate::ImageParams,
+    frames_dir: Option<std::path::PathBuf>,
+    write_every: u64,
+    rng: ChaCha8Rng,
+    frames_failed: bool,
+}
+
+impl Render {
+    /// Until the sim drops its [`Shutter`].
+    fn serve(
+        mut self,
+        exposed: &Receiver<View>,
+        mut image_out: hitl_sdk::Output<Image>,
+    ) -> Result<(), NodeError> {
         let mut pixels = Vec::new();
-        let mut frames_failed = false;
-        while running.is_running() {
-            rate.sleep();
-            // The next physics step's view (at most 50 ms away, even when physics stalls).
-            let v = view.next_view(Duration::from_millis(50));
-            let camera = Camera::posed(&camera_params, v.position, v.yaw);
-            scene.render(&camera, v.lighting, &image_params, &mut rng, &mut pixels);
-            let seq = image_out.next_seq();
-            if let Some(dir) = frames_dir
-                .as_deref()
-                .filter(|_| seq.is_multiple_of(write_every))
-            {
-                if let Err(e) =
-                    frames::write(dir, seq, &camera, &pixels, &v.position, v.yaw, &corners)
-                {
-                    if !frames_failed {
-                        tracing::warn!("cannot write frames to {}: {e}", dir.display());
-                        frames_failed = true;
-                    }
-                }
-            }
+        while let Ok(v) = exposed.recv() {
+            let camera = Camera::posed(&self.camera_params, v.position, v.yaw);
+            self.scene.render(
+                &camera,
+                v.lighting,
+                &self.image_params,
+                &mut self.rng,
+                &mut pixels,
+            );
+            self.write_sample(image_out.next_seq(), &camera, &pixels, &v);
             image_out.send(Image {
                 header: stamped(v.stamp_ns),
                 width: camera.width,
@@ -82,6 +142,21 @@ pub(crate) fn spawn(
             })?;
         }
         Ok(())
-    });
-    camera.map_err(|e| NodeError::operator(SimError::CameraThread(e)))
+    }
+
+    fn write_sample(&mut self, seq: u64, camera: &Camera, pixels: &[u8], v: &View) {
+        let Some(dir) = self
+            .frames_dir
+            .as_deref()
+            .filter(|_| seq.is_multiple_of(self.write_every))
+        else {
+            return;
+        };
+        if let Err(e) = frames::write(dir, seq, camera, pixels, &v.position, v.yaw, &self.corners) {
+            if !self.frames_failed {
+                tracing::warn!("cannot write frames to {}: {e}", dir.display());
+                self.frames_failed = true;
+            }
+        }
+    }
 }

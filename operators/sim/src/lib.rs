@@ -23,7 +23,6 @@ pub mod watchdog;
 pub mod world;
 
 mod run;
-mod shutter;
 mod validate;
 
 use std::path::{Path, PathBuf};

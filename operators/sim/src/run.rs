@@ -1,9 +1,10 @@
-//! The sim's operator loop: physics steps, IMU and state on timers, commands, episodes and the
-//! `estop` verb as events, all on the operator's thread; the camera runs on its own
-//! (`camera_loop`) so rendering never delays physics. At shutdown an airborne vehicle lands
+//! The sim's operator loop: physics steps, camera frames, IMU and state on timers, commands,
+//! episodes and the `estop` verb as events, all on the operator's thread; the camera renders on
+//! a thread of its own (`camera_loop`) the views this loop hands it, so rendering never delays
+//! physics. At shutdown an airborne vehicle lands
 //! before the operator exits.
 
-use std::{sync::Arc, time::Instant};
+use std::time::Instant;
 
 use hitl_schemas::{EpisodeEvent, Imu, Pose, VehicleCommand, VehicleState};
 use hitl_sdk::{
@@ -12,10 +13,9 @@ use hitl_sdk::{
 };
 
 use crate::{
-    camera_loop,
+    camera_loop::{self, Shutter},
     flight::{Flight, Settings},
     gate::Accepted,
-    shutter::Shutter,
     validate::{self, Config, Timing},
     watchdog::Hold,
     Params, SimError, COMMAND, EPISODE, IMAGE, IMU, OBSTACLE, POSE, STATE, TARGET,
@@ -27,6 +27,7 @@ enum Event {
     Estop(Request),
     Episode(EpisodeEvent),
     Physics,
+    Frame,
     Imu,
     State,
 }
@@ -44,6 +45,7 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     events.control(keys::ESTOP, Event::Estop)?;
     events.on_if_wired(EPISODE, Event::Episode)?;
     events.timer(timing.physics_period, || Event::Physics)?;
+    events.timer(timing.camera_period, || Event::Frame)?;
     events.timer(timing.imu_period, || Event::Imu)?;
     events.timer(timing.state_period, || Event::State)?;
 
@@ -57,9 +59,7 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     let now = Instant::now();
     let flight = Flight::new(world.clone(), settings, now).map_err(NodeError::operator)?;
     let stepped_ns = now_ns();
-    let view = Arc::new(Shutter::new(flight.view(stepped_ns)));
-    let image_out = node.output_for(IMAGE)?;
-    let camera = camera_loop::spawn(&node, &params, &world, image_out, Arc::clone(&view))?;
+    let (shutter, camera) = camera_loop::spawn(&params, &world, node.output_for(IMAGE)?)?;
     let mut sim = Sim {
         name: node.name().to_owned(),
         flight,
@@ -70,7 +70,7 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         obstacle_out: node.output_for(OBSTACLE)?,
         params,
         timing,
-        view,
+        shutter,
         stepped_ns,
         last_hold: Hold::None,
         rejects: Rejects::default(),
@@ -84,6 +84,15 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     if let Some(summary) = sim.rejects.summary() {
         tracing::warn!("{summary}");
     }
+    let (taken, skipped) = (sim.shutter.taken, sim.shutter.skipped);
+    if skipped > 0 {
+        tracing::info!(
+            "camera: {skipped} of {} frames skipped, rendering took longer than a frame period",
+            taken + skipped
+        );
+    }
+    // The shutter goes with the loop's state, and with it the camera thread.
+    drop(sim);
     node.stop();
     let camera = camera
         .join()
@@ -98,8 +107,8 @@ struct Sim {
     flight: Flight,
     params: Params,
     timing: Timing,
-    /// What the camera thread renders from.
-    view: Arc<Shutter>,
+    /// Hands the camera thread the view of each frame.
+    shutter: Shutter,
     imu_out: Output<Imu>,
     state_out: Output<VehicleState>,
     pose_out: Output<Pose>,
@@ -121,11 +130,12 @@ impl Sim {
                 Event::Command(command) => self.command(&command, event.received)?,
                 Event::Estop(request) => self.estop(request),
                 Event::Episode(e) => self.episode(&e, event.received),
-                Event::Physics => {
-                    let now = Instant::now();
-                    self.log_watchdog(now);
-                    self.flight.step(now);
-                    self.stepped();
+                Event::Physics => self.step(),
+                Event::Frame => {
+                    // The frame's instant is a physics step of its own: the camera renders
+                    // the vehicle as it is now, not as of the last 200 Hz step.
+                    self.step();
+                    self.shutter.expose(self.flight.view(self.stepped_ns));
                 }
                 Event::Imu => {
                     self.imu_out.send(self.flight.imu(self.stepped_ns))?;
@@ -173,10 +183,10 @@ impl Sim {
         if !self.flight.episode(event, received) {
             return;
         }
-        // The reset is a step of its own: a fresh stamp and the camera's view of the start. Else
-        // the first state of the new episode went out with the last step's stamp, and a frame
-        // of the old episode's last view, stamped the same, counted for the new one (a success
-        // "after 0.0 s" with the vehicle still at the tag).
+        // The reset is a step of its own: a fresh stamp. Else the first state of the new episode
+        // went out with the last step's stamp, the stamp of the old episode's last frame too,
+        // and that frame counted for the new one (a success "after 0.0 s" with the vehicle
+        // still at the tag). Frames take their view at their own step, after this one.
         self.stepped();
         if self.flight.is_estopped() {
             tracing::warn!(
@@ -253,10 +263,16 @@ impl Sim {
         self.last_hold = hold;
     }
 
-    /// After a physics step: its stamp, and the camera's view of it.
+    fn step(&mut self) {
+        let now = Instant::now();
+        self.log_watchdog(now);
+        self.flight.step(now);
+        self.stepped();
+    }
+
+    /// After a physics step: its stamp.
     fn stepped(&mut self) {
         self.stepped_ns = now_ns();
-        self.view.expose(self.flight.view(self.stepped_ns));
     }
 
     /// Vehicle state, ground-truth pose, the target's pose and the nearest obstacle point.

@@ -25,6 +25,9 @@ pub(crate) struct Timing {
     pub physics_period: Duration,
     pub imu_period: Duration,
     pub state_period: Duration,
+    /// The camera timer of the sim's loop: each tick steps the physics to the frame's instant
+    /// and hands the view to the camera thread.
+    pub camera_period: Duration,
 }
 
 /// What the sim runs with: its params, checked, the durations they give and the world file
@@ -60,6 +63,7 @@ fn check(params: &Params) -> Result<Timing, ParamsError> {
         physics_period: rate_param("physics_hz", params.physics_hz, MAX_RATE_HZ)?,
         imu_period: rate_param("imu_hz", params.imu_hz, MAX_RATE_HZ)?,
         state_period: rate_param("state_hz", params.state_hz, MAX_RATE_HZ)?,
+        camera_period: rate_param("camera.rate_hz", params.camera.rate_hz, MAX_CAMERA_HZ)?,
     };
     if timing.watchdog.land_timeout <= timing.watchdog.command_timeout {
         return Err(invalid(
@@ -82,7 +86,6 @@ fn check(params: &Params) -> Result<Timing, ParamsError> {
 
 fn check_camera(params: &Params) -> Result<(), ParamsError> {
     let c = &params.camera;
-    rate_param("camera.rate_hz", c.rate_hz, MAX_CAMERA_HZ)?;
     for (field, side) in [("camera.width", c.width), ("camera.height", c.height)] {
         if !(1..=MAX_IMAGE_SIDE).contains(&side) {
             return Err(invalid(

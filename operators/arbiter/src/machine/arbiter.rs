@@ -67,8 +67,8 @@ pub struct Arbiter {
     policy: Link<PolicySample>,
     /// Flight mode and episode id.
     vehicle: Link<(FlightMode, u64)>,
-    /// The episode the task last reported on (0 before its first report).
-    task_episode: u64,
+    /// The episode the task last reported on.
+    task_episode: Option<u64>,
     /// The start button went down in this step's human input.
     start_pressed: bool,
     /// The end button went down and has not been acted on (kept across a takeover).
@@ -107,7 +107,7 @@ impl Arbiter {
             human: Link::new(),
             policy: Link::new(),
             vehicle: Link::new(),
-            task_episode: 0,
+            task_episode: None,
             start_pressed: false,
             end_pressed: false,
             start_down: false,
@@ -251,7 +251,7 @@ impl Arbiter {
                 episode_id,
                 outcome,
             } => {
-                self.task_episode = episode_id;
+                self.task_episode = Some(episode_id);
                 let current = self.episode.is_some_and(|e| e.id == episode_id);
                 if current && outcome != TaskOutcome::Running {
                     seen.task_end = Some(outcome);

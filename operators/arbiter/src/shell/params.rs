@@ -37,7 +37,8 @@ pub struct Params {
     /// Start the experiment, and each next episode this long (seconds) after repositioning
     /// began, without the human's start button (scripted flows). Absent: wait for the button.
     pub auto_start_s: Option<f64>,
-    /// Repeat an episode's start this often (seconds) until the vehicle confirms it.
+    /// Repeat an episode's start this often (seconds) until the vehicle (and, where the task's
+    /// status is wired, the task) confirms it.
     pub restart_after_s: f64,
     /// Without a `saved` input: assume an episode's data is saved this long (seconds) after
     /// its end.

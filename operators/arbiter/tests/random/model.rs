@@ -46,7 +46,7 @@ pub struct Model {
     last_started: Option<u64>,
     /// The episode the vehicle last said it was reset for, and the one the task last reported.
     vehicle_episode: Option<u64>,
-    task_episode: u64,
+    task_episode: Option<u64>,
     /// Every transition seen.
     pub rows: HashSet<Row>,
 }
@@ -81,7 +81,7 @@ impl Model {
             running: None,
             last_started: None,
             vehicle_episode: None,
-            task_episode: 0,
+            task_episode: None,
             rows: HashSet::new(),
         }
     }
@@ -182,7 +182,7 @@ impl Model {
             Input::PeerAlive(peer) => {
                 self.lost.remove(&peer);
             }
-            Input::Task { episode_id, .. } => self.task_episode = episode_id,
+            Input::Task { episode_id, .. } => self.task_episode = Some(episode_id),
             _ => {}
         }
     }
@@ -490,7 +490,8 @@ impl Model {
             match event.kind {
                 EpisodeEventKind::Started if self.running == Some(id) => {
                     let vehicle_confirmed = self.vehicle_episode == Some(id);
-                    let task_confirmed = !self.config.task_confirms || self.task_episode == id;
+                    let task_confirmed =
+                        !self.config.task_confirms || self.task_episode == Some(id);
                     prop_assert!(
                         !(vehicle_confirmed && task_confirmed),
                         "episode {} announced again although the vehicle and the task confirmed it",

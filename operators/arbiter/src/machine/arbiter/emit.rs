@@ -21,7 +21,8 @@ impl Arbiter {
         let Some(e) = self.episode.as_mut() else {
             return;
         };
-        let confirmed = vehicle_episode == Some(e.id) && (!task_confirms || task_episode == e.id);
+        let confirmed =
+            vehicle_episode == Some(e.id) && (!task_confirms || task_episode == Some(e.id));
         if !confirmed && now.saturating_sub(e.started_sent_ns) >= every {
             e.started_sent_ns = now;
             events.push(event(
