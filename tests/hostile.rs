@@ -461,7 +461,11 @@ fn absurd_chain() -> Chain {
         origin_ns: u64::MAX,
         hops: (0..300u64)
             .map(|i| Hop {
-                operator: if i == 0 { "é".repeat(5_000) } else { "x".repeat(8) },
+                operator: if i == 0 {
+                    "é".repeat(5_000)
+                } else {
+                    "x".repeat(8)
+                },
                 seq: u64::MAX - i,
                 received_ns: u64::MAX,
                 sent_ns: i,
