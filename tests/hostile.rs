@@ -69,9 +69,17 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
                     height,
                     encoding,
                     data: vec![0x5a; len].into(),
-                    chain: absurd_chain(),
+                    chain: Chain::default(),
                 }));
             }
+            add(encode(&Image {
+                header,
+                width: 2,
+                height: 1,
+                data: vec![0; 2].into(),
+                chain: absurd_chain(),
+                ..Image::default()
+            }));
         }
         "Features" => {
             for values in [
@@ -86,9 +94,16 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
                     names: vec!["x".into(); values.len()],
                     values,
                     valid: true,
-                    chain: absurd_chain(),
+                    chain: Chain::default(),
                 }));
             }
+            add(encode(&Features {
+                header,
+                values: vec![0.0; 9],
+                valid: true,
+                chain: absurd_chain(),
+                ..Features::default()
+            }));
             if huge {
                 add(encode(&Features {
                     header,
@@ -133,9 +148,15 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
                     buttons: vec![true, true],
                     deadman: false,
                     estop: false,
-                    chain: absurd_chain(),
+                    chain: Chain::default(),
                 }));
             }
+            add(encode(&HumanInput {
+                header,
+                axes: vec![0.0; 4],
+                chain: absurd_chain(),
+                ..HumanInput::default()
+            }));
             if huge {
                 add(encode(&HumanInput {
                     header,
@@ -151,7 +172,14 @@ fn absurd(name: &str, huge: bool) -> Vec<Vec<u8>> {
                 mode: FlightMode::Velocity,
                 velocity: nan_velocity,
                 source: ControlSource::Policy,
+                chain: Chain::default(),
+            }));
+            add(encode(&VehicleCommand {
+                header,
+                mode: FlightMode::Velocity,
+                source: ControlSource::Policy,
                 chain: absurd_chain(),
+                ..VehicleCommand::default()
             }));
         }
         "VehicleState" => {
@@ -453,9 +481,10 @@ fn while_flying(seen: &[FlowEvent]) -> &[FlowEvent] {
 }
 
 /// A provenance chain no SDK would send: 300 hops of stamps at the ends of the range, the first
-/// with a 10 kB name, which a stage that carries it on must bound, not grow. (Small enough that
-/// a command or human input carrying it, ~35 kB, is still decoded: the test is what the stages
-/// do with it, not the size limit.)
+/// with a 10 kB name. Receivers refuse it on decoding (at most 16 hops of 64-byte names), at the
+/// cost of reading its length; a message carrying it is counted as undecodable. (Small enough
+/// that a command or human input carrying it, ~35 kB, is within its type's size limit: the test
+/// is the chain's own bound, not the size limit.)
 fn absurd_chain() -> Chain {
     Chain {
         origin_ns: u64::MAX,

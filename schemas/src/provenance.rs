@@ -6,14 +6,21 @@
 //! was computed from. No stage names fields of its own, so a new stage (a filter, a second
 //! detector) shows up in the chain without a schema change.
 
+use std::fmt;
+
 use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
+use serde::{
+    de::{self, SeqAccess, Visitor},
+    Deserialize, Deserializer, Serialize,
+};
 
 /// One operator a message passed through.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(default)]
 pub struct Hop {
-    /// The operator's name in the dataflow.
+    /// The operator's name in the dataflow (at most [`Chain::MAX_OPERATOR_BYTES`]: a longer
+    /// one is refused on decoding, as no SDK sends one).
+    #[serde(deserialize_with = "bounded_name")]
     pub operator: String,
     /// The `header.seq` of the message this operator sent.
     pub seq: u64,
@@ -32,6 +39,9 @@ pub struct Hop {
 pub struct Chain {
     /// When the origin was valid (the first message's `header.stamp_ns`).
     pub origin_ns: u64,
+    /// At most [`Chain::MAX_HOPS`]: a longer list is refused on decoding after its length, so a
+    /// peer's thousand-hop chain costs a receiver nothing to refuse.
+    #[serde(deserialize_with = "bounded_hops")]
     pub hops: Vec<Hop>,
 }
 
@@ -108,6 +118,41 @@ impl Chain {
     }
 }
 
+fn bounded_hops<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Vec<Hop>, D::Error> {
+    struct Hops;
+    impl<'de> Visitor<'de> for Hops {
+        type Value = Vec<Hop>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            write!(f, "at most {} hops", Chain::MAX_HOPS)
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<Hop>, A::Error> {
+            if let Some(len) = seq.size_hint().filter(|&n| n > Chain::MAX_HOPS) {
+                return Err(de::Error::invalid_length(len, &self));
+            }
+            let mut hops = Vec::new();
+            while let Some(hop) = seq.next_element()? {
+                if hops.len() == Chain::MAX_HOPS {
+                    return Err(de::Error::invalid_length(Chain::MAX_HOPS + 1, &self));
+                }
+                hops.push(hop);
+            }
+            Ok(hops)
+        }
+    }
+    deserializer.deserialize_seq(Hops)
+}
+
+fn bounded_name<'de, D: Deserializer<'de>>(deserializer: D) -> Result<String, D::Error> {
+    let name = String::deserialize(deserializer)?;
+    if name.len() > Chain::MAX_OPERATOR_BYTES {
+        return Err(de::Error::invalid_length(
+            name.len(),
+            &"an operator name of at most 64 bytes",
+        ));
+    }
+    Ok(name)
+}
+
 /// `name` within `max` bytes, cut at a character boundary.
 fn cut(name: &mut String, max: usize) {
     if name.len() > max {
@@ -180,6 +225,43 @@ mod tests {
         let long = Chain::starting(0).extended(hop(&"é".repeat(1_000_000), 0, 1));
         let name = &long.hops[0].operator;
         assert!(name.len() <= Chain::MAX_OPERATOR_BYTES && name.starts_with('é'));
+    }
+
+    #[test]
+    fn a_chain_no_sdk_sends_is_refused_on_decoding() {
+        let features = |chain: Chain| crate::Features {
+            chain,
+            ..crate::Features::default()
+        };
+        let mut long = Chain::starting(0);
+        long.hops = (0..=Chain::MAX_HOPS as u64)
+            .map(|i| hop("x", i, 1))
+            .collect();
+        let bytes = crate::encode(&features(long)).unwrap_or_default();
+        let error = crate::decode::<crate::Features>(&bytes)
+            .map(|_| ())
+            .unwrap_err();
+        assert!(error.to_string().contains("at most 16 hops"), "{error}");
+
+        let mut named = Chain::starting(0);
+        named.hops = vec![hop(&"n".repeat(65), 0, 1)];
+        let bytes = crate::encode(&features(named)).unwrap_or_default();
+        let error = crate::decode::<crate::Features>(&bytes)
+            .map(|_| ())
+            .unwrap_err();
+        assert!(error.to_string().contains("64 bytes"), "{error}");
+
+        let mut fine = Chain::starting(0);
+        fine.hops = (0..Chain::MAX_HOPS as u64)
+            .map(|i| hop("x", i, 1))
+            .collect();
+        let bytes = crate::encode(&features(fine.clone())).unwrap_or_default();
+        assert_eq!(
+            crate::decode::<crate::Features>(&bytes)
+                .map(|f| f.chain)
+                .ok(),
+            Some(fine)
+        );
     }
 
     #[test]

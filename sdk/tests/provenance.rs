@@ -1,6 +1,6 @@
 //! Provenance through real Zenoh sessions on loopback: an output's `send_from` carries the
 //! chain of the message it was computed from and adds the operator's hop; a plain `send`
-//! starts a chain at the message's stamp; a peer's absurd chain comes out bounded.
+//! starts a chain at the message's stamp; a peer's absurd chain is refused, a full one bounded.
 
 #![allow(
     clippy::unwrap_used,
@@ -173,21 +173,29 @@ fn send_from_carries_the_chain_on_and_adds_the_operators_hop() {
         "an origin received nothing"
     );
 
-    // A peer's chain of a thousand hops comes out bounded, its origin kept.
-    let mut absurd = Chain::starting(u64::MAX);
-    absurd.hops = (0..1000)
-        .map(|i| Hop {
-            operator: format!("x{i}"),
-            seq: i,
-            received_ns: u64::MAX,
-            sent_ns: 0,
-        })
-        .collect();
-    publisher
-        .put(encode(&image_with(absurd)).unwrap())
-        .wait()
-        .unwrap();
+    // A peer's chain of a thousand hops is refused on decoding (no SDK sends one) and counted;
+    // a full one (16 hops) comes out bounded, its origin's hop kept.
+    let chain_of = |len: u64| {
+        let mut chain = Chain::starting(u64::MAX);
+        chain.hops = (0..len)
+            .map(|i| Hop {
+                operator: format!("x{i}"),
+                seq: i,
+                received_ns: u64::MAX,
+                sent_ns: 0,
+            })
+            .collect();
+        chain
+    };
+    for len in [1000, Chain::MAX_HOPS as u64] {
+        publisher
+            .put(encode(&image_with(chain_of(len))).unwrap())
+            .wait()
+            .unwrap();
+    }
     let event = images.next_event().unwrap();
+    assert_eq!(event.value.chain.hops.len(), Chain::MAX_HOPS);
+    assert_eq!(images.decode_errors(), 1, "the thousand-hop chain, refused");
     features_out
         .send_from(
             Cause::of(&event.value, event.received_ns),
@@ -197,6 +205,10 @@ fn send_from_carries_the_chain_on_and_adds_the_operators_hop() {
     let bounded = features.recv_timeout(WAIT).unwrap().chain;
     assert_eq!(bounded.hops.len(), Chain::MAX_HOPS);
     assert_eq!(bounded.hops[0].operator, "x0");
+    assert_eq!(
+        bounded.hops[1].operator, "x2",
+        "the oldest after the origin's went"
+    );
     assert_eq!(
         bounded.hops.last().map(|h| h.operator.as_str()),
         Some("detector")
