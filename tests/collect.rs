@@ -132,6 +132,10 @@ fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
     let text = output_text(&counted);
     assert!(counted.status.success(), "{text}");
     let mut expected_samples = 0;
+    // Episodes with a human tick that has a valid observation: what training counts. The third,
+    // begun while `up` stopped the flow, has none when the sim was already gone, and a few when
+    // its first frames were still on the way.
+    let mut trained_episodes = 0;
     for (episode, line) in episodes.iter().zip(text.lines()) {
         let numbers: Vec<u64> = line
             .split(' ')
@@ -146,6 +150,7 @@ fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
         assert_eq!(numbers[1], episode["ticks"].as_u64().unwrap(), "{line}");
         assert!(line.ends_with("['demonstration']"), "{line}");
         expected_samples += numbers[2];
+        trained_episodes += u64::from(numbers[2] > 0);
     }
     assert!(expected_samples > 100, "{text}");
 
@@ -170,7 +175,9 @@ fn sim_collect_records_demonstrations_and_hitl_train_fits_on_them() {
     eprintln!("{text}");
     assert!(fit.status.success(), "{text}");
     assert!(
-        text.contains("from 2 episode(s) of 1 run(s) of flow 'sim-collect'"),
+        text.contains(&format!(
+            "from {trained_episodes} episode(s) of 1 run(s) of flow 'sim-collect'"
+        )),
         "{text}"
     );
     let checked = Command::new(python())

@@ -18,8 +18,11 @@ use super::probation::{Held, Released};
 pub(crate) struct EveryQueue<T> {
     queue: VecDeque<T>,
     capacity: usize,
-    /// Messages dropped, oldest first, because the operator was slower than the input.
+    /// Messages dropped because the operator was slower than the input: the oldest waiting, or
+    /// for a gap-free input the one arriving (see [`Self::enqueue`]).
     overflowed: u64,
+    /// A gap-free input (a recorder's): it promises every message from its first one on.
+    gapless: bool,
     /// The input's name, for the line that says what the hold dropped.
     name: String,
     /// While a gap-free input's stream is young: what it holds back.
@@ -36,6 +39,7 @@ impl<T> EveryQueue<T> {
             queue: VecDeque::new(),
             capacity: capacity.max(1),
             overflowed: 0,
+            gapless,
             name: name.into(),
             held: gapless.then(Held::default),
             holding: Arc::new(AtomicBool::new(gapless)),
@@ -98,10 +102,18 @@ impl<T> EveryQueue<T> {
         items.into_iter().for_each(|item| self.enqueue(item));
     }
 
+    /// Queues `item`; when full, drops the oldest waiting message (a control loop wants the
+    /// freshest) — or, for a gap-free input, `item` itself: dropping the oldest could drop the
+    /// stream's first messages, which no seq gap would ever show (nothing before them was
+    /// delivered), while dropping the arriving one leaves a gap after what was delivered, which
+    /// the operator counts.
     fn enqueue(&mut self, item: T) {
         if self.queue.len() >= self.capacity {
-            self.queue.pop_front();
             self.overflowed += 1;
+            if self.gapless {
+                return;
+            }
+            self.queue.pop_front();
         }
         self.queue.push_back(item);
     }
@@ -140,6 +152,23 @@ mod tests {
         assert_eq!(queue.pop(Some(start + HOLD)), Some((29, 0)));
         assert_eq!(queue.pop(Some(start + HOLD)), Some((30, 0)));
         assert_eq!(queue.deadline(), None);
+    }
+
+    #[test]
+    fn a_full_gapless_queue_drops_the_arriving_message_so_the_loss_shows_as_a_gap() {
+        let start = Instant::now();
+        let mut queue = EveryQueue::new(3, true, "in");
+        let header = |seq| Some(Header { seq, stamp_ns: seq });
+        // The hold fills the queue at its limit; what comes next finds it full.
+        for seq in 0..5 {
+            queue.push(seq, header(seq), start);
+        }
+        let popped: Vec<(u64, u64)> = std::iter::from_fn(|| queue.pop(Some(start))).collect();
+        assert_eq!(
+            popped,
+            vec![(0, 2), (1, 2), (2, 2)],
+            "the head kept, 3 and 4 dropped"
+        );
     }
 
     #[test]
