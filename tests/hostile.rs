@@ -442,6 +442,18 @@ fn a_peer_that_stops_reading_does_not_stall_the_flight() {
 
     let status = up.wait_exit(Duration::from_secs(300));
     drop(release);
+    // The stuck peer is this test's own Zenoh session, not the product's. Held for minutes while
+    // the flow's peers came and went, its routing has been seen to panic in a Zenoh thread
+    // ("Unknown initial interest", zenoh 1.10.2 hat/peer/interests.rs) and to poison a lock that
+    // closing the session then unwraps. Closed here so such a panic stays the attacker's: what
+    // this test asserts is the flight's, below.
+    let closed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
+        drop(_stuck);
+        drop(peer);
+    }));
+    if closed.is_err() {
+        eprintln!("the stuck peer's own Zenoh session panicked while closing (see above)");
+    }
     let output = up.output();
     assert!(status.success(), "{output}");
     let flight = output.split("stopping the flow").next().unwrap_or_default();
