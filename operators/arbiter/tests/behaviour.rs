@@ -252,17 +252,19 @@ fn failsafe_and_estop_abort_the_episode() {
     );
 }
 
+/// How many `Started` of episode 1 the steps sent.
+fn started_events(steps: Vec<Step>) -> usize {
+    steps
+        .iter()
+        .flat_map(|s| &s.events)
+        .filter(|e| e.kind == EpisodeEventKind::Started && e.episode_id == 1)
+        .count()
+}
+
 #[test]
 fn started_is_sent_again_until_the_vehicle_confirms() {
     let mut world = repositioning(config(DEMO));
     world.press_start();
-    let started_events = |steps: Vec<Step>| {
-        steps
-            .iter()
-            .flat_map(|s| &s.events)
-            .filter(|e| e.kind == EpisodeEventKind::Started && e.episode_id == 1)
-            .count()
-    };
     assert_eq!(
         started_events(world.run_steps(3_500 * MS)),
         3,
@@ -282,13 +284,6 @@ fn where_a_task_judges_started_is_sent_again_until_it_reports_on_the_episode() {
     let mut world = repositioning(judged);
     world.press_start();
     world.confirm_episode();
-    let started_events = |steps: Vec<Step>| {
-        steps
-            .iter()
-            .flat_map(|s| &s.events)
-            .filter(|e| e.kind == EpisodeEventKind::Started && e.episode_id == 1)
-            .count()
-    };
     assert_eq!(
         started_events(world.run_steps(2_500 * MS)),
         2,
