@@ -113,8 +113,12 @@ pub const CHANNEL_CAPACITY: usize = 1024;
 
 struct Shared<E> {
     slots: Mutex<Vec<Slot<E>>>,
-    /// Signalled when a slot fills (the loop waits on it).
+    /// Signalled when a slot fills while the loop waits on it.
     ready: Condvar,
+    /// True while the loop waits on `ready`. Written and read only under the lock, so a filler
+    /// that finds it false knows the loop looks at the slots before it waits again, and skips
+    /// the wake-up: a notify is a futex syscall, per message, on Zenoh's thread.
+    loop_waits: AtomicBool,
     /// Signalled when the loop takes from a channel (a full channel's senders wait on it).
     space: Condvar,
     /// Set when the loop is gone: senders stop waiting for room that will never come.
@@ -132,8 +136,36 @@ impl<E> Shared<E> {
         if let Some(slot) = slots.get_mut(index) {
             fill(slot);
         }
+        self.wake_loop(slots);
+    }
+
+    /// Releases the lock after a slot filled and wakes the loop if it waits.
+    fn wake_loop(&self, slots: MutexGuard<'_, Vec<Slot<E>>>) {
+        let waits = self.loop_waits.load(Ordering::Relaxed);
         drop(slots);
-        self.ready.notify_one();
+        if waits {
+            self.ready.notify_one();
+        }
+    }
+
+    /// The loop's wait on `ready` (for at most `for_at_most`), marked for [`Self::wake_loop`].
+    fn wait_ready<'a>(
+        &self,
+        slots: MutexGuard<'a, Vec<Slot<E>>>,
+        for_at_most: Option<Duration>,
+    ) -> MutexGuard<'a, Vec<Slot<E>>> {
+        self.loop_waits.store(true, Ordering::Relaxed);
+        let slots = match for_at_most {
+            Some(timeout) => {
+                self.ready
+                    .wait_timeout(slots, timeout)
+                    .unwrap_or_else(|e| e.into_inner())
+                    .0
+            }
+            None => self.ready.wait(slots).unwrap_or_else(|e| e.into_inner()),
+        };
+        self.loop_waits.store(false, Ordering::Relaxed);
+        slots
     }
 }
 
@@ -219,8 +251,7 @@ impl<E> EventSender<E> {
                 .wait(slots)
                 .unwrap_or_else(|e| e.into_inner());
         }
-        drop(slots);
-        self.shared.ready.notify_one();
+        self.shared.wake_loop(slots);
     }
 }
 
@@ -246,6 +277,7 @@ impl<E: Send + 'static> Events<E> {
         let shared = Arc::new(Shared {
             slots: Mutex::new(Vec::new()),
             ready: Condvar::new(),
+            loop_waits: AtomicBool::new(false),
             space: Condvar::new(),
             closed: Default::default(),
         });
@@ -530,21 +562,8 @@ impl<E: Send + 'static> Events<E> {
                     let wake_at = next_deadline(&self.sources, &slots, deadline);
                     match wake_at {
                         Some(at) if at <= now => return Waited::Timeout,
-                        Some(at) => {
-                            slots = self
-                                .shared
-                                .ready
-                                .wait_timeout(slots, at - now)
-                                .unwrap_or_else(|e| e.into_inner())
-                                .0;
-                        }
-                        None => {
-                            slots = self
-                                .shared
-                                .ready
-                                .wait(slots)
-                                .unwrap_or_else(|e| e.into_inner());
-                        }
+                        Some(at) => slots = self.shared.wait_ready(slots, Some(at - now)),
+                        None => slots = self.shared.wait_ready(slots, None),
                     }
                 }
             };
