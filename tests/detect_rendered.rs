@@ -58,6 +58,7 @@ fn detected_corners_match_the_projected_ground_truth() {
             header: Header {
                 seq: frames,
                 stamp_ns: 1,
+                ..Default::default()
             },
             width: camera.width,
             height: camera.height,

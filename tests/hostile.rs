@@ -35,6 +35,7 @@ fn absurd_header() -> Header {
     Header {
         seq: u64::MAX,
         stamp_ns: u64::MAX,
+        ..Default::default()
     }
 }
 

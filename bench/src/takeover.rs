@@ -468,7 +468,11 @@ impl Probe {
     fn send_human(&mut self, deadman: bool, forward: f32) -> anyhow::Result<u64> {
         let stamp_ns = now_ns();
         self.human.send(HumanInput {
-            header: Header { seq: 0, stamp_ns },
+            header: Header {
+                seq: 0,
+                stamp_ns,
+                ..Default::default()
+            },
             axes: vec![forward, 0.0, 0.0, 0.0],
             buttons: vec![false, false],
             deadman,

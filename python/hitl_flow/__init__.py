@@ -2,7 +2,8 @@
 
 An operator started by ``hitl-flow up`` (``run: [python3, my_op.py]``) finds its wiring in the
 ``HITL_NODE`` environment variable. Messages are CBOR maps (``cbor2``) with a ``header`` of
-``seq`` and ``stamp_ns``, exactly as the Rust operators send them::
+``seq``, ``stamp_ns`` and ``stream`` (the output's random id), exactly as the Rust operators
+send them::
 
     from hitl_flow import Node
 
@@ -32,6 +33,7 @@ import collections
 import json
 import math
 import os
+import secrets
 import signal
 import sys
 import threading
@@ -239,6 +241,10 @@ class Output:
             wiring["key"], encoding=encoding, congestion_control=zenoh.CongestionControl.DROP
         )
         self.next_seq = 0
+        # As the Rust SDK: a random stream id per declared output, so that with ``seq`` it
+        # names each message; a receiver that must not act twice on one command (the vehicle,
+        # the arbiter) tells a replay from a new message by it.
+        self.stream = secrets.randbits(64) or 1
         self.non_finite = 0
 
     def send(self, message: dict, stamp_ns: Optional[int] = None) -> int:
@@ -260,7 +266,7 @@ class Output:
                 )
             return seq
         body = dict(message)
-        body["header"] = {"seq": seq, "stamp_ns": stamp_ns or now_ns()}
+        body["header"] = {"seq": seq, "stamp_ns": stamp_ns or now_ns(), "stream": self.stream}
         self._publisher.put(cbor2.dumps(body))
         return seq
 

@@ -222,6 +222,7 @@ mod tests {
             header: Header {
                 seq: 4,
                 stamp_ns: 3_000_000_007,
+                ..Default::default()
             },
             width: 2,
             height: 1,

@@ -10,6 +10,7 @@ fn tick(payload_len: usize) -> Tick {
         header: Header {
             seq: 3,
             stamp_ns: 9,
+            ..Default::default()
         },
         count: 5,
         payload: Blob::from((0..payload_len).map(|i| i as u8).collect::<Vec<_>>()),

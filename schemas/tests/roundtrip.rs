@@ -14,6 +14,7 @@ fn header() -> Header {
     Header {
         seq: 42,
         stamp_ns: 1_765_000_000_123_456_789,
+        stream: 0x5eed_0000_0000_0001,
     }
 }
 

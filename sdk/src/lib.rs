@@ -43,6 +43,7 @@ mod rejects;
 mod request;
 mod settle;
 mod shutdown;
+mod stream_id;
 pub mod wiring;
 pub mod zenoh_config;
 

@@ -14,8 +14,9 @@ use zenoh::{
 
 use crate::{now_ns, shutdown::Shutdown, NodeError, Throttle};
 
-/// A typed output. [`Output::send`] numbers messages (`header.seq` from 0) and stamps them with
-/// the current time when the operator left `stamp_ns` at 0.
+/// A typed output. [`Output::send`] numbers messages (`header.seq` from 0), names the output's
+/// stream (`header.stream`, drawn when the output is declared) and stamps them with the current
+/// time when the operator left `stamp_ns` at 0.
 ///
 /// Nothing non-finite leaves an operator: a message with a NaN or an infinity anywhere is not
 /// published but counted and warned about (rate-limited, naming the field), and its seq is
@@ -28,6 +29,8 @@ pub struct Output<M> {
     publisher: Publisher<'static>,
     non_finite: Throttle,
     next_seq: u64,
+    /// This output's stream id, in every message's header (see [`hitl_schemas::Header`]).
+    stream: u64,
     /// Encoded (non-blob) size of the previous message, to size the next encoding buffer.
     encoded_len: usize,
     shutdown: Arc<Shutdown>,
@@ -119,6 +122,7 @@ impl<M: Message> Output<M> {
             publisher: builder.wait()?,
             non_finite: Throttle::default(),
             next_seq: 0,
+            stream: crate::stream_id::new_stream_id(),
             encoded_len: 64,
             shutdown,
             _type: PhantomData,
@@ -140,6 +144,7 @@ impl<M: Message> Output<M> {
         let seq = self.next_seq;
         let header = message.header_mut();
         header.seq = seq;
+        header.stream = self.stream;
         if header.stamp_ns == 0 {
             header.stamp_ns = now_ns();
         }
@@ -203,6 +208,11 @@ impl<M: Message> Output<M> {
             seq,
             chain: chain.unwrap_or_default(),
         })
+    }
+
+    /// The stream id every message of this output carries (`header.stream`).
+    pub fn stream(&self) -> u64 {
+        self.stream
     }
 
     /// The seq the next [`Self::send`] will use (= messages sent so far).

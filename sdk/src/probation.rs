@@ -88,7 +88,7 @@ pub(crate) fn trim<T>(items: Vec<(Option<Header>, T)>) -> (Vec<T>, usize) {
     let mut run: Option<(u64, Vec<u64>)> = None;
     let mut repeats = vec![false; items.len()];
     for (index, (header, _)) in items.iter().enumerate() {
-        let Some(Header { seq, stamp_ns }) = *header else {
+        let Some(Header { seq, stamp_ns, .. }) = *header else {
             continue;
         };
         match &mut run {
@@ -135,6 +135,7 @@ mod tests {
         Some(Header {
             seq,
             stamp_ns: 1_000 + seq,
+            ..Default::default()
         })
     }
 

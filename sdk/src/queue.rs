@@ -140,7 +140,13 @@ mod tests {
     fn a_gapless_queue_holds_its_start_then_delivers_from_the_last_gap() {
         let start = Instant::now();
         let mut queue = EveryQueue::new(100, true, "in");
-        let header = |seq| Some(Header { seq, stamp_ns: seq });
+        let header = |seq| {
+            Some(Header {
+                seq,
+                stamp_ns: seq,
+                ..Default::default()
+            })
+        };
         for seq in [21, 22, 23, 24, 28, 29] {
             queue.push(seq, header(seq), start);
         }
@@ -158,7 +164,13 @@ mod tests {
     fn a_full_gapless_queue_drops_the_arriving_message_so_the_loss_shows_as_a_gap() {
         let start = Instant::now();
         let mut queue = EveryQueue::new(3, true, "in");
-        let header = |seq| Some(Header { seq, stamp_ns: seq });
+        let header = |seq| {
+            Some(Header {
+                seq,
+                stamp_ns: seq,
+                ..Default::default()
+            })
+        };
         // The hold fills the queue at its limit; what comes next finds it full.
         for seq in 0..5 {
             queue.push(seq, header(seq), start);
@@ -180,6 +192,7 @@ mod tests {
             Some(Header {
                 seq: 5,
                 stamp_ns: 5,
+                ..Default::default()
             }),
             start,
         );

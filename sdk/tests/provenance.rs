@@ -107,6 +107,7 @@ fn image_with(chain: Chain) -> Image {
         header: Header {
             seq: 4,
             stamp_ns: 1_000,
+            ..Default::default()
         },
         width: 1,
         height: 1,
@@ -188,6 +189,7 @@ fn send_from_carries_the_chain_on_and_adds_the_operators_hop() {
             header: Header {
                 seq: 0,
                 stamp_ns: 77,
+                ..Default::default()
             },
             ..Features::default()
         })

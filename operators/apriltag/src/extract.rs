@@ -66,6 +66,7 @@ impl Extractor {
         let header = Header {
             seq: 0,
             stamp_ns: image.header.stamp_ns,
+            ..Default::default()
         };
         let features = self.features(&detections, image, header);
         let detections = TagDetections {

@@ -36,6 +36,7 @@ pub fn tag36h11_on_canvas(
         header: Header {
             seq: 0,
             stamp_ns: 0,
+            ..Default::default()
         },
         width: u32::try_from(width).unwrap_or(u32::MAX),
         height: u32::try_from(height).unwrap_or(u32::MAX),

@@ -17,6 +17,7 @@ fn rendered_tag(id: i32, left: usize, top: usize) -> (Image, usize) {
     image.header = Header {
         seq: 7,
         stamp_ns: 42,
+        ..Default::default()
     };
     (image, cells)
 }

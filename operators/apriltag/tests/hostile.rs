@@ -194,6 +194,7 @@ fn image(frame: &Frame) -> Image {
         header: Header {
             seq: frame.seq,
             stamp_ns: frame.stamp_ns,
+            ..Default::default()
         },
         width: frame.width,
         height: frame.height,

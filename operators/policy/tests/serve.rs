@@ -159,7 +159,11 @@ fn actions_carry_the_trace_and_a_load_is_answered_after_the_swap() {
         seq += 1;
         let sent_ns = hitl_sdk::now_ns();
         let f = Features {
-            header: Header { seq, stamp_ns: 0 },
+            header: Header {
+                seq,
+                stamp_ns: 0,
+                ..Default::default()
+            },
             values: vec![0.1; 8],
             valid: true,
             chain: hitl_schemas::Chain::starting(7).extended(hitl_schemas::Hop {

@@ -335,5 +335,9 @@ impl Episode {
 }
 
 pub(crate) fn stamped(stamp_ns: u64) -> Header {
-    Header { seq: 0, stamp_ns }
+    Header {
+        seq: 0,
+        stamp_ns,
+        ..Default::default()
+    }
 }

@@ -86,7 +86,11 @@ mod tests {
 
     fn tick(count: u64, seq: u64) -> Tick {
         Tick {
-            header: hitl_schemas::Header { seq, stamp_ns: 1 },
+            header: hitl_schemas::Header {
+                seq,
+                stamp_ns: 1,
+                ..Default::default()
+            },
             count,
             payload: Default::default(),
         }

@@ -158,6 +158,7 @@ mod tests {
             header: Header {
                 seq: 3,
                 stamp_ns: 77,
+                ..Default::default()
             },
             axes: vec![0.1, f32::NAN, 0.3],
             buttons: vec![false, true],

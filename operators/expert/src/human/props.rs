@@ -53,7 +53,11 @@ fn pose() -> BoxedStrategy<Pose> {
         orientation(),
     )
         .prop_map(|(seq, position_m, orientation)| Pose {
-            header: Header { seq, stamp_ns: 0 },
+            header: Header {
+                seq,
+                stamp_ns: 0,
+                ..Default::default()
+            },
             position_m,
             orientation,
         })
@@ -198,7 +202,11 @@ proptest! {
 
 fn at(x: f64, stamp_ns: u64) -> Pose {
     Pose {
-        header: Header { seq: 0, stamp_ns },
+        header: Header {
+            seq: 0,
+            stamp_ns,
+            ..Default::default()
+        },
         position_m: [x, 0.0, 1.2],
         orientation: [1.0, 0.0, 0.0, 0.0],
     }

@@ -9,7 +9,11 @@ use super::*;
 
 fn event(id: u64, kind: EpisodeEventKind, stamp_ns: u64) -> Fact {
     Fact::Episode(EpisodeEvent {
-        header: Header { seq: 0, stamp_ns },
+        header: Header {
+            seq: 0,
+            stamp_ns,
+            ..Default::default()
+        },
         episode_id: id,
         kind,
         outcome: if kind == EpisodeEventKind::Ended {

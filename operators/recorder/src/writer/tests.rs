@@ -60,7 +60,11 @@ fn tick(seq: u64) -> Command {
         log_time: 10 + seq,
         publish_time: seq,
         body: Body::Json(Box::new(Tick {
-            header: Header { seq, stamp_ns: seq },
+            header: Header {
+                seq,
+                stamp_ns: seq,
+                ..Default::default()
+            },
             count: seq,
             ..Tick::default()
         })),
@@ -86,6 +90,7 @@ fn messages_images_metadata_and_attachments_read_back() {
             header: Header {
                 seq: 0,
                 stamp_ns: 5,
+                ..Default::default()
             },
             width: 2,
             height: 2,
@@ -173,7 +178,11 @@ fn model(seq: u64, id: &str, bytes: &[u8]) -> Command {
         log_time: 10 + seq,
         publish_time: seq,
         body: Body::Model(hitl_schemas::ModelFile {
-            header: Header { seq, stamp_ns: seq },
+            header: Header {
+                seq,
+                stamp_ns: seq,
+                ..Default::default()
+            },
             model_id: id.into(),
             model_name: "m".into(),
             source: "hitl-flow policy load".into(),

@@ -39,7 +39,11 @@ fn speed() -> impl Strategy<Value = f64> {
 }
 
 fn header() -> impl Strategy<Value = Header> {
-    (edge_u64(), edge_u64()).prop_map(|(seq, stamp_ns)| Header { seq, stamp_ns })
+    (edge_u64(), edge_u64()).prop_map(|(seq, stamp_ns)| Header {
+        seq,
+        stamp_ns,
+        ..Default::default()
+    })
 }
 
 fn mode() -> impl Strategy<Value = FlightMode> {

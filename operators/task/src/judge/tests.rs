@@ -13,7 +13,11 @@ fn rules() -> Rules {
 }
 
 fn header(stamp_ns: u64) -> Header {
-    Header { seq: 0, stamp_ns }
+    Header {
+        seq: 0,
+        stamp_ns,
+        ..Default::default()
+    }
 }
 
 fn state(episode_id: u64, collided: bool, t: u64) -> VehicleState {

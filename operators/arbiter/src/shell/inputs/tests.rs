@@ -53,6 +53,7 @@ fn an_absurd_human_input_is_dropped_but_its_estop_is_heard() {
         header: Header {
             seq: u64::MAX,
             stamp_ns: u64::MAX,
+            ..Default::default()
         },
         axes: vec![f32::NAN; 1_000_000],
         buttons: vec![true; 1_000_000],
@@ -202,6 +203,7 @@ fn decode_message((kind, pick, len_pick, a, b, values): Raw) -> Message {
     let header = Header {
         seq: decode_u64(pick, a),
         stamp_ns: decode_u64(pick / 8, b),
+        ..Default::default()
     };
     let id = decode_u64(pick / 3, a);
     match kind % 16 {

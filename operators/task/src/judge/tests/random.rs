@@ -78,7 +78,11 @@ fn features(valid: bool, area: f32, shape: Shape, stamp_ns: u64) -> Features {
         names
     });
     Features {
-        header: Header { seq: 0, stamp_ns },
+        header: Header {
+            seq: 0,
+            stamp_ns,
+            ..Default::default()
+        },
         values: v,
         names,
         valid,
