@@ -100,9 +100,10 @@ impl TwoHosts {
         })
     }
 
-    /// `hitl-flow agent --name drone1` on the edge, serving from its own root, once it is up.
+    /// `hitl-flow agent --name drone1 --insecure` on the edge, serving from its own root, once
+    /// it is up: the namespaces' link is the isolated network an open agent needs.
     fn agent(&self) -> Collected {
-        self.agent_with(&[])
+        self.agent_with(&["--insecure"])
     }
 
     /// [`Self::agent`] with more arguments (`--tls`).

@@ -3,10 +3,12 @@
 //! `up` that owns the flow, with the launcher's own supervisor. Found by name over Zenoh
 //! ([`hitl_sdk::keys::agent`]); speaks [`crate::remote::protocol`].
 
+pub mod allow;
 pub mod config;
 mod flow;
 mod place;
 mod serve;
 
+pub use allow::{AllowError, Allowed};
 pub use place::{place, Site};
 pub use serve::{serve, AgentError, AgentOptions};

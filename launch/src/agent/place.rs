@@ -1,12 +1,15 @@
 //! An operator the GCS sent, made runnable on this machine: its built-in kind from this
 //! hitl-flow, its `run:` program and the files its params name resolved under the agent's root,
-//! its Zenoh session pointed at the agent. Anything that cannot run here is refused before
-//! anything starts, with the reason the GCS prints.
+//! its Zenoh session pointed at the agent. Anything that cannot run here — or that the agent
+//! does not allow ([`super::allow`]) — is refused before anything starts, with the reason the
+//! GCS prints.
 
 use std::path::{Path, PathBuf};
 
 use crate::remote::protocol::{RemoteExec, RemoteOperator};
-use hitl_sdk::BuiltinKind;
+use hitl_sdk::{keys, BuiltinKind};
+
+use super::allow::{check_env, Allowed, Place};
 
 use crate::{security::Identity, spec::PlannedOperator};
 
@@ -22,6 +25,10 @@ pub struct Site {
     pub local_endpoint: String,
     /// A secured agent's certificate: its operators' links use it instead of the GCS's.
     pub identity: Option<Identity>,
+    /// What `run:` operators may start here.
+    pub allowed: Allowed,
+    /// The agent's log directory: shipped files land there, so nothing runs from it.
+    pub log_root: PathBuf,
 }
 
 /// Resolves `op` on this machine, or says why it cannot run here. Files that travel with it
@@ -32,58 +39,21 @@ pub fn place(
     site: &Site,
     shipped: &Path,
 ) -> Result<PlannedOperator, String> {
-    let params = crate::remote::ship::unpack(op, shipped)?;
-    let command = match &op.exec {
+    // The name becomes a log file's; from the network, it must not lead anywhere else.
+    if !is_plain_name(&op.id) {
+        return Err(format!(
+            "agent '{}' refuses operator name '{}': letters, digits, '_', '-' and '.' only",
+            site.agent, op.id
+        ));
+    }
+    check_env(&site.agent, &op.id, &op.env)?;
+    let unpack = || crate::remote::ship::unpack(op, shipped);
+    // A program is checked before a shipped file is written: a refusal leaves nothing behind.
+    let (command, params) = match &op.exec {
+        RemoteExec::Run(words) => (run_command(op, words, kinds, site)?, unpack()?),
         RemoteExec::Builtin(kind) => {
-            let Some(builtin) = kinds.iter().find(|k| k.kind == kind) else {
-                let known: Vec<&str> = kinds.iter().map(|k| k.kind).collect();
-                return Err(format!(
-                    "operator '{}': kind '{kind}' is not built into the hitl-flow of agent '{}' \
-                     (it has: {}); install a hitl-flow built with the `{kind}` feature there",
-                    op.id,
-                    site.agent,
-                    known.join(", ")
-                ));
-            };
-            // The operator's own check, with its files resolved on this machine.
-            (builtin.check_params)(&params, &site.root).map_err(|e| {
-                format!(
-                    "operator '{}' (kind '{kind}') cannot run on agent '{}': {e} (relative paths \
-                     resolve under its root {})",
-                    op.id,
-                    site.agent,
-                    site.root.display()
-                )
-            })?;
-            vec![site.exe.display().to_string(), "op".into(), kind.clone()]
-        }
-        RemoteExec::Run(words) => {
-            let mut words = words.clone();
-            let Some(program) = words.first_mut() else {
-                return Err(format!("operator '{}': `run:` is empty", op.id));
-            };
-            let Some(path) = crate::spec::resolve_program(&site.root, program) else {
-                return Err(format!(
-                    "operator '{}': program '{program}' not found on agent '{}' ({})",
-                    op.id,
-                    site.agent,
-                    if program.contains('/') {
-                        format!("relative to its root {}", site.root.display())
-                    } else {
-                        "not on its PATH".to_owned()
-                    }
-                ));
-            };
-            *program = path.display().to_string();
-            if let Some(script) = missing_script(&site.root, &words[1..]) {
-                return Err(format!(
-                    "operator '{}': script '{script}' not found on agent '{}' under its root {}",
-                    op.id,
-                    site.agent,
-                    site.root.display()
-                ));
-            }
-            words
+            let params = unpack()?;
+            (builtin_command(op, kind, kinds, site, &params)?, params)
         }
     };
     let mut wiring = op.wiring.clone();
@@ -118,6 +88,92 @@ pub fn place(
         critical: op.critical,
         realtime: op.realtime,
     })
+}
+
+/// `hitl-flow op KIND` of this agent's own executable, once the kind's own check passed with
+/// its files resolved on this machine.
+fn builtin_command(
+    op: &RemoteOperator,
+    kind: &str,
+    kinds: &[BuiltinKind],
+    site: &Site,
+    params: &serde_json::Value,
+) -> Result<Vec<String>, String> {
+    let Some(builtin) = kinds.iter().find(|k| k.kind == kind) else {
+        let known: Vec<&str> = kinds.iter().map(|k| k.kind).collect();
+        return Err(format!(
+            "operator '{}': kind '{kind}' is not built into the hitl-flow of agent '{}' \
+             (it has: {}); install a hitl-flow built with the `{kind}` feature there",
+            op.id,
+            site.agent,
+            known.join(", ")
+        ));
+    };
+    (builtin.check_params)(params, &site.root).map_err(|e| {
+        format!(
+            "operator '{}' (kind '{kind}') cannot run on agent '{}': {e} (relative paths \
+             resolve under its root {})",
+            op.id,
+            site.agent,
+            site.root.display()
+        )
+    })?;
+    Ok(vec![
+        site.exe.display().to_string(),
+        "op".into(),
+        kind.to_owned(),
+    ])
+}
+
+/// A `run:` command resolved on this machine — its program found, allowed and under the root,
+/// its scripts there — or why not.
+fn run_command(
+    op: &RemoteOperator,
+    words: &[String],
+    kinds: &[BuiltinKind],
+    site: &Site,
+) -> Result<Vec<String>, String> {
+    let mut words = words.to_vec();
+    let Some(program) = words.first() else {
+        return Err(format!("operator '{}': `run:` is empty", op.id));
+    };
+    let Some(path) = crate::spec::resolve_program(&site.root, program) else {
+        return Err(format!(
+            "operator '{}': program '{program}' not found on agent '{}' ({})",
+            op.id,
+            site.agent,
+            if program.contains('/') {
+                format!("relative to its root {}", site.root.display())
+            } else {
+                "not on its PATH".to_owned()
+            }
+        ));
+    };
+    let kinds: Vec<&str> = kinds.iter().map(|k| k.kind).collect();
+    let place = Place {
+        agent: &site.agent,
+        root: &site.root,
+        log_root: &site.log_root,
+        exe: &site.exe,
+        kinds: &kinds,
+        allowed: &site.allowed,
+    };
+    place.check(&op.id, &words, &path)?;
+    if let Some(script) = missing_script(&site.root, &words[1..]) {
+        return Err(format!(
+            "operator '{}': script '{script}' not found on agent '{}' under its root {}",
+            op.id,
+            site.agent,
+            site.root.display()
+        ));
+    }
+    words[0] = path.display().to_string();
+    Ok(words)
+}
+
+/// A name from the network that may be a file or directory name: a key chunk, not `.`/`..`.
+pub(crate) fn is_plain_name(name: &str) -> bool {
+    keys::is_valid_name(name) && name != "." && name != ".."
 }
 
 /// The first argument that looks like a script and is not a file under `root`.
@@ -163,6 +219,8 @@ mod tests {
             exe: PathBuf::from("/opt/hitl-flow"),
             local_endpoint: "tcp/127.0.0.1:7450".into(),
             identity: None,
+            allowed: Allowed::new(&["sh".into()], &[], &[]).unwrap(),
+            log_root: std::env::temp_dir().join("hitl-place-test-logs"),
         }
     }
 

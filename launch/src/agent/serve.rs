@@ -10,8 +10,9 @@ use zenoh::{query::Query, sample::SampleKind, Session, Wait};
 use hitl_sdk::{keys, zenoh_config, BuiltinKind};
 
 use super::{
+    allow::Allowed,
     flow::{self, Command, FlowRun},
-    place::{place, Site},
+    place::{is_plain_name, place, Site},
 };
 use crate::{
     host,
@@ -41,6 +42,8 @@ pub struct AgentOptions {
     /// A secured agent: its certificate (whose name must be `name`) and the ground stations'
     /// certificate names that may run flows here (docs/security.md).
     pub security: Option<(Identity, Vec<String>)>,
+    /// What `run:` operators may start here, besides the built-in kinds.
+    pub allowed: Allowed,
 }
 
 /// Why the agent could not start.
@@ -144,15 +147,18 @@ async fn serve_on(
             .security
             .as_ref()
             .map(|(identity, _)| identity.clone()),
+        allowed: options.allowed.clone(),
+        log_root: options.log_root.clone(),
     };
     me.launcher(&format!(
         "agent '{name}' (protocol {PROTOCOL}, hitl-flow {VERSION}) on 127.0.0.1:{}{}{}; operators \
-         run in {}, logs in {}",
+         run in {}, logs in {}; it runs {}",
         options.port,
         describe(" listening on ", &options.listen),
         describe(", connecting to ", &options.connect),
         options.root.display(),
-        options.log_root.display()
+        options.log_root.display(),
+        options.allowed.describe()
     ));
     let mut flows: BTreeMap<String, Running> = BTreeMap::new();
     let (ended_tx, mut ended) = mpsc::channel::<String>(16);
@@ -302,7 +308,7 @@ async fn start(
 ) -> Result<(String, Running, String), String> {
     let agent = &site.agent;
     let request: StartRequest = parse(query, agent, "start")?;
-    let flow = request.flow.clone();
+    let flow = plain_flow(agent, &request.flow)?;
     let owners = owners_seeing(session, &flow, &request.owner).await;
     if !owners.contains(&request.owner) {
         return Err(format!(
@@ -380,6 +386,17 @@ async fn start(
     ))
 }
 
+/// The flow's name, which names directories here (logs, shipped files): from the network, it
+/// must not lead out of them.
+fn plain_flow(agent: &str, flow: &str) -> Result<String, String> {
+    match is_plain_name(flow) {
+        true => Ok(flow.to_owned()),
+        false => Err(format!(
+            "agent '{agent}' refuses flow name '{flow}': letters, digits, '_', '-' and '.' only"
+        )),
+    }
+}
+
 /// Places each operator of a check request as a start would, and reports what would refuse
 /// them; its shipped files go to a scratch directory, removed after.
 fn check(
@@ -389,6 +406,7 @@ fn check(
     options: &AgentOptions,
 ) -> Result<String, String> {
     let request: CheckRequest = parse(query, &site.agent, "check")?;
+    plain_flow(&site.agent, &request.flow)?;
     let scratch = options
         .log_root
         .join(&request.flow)
