@@ -133,6 +133,25 @@ pub fn is_alive(pid: u32) -> bool {
     }
 }
 
+/// `hitl-flow agent --name NAME ARGS` on this machine: its operators' session on a free
+/// loopback port, its logs in `log_dir`. Returned once it serves — its start line, since an
+/// agent has no event stream.
+pub fn start_agent(name: &str, args: &[&str], log_dir: &Path) -> Collected {
+    let mut command = Command::new(bin());
+    command
+        .args(["agent", "--name", name])
+        .args(args)
+        .env("HITL_ROUTER_PORT", free_port().to_string())
+        .env("HITL_LOG_DIR", log_dir)
+        .env("NO_COLOR", "1");
+    let mut agent = Collected::spawn(&mut command, &format!("{name} "));
+    agent.wait_for(
+        &format!("agent '{name}' (protocol "),
+        Duration::from_secs(30),
+    );
+    agent
+}
+
 /// Processes whose parent is `pid` (a launcher's or an agent's operators).
 pub fn children_of(pid: u32) -> Vec<u32> {
     let mut children = Vec::new();
