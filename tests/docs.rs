@@ -200,11 +200,10 @@ fn printing_tools_end_quietly_when_the_reader_goes_away() {
     }
 }
 
-#[test]
-fn operator_guide_shows_the_provenance_example_that_the_doc_tests_build() {
-    let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
-    let source = std::fs::read_to_string(repo().join("sdk/src/output.rs")).unwrap();
-    let example: String = source
+/// The `no_run` doc example of `source` (under sdk/src), as the guide shows it.
+fn doc_example(source: &str) -> String {
+    let source = std::fs::read_to_string(repo().join("sdk/src").join(source)).unwrap();
+    source
         .lines()
         .skip_while(|l| *l != "/// ```no_run")
         .skip(1)
@@ -213,10 +212,18 @@ fn operator_guide_shows_the_provenance_example_that_the_doc_tests_build() {
             let code = l.strip_prefix("///").unwrap_or(l);
             format!("{}\n", code.strip_prefix(' ').unwrap_or(code))
         })
-        .collect();
-    assert!(example.contains("send_from"), "{example}");
-    assert!(
-        guide.contains(&format!("```rust\n{example}```")),
-        "docs/operators.md must show the example of sdk/src/output.rs:\n{example}"
-    );
+        .collect()
+}
+
+#[test]
+fn operator_guide_shows_the_provenance_and_fresh_input_examples_the_doc_tests_build() {
+    let guide = std::fs::read_to_string(repo().join("docs/operators.md")).unwrap();
+    for (source, shows) in [("output.rs", "send_from"), ("fresh_input.rs", "admit")] {
+        let example = doc_example(source);
+        assert!(example.contains(shows), "{example}");
+        assert!(
+            guide.contains(&format!("```rust\n{example}```")),
+            "docs/operators.md must show the example of sdk/src/{source}:\n{example}"
+        );
+    }
 }

@@ -120,9 +120,19 @@ fn until<M: hitl_schemas::Message + std::fmt::Debug>(
 
 /// What an attacker sends: climb at full speed, as if from the policy — a source the arbiter
 /// never uses in a demonstration, so the vehicle reporting it means the command got through.
+/// A command as a real sender's looks to the vehicle — a stream of its own, a rising seq, a
+/// fresh stamp — so the vehicle would act on it: what stops it is the access rules alone.
 fn climb() -> Vec<u8> {
+    static SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     hitl_schemas::encode(&VehicleCommand {
-        header: Header::default(),
+        header: Header {
+            seq: SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            stamp_ns: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap()
+                .as_nanos() as u64,
+            stream: 0x5ec0_0000_0000_0001,
+        },
         mode: FlightMode::Velocity,
         velocity: Velocity {
             vz_m_s: 3.0,

@@ -299,6 +299,12 @@ class Node:
         text = zenoh_config if isinstance(zenoh_config, str) else json.dumps(zenoh_config)
         self.session = zenoh.open(zenoh.Config.from_json5(text))
         self._token = self.session.liveliness().declare_token(f"hitl/{self.flow}/@alive/{self.name}")
+        # As every Rust node: the operator's clock, answered from Zenoh's thread, so that a
+        # receiver (the vehicle, the arbiter) can tell how old what this operator stamps is.
+        self._clock = self.session.declare_queryable(
+            f"hitl/{self.flow}/@clock/{self.name}",
+            lambda query: query.reply(query.key_expr, now_ns().to_bytes(8, "little")),
+        )
 
     @classmethod
     def from_env(cls) -> "Node":
@@ -426,6 +432,7 @@ class Node:
 
     def close(self) -> None:
         self._hub.stop()  # frees any callback blocked on a full queue before Zenoh shuts down
+        self._clock.undeclare()
         self._token.undeclare()
         self.session.close()
 

@@ -40,6 +40,16 @@ pub fn control(flow: &str, operator: &str, verb: &str) -> String {
     format!("{ROOT}/{flow}/@ctl/{operator}/{verb}")
 }
 
+/// `hitl/<flow>/@clock/<operator>`: every operator's clock, answered by the SDK with its
+/// `now_ns` (8 bytes, little-endian), so that a receiver can estimate the offset between its
+/// clock and the sender's (see [`crate::RemoteClock`]).
+pub fn clock(flow: &str, operator: &str) -> String {
+    format!("{ROOT}/{flow}/@clock/{operator}")
+}
+
+/// Every operator's clock of every flow (for access rules).
+pub const ALL_CLOCKS: &str = "hitl/*/@clock/*";
+
 /// Control verbs of a `policy` operator: send it a model, ask what it runs.
 pub const POLICY_LOAD: &str = "policy/load";
 pub const POLICY_INFO: &str = "policy/info";

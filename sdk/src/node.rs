@@ -2,14 +2,14 @@ use std::sync::Arc;
 
 use hitl_schemas::Message;
 use serde::de::DeserializeOwned;
-use zenoh::{liveliness::LivelinessToken, Session, Wait};
+use zenoh::{liveliness::LivelinessToken, query::Queryable, Session, Wait};
 
 use crate::{
     keys, parse_params,
     settle::Settle,
     shutdown::Shutdown,
     wiring::{InputWiring, Wiring},
-    zenoh_config, Events, Input, NodeError, Output,
+    zenoh_config, Events, Input, NodeError, Output, RemoteClock,
 };
 
 /// One operator's membership of a flow: its Zenoh session, wiring, liveliness and shutdown flag.
@@ -23,6 +23,8 @@ pub struct Node {
     /// The peers whose links have settled, for every event loop of this node (sdk/src/settle.rs).
     settle: Arc<Settle>,
     _alive: LivelinessToken,
+    /// Answers `hitl/<flow>/@clock/<operator>` (see [`RemoteClock`]).
+    _clock: Queryable<()>,
 }
 
 impl Node {
@@ -43,12 +45,19 @@ impl Node {
             .liveliness()
             .declare_token(keys::alive(&wiring.flow, &wiring.operator))
             .wait()?;
+        // Answered on Zenoh's thread, not the operator's loop: a busy loop must not make the
+        // clock look farther off than it is.
+        let clock = session
+            .declare_queryable(keys::clock(&wiring.flow, &wiring.operator))
+            .callback(|query| crate::remote_clock::answer(&query))
+            .wait()?;
         Ok(Node {
             wiring,
             session,
             shutdown,
             settle: Arc::default(),
             _alive: alive,
+            _clock: clock,
         })
     }
 
@@ -95,6 +104,24 @@ impl Node {
     pub fn input_source(&self, name: &str) -> Option<&str> {
         let key = &self.wiring.inputs.get(name)?.key;
         keys::parse_data(key).map(|(_, operator, _)| operator)
+    }
+
+    /// Follows the clock of the operator that feeds input `name` (from its wired key), to
+    /// judge the age of what it sends ([`crate::Freshness`]). Errors if `name` is not wired.
+    pub fn sender_clock(&self, name: &str) -> Result<RemoteClock, NodeError> {
+        let sender = self
+            .input_source(name)
+            .ok_or_else(|| NodeError::UnknownInput {
+                operator: self.name().into(),
+                name: name.into(),
+                wired: list(self.wiring.inputs.keys()),
+            })?;
+        RemoteClock::follow(&self.session, self.flow(), sender, &self.shutdown).map_err(|source| {
+            NodeError::Thread {
+                what: "clock",
+                source,
+            }
+        })
     }
 
     /// Everything the launcher wired: every input and output with its key and type (for an

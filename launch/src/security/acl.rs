@@ -5,7 +5,8 @@
 //!
 //! Who may do what, by the common name of the certificate on the link:
 //! - every lab certificate (any link, all of them QUIC with mutual TLS): see the flow — subscribe, declare
-//!   queryables and liveliness interest, reply, query Zenoh's admin space;
+//!   queryables and liveliness interest, reply, query Zenoh's admin space and the operators'
+//!   clocks;
 //! - a machine's certificate: publish the outputs and liveliness of the operators placed on it
 //!   (and, for an agent, its own token, logs and events) — nothing else;
 //! - the owning GCS's certificate: that, plus the control verbs (`@ctl`: e-stop, policy load)
@@ -37,6 +38,7 @@ fn every_key() -> Vec<String> {
         "hitl/*/@alive/**",
         "hitl/*/@up/**",
         "hitl/*/@ctl/**",
+        "hitl/*/@clock/**",
         "hitl/@agent/**",
     ]
     .map(String::from)
@@ -71,6 +73,9 @@ fn lab_rules() -> Vec<Value> {
             every_key(),
         ),
         rule("probe", &["query"], INGRESS, vec!["@/**".into()]),
+        // Reading an operator's clock moves nothing, and the vehicle must read the arbiter's
+        // to judge how old a command is (sdk/src/remote_clock.rs).
+        rule("clock", &["query"], INGRESS, vec![keys::ALL_CLOCKS.into()]),
     ]
 }
 
@@ -100,7 +105,8 @@ pub fn flow_rules(access: &FlowAccess) -> Value {
     let flow = &access.flow;
     let mut rules = lab_rules();
     let mut subjects = vec![subject("lab", None)];
-    let mut policies = vec![json!({ "rules": ["observe", "send", "probe"], "subjects": ["lab"] })];
+    let mut policies =
+        vec![json!({ "rules": ["observe", "send", "probe", "clock"], "subjects": ["lab"] })];
     let machines = std::iter::once((&access.owner, &access.local, false))
         .chain(access.agents.iter().map(|(name, ops)| (name, ops, true)));
     for (index, (name, operators, is_agent)) in machines.enumerate() {
@@ -176,7 +182,7 @@ pub fn agent_rules(name: &str, grounds: &[String]) -> Value {
         rules,
         vec![subject("lab", None), subject("grounds", Some(grounds))],
         vec![
-            json!({ "rules": ["observe", "send", "probe", "operators-alive"], "subjects": ["lab"] }),
+            json!({ "rules": ["observe", "send", "probe", "clock", "operators-alive"], "subjects": ["lab"] }),
             json!({ "rules": ["claim", "command"], "subjects": ["grounds"] }),
         ],
     )

@@ -69,6 +69,12 @@ pub struct Params {
     /// No command for this long: hover.
     #[serde(default = "default_command_timeout")]
     pub command_timeout_s: f64,
+    /// A command older than this when it arrives (its stamp, in the sim's clock through the
+    /// sender's estimated clock offset) is not acted on, nor one that came already (the same
+    /// stream and seq): a replay or a link that held commands back never moves the vehicle,
+    /// nor feeds its watchdog.
+    #[serde(default = "default_command_max_age")]
+    pub command_max_age_s: f64,
     /// No command for this long: land.
     #[serde(default = "default_land_timeout")]
     pub land_timeout_s: f64,
@@ -102,6 +108,9 @@ fn default_state_hz() -> f64 {
 }
 fn default_command_timeout() -> f64 {
     0.3
+}
+fn default_command_max_age() -> f64 {
+    0.25
 }
 fn default_land_timeout() -> f64 {
     5.0

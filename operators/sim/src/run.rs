@@ -9,7 +9,7 @@ use std::time::Instant;
 use hitl_schemas::{EpisodeEvent, Imu, Pose, VehicleCommand, VehicleState};
 use hitl_sdk::{
     control::{EstopReply, EstopRequest},
-    keys, now_ns, Events, Node, NodeError, Output, Rejects, Request,
+    keys, now_ns, Events, FreshInput, Node, NodeError, Output, Rejects, Request,
 };
 
 use crate::{
@@ -60,6 +60,15 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     let flight = Flight::new(world.clone(), settings, now).map_err(NodeError::operator)?;
     let stepped_ns = now_ns();
     let (shutter, camera) = camera_loop::spawn(&params, &world, node.output_for(IMAGE)?)?;
+    let fresh = if node.has_input(COMMAND.name()) {
+        Some(FreshInput::new(
+            &node,
+            COMMAND.name(),
+            timing.command_max_age,
+        )?)
+    } else {
+        None
+    };
     let mut sim = Sim {
         name: node.name().to_owned(),
         flight,
@@ -74,6 +83,7 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         stepped_ns,
         last_hold: Hold::None,
         rejects: Rejects::default(),
+        fresh,
         acted: (0, 0),
     };
 
@@ -82,6 +92,9 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     drop(events);
     let landed = served.and_then(|()| sim.land_on_stop());
     if let Some(summary) = sim.rejects.summary() {
+        tracing::warn!("{summary}");
+    }
+    if let Some(summary) = sim.fresh.as_ref().and_then(FreshInput::summary) {
         tracing::warn!("{summary}");
     }
     let (taken, skipped) = (sim.shutter.taken, sim.shutter.skipped);
@@ -119,6 +132,8 @@ struct Sim {
     last_hold: Hold,
     /// Commands refused as absurd (a NaN or infinite component).
     rejects: Rejects,
+    /// Commands acted on once and only while fresh (`None`: no command input wired).
+    fresh: Option<FreshInput>,
     /// The last command acted on: its stamp, and when (ns since the epoch), for the state.
     acted: (u64, u64),
 }
@@ -127,7 +142,16 @@ impl Sim {
     fn serve(&mut self, events: &mut Events<Event>) -> Result<(), NodeError> {
         while let Some(event) = events.next() {
             match event.value {
-                Event::Command(command) => self.command(&command, event.received)?,
+                Event::Command(command) => {
+                    let fresh = self
+                        .fresh
+                        .as_mut()
+                        .is_some_and(|f| f.admit(&command.header, event.received_ns));
+                    // A stale or repeated command is as if it never came: the watchdog ages.
+                    if fresh {
+                        self.command(&command, event.received)?;
+                    }
+                }
                 Event::Estop(request) => self.estop(request),
                 Event::Episode(e) => self.episode(&e, event.received),
                 Event::Physics => self.step(),

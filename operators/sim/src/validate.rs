@@ -22,6 +22,7 @@ const MAX_IMAGE_SIDE: u32 = 8_192;
 pub(crate) struct Timing {
     pub watchdog: Watchdog,
     pub stop_land_timeout: Duration,
+    pub command_max_age: Duration,
     pub physics_period: Duration,
     pub imu_period: Duration,
     pub state_period: Duration,
@@ -60,6 +61,7 @@ fn check(params: &Params) -> Result<Timing, ParamsError> {
             land_timeout: seconds("land_timeout_s", params.land_timeout_s)?,
         },
         stop_land_timeout: seconds("stop_land_timeout_s", params.stop_land_timeout_s)?,
+        command_max_age: seconds("command_max_age_s", params.command_max_age_s)?,
         physics_period: rate_param("physics_hz", params.physics_hz, MAX_RATE_HZ)?,
         imu_period: rate_param("imu_hz", params.imu_hz, MAX_RATE_HZ)?,
         state_period: rate_param("state_hz", params.state_hz, MAX_RATE_HZ)?,

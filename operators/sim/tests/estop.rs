@@ -5,7 +5,7 @@
 //! One flight: flown by commands → e-stop lands it in place while commands keep coming → reset
 //! while it is still descending does not resume the old command → fresh commands are obeyed →
 //! NaN commands are refused (the watchdog hovers it) → stopping the operator with the vehicle in
-//! the air lands it before `run` returns.
+//! the air lands it before `run` returns. And commands replayed byte for byte never act.
 
 #![allow(
     clippy::unwrap_used,
@@ -24,13 +24,11 @@ use std::{
 };
 
 use hitl_op_sim::Sim;
-use hitl_schemas::{
-    encode, ControlSource, FlightMode, Pose, VehicleCommand, VehicleState, Velocity,
-};
+use hitl_schemas::{ControlSource, FlightMode, Pose, VehicleCommand, VehicleState, Velocity};
 use hitl_sdk::{
     keys,
     wiring::{InputWiring, OutputWiring, Wiring},
-    InputMode, Node, Operator, Rate,
+    InputMode, Node, Operator, Rate, RunningFlag,
 };
 use serde_json::{json, Value};
 use zenoh::{Session, Wait};
@@ -131,11 +129,29 @@ struct Driver {
 }
 
 impl Driver {
-    fn start(session: &Session, flow: &str) -> Driver {
-        let publisher = session
-            .declare_publisher(keys::data(flow, "driver", "command"))
-            .wait()
-            .unwrap();
+    /// An SDK node called `driver`, as the arbiter is one: its commands name their stream and
+    /// seq, and it answers for its clock, so the sim acts on them (a raw publisher's would be
+    /// refused as stale).
+    fn start(flow: &str, port: u16) -> Driver {
+        let wiring = Wiring {
+            flow: flow.into(),
+            operator: "driver".into(),
+            inputs: BTreeMap::new(),
+            outputs: BTreeMap::from([(
+                "command".to_owned(),
+                OutputWiring {
+                    key: keys::data(flow, "driver", "command"),
+                    r#type: Some("VehicleCommand".into()),
+                },
+            )]),
+            params: Value::Null,
+            zenoh: json!({
+                "mode": "peer",
+                "connect": { "endpoints": [format!("tcp/127.0.0.1:{port}")] },
+                "scouting": { "multicast": { "enabled": false } },
+            }),
+        };
+        let node = Node::from_wiring(wiring).unwrap();
         let command = Arc::new(Mutex::new((0, None::<VehicleCommand>)));
         let done = Arc::new(AtomicBool::new(false));
         let (current, stop) = (Arc::clone(&command), Arc::clone(&done));
@@ -144,12 +160,13 @@ impl Driver {
         std::thread::Builder::new()
             .name("test-driver".into())
             .spawn(move || {
+                let mut output = node.output::<VehicleCommand>("command").unwrap();
                 let mut rate = Rate::new(50.0).unwrap();
                 let mut last_taken = 0;
                 while !stop.load(Ordering::Acquire) {
                     let (change, now) = current.lock().unwrap().clone();
                     if let Some(c) = now {
-                        publisher.put(encode(&c).unwrap()).wait().unwrap();
+                        output.send(c).unwrap();
                     }
                     if change != last_taken {
                         last_taken = change;
@@ -307,12 +324,9 @@ fn horizontal_distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
-#[test]
-fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
-    hitl_sdk::init_logging();
-    let flow = format!("sim-estop-{}", std::process::id());
-    let port = free_port();
-    let node = Node::from_wiring(wiring(&flow, port)).unwrap();
+/// The sim of `flow` running in a thread on `port`: its running flag, and what `run` returned.
+fn start_sim(flow: &str, port: u16) -> (RunningFlag, mpsc::Receiver<Result<(), String>>) {
+    let node = Node::from_wiring(wiring(flow, port)).unwrap();
     let params = node.params::<hitl_op_sim::Params>().unwrap();
     let config = Sim::configure(params, std::path::Path::new(".")).unwrap();
     let running = node.running_flag();
@@ -323,10 +337,19 @@ fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
             let _ = ended_tx.send(Sim::run(node, config).map_err(|e| e.to_string()));
         })
         .unwrap();
+    (running, ended)
+}
+
+#[test]
+fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
+    hitl_sdk::init_logging();
+    let flow = format!("sim-estop-{}", std::process::id());
+    let port = free_port();
+    let (running, ended) = start_sim(&flow, port);
 
     let session = peer(port);
     let watch = Watch::start(&session, &flow);
-    let driver = Driver::start(&session, &flow);
+    let driver = Driver::start(&flow, port);
 
     // Flown by commands.
     driver.send(Some(command(FlightMode::Velocity, 0.5, 0.0)));
@@ -412,6 +435,94 @@ fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
     let result = ended
         .recv_timeout(WAIT)
         .expect("the sim did not return after landing");
+    assert_eq!(result, Ok(()));
+}
+
+/// Commands captured in flight and sent again, byte for byte, once the driver is gone: none is
+/// acted on (each came already), so the watchdog that took over keeps the vehicle; a new
+/// driver's fresh commands are obeyed at once.
+#[test]
+fn replayed_commands_neither_move_the_vehicle_nor_feed_its_watchdog() {
+    hitl_sdk::init_logging();
+    let flow = format!("sim-replay-{}", std::process::id());
+    let port = free_port();
+    let (running, ended) = start_sim(&flow, port);
+    let session = peer(port);
+    let watch = Watch::start(&session, &flow);
+    let captured = Arc::new(Mutex::new(Vec::<Vec<u8>>::new()));
+    let _capture = session
+        .declare_subscriber(keys::data(&flow, "driver", "command"))
+        .callback({
+            let captured = Arc::clone(&captured);
+            move |sample| {
+                captured
+                    .lock()
+                    .unwrap()
+                    .push(sample.payload().to_bytes().into_owned())
+            }
+        })
+        .wait()
+        .unwrap();
+
+    let driver = Driver::start(&flow, port);
+    driver.send(Some(command(FlightMode::Velocity, 0.5, 0.0)));
+    watch.until("flown by the driver", WAIT, &anything, &|s| {
+        s.state.mode == FlightMode::Velocity && s.state.velocity_body_m_s[0] > 0.2
+    });
+    drop(driver);
+    let held = watch.until("held by the watchdog", WAIT, &anything, &|s| {
+        s.state.watchdog_active && s.state.mode == FlightMode::Hover
+    });
+    let replay: Vec<Vec<u8>> = captured.lock().unwrap().clone();
+    assert!(
+        replay.len() >= 10,
+        "only {} commands captured",
+        replay.len()
+    );
+
+    // The capture again, at the driver's 50 Hz, from a publisher of its own.
+    let replayed = Arc::new(AtomicBool::new(false));
+    let replayer = std::thread::spawn({
+        let publisher = session
+            .declare_publisher(keys::data(&flow, "driver", "command"))
+            .wait()
+            .unwrap();
+        let replayed = Arc::clone(&replayed);
+        move || {
+            let mut rate = Rate::new(50.0).unwrap();
+            for payload in replay {
+                publisher.put(payload).wait().unwrap();
+                rate.sleep();
+            }
+            replayed.store(true, Ordering::Release);
+        }
+    });
+    let untouched = |s: &Seen| {
+        if s.state.command_handled_ns != held.state.command_handled_ns {
+            return Err("a replayed command was acted on".to_owned());
+        }
+        if !s.state.watchdog_active || s.state.mode == FlightMode::Velocity {
+            return Err("the replay fed the watchdog: it flies a command again".to_owned());
+        }
+        Ok(())
+    };
+    watch.until(
+        "the replay's end",
+        Duration::from_secs(30),
+        &untouched,
+        &|_| replayed.load(Ordering::Acquire),
+    );
+    replayer.join().unwrap();
+
+    // A new run of the driver is a new stream: acted on at once.
+    let driver = Driver::start(&flow, port);
+    driver.send(Some(command(FlightMode::Velocity, 0.0, 0.5)));
+    watch.until("flown by the new driver", WAIT, &anything, &|s| {
+        s.state.mode == FlightMode::Velocity && s.state.velocity_body_m_s[2] > 0.2
+    });
+    drop(driver);
+    running.stop();
+    let result = ended.recv_timeout(WAIT).expect("the sim did not return");
     assert_eq!(result, Ok(()));
 }
 
