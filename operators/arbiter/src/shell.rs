@@ -14,8 +14,8 @@ use hitl_schemas::{
 };
 use hitl_sdk::{
     control::{EstopReply, EstopRequest},
-    keys, now_ns, Cause, In, Node, NodeError, Operator, Optional, Out, ParamsError, PortSpec,
-    Rejects, Request,
+    keys, now_ns, Cause, FreshInput, In, Node, NodeError, Operator, Optional, Out, ParamsError,
+    PortSpec, Rejects, Request,
 };
 
 use crate::machine::{Arbiter as Machine, Input, Peer, Step, Trigger};
@@ -104,6 +104,8 @@ impl Operator for Arbiter {
             machine.state().name()
         );
         let mut rejects = Rejects::default();
+        // A replayed or late stick is not the human's: refused before the machine sees it.
+        let mut human_fresh = FreshInput::new(&node, HUMAN.name(), settings.human_max_age)?;
         let mut upstream = Upstream::default();
         while let Some(event) = events.next() {
             let now = event.received_ns;
@@ -125,6 +127,7 @@ impl Operator for Arbiter {
                         Some((request, reset)),
                     )
                 }
+                Event::Human(h) if !human_fresh.admit(&h.header, now) => continue,
                 Event::Human(h) => match inputs::human(&h, now) {
                     Ok(input) => {
                         upstream.human = Cause::of(&h, now);
@@ -194,7 +197,10 @@ impl Operator for Arbiter {
                 });
             }
         }
-        if let Some(summary) = rejects.summary() {
+        for summary in [rejects.summary(), human_fresh.summary()]
+            .into_iter()
+            .flatten()
+        {
             tracing::warn!("{summary}");
         }
         Ok(())

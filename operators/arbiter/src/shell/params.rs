@@ -104,6 +104,9 @@ pub struct Settings {
     save_timeout_ns: u64,
     /// Between `ControlTick`s (and heartbeat commands).
     pub(super) tick_period: Duration,
+    /// The human's input is acted on once and only this fresh (`human_timeout_s`: an older
+    /// one is no fresher than none).
+    pub(super) human_max_age: Duration,
 }
 
 impl Settings {
@@ -195,6 +198,7 @@ pub(super) fn settings(params: &Params) -> Result<Settings, ParamsError> {
         machine,
         save_timeout_ns,
         tick_period: tick_period(params)?,
+        human_max_age: Duration::from_nanos(human_timeout_ns),
     })
 }
 
