@@ -33,11 +33,11 @@ use hitl_launch::agent;
 /// systemd unit, and docs/security.md.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
-    hitl-flow agent --name drone1 --tls /etc/hitl-flow/tls --allow-gcs gcs   # listens on tcp/0.0.0.0:7451\n  \
-    hitl-flow agent --name drone1 --tls DIR --allow-gcs gcs --root /opt/flows --allow-dir /opt/flows/bin\n  \
-    hitl-flow agent --name drone1 --tls DIR --allow-gcs gcs --allow-interpreter /usr/bin/python3   # its scripts under --root\n  \
-    hitl-flow agent --name drone1 --tls DIR --allow-gcs gcs --connect tcp/192.168.1.10:7447   # reach the GCS instead\n  \
-    hitl-flow agent --name drone1 --insecure --listen tcp/10.77.0.2:7451   # open: an isolated network only")]
+    hitl-flow agent --name drone1 --tls /etc/hitl-flow/tls --allow-gcs gcs   # on tcp/0.0.0.0:7451\n  \
+    hitl-flow agent --name drone1 --tls DIR --allow-gcs gcs --allow-dir /opt/flows/bin\n  \
+    hitl-flow agent --name drone1 --tls DIR --allow-gcs gcs --allow-interpreter python3\n  \
+    hitl-flow agent --name drone1 --tls DIR --allow-gcs gcs --connect tcp/192.168.1.10:7447\n  \
+    hitl-flow agent --name drone1 --insecure --listen tcp/10.77.0.2:7451   # isolated network")]
 pub struct Args {
     /// The agent's name, as flow files write it (`machines: { edge: { agent: NAME } }`).
     #[arg(long, value_name = "NAME")]

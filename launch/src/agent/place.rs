@@ -295,4 +295,24 @@ mod tests {
         );
         let _: RemoteRestart = crate::spec::Restart::default().into();
     }
+
+    #[test]
+    fn a_refused_program_or_name_leaves_no_shipped_file() {
+        let shipped =
+            std::env::temp_dir().join(format!("hitl-place-refused-{}", std::process::id()));
+        let mut refused = op(RemoteExec::Run(vec!["cat".into()]));
+        refused.files.insert(
+            "model".into(),
+            crate::remote::protocol::ShippedFile {
+                name: "m.onnx".into(),
+                base64: "AAAA".into(),
+            },
+        );
+        let error = place(&refused, &[], &site(), &shipped).unwrap_err();
+        assert!(error.contains("does not allow program 'cat'"), "{error}");
+        refused.id = "../cam".into();
+        let error = place(&refused, &[], &site(), &shipped).unwrap_err();
+        assert!(error.contains("refuses operator name '../cam'"), "{error}");
+        assert!(!shipped.exists(), "a refused operator wrote its files");
+    }
 }
