@@ -114,14 +114,13 @@ impl Freshness {
             });
         }
         match self.current {
-            Some(current) if current.stream == header.stream => {
-                if header.seq <= current.last_seq {
-                    return Err(Stale::Repeated {
-                        seq: header.seq,
-                        last: current.last_seq,
-                    });
-                }
+            Some(current) if current.stream == header.stream && header.seq <= current.last_seq => {
+                return Err(Stale::Repeated {
+                    seq: header.seq,
+                    last: current.last_seq,
+                });
             }
+            Some(current) if current.stream == header.stream => {}
             Some(current) => {
                 self.retired.push_back(current.stream);
                 if self.retired.len() > RETIRED {

@@ -482,21 +482,24 @@ fn replayed_commands_neither_move_the_vehicle_nor_feed_its_watchdog() {
 
     // The capture again, at the driver's 50 Hz, from a publisher of its own.
     let replayed = Arc::new(AtomicBool::new(false));
-    let replayer = std::thread::spawn({
-        let publisher = session
-            .declare_publisher(keys::data(&flow, "driver", "command"))
-            .wait()
-            .unwrap();
-        let replayed = Arc::clone(&replayed);
-        move || {
-            let mut rate = Rate::new(50.0).unwrap();
-            for payload in replay {
-                publisher.put(payload).wait().unwrap();
-                rate.sleep();
+    let replayer = std::thread::Builder::new()
+        .name("replayer".into())
+        .spawn({
+            let publisher = session
+                .declare_publisher(keys::data(&flow, "driver", "command"))
+                .wait()
+                .unwrap();
+            let replayed = Arc::clone(&replayed);
+            move || {
+                let mut rate = Rate::new(50.0).unwrap();
+                for payload in replay {
+                    publisher.put(payload).wait().unwrap();
+                    rate.sleep();
+                }
+                replayed.store(true, Ordering::Release);
             }
-            replayed.store(true, Ordering::Release);
-        }
-    });
+        })
+        .unwrap();
     let untouched = |s: &Seen| {
         if s.state.command_handled_ns != held.state.command_handled_ns {
             return Err("a replayed command was acted on".to_owned());
