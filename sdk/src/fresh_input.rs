@@ -80,8 +80,8 @@ impl FreshInput {
             Err(stale) => {
                 if let Some(count) = self.refused.hit() {
                     tracing::warn!(
-                        "input '{}': not acted on seq {} of stream {:016x}: {stale} (acted on: \
-                         each message once, at most {} ms old; {count} refused so far)",
+                        "input '{}': dropped a message, seq {} of stream {:016x}: {stale} (acted \
+                         on: each message once, at most {} ms old; {count} dropped so far)",
                         self.input,
                         header.seq,
                         header.stream,
