@@ -36,6 +36,12 @@ pub enum NodeError {
     /// An operator's own failure, as the operator's typed error (its source chain kept).
     #[error(transparent)]
     Operator(Box<dyn std::error::Error + Send + Sync + 'static>),
+    /// An operator's failure that a restart cannot mend (a full disk stays full): the process
+    /// exits with [`NodeError::EXIT_NO_RESTART`] and the launcher gives up on it at once, whatever
+    /// its restart policy — restarting would only repeat the failure (and, for a recorder, let
+    /// the flow go on unrecorded meanwhile).
+    #[error(transparent)]
+    Permanent(Box<dyn std::error::Error + Send + Sync + 'static>),
     /// The SDK could not start one of its own threads (signals, a timer).
     #[error("cannot start the {what} thread: {source}")]
     Thread {
@@ -52,9 +58,26 @@ pub enum NodeError {
 }
 
 impl NodeError {
+    /// The exit code of an operator that failed for good ([`NodeError::Permanent`]); `up` never
+    /// restarts an operator that exits with it (sysexits' `EX_CONFIG`: the setup must change).
+    pub const EXIT_NO_RESTART: u8 = 78;
+
     /// Wraps an operator crate's own error type.
     pub fn operator(error: impl std::error::Error + Send + Sync + 'static) -> Self {
         NodeError::Operator(Box::new(error))
+    }
+
+    /// Wraps an operator's error that restarting cannot mend ([`NodeError::Permanent`]).
+    pub fn permanent(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        NodeError::Permanent(Box::new(error))
+    }
+
+    /// The process's exit code for this error.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            NodeError::Permanent(_) => Self::EXIT_NO_RESTART,
+            _ => 1,
+        }
     }
 }
 

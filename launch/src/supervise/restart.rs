@@ -17,8 +17,35 @@ pub enum Decision {
     GiveUp,
 }
 
-/// What to do after an operator exited (`success`) having been restarted `restarts` times.
-pub fn decide(restart: &Restart, success: bool, restarts: u32) -> Decision {
+/// How an operator's process ended, as far as restarting it goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    Success,
+    Failure,
+    /// It said a restart cannot mend its failure (`NodeError::EXIT_NO_RESTART`).
+    Permanent,
+}
+
+impl Exit {
+    pub fn of(status: &std::io::Result<std::process::ExitStatus>) -> Exit {
+        match status.as_ref().ok().map(|s| (s.success(), s.code())) {
+            Some((true, _)) => Exit::Success,
+            Some((false, Some(code)))
+                if code == i32::from(hitl_sdk::NodeError::EXIT_NO_RESTART) =>
+            {
+                Exit::Permanent
+            }
+            _ => Exit::Failure,
+        }
+    }
+}
+
+/// What to do after an operator exited having been restarted `restarts` times.
+pub fn decide(restart: &Restart, exit: Exit, restarts: u32) -> Decision {
+    let success = exit == Exit::Success;
+    if exit == Exit::Permanent {
+        return Decision::GiveUp;
+    }
     let may_restart = match restart.policy {
         RestartPolicy::Never => false,
         RestartPolicy::OnFailure => !success,
@@ -59,25 +86,25 @@ mod tests {
     fn on_failure_restarts_with_doubling_backoff_then_gives_up() {
         let r = policy(RestartPolicy::OnFailure, 3);
         assert_eq!(
-            decide(&r, false, 0),
+            decide(&r, Exit::Failure, 0),
             Decision::Restart(Duration::from_millis(100))
         );
         assert_eq!(
-            decide(&r, false, 1),
+            decide(&r, Exit::Failure, 1),
             Decision::Restart(Duration::from_millis(200))
         );
         assert_eq!(
-            decide(&r, false, 2),
+            decide(&r, Exit::Failure, 2),
             Decision::Restart(Duration::from_millis(400))
         );
-        assert_eq!(decide(&r, false, 3), Decision::GiveUp);
-        assert_eq!(decide(&r, true, 0), Decision::Finished);
+        assert_eq!(decide(&r, Exit::Failure, 3), Decision::GiveUp);
+        assert_eq!(decide(&r, Exit::Success, 0), Decision::Finished);
     }
 
     #[test]
     fn never_gives_up_on_failure_and_backoff_is_capped() {
         assert_eq!(
-            decide(&policy(RestartPolicy::Never, 3), false, 0),
+            decide(&policy(RestartPolicy::Never, 3), Exit::Failure, 0),
             Decision::GiveUp
         );
         let r = Restart {
@@ -85,6 +112,21 @@ mod tests {
             max_restarts: 100,
             backoff_ms: 1000,
         };
-        assert_eq!(decide(&r, true, 10), Decision::Restart(MAX_BACKOFF));
+        assert_eq!(
+            decide(&r, Exit::Success, 10),
+            Decision::Restart(MAX_BACKOFF)
+        );
+    }
+
+    #[test]
+    fn a_permanent_failure_is_never_restarted() {
+        for policy in [RestartPolicy::OnFailure, RestartPolicy::Always] {
+            let r = Restart {
+                policy,
+                max_restarts: 100,
+                backoff_ms: 1,
+            };
+            assert_eq!(decide(&r, Exit::Permanent, 0), Decision::GiveUp);
+        }
     }
 }

@@ -11,7 +11,7 @@ use tokio::sync::{mpsc, watch};
 
 use super::{
     process::{is_realtime, signal_group, spawn, REALTIME_PRIORITY},
-    restart::{decide, Decision},
+    restart::{decide, Decision, Exit},
     FlowEvent, Logs,
 };
 use crate::spec::PlannedOperator;
@@ -115,9 +115,12 @@ pub(crate) async fn supervise(
             }
         };
         set_pid(0);
-        let success = status.as_ref().is_ok_and(ExitStatus::success);
-        let what = describe_result(&status);
-        let decision = decide(&op.restart, success, restarts);
+        let exit = Exit::of(&status);
+        let mut what = describe_result(&status);
+        if exit == Exit::Permanent {
+            what.push_str(" (a failure restarting cannot mend: not restarted)");
+        }
+        let decision = decide(&op.restart, exit, restarts);
         logs.event(&exited(
             &op.id,
             &status,
