@@ -45,7 +45,11 @@ pub fn create_run_dir(root: &Path, name: &str) -> std::io::Result<(PathBuf, Stri
     let mut candidate = name.to_owned();
     for n in 2u32.. {
         match std::fs::create_dir(root.join(&candidate)) {
-            Ok(()) => return Ok((root.join(&candidate), candidate)),
+            Ok(()) => {
+                // The run's directory must outlive a power cut like the files in it.
+                crate::durable::sync_dir(root)?;
+                return Ok((root.join(&candidate), candidate));
+            }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                 candidate = format!("{name}-{n}");
             }

@@ -8,6 +8,7 @@
 //! manifest, sequence gaps — is `hitl_recording`'s; the
 //! disk is only touched by the writer thread ([`writer`]).
 
+mod durable;
 mod extras;
 pub mod ledger;
 mod params;
@@ -25,8 +26,18 @@ pub use params::{Params, Settings};
 /// Why the recorder stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum RecorderError {
-    #[error("cannot create the run directory under {dir}: {source}")]
+    #[error(
+        "cannot create the run directory under {dir}: {source} — make it writable or give the \
+         recorder another `dir`, then start the flow again"
+    )]
     RunDir { dir: String, source: std::io::Error },
+    /// The disk refused a write: the experiment stops rather than fly unrecorded.
+    #[error(
+        "recording stopped: cannot write {path}: {error} — free space there (or make it \
+         writable) or give the recorder another `dir`, then start the flow again; what was \
+         written before is on disk (`hitl-flow recover` the file that was open)"
+    )]
+    Disk { path: String, error: String },
     #[error("cannot start the writer thread: {0}")]
     Thread(std::io::Error),
     #[error("the writer thread is gone")]

@@ -29,7 +29,8 @@ pub fn run(node: &Node, settings: Settings) -> Result<(), NodeError> {
         &extras::run_name(started_ns, node.flow()),
     )
     .map_err(|source| {
-        NodeError::operator(RecorderError::RunDir {
+        // Restarting would not make the directory writable: the flow stops instead.
+        NodeError::permanent(RecorderError::RunDir {
             dir: settings.dir.clone(),
             source,
         })
@@ -94,22 +95,42 @@ pub fn run(node: &Node, settings: Settings) -> Result<(), NodeError> {
         ends: BTreeMap::new(),
         full: BTreeMap::new(),
         gaps: BTreeMap::new(),
+        failed: None,
     };
     shell.apply(first, None)?;
     while let Some(event) = events.next() {
         shell.event(&topics, event)?;
+        if shell.failed.is_some() {
+            break;
+        }
     }
     // Shutdown: what already arrived was given to the recorder, so it is written too (bounded:
-    // a peer may go on sending until the node is gone).
+    // a peer may go on sending until the node is gone) — unless the disk refuses it anyway.
     let mut drained = 0usize;
-    while let Some(event) = events.pending().filter(|_| drained < DRAIN_LIMIT) {
+    while let Some(event) = events
+        .pending()
+        .filter(|_| drained < DRAIN_LIMIT && shell.failed.is_none())
+    {
         drained += 1;
         shell.event(&topics, event)?;
     }
     let Shell {
-        commands, ledger, ..
+        commands,
+        ledger,
+        failed,
+        ..
     } = shell;
-    finish(commands, ledger, events.decode_errors(), thread, &dir)
+    finish(commands, ledger, events.decode_errors(), thread, &dir)?;
+    match failed {
+        // The recorder's exit is what stops the experiment: `up` does not restart an operator
+        // that failed for good, and stops the flow — no episode takes off unrecorded, and no
+        // `save_timeout_s` is waited out for a recorder that is not slow but failing.
+        Some(failure) => Err(NodeError::permanent(RecorderError::Disk {
+            path: failure.path.display().to_string(),
+            error: failure.error,
+        })),
+        None => Ok(()),
+    }
 }
 
 struct Shell {
@@ -124,6 +145,8 @@ struct Shell {
     full: BTreeMap<String, Throttle>,
     /// Per input: seq gaps (warned at powers of two).
     gaps: BTreeMap<String, Throttle>,
+    /// The disk refused a write: the recorder stops (what it wrote before stays on disk).
+    failed: Option<writer::Failure>,
 }
 
 /// Events taken after shutdown at most: the inputs' queues, many times over.
@@ -138,8 +161,16 @@ impl Shell {
         match event.value {
             Ev::Message(arrival) => self.message(topics, arrival, event.received_ns),
             Ev::Writer(Report::Closed(closed)) => self.closed(closed),
-            Ev::Writer(Report::Trouble(trouble)) => {
-                tracing::warn!("writing failed: {trouble} (nothing more goes into that file)");
+            Ev::Writer(Report::Failed(failure)) if failure.disk => {
+                self.failed.get_or_insert(failure);
+                Ok(())
+            }
+            Ev::Writer(Report::Failed(failure)) => {
+                tracing::warn!(
+                    "writing failed: {}: {} (nothing more goes into that file)",
+                    failure.path.display(),
+                    failure.error
+                );
                 Ok(())
             }
         }
@@ -288,7 +319,7 @@ fn finish(
         ledger.closed(&file.file, file.written, file.error);
     }
     let manifest = ledger.manifest();
-    if let Err(e) = writer::replace(&dir.join("manifest.json"), &manifest_json(manifest)) {
+    if let Err(e) = crate::durable::replace(&dir.join("manifest.json"), &manifest_json(manifest)) {
         tracing::warn!("cannot write the manifest: {e}");
     }
     let total = |f: fn(&hitl_recording::manifest::InputEntry) -> u64| -> u64 {

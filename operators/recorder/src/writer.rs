@@ -1,14 +1,14 @@
 //! The writer thread: the only code that touches the disk. It takes [`Command`]s from a bounded
 //! queue, encodes each message (JSON, images as base64), writes MCAP files (chunked, zstd) and
-//! flushes the open one every `flush_every`, closing its chunk, so a killed recorder loses at
-//! most the last chunk. A slow disk fills the queue, never the operator's loop: the loop drops
+//! flushes the open one every `flush_every`, closing its chunk and syncing the file, so a killed
+//! recorder — or a power cut — loses at most the last chunk. A slow disk fills the queue, never the operator's loop: the loop drops
 //! and counts what does not fit (see `Shared::in_flight`).
 
 use std::{
     collections::BTreeMap,
     fs::File,
-    io::{BufWriter, Write},
-    path::{Path, PathBuf},
+    io::BufWriter,
+    path::PathBuf,
     sync::{
         atomic::{AtomicUsize, Ordering},
         mpsc::{Receiver, RecvTimeoutError, SyncSender},
@@ -23,6 +23,8 @@ use mcap::{records::MessageHeader, Attachment, Compression, WriteOptions, Writer
 use hitl_schemas::Blob;
 
 use hitl_recording::encode::{model_attachment, Body, Topic};
+
+use crate::durable;
 
 /// What travels inside every file: the flow, its params, its models.
 #[derive(Debug, Default)]
@@ -74,12 +76,22 @@ pub struct Closed {
     pub ack: Option<u64>,
 }
 
+/// A write that failed (the first failure of a file, or of the manifest).
+#[derive(Debug, Clone)]
+pub struct Failure {
+    /// Where: the file's (or the manifest's) path.
+    pub path: PathBuf,
+    pub error: String,
+    /// The disk refused it (full, unwritable, gone): every later file would fail too. Otherwise
+    /// it is the message's own fault (it did not encode) and only that file stops.
+    pub disk: bool,
+}
+
 /// What the writer tells the operator's loop.
 #[derive(Debug)]
 pub enum Report {
     Closed(Closed),
-    /// A write failed (the first failure of a file, or of the manifest).
-    Trouble(String),
+    Failed(Failure),
 }
 
 /// Messages (not commands) the loop may have queued and the writer not yet taken.
@@ -118,7 +130,10 @@ pub fn channel(queue: usize) -> (SyncSender<Command>, Receiver<Command>) {
 
 struct OpenFile {
     name: String,
+    path: PathBuf,
     writer: Option<Writer<BufWriter<File>>>,
+    /// The file the writer writes, for fsync (the writer owns its own handle).
+    sync: Option<File>,
     channels: BTreeMap<(String, String), u16>,
     written: BTreeMap<String, u64>,
     error: Option<String>,
@@ -169,14 +184,19 @@ fn run(
             }
             Ok(Command::Close { file, ack }) => {
                 if let Some(at) = open.iter().position(|f| f.name == file) {
-                    let done = open.remove(at).close(ack);
+                    let done = open.remove(at).close(ack, report);
                     report(Report::Closed(done.clone()));
                     closed.push(done);
                 }
             }
             Ok(Command::Manifest(json)) => {
-                if let Err(error) = replace(&settings.dir.join("manifest.json"), &json) {
-                    report(Report::Trouble(format!("manifest.json: {error}")));
+                let path = settings.dir.join("manifest.json");
+                if let Err(error) = durable::replace(&path, &json) {
+                    report(Report::Failed(Failure {
+                        path,
+                        error: error.to_string(),
+                        disk: true,
+                    }));
                 }
             }
             Err(RecvTimeoutError::Timeout) => {}
@@ -189,7 +209,7 @@ fn run(
             deadline = Instant::now() + settings.flush_every;
         }
     }
-    closed.extend(open.into_iter().map(|f| f.close(None)));
+    closed.extend(open.into_iter().map(|f| f.close(None, report)));
     closed
 }
 
@@ -203,13 +223,19 @@ impl OpenFile {
     ) -> Self {
         let mut file = OpenFile {
             name: name.into(),
+            path: settings.dir.join(name),
             writer: None,
+            sync: None,
             channels: BTreeMap::new(),
             written: BTreeMap::new(),
             error: None,
         };
         let result = (|| -> Result<_, mcap::McapError> {
-            let out = BufWriter::new(File::create(settings.dir.join(name))?);
+            let created = File::create(&file.path)?;
+            // The new name must survive a power cut as well as the bytes it names.
+            durable::sync_dir(&settings.dir)?;
+            file.sync = Some(created.try_clone()?);
+            let out = BufWriter::new(created);
             let mut writer = WriteOptions::new()
                 .compression(Some(Compression::Zstd))
                 .compression_level(settings.zstd_level)
@@ -236,8 +262,12 @@ impl OpenFile {
             Ok(writer)
         })();
         match result {
-            Ok(writer) => file.writer = Some(writer),
-            Err(error) => file.fail(error.to_string(), report),
+            Ok(writer) => {
+                file.writer = Some(writer);
+                file.sync_data(report);
+            }
+            // Creating a file touches nothing but the disk.
+            Err(error) => file.fail(error.to_string(), true, report),
         }
         file
     }
@@ -253,15 +283,17 @@ impl OpenFile {
         let Some(writer) = self.writer.as_mut() else {
             return; // failed before: counted as not written when the file closes
         };
-        let result = (|| -> Result<(), String> {
-            let encoded = body.encode(topic).map_err(|e| e.to_string())?;
+        // Err((why, whether the disk refused it)).
+        let mcap = |e: mcap::McapError| (e.to_string(), is_disk(&e));
+        let result = (|| -> Result<(), (String, bool)> {
+            let encoded = body.encode(topic).map_err(|e| (e.to_string(), false))?;
             let key = (topic.topic.clone(), encoded.schema_name.clone());
             let channel = match self.channels.get(&key) {
                 Some(id) => *id,
                 None => {
                     let schema = writer
                         .add_schema(&encoded.schema_name, "jsonschema", encoded.schema)
-                        .map_err(|e| e.to_string())?;
+                        .map_err(mcap)?;
                     let metadata = BTreeMap::from([
                         ("hitl.type".to_owned(), topic.type_name.clone()),
                         ("hitl.key".to_owned(), topic.key.clone()),
@@ -269,7 +301,7 @@ impl OpenFile {
                     ]);
                     let id = writer
                         .add_channel(schema, &topic.topic, "json", &metadata)
-                        .map_err(|e| e.to_string())?;
+                        .map_err(mcap)?;
                     self.channels.insert(key, id);
                     id
                 }
@@ -283,14 +315,14 @@ impl OpenFile {
             };
             writer
                 .write_to_known_channel(&header, &encoded.data)
-                .map_err(|e| e.to_string())
+                .map_err(mcap)
         })();
         match result {
             Ok(()) => {
                 let count = self.written.entry(topic.input.clone()).or_default();
                 *count = count.saturating_add(1);
             }
-            Err(error) => self.fail(error, report),
+            Err((error, disk)) => self.fail(error, disk, report),
         }
     }
 
@@ -300,26 +332,40 @@ impl OpenFile {
             return;
         };
         if let Err(error) = attach(writer, name, ONNX_MEDIA_TYPE, data) {
-            self.fail(error.to_string(), report);
+            self.fail(error.to_string(), is_disk(&error), report);
         }
     }
 
+    /// Closes the open chunk and syncs the file: once this returns, everything written so far
+    /// is on the disk, whatever happens to the machine next.
     fn flush(&mut self, report: &dyn Fn(Report)) {
-        if let Some(Err(error)) = self.writer.as_mut().map(Writer::flush) {
-            self.fail(error.to_string(), report);
+        match self.writer.as_mut().map(Writer::flush) {
+            Some(Err(error)) => self.fail(error.to_string(), true, report),
+            Some(Ok(())) => self.sync_data(report),
+            None => {}
         }
     }
 
-    fn fail(&mut self, error: String, report: &dyn Fn(Report)) {
+    fn sync_data(&mut self, report: &dyn Fn(Report)) {
+        if let Some(Err(error)) = self.sync.as_ref().map(File::sync_data) {
+            self.fail(error.to_string(), true, report);
+        }
+    }
+
+    fn fail(&mut self, error: String, disk: bool, report: &dyn Fn(Report)) {
         if self.error.is_none() {
-            report(Report::Trouble(format!("{}: {error}", self.name)));
+            report(Report::Failed(Failure {
+                path: self.path.clone(),
+                error: error.clone(),
+                disk,
+            }));
             self.error = Some(error);
         }
         // Dropping a failed writer tries to finish it; nothing more is written.
         self.writer = None;
     }
 
-    fn close(mut self, ack: Option<u64>) -> Closed {
+    fn close(mut self, ack: Option<u64>, report: &dyn Fn(Report)) -> Closed {
         if let Some(mut writer) = self.writer.take() {
             let result = writer.finish().map_err(|e| e.to_string()).and_then(|_| {
                 let file = writer
@@ -330,7 +376,8 @@ impl OpenFile {
                 file.sync_all().map_err(|e| e.to_string())
             });
             if let Err(error) = result {
-                self.error.get_or_insert(error);
+                // Finishing and syncing touch nothing but the disk.
+                self.fail(error, true, report);
             }
         }
         Closed {
@@ -358,6 +405,11 @@ fn attach(
     })
 }
 
+/// Whether the disk refused a write (as opposed to the message or the format).
+fn is_disk(error: &mcap::McapError) -> bool {
+    matches!(error, mcap::McapError::Io(_))
+}
+
 /// The seq of the message's own header, for MCAP's sequence field.
 fn body_seq(body: &Body) -> u64 {
     match body {
@@ -365,14 +417,6 @@ fn body_seq(body: &Body) -> u64 {
         Body::Json(message) => message.seq(),
         Body::Model(model) => model.header.seq,
     }
-}
-
-pub fn replace(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let partial = path.with_extension("json.partial");
-    let mut file = File::create(&partial)?;
-    file.write_all(bytes)?;
-    file.sync_all()?;
-    std::fs::rename(partial, path)
 }
 
 #[cfg(test)]

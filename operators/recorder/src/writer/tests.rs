@@ -1,6 +1,6 @@
 #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
 
-use std::sync::mpsc;
+use std::{path::Path, sync::mpsc};
 
 use hitl_schemas::{Header, Image, ImageEncoding, Tick};
 
@@ -165,7 +165,7 @@ fn a_file_that_cannot_be_created_is_reported_and_never_acknowledged() {
         ],
     );
     assert!(
-        matches!(&reports[0], Report::Trouble(t) if t.starts_with("a.mcap: ")),
+        matches!(&reports[0], Report::Failed(f) if f.path == dir.join("a.mcap") && f.disk),
         "{reports:?}"
     );
     assert!(closed[0].error.is_some());
