@@ -267,7 +267,7 @@ impl OpenFile {
                 file.sync_data(report);
             }
             // Creating a file touches nothing but the disk.
-            Err(error) => file.fail(error.to_string(), true, report),
+            Err(error) => file.fail(describe(&error), true, report),
         }
         file
     }
@@ -284,7 +284,7 @@ impl OpenFile {
             return; // failed before: counted as not written when the file closes
         };
         // Err((why, whether the disk refused it)).
-        let mcap = |e: mcap::McapError| (e.to_string(), is_disk(&e));
+        let mcap = |e: mcap::McapError| (describe(&e), is_disk(&e));
         let result = (|| -> Result<(), (String, bool)> {
             let encoded = body.encode(topic).map_err(|e| (e.to_string(), false))?;
             let key = (topic.topic.clone(), encoded.schema_name.clone());
@@ -332,7 +332,7 @@ impl OpenFile {
             return;
         };
         if let Err(error) = attach(writer, name, ONNX_MEDIA_TYPE, data) {
-            self.fail(error.to_string(), is_disk(&error), report);
+            self.fail(describe(&error), is_disk(&error), report);
         }
     }
 
@@ -340,7 +340,7 @@ impl OpenFile {
     /// is on the disk, whatever happens to the machine next.
     fn flush(&mut self, report: &dyn Fn(Report)) {
         match self.writer.as_mut().map(Writer::flush) {
-            Some(Err(error)) => self.fail(error.to_string(), true, report),
+            Some(Err(error)) => self.fail(describe(&error), true, report),
             Some(Ok(())) => self.sync_data(report),
             None => {}
         }
@@ -367,7 +367,7 @@ impl OpenFile {
 
     fn close(mut self, ack: Option<u64>, report: &dyn Fn(Report)) -> Closed {
         if let Some(mut writer) = self.writer.take() {
-            let result = writer.finish().map_err(|e| e.to_string()).and_then(|_| {
+            let result = writer.finish().map_err(|e| describe(&e)).and_then(|_| {
                 let file = writer
                     .into_inner()
                     .into_inner()
@@ -403,6 +403,15 @@ fn attach(
         media_type: media_type.into(),
         data: std::borrow::Cow::Borrowed(data),
     })
+}
+
+/// The error as a person needs it: for I/O, the system's own words ("No space left on device"),
+/// which mcap's message for its `Io` variant leaves out.
+fn describe(error: &mcap::McapError) -> String {
+    match error {
+        mcap::McapError::Io(io) => io.to_string(),
+        other => other.to_string(),
+    }
 }
 
 /// Whether the disk refused a write (as opposed to the message or the format).
