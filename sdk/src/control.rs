@@ -3,14 +3,26 @@
 
 use serde::{Deserialize, Serialize};
 
-/// What `hitl-flow estop` sends to [`crate::keys::ESTOP`]: `{"reset": bool}`. A request with no
-/// payload, or none that reads, is an e-stop, never a reset.
+/// What a request to [`crate::keys::ESTOP`] carries, if anything: nothing is needed, every
+/// request stops. A `{"reset": true}` (what `hitl-flow estop --reset` sent before the reset had
+/// its own verb, [`crate::keys::ESTOP_RESET`]) stops too; [`EstopRequest::asked_reset`] lets
+/// the answer say where the reset went.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct EstopRequest {
-    /// Leave the e-stop instead of entering it.
     pub reset: bool,
 }
+
+impl EstopRequest {
+    /// True if the payload asked for a reset on the stop verb (which stops all the same).
+    pub fn asked_reset(payload: &[u8]) -> bool {
+        serde_json::from_slice::<EstopRequest>(payload).is_ok_and(|r| r.reset)
+    }
+}
+
+/// What the stop verb answers a request that asked for a reset on it.
+pub const RESET_IS_ITS_OWN_VERB: &str =
+    "stopped: a reset is its own verb now (`hitl-flow estop FLOW --reset`, key .../estop/reset)";
 
 /// What each answering operator replies, as `hitl-flow estop` prints it.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

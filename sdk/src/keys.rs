@@ -55,11 +55,18 @@ pub const POLICY_LOAD: &str = "policy/load";
 pub const POLICY_INFO: &str = "policy/info";
 
 /// Control verb of every operator that can stop the vehicle — the arbiter and the vehicle
-/// operator answer it directly, so an e-stop works with the arbiter dead. Payload JSON
-/// `{"reset": bool}`; reply JSON `{"ok", "operator", "state", "message"}`. `false` lands the
-/// vehicle in place and holds it in EStop; `true` is the explicit reset that leaves EStop.
-/// `hitl-flow estop FLOW` asks `control(flow, "*", ESTOP)`: `*` matches any operator chunk.
+/// operator answer it directly, so an e-stop works with the arbiter dead. Every request stops,
+/// whatever it carries: the vehicle lands in place and holds in EStop until [`ESTOP_RESET`].
+/// Reply JSON [`crate::control::EstopReply`]. `hitl-flow estop FLOW` asks
+/// `control(flow, "*", ESTOP)`: `*` matches any operator chunk. A verb of its own, so a flood of
+/// resets never crowds out a stop (each verb has its own queue), and access rules can let every
+/// station of a flow stop its vehicle but only the owner reset it.
 pub const ESTOP: &str = "estop";
+
+/// Control verb that leaves the e-stop: the explicit reset every e-stop waits for. Each
+/// operator decides whether it is safe (the vehicle: only once landed; the arbiter: not while
+/// the controller still holds its e-stop) and answers `ok: false` with why when it is not.
+pub const ESTOP_RESET: &str = "estop/reset";
 
 /// The chunk under which agents (`hitl-flow agent`) live: `hitl/@agent/<name>/...`. Verbatim
 /// like every `@` chunk, so no flow's `**` ever reaches an agent's keys.

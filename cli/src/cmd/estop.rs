@@ -1,6 +1,7 @@
 //! `hitl-flow estop FLOW [--reset]`: one query to every operator of the flow that answers the
-//! `estop` control verb (the arbiter and the vehicle operator, each directly, so it works with
-//! the arbiter dead); prints each answer as it arrives.
+//! `estop` control verb, or the `estop/reset` verb (the arbiter and the vehicle operator, each
+//! directly, so it works with the arbiter dead); prints each answer as it arrives, named by the
+//! key it came on (the operator asked), not by what the answer says of itself.
 
 use std::{process::ExitCode, time::Duration};
 
@@ -19,8 +20,13 @@ use zenoh::{
 /// on its next command and lands in place; nothing (not the policy, not the sticks) moves it
 /// again until an explicit `hitl-flow estop FLOW --reset`.
 ///
-/// Exit code 0 when at least one operator obeyed; 1 when none answered within --timeout or
-/// every answer was a refusal.
+/// The reset is a verb of its own, which each operator judges: the vehicle leaves its e-stop
+/// only once it has landed, the arbiter only while the human is heard, not holding the
+/// controller's e-stop, and the vehicle is down or hovering. In a secured flow every station
+/// may stop the vehicle; only the owning ground station may reset it.
+///
+/// Exit code of a stop: 0 when at least one operator obeyed. Of a reset: 0 when every operator
+/// that answered reset. 1 when none answered within --timeout.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
     hitl-flow estop sim-goto-tag            # stop now: land in place, stay in EStop\n  \
@@ -57,11 +63,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .context("--timeout must be a positive number of seconds")?;
     let what = if args.reset { "reset" } else { "e-stop" };
     let session = super::remote_session(&args.port)?;
-    let key = keys::control(flow, "*", keys::ESTOP);
-    let payload = serde_json::to_string(&hitl_sdk::control::EstopRequest { reset: args.reset })?;
+    let verb = if args.reset {
+        keys::ESTOP_RESET
+    } else {
+        keys::ESTOP
+    };
+    let key = keys::control(flow, "*", verb);
     let replies = session
         .get(&key)
-        .payload(payload)
         .target(QueryTarget::All)
         .consolidation(ConsolidationMode::None)
         .timeout(timeout)
@@ -104,6 +113,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if obeyed == 0 {
         anyhow::bail!("no operator of flow '{flow}' obeyed the {what} ({answered} answered, every one refused)");
     }
+    if args.reset && obeyed < answered {
+        anyhow::bail!(
+            "the reset of flow '{flow}' was refused by {} of {answered} operator(s) (see above); \
+             the vehicle stays in EStop until every one resets — run it again once it has landed",
+            answered - obeyed
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -122,12 +138,18 @@ fn read_answer(flow: &str, key: &str, payload: &[u8]) -> Answer {
         };
     };
     let field = |name: &str| reply.get(name).and_then(serde_json::Value::as_str);
-    let operator = field("operator").unwrap_or(from_key);
-    let ok = reply
-        .get("ok")
-        .and_then(serde_json::Value::as_bool)
-        .unwrap_or(false);
-    let mut line = format!("{flow}/{operator}: {}", if ok { "ok" } else { "REFUSED" });
+    // The operator is the one whose key answered — whom we asked; an answer that names another
+    // does not count (access rules decide who may answer on a key, not the answer's text).
+    let claimed = field("operator").filter(|claimed| *claimed != from_key);
+    let ok = claimed.is_none()
+        && reply
+            .get("ok")
+            .and_then(serde_json::Value::as_bool)
+            .unwrap_or(false);
+    let mut line = format!("{flow}/{from_key}: {}", if ok { "ok" } else { "REFUSED" });
+    if let Some(claimed) = claimed {
+        line.push_str(&format!(" (answered as '{claimed}': not counted)"));
+    }
     if let Some(state) = field("state") {
         line.push_str(&format!(", state {state}"));
     }
@@ -170,5 +192,11 @@ mod tests {
         let garbage = read_answer("f", &key, b"stopped");
         assert!(!garbage.ok);
         assert!(garbage.line.ends_with(": stopped"), "{}", garbage.line);
+        let impostor = read_answer("f", &key, br#"{"ok": true, "operator": "arbiter"}"#);
+        assert!(!impostor.ok);
+        assert_eq!(
+            impostor.line,
+            "f/sim: REFUSED (answered as 'arbiter': not counted)"
+        );
     }
 }

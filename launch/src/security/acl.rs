@@ -5,11 +5,12 @@
 //!
 //! Who may do what, by the common name of the certificate on the link:
 //! - every lab certificate (any link, all of them QUIC with mutual TLS): see the flow — subscribe, declare
-//!   queryables and liveliness interest, reply, query Zenoh's admin space and the operators'
-//!   clocks;
-//! - a machine's certificate: publish the outputs and liveliness of the operators placed on it
-//!   (and, for an agent, its own token, logs and events) — nothing else;
-//! - the owning GCS's certificate: that, plus the control verbs (`@ctl`: e-stop, policy load)
+//!   queryables and liveliness interest, reply (except for another machine's operators' control
+//!   verbs), query Zenoh's admin space and the operators' clocks, and e-stop any vehicle;
+//! - a machine's certificate: publish the outputs and liveliness of the operators placed on it,
+//!   and answer their control verbs (and, for an agent, its own token, logs and events) —
+//!   nothing else;
+//! - the owning GCS's certificate: that, plus the control verbs (`@ctl`: the reset, policy load)
 //!   and the agents' verbs (start, stop).
 //!
 //! So the vehicle's command — the arbiter's output, the arbiter on the GCS — is accepted only
@@ -51,7 +52,17 @@ fn rule(id: &str, messages: &[&str], flows: &[&str], keys: Vec<String>) -> Value
     json!({ "id": id, "messages": messages, "flows": flows, "permission": "allow", "key_exprs": keys })
 }
 
-/// What every lab member may do: see everything, send anything out to it.
+/// Every key but the control verbs', whose answers only the machine that runs the operator may
+/// give (see [`flow_rules`]).
+fn every_key_but_control() -> Vec<String> {
+    every_key()
+        .into_iter()
+        .filter(|key| key != "hitl/*/@ctl/**")
+        .collect()
+}
+
+/// What every lab member may do: see everything, send anything out to it, answer anything but
+/// an operator's control verb, and stop any flow's vehicle.
 fn lab_rules() -> Vec<Value> {
     vec![
         rule(
@@ -61,11 +72,12 @@ fn lab_rules() -> Vec<Value> {
                 "declare_queryable",
                 "declare_liveliness_subscriber",
                 "liveliness_query",
-                "reply",
             ],
             &["ingress", "egress"],
             every_key(),
         ),
+        rule("answer", &["reply"], &["egress"], every_key()),
+        rule("answer-in", &["reply"], INGRESS, every_key_but_control()),
         rule(
             "send",
             &["put", "delete", "query", "liveliness_token"],
@@ -76,8 +88,26 @@ fn lab_rules() -> Vec<Value> {
         // Reading an operator's clock moves nothing, and the vehicle must read the arbiter's
         // to judge how old a command is (sdk/src/remote_clock.rs).
         rule("clock", &["query"], INGRESS, vec![keys::ALL_CLOCKS.into()]),
+        // Any station of the lab may stop a vehicle; resetting it is the owner's.
+        rule(
+            "stop",
+            &["query"],
+            INGRESS,
+            vec![format!("{}/*/@ctl/*/{}", keys::ROOT, keys::ESTOP)],
+        ),
     ]
 }
+
+/// The lab-wide rules, by id, for the policies.
+const LAB_RULES: [&str; 7] = [
+    "observe",
+    "answer",
+    "answer-in",
+    "send",
+    "probe",
+    "clock",
+    "stop",
+];
 
 /// Only QUIC links (TLS inside): a certificate-less link never matches a subject, so it gets
 /// nothing.
@@ -105,8 +135,7 @@ pub fn flow_rules(access: &FlowAccess) -> Value {
     let flow = &access.flow;
     let mut rules = lab_rules();
     let mut subjects = vec![subject("lab", None)];
-    let mut policies =
-        vec![json!({ "rules": ["observe", "send", "probe", "clock"], "subjects": ["lab"] })];
+    let mut policies = vec![json!({ "rules": LAB_RULES, "subjects": ["lab"] })];
     let machines = std::iter::once((&access.owner, &access.local, false))
         .chain(access.agents.iter().map(|(name, ops)| (name, ops, true)));
     for (index, (name, operators, is_agent)) in machines.enumerate() {
@@ -115,6 +144,12 @@ pub fn flow_rules(access: &FlowAccess) -> Value {
             .map(|op| format!("{}/{flow}/{op}/**", keys::ROOT))
             .collect();
         let mut tokens: Vec<String> = operators.iter().map(|op| keys::alive(flow, op)).collect();
+        // Only the machine an operator runs on answers for it: another certificate's "sim: ok,
+        // e_stop" never reaches whoever asked the vehicle to stop.
+        let answers: Vec<String> = operators
+            .iter()
+            .map(|op| format!("{}/{flow}/@ctl/{op}/**", keys::ROOT))
+            .collect();
         if is_agent {
             publish.push(format!("{}/**", keys::agent(name)));
             tokens.push(keys::agent(name));
@@ -124,6 +159,7 @@ pub fn flow_rules(access: &FlowAccess) -> Value {
         for (id, messages, keys) in [
             (format!("publish-{index}"), &["put", "delete"][..], publish),
             (format!("alive-{index}"), &["liveliness_token"][..], tokens),
+            (format!("answer-{index}"), &["reply"][..], answers),
         ] {
             // Zenoh refuses a rule without keys: a machine with nothing to publish gets none.
             if !keys.is_empty() {
@@ -178,11 +214,12 @@ pub fn agent_rules(name: &str, grounds: &[String]) -> Value {
         INGRESS,
         vec![format!("{}/**", keys::agent(name))],
     ));
+    let lab_and_operators = [LAB_RULES.as_slice(), &["operators-alive"]].concat();
     config(
         rules,
         vec![subject("lab", None), subject("grounds", Some(grounds))],
         vec![
-            json!({ "rules": ["observe", "send", "probe", "clock", "operators-alive"], "subjects": ["lab"] }),
+            json!({ "rules": lab_and_operators, "subjects": ["lab"] }),
             json!({ "rules": ["claim", "command"], "subjects": ["grounds"] }),
         ],
     )
@@ -205,12 +242,21 @@ mod tests {
 
     /// The common names whose policies let them put on `key` (received, ingress).
     fn may_put(rules: &Value, key: &str) -> Vec<String> {
+        may(rules, "put", key)
+    }
+
+    /// The common names whose policies let them send `message` on `key` (received, ingress);
+    /// `*` for every lab certificate.
+    fn may(rules: &Value, message: &str, key: &str) -> Vec<String> {
         let grants = |rule: &Value| {
             rule["flows"]
                 .as_array()
                 .unwrap()
                 .contains(&json!("ingress"))
-                && rule["messages"].as_array().unwrap().contains(&json!("put"))
+                && rule["messages"]
+                    .as_array()
+                    .unwrap()
+                    .contains(&json!(message))
                 && rule["key_exprs"].as_array().unwrap().iter().any(|k| {
                     let pattern = zenoh::key_expr::KeyExpr::new(k.as_str().unwrap()).unwrap();
                     pattern.includes(&zenoh::key_expr::KeyExpr::new(key).unwrap())
@@ -257,6 +303,29 @@ mod tests {
         assert_eq!(may_put(&rules, "hitl/@agent/drone1/log/field"), ["drone1"]);
         assert!(may_put(&rules, "hitl/field/unknown/x").is_empty());
         assert!(may_put(&rules, "hitl/other/arbiter/command").is_empty());
+    }
+
+    #[test]
+    fn every_station_stops_only_the_owner_resets_only_the_operators_machine_answers() {
+        let rules = flow_rules(&field());
+        assert_eq!(
+            may(&rules, "query", "hitl/field/@ctl/sim/estop"),
+            ["*", "gcs"]
+        );
+        assert_eq!(
+            may(&rules, "query", "hitl/field/@ctl/sim/estop/reset"),
+            ["gcs"]
+        );
+        assert_eq!(
+            may(&rules, "reply", "hitl/field/@ctl/sim/estop"),
+            ["drone1"]
+        );
+        assert_eq!(
+            may(&rules, "reply", "hitl/field/@ctl/arbiter/estop"),
+            ["gcs"]
+        );
+        assert_eq!(may(&rules, "query", "hitl/field/@clock/arbiter"), ["*"]);
+        assert_eq!(may(&rules, "reply", "hitl/field/@clock/arbiter"), ["*"]);
     }
 
     #[test]

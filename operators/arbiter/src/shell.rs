@@ -13,12 +13,12 @@ use hitl_schemas::{
     TaskStatus, VehicleCommand, VehicleState,
 };
 use hitl_sdk::{
-    control::{EstopReply, EstopRequest},
+    control::{EstopReply, EstopRequest, RESET_IS_ITS_OWN_VERB},
     keys, now_ns, Cause, FreshInput, In, Node, NodeError, Operator, Optional, Out, ParamsError,
     PortSpec, Rejects, Request,
 };
 
-use crate::machine::{Arbiter as Machine, Input, Peer, Step, Trigger};
+use crate::machine::{Arbiter as Machine, Input, Peer, State, Step, Trigger};
 pub use params::{Params, Settings};
 
 pub struct Arbiter;
@@ -35,6 +35,7 @@ const EPISODE: Out<EpisodeEvent> = Out::new("episode");
 
 enum Event {
     Estop(Request),
+    Reset(Request),
     Human(HumanInput),
     Policy(PolicyAction),
     Vehicle(VehicleState),
@@ -82,6 +83,7 @@ impl Operator for Arbiter {
         let mut events = node.events::<Event>();
         // Priority when several are ready: e-stop, then the human, then everything else.
         events.control(keys::ESTOP, Event::Estop)?;
+        events.control(keys::ESTOP_RESET, Event::Reset)?;
         events.on(HUMAN, Event::Human)?;
         events.on_if_wired(POLICY, Event::Policy)?;
         events.on(VEHICLE, Event::Vehicle)?;
@@ -110,23 +112,9 @@ impl Operator for Arbiter {
         while let Some(event) = events.next() {
             let now = event.received_ns;
             let (input, request) = match event.value {
-                Event::Estop(request) => {
-                    // A request that is not an `EstopRequest` still stops: the safe reading.
-                    let reset = request
-                        .json::<Option<EstopRequest>>()
-                        .ok()
-                        .flatten()
-                        .unwrap_or_default()
-                        .reset;
-                    (
-                        if reset {
-                            Input::EstopReset
-                        } else {
-                            Input::Estop
-                        },
-                        Some((request, reset)),
-                    )
-                }
+                // Every request to the stop verb stops, whatever it carries.
+                Event::Estop(request) => (Input::Estop, Some((request, false))),
+                Event::Reset(request) => (Input::EstopReset, Some((request, true))),
                 Event::Human(h) if !human_fresh.admit(&h.header, now) => continue,
                 Event::Human(h) => match inputs::human(&h, now) {
                     Ok(input) => {
@@ -183,18 +171,7 @@ impl Operator for Arbiter {
             let step = machine.step(now, input);
             out.publish(step, &upstream)?;
             if let Some((request, reset)) = request {
-                let state = machine.state().name();
-                request.reply(&EstopReply {
-                    ok: true,
-                    operator: node.name().into(),
-                    state: state.into(),
-                    message: if reset {
-                        format!("e-stop reset requested; now {state}")
-                    } else {
-                        "e-stop: the vehicle lands in place; `hitl-flow estop --reset` to leave"
-                            .into()
-                    },
-                });
+                reply_estop(request, reset, machine.state(), node.name());
             }
         }
         for summary in [rejects.summary(), human_fresh.summary()]
@@ -309,4 +286,34 @@ fn log_event(event: &EpisodeEvent) {
         }
         _ => {}
     }
+}
+
+/// The answer to the stop or the reset verb, from the machine's state after the request: a
+/// stop always holds; a reset is `ok` only if it left the e-stop.
+fn reply_estop(request: Request, reset: bool, state: State, operator: &str) {
+    let (ok, message) = if reset {
+        let left = state != State::EStop;
+        let message = if left {
+            format!("e-stop reset; now {}", state.name())
+        } else {
+            "refused: the e-stop stays until the human is heard and not holding the controller's \
+             e-stop, and the vehicle is down or hovering"
+                .to_owned()
+        };
+        (left, message)
+    } else if EstopRequest::asked_reset(&request.payload()) {
+        (true, RESET_IS_ITS_OWN_VERB.to_owned())
+    } else {
+        (
+            true,
+            "e-stop: the vehicle lands in place; `hitl-flow estop FLOW --reset` to leave"
+                .to_owned(),
+        )
+    };
+    request.reply(&EstopReply {
+        ok,
+        operator: operator.into(),
+        state: state.name().into(),
+        message,
+    });
 }

@@ -516,7 +516,7 @@ fn a_lost_vehicle_comes_back_and_the_episode_stays_ended() {
 }
 
 #[test]
-fn estop_holds_until_a_reset_the_human_agrees_with() {
+fn estop_holds_until_a_reset_the_human_agrees_with_and_the_vehicle_has_settled() {
     let mut world = autonomous();
     world.human_estop(true);
     let step = world.send(Input::EstopReset);
@@ -532,10 +532,27 @@ fn estop_holds_until_a_reset_the_human_agrees_with() {
     );
     world.vehicle(FlightMode::Landing);
     world.send_human();
+    assert!(
+        world.send(Input::EstopReset).transition.is_none(),
+        "the vehicle is still coming down from the e-stop"
+    );
+    world.vehicle(FlightMode::Hover);
+    world.send_human();
     let step = world.send(Input::EstopReset);
     assert_eq!(
         step.transition,
         Some((State::EStop, Trigger::EstopReset, State::Repositioning))
+    );
+    let mut world = autonomous();
+    world.human_estop(true);
+    world.send(Input::EstopReset);
+    world.human_estop(false);
+    world.vehicle(FlightMode::Landed);
+    world.send_human();
+    let step = world.send(Input::EstopReset);
+    assert_eq!(
+        step.transition,
+        Some((State::EStop, Trigger::EstopReset, State::Landed))
     );
 }
 

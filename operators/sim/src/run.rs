@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use hitl_schemas::{EpisodeEvent, Imu, Pose, VehicleCommand, VehicleState};
 use hitl_sdk::{
-    control::{EstopReply, EstopRequest},
+    control::{EstopReply, EstopRequest, RESET_IS_ITS_OWN_VERB},
     keys, now_ns, Events, FreshInput, Node, NodeError, Output, Rejects, Request,
 };
 
@@ -25,6 +25,7 @@ use crate::{
 enum Event {
     Command(VehicleCommand),
     Estop(Request),
+    Reset(Request),
     Episode(EpisodeEvent),
     Physics,
     Frame,
@@ -43,6 +44,7 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     // Commands first: a fresh command is served before anything else that is ready.
     events.on_if_wired(COMMAND, Event::Command)?;
     events.control(keys::ESTOP, Event::Estop)?;
+    events.control(keys::ESTOP_RESET, Event::Reset)?;
     events.on_if_wired(EPISODE, Event::Episode)?;
     events.timer(timing.physics_period, || Event::Physics)?;
     events.timer(timing.camera_period, || Event::Frame)?;
@@ -153,6 +155,7 @@ impl Sim {
                     }
                 }
                 Event::Estop(request) => self.estop(request),
+                Event::Reset(request) => self.reset(request),
                 Event::Episode(e) => self.episode(&e, event.received),
                 Event::Physics => self.step(),
                 Event::Frame => {
@@ -220,42 +223,53 @@ impl Sim {
         }
     }
 
-    /// Answers `estop`: `{"reset": false}` (or nothing) lands in place and ignores every command
-    /// until `{"reset": true}`. An unreadable request is an e-stop, never a reset.
+    /// Answers `estop`: every request lands in place and ignores every command until a reset
+    /// ([`keys::ESTOP_RESET`]), whatever it carries.
     fn estop(&mut self, request: Request) {
-        let (ask, unreadable) = match request.json::<Option<EstopRequest>>() {
-            Ok(ask) => (ask.unwrap_or_default(), None),
-            Err(e) => (EstopRequest::default(), Some(e)),
-        };
         let altitude_m = self.flight.altitude_m();
-        let message = if ask.reset {
-            if self.flight.reset() {
-                tracing::info!(
-                    "e-stop reset: the vehicle keeps landing (or stays landed) until a new command"
-                );
-                "e-stop reset: the vehicle keeps landing, or stays landed, until a new command"
-                    .to_owned()
-            } else {
-                "not in e-stop: nothing to reset".to_owned()
-            }
+        let entered = self.flight.estop();
+        let mut message = if entered {
+            let message = format!(
+                "landing in place from {altitude_m:.2} m; every command is ignored until reset"
+            );
+            tracing::warn!("e-stop: {message}");
+            message
         } else {
-            let entered = self.flight.estop();
-            let why = unreadable
-                .map(|e| format!(" (an unreadable request counts as an e-stop: {e})"))
-                .unwrap_or_default();
-            if entered {
-                let message = format!(
-                    "landing in place from {altitude_m:.2} m; every command is ignored until \
-                     reset{why}"
-                );
-                tracing::warn!("e-stop: {message}");
-                message
-            } else {
-                format!("already in e-stop (altitude {altitude_m:.2} m){why}")
-            }
+            format!("already in e-stop (altitude {altitude_m:.2} m)")
         };
+        if EstopRequest::asked_reset(&request.payload()) {
+            message = format!("{RESET_IS_ITS_OWN_VERB}; {message}");
+        }
+        self.reply_estop(request, true, message);
+    }
+
+    /// Answers `estop/reset`: leaves the e-stop only once the vehicle has landed; it then stays
+    /// landed until a command received after the reset.
+    fn reset(&mut self, request: Request) {
+        let altitude_m = self.flight.altitude_m();
+        let (ok, message) = if !self.flight.is_estopped() {
+            (true, "not in e-stop: nothing to reset".to_owned())
+        } else if self.flight.airborne() {
+            (
+                false,
+                format!(
+                    "refused: still landing from the e-stop ({altitude_m:.2} m up); reset once                      it has landed"
+                ),
+            )
+        } else {
+            self.flight.reset();
+            tracing::info!("e-stop reset: the vehicle stays landed until a new command");
+            (
+                true,
+                "e-stop reset: the vehicle stays landed until a new command".to_owned(),
+            )
+        };
+        self.reply_estop(request, ok, message);
+    }
+
+    fn reply_estop(&self, request: Request, ok: bool, message: String) {
         request.reply(&EstopReply {
-            ok: true,
+            ok,
             operator: self.name.clone(),
             state: if self.flight.is_estopped() {
                 "e_stop"
@@ -367,12 +381,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn an_empty_or_partial_estop_request_is_a_stop() {
-        let ask: Option<EstopRequest> = serde_json::from_str("null").unwrap();
-        assert!(!ask.unwrap_or_default().reset);
-        let ask: Option<EstopRequest> = serde_json::from_str("{}").unwrap();
-        assert!(!ask.unwrap_or_default().reset);
-        let ask: Option<EstopRequest> = serde_json::from_str(r#"{"reset": true}"#).unwrap();
-        assert!(ask.unwrap_or_default().reset);
+    fn only_a_reset_payload_asks_for_a_reset_and_it_stops_all_the_same() {
+        for payload in [&b""[..], b"null", b"{}", br#"{"reset": false}"#, b"garbage"] {
+            assert!(!EstopRequest::asked_reset(payload), "{payload:?}");
+        }
+        assert!(EstopRequest::asked_reset(br#"{"reset": true}"#));
     }
 }

@@ -2,10 +2,11 @@
 //! commands on its `command` input, the `estop` verb asked as `hitl-flow estop` asks it, the
 //! vehicle watched through `state` and ground truth (`pose`).
 //!
-//! One flight: flown by commands → e-stop lands it in place while commands keep coming → reset
-//! while it is still descending does not resume the old command → fresh commands are obeyed →
-//! NaN commands are refused (the watchdog hovers it) → stopping the operator with the vehicle in
-//! the air lands it before `run` returns. And commands replayed byte for byte never act.
+//! One flight: flown by commands → NaN commands are refused (the watchdog hovers it) → flown
+//! again → e-stop lands it in place while commands keep coming → a reset while it is still
+//! descending is refused → the reset once landed does not resume the old command → a fresh one is
+//! acted on. Another: commands replayed byte for byte never act; a new driver flies it; stopping
+//! the operator with the vehicle in the air lands it before `run` returns.
 
 #![allow(
     clippy::unwrap_used,
@@ -309,9 +310,13 @@ fn anything(_: &Seen) -> Result<(), String> {
 }
 
 fn estop(session: &Session, flow: &str, reset: bool) -> Value {
+    let verb = if reset {
+        keys::ESTOP_RESET
+    } else {
+        keys::ESTOP
+    };
     let replies = session
-        .get(keys::control(flow, "*", keys::ESTOP))
-        .payload(json!({ "reset": reset }).to_string())
+        .get(keys::control(flow, "*", verb))
         .timeout(WAIT)
         .wait()
         .unwrap();
@@ -341,7 +346,7 @@ fn start_sim(flow: &str, port: u16) -> (RunningFlag, mpsc::Receiver<Result<(), S
 }
 
 #[test]
-fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
+fn nan_is_refused_estop_lands_in_place_and_reset_waits_for_the_ground_and_a_fresh_command() {
     hitl_sdk::init_logging();
     let flow = format!("sim-estop-{}", std::process::id());
     let port = free_port();
@@ -354,6 +359,24 @@ fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
     // Flown by commands.
     driver.send(Some(command(FlightMode::Velocity, 0.5, 0.0)));
     watch.until("flown by the driver", WAIT, &anything, &|s| {
+        s.state.mode == FlightMode::Velocity && s.state.velocity_body_m_s[0] > 0.2
+    });
+
+    // NaN commands are refused: as if none came, so the watchdog hovers the vehicle.
+    driver.send(Some(command(FlightMode::Velocity, f64::NAN, 0.5)));
+    let hovering = watch.until(
+        "hovering on the watchdog",
+        Duration::from_secs(2),
+        &anything,
+        &|s| s.state.mode == FlightMode::Hover && s.state.watchdog_active,
+    );
+    assert!(
+        hovering.position.iter().all(|c| c.is_finite()) && hovering.state.altitude_m > 0.3,
+        "{hovering:?}"
+    );
+
+    driver.send(Some(command(FlightMode::Velocity, 0.5, 0.0)));
+    watch.until("flown again", WAIT, &anything, &|s| {
         s.state.mode == FlightMode::Velocity && s.state.velocity_body_m_s[0] > 0.2
     });
 
@@ -379,68 +402,57 @@ fn estop_lands_in_place_reset_needs_a_fresh_command_and_stopping_lands() {
             Err(format!("moved {moved:.3} m from where the e-stop found it"))
         }
     };
-    // Reset half-way down, with the old command no longer coming: it keeps landing.
+    // A reset half-way down is refused: the vehicle keeps landing in place.
     watch.until("half-way down", Duration::from_secs(4), &in_place, &|s| {
         s.state.altitude_m < stopped.state.altitude_m - 0.3
     });
     driver.send(None);
     let reply = estop(&session, &flow, true);
+    assert_eq!(reply["ok"], false, "{reply}");
+    assert_eq!(reply["state"], "e_stop", "{reply}");
+    // Landed, with the old command no longer coming: the reset is obeyed.
+    watch.until("landed on the e-stop", WAIT, &in_place, &|s| {
+        s.state.mode == FlightMode::Landed
+    });
+    let reply = estop(&session, &flow, true);
     let reset_ns = hitl_sdk::now_ns();
+    assert_eq!(reply["ok"], true, "{reply}");
     assert_eq!(reply["state"], "normal", "{reply}");
-    let still_landing = |s: &Seen| {
+    let still_landed = |s: &Seen| {
         in_place(s)?;
         match s.state.mode {
-            FlightMode::Landing => Ok(()),
+            FlightMode::Landed => Ok(()),
             other => Err(format!("the stale command was resumed: {other:?}")),
         }
     };
-    // Ten states (0.2 s, 40 physics steps) after the reset: still landing where it was.
+    // Ten states (0.2 s, 40 physics steps) after the reset: still landed where it was.
     let mut after_reset = 0;
     while after_reset < 10 {
         let seen = watch
             .next(Instant::now() + WAIT)
             .expect("no state after the reset");
-        still_landing(&seen).unwrap_or_else(|broken| panic!("after the reset: {broken}"));
+        still_landed(&seen).unwrap_or_else(|broken| panic!("after the reset: {broken}"));
         after_reset += u32::from(seen.state.header.stamp_ns > reset_ns);
     }
 
-    // A fresh command after the reset is obeyed: climb.
-    driver.send(Some(command(FlightMode::Velocity, 0.0, 0.5)));
-    let climbing = watch.until("climbing", WAIT, &anything, &|s| {
-        s.state.mode == FlightMode::Velocity && s.state.velocity_body_m_s[2] > 0.2
+    // A fresh command after the reset is acted on (the sim takes off only at an episode's
+    // reset, so from the floor it stays where it is, commanded: no e-stop in the way).
+    driver.send(Some(command(FlightMode::Hover, 0.0, 0.0)));
+    let obeyed = watch.until("a fresh command acted on", WAIT, &anything, &|s| {
+        s.state.command_handled_ns > reset_ns
     });
-    assert_eq!(climbing.state.last_command_source, ControlSource::Policy);
-    assert!(!climbing.state.collided, "{climbing:?}");
+    assert_eq!(obeyed.state.last_command_source, ControlSource::Policy);
 
-    // NaN commands are refused: as if none came, so the watchdog hovers the vehicle.
-    driver.send(Some(command(FlightMode::Velocity, f64::NAN, 0.5)));
-    let hovering = watch.until(
-        "hovering on the watchdog",
-        Duration::from_secs(2),
-        &anything,
-        &|s| s.state.mode == FlightMode::Hover && s.state.watchdog_active,
-    );
-    assert!(
-        hovering.position.iter().all(|c| c.is_finite()) && hovering.state.altitude_m > 0.3,
-        "{hovering:?}"
-    );
-
-    // Stopping the operator in the air: it lands before `run` returns.
     drop(driver);
     running.stop();
-    let down = watch.until("landed on stop", WAIT, &anything, &|s| {
-        s.state.mode == FlightMode::Landed
-    });
-    assert!(down.state.altitude_m.abs() < 1e-9, "{down:?}");
-    let result = ended
-        .recv_timeout(WAIT)
-        .expect("the sim did not return after landing");
+    let result = ended.recv_timeout(WAIT).expect("the sim did not return");
     assert_eq!(result, Ok(()));
 }
 
 /// Commands captured in flight and sent again, byte for byte, once the driver is gone: none is
 /// acted on (each came already), so the watchdog that took over keeps the vehicle; a new
-/// driver's fresh commands are obeyed at once.
+/// driver's fresh commands are obeyed at once, and stopping the operator in the air lands it
+/// before `run` returns.
 #[test]
 fn replayed_commands_neither_move_the_vehicle_nor_feed_its_watchdog() {
     hitl_sdk::init_logging();
@@ -523,9 +535,17 @@ fn replayed_commands_neither_move_the_vehicle_nor_feed_its_watchdog() {
     watch.until("flown by the new driver", WAIT, &anything, &|s| {
         s.state.mode == FlightMode::Velocity && s.state.velocity_body_m_s[2] > 0.2
     });
+
+    // Stopping the operator in the air: it lands before `run` returns.
     drop(driver);
     running.stop();
-    let result = ended.recv_timeout(WAIT).expect("the sim did not return");
+    let down = watch.until("landed on stop", WAIT, &anything, &|s| {
+        s.state.mode == FlightMode::Landed
+    });
+    assert!(down.state.altitude_m.abs() < 1e-9, "{down:?}");
+    let result = ended
+        .recv_timeout(WAIT)
+        .expect("the sim did not return after landing");
     assert_eq!(result, Ok(()));
 }
 

@@ -25,12 +25,15 @@ impl Arbiter {
         let pass = |condition: bool, trigger, to| condition.then_some((trigger, to));
         match self.state {
             EStop => {
-                // Only a human we hear, not holding the e-stop, resets it; and into the air only
-                // with a vehicle we hear.
+                // Only a human we hear, not holding the e-stop, resets it; and only with the
+                // vehicle down or hovering (one still falling from the e-stop refuses its own
+                // reset, so the two would disagree), which means one we hear when airborne.
                 let held = self.human.latest().is_some_and(|h| h.estop);
-                let known = vehicle || resume == Landed;
+                let hovering =
+                    vehicle && matches!(self.vehicle.latest(), Some((FlightMode::Hover, _)));
+                let settled = resume == Landed || hovering;
                 pass(
-                    seen.reset && human && !held && known,
+                    seen.reset && human && !held && settled,
                     Trigger::EstopReset,
                     resume,
                 )
