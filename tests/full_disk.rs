@@ -4,7 +4,8 @@
 //! episode takes off, one line names the path and what to do — and nothing that was on the disk
 //! before the fill is lost: every file read back by the `mcap` crate (not hitl_recording) holds
 //! at least what it held just before. Needs root (`mount -t tmpfs`); skipped with a line saying
-//! so where mounting is not permitted.
+//! so where mounting is not permitted. An unwritable directory (a read-only mount) stops the
+//! flow the same way before anything flies.
 
 #![allow(
     clippy::unwrap_used,
@@ -26,10 +27,11 @@ use hitl_flow_e2e::{events::FlowEvent, events::UpEvents, *};
 struct Tmpfs(PathBuf);
 
 impl Tmpfs {
-    fn mount(dir: &Path, size: &str) -> Result<Tmpfs, String> {
+    /// `options`: `size=8m`, `ro,size=1m`.
+    fn mount(dir: &Path, options: &str) -> Result<Tmpfs, String> {
         std::fs::create_dir_all(dir).unwrap();
         let out = Command::new("mount")
-            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .args(["-t", "tmpfs", "-o", options, "tmpfs"])
             .arg(dir)
             .output()
             .map_err(|e| e.to_string())?;
@@ -73,7 +75,7 @@ fn readable(run: &Path) -> BTreeMap<String, Vec<(u64, u32, Vec<u8>)>> {
 fn a_full_disk_stops_the_flow_with_one_line_and_loses_nothing_written() {
     let dir = temp_dir("full-disk");
     let disk = dir.join("disk");
-    let _tmpfs = match Tmpfs::mount(&disk, "8m") {
+    let _tmpfs = match Tmpfs::mount(&disk, "size=8m") {
         Ok(tmpfs) => tmpfs,
         Err(why) => {
             eprintln!("SKIPPED: cannot mount a tmpfs here (needs root): {why}");
@@ -208,6 +210,71 @@ fn a_full_disk_stops_the_flow_with_one_line_and_loses_nothing_written() {
         before.iter().map(|(f, m)| (f, m.len())).collect::<Vec<_>>(),
         after.iter().map(|(f, m)| (f, m.len())).collect::<Vec<_>>()
     );
+}
+
+#[test]
+fn an_unwritable_recording_dir_stops_the_flow_before_it_flies() {
+    let dir = temp_dir("read-only");
+    let disk = dir.join("ro");
+    let _tmpfs = match Tmpfs::mount(&disk, "ro,size=1m") {
+        Ok(tmpfs) => tmpfs,
+        Err(why) => {
+            eprintln!("SKIPPED: cannot mount a tmpfs here (needs root): {why}");
+            return;
+        }
+    };
+    let flow = write(
+        &dir,
+        "flow.yaml",
+        &format!(
+            r#"
+name: read-only
+operators:
+  ticker: {{ op: ticker, params: {{ rate_hz: 50 }} }}
+  recorder:
+    op: recorder
+    inputs: {{ all: "**" }}
+    restart: on-failure
+    params: {{ dir: {disk} }}
+"#,
+            disk = disk.display()
+        ),
+    );
+    let mut up = UpEvents::start(&["up", flow.to_str().unwrap(), "--timeout", "60"]);
+    let status = up.wait_exit(Duration::from_secs(60));
+    let output = up.output();
+    assert_eq!(status.code(), Some(3), "{output}");
+    let exits: Vec<_> = up
+        .seen
+        .iter()
+        .filter(
+            |e| matches!(e, FlowEvent::OperatorExited { operator, .. } if operator == "recorder"),
+        )
+        .collect();
+    assert!(
+        matches!(
+            exits.as_slice(),
+            [FlowEvent::OperatorExited {
+                code: Some(78),
+                restarting: false,
+                ..
+            }]
+        ),
+        "{exits:?}"
+    );
+    let lines: Vec<&String> = up
+        .lines()
+        .iter()
+        .filter(|l| l.contains("cannot create the run directory under"))
+        .collect();
+    assert_eq!(lines.len(), 1, "{output}");
+    assert!(
+        lines[0].contains(&disk.display().to_string()),
+        "{}",
+        lines[0]
+    );
+    assert!(lines[0].contains("Read-only file system"), "{}", lines[0]);
+    assert!(lines[0].contains("another `dir`"), "{}", lines[0]);
 }
 
 fn flow_text(path: &Path) -> String {
