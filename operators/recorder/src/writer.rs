@@ -183,6 +183,15 @@ fn run(
                 }
             }
             Ok(Command::Close { file, ack }) => {
+                if ack.is_some() {
+                    // An acknowledgement lets the arbiter take off again: first make sure the
+                    // disk still takes what follows (the file opened at the episode's end). If it
+                    // refuses, that failure is reported before this close, and the recorder
+                    // stops instead of acknowledging.
+                    for other in open.iter_mut().filter(|f| f.name != file) {
+                        other.flush(report);
+                    }
+                }
                 if let Some(at) = open.iter().position(|f| f.name == file) {
                     let done = open.remove(at).close(ack, report);
                     report(Report::Closed(done.clone()));
