@@ -171,6 +171,12 @@ fn a_full_disk_stops_the_flow_with_one_line_and_loses_nothing_written() {
         late_starts.is_empty(),
         "took off after the recorder failed: {late_starts:?}"
     );
+    // The fill came while episode 1 flew: it was the only one.
+    let starts = seen
+        .iter()
+        .filter(|e| matches!(e, FlowEvent::EpisodeStarted { .. }))
+        .count();
+    assert_eq!(starts, 1, "{seen:#?}");
     assert!(
         seen.iter().any(|e| matches!(e, FlowEvent::FlowStopped { clean: false, reason } if reason.contains("recorder"))),
         "{seen:#?}"
