@@ -1,5 +1,6 @@
 //! `hitl-flow estop FLOW [--reset]` against fake operators over real Zenoh: a router and two
-//! operator sessions in this process answer `hitl/<flow>/@ctl/<operator>/estop`, as the arbiter
+//! operator sessions in this process answer `hitl/<flow>/@ctl/<operator>/estop` (and
+//! `.../estop/reset`), as the arbiter
 //! and the vehicle operator do; the real binary must ask both with one query and report each.
 
 #![allow(
@@ -49,7 +50,8 @@ fn router() -> Router {
     }
 }
 
-/// An operator that answers `estop` with `reply`, and hands over every payload it is sent.
+/// An operator that answers `estop` and `estop/reset` with `reply`, and hands over the verb of
+/// every request it is sent.
 struct FakeOperator {
     asked: Receiver<String>,
     _session: zenoh::Session,
@@ -59,18 +61,25 @@ struct FakeOperator {
 
 fn fake_operator(router: &Router, flow: &str, name: &str, reply: &'static str) -> FakeOperator {
     let session = client(router.port);
-    let key = format!("hitl/{flow}/@ctl/{name}/estop");
+    let prefix = format!("hitl/{flow}/@ctl/{name}/");
+    // `estop/**` is the stop verb and the reset verb under it.
+    let key = format!("{prefix}estop/**");
     let (tx, asked) = mpsc::sync_channel(1024);
-    let own_key = key.clone();
     let queryable = session
         .declare_queryable(&key)
         .callback(move |query| {
-            let payload = query
-                .payload()
-                .map(|p| p.try_to_string().unwrap().into_owned())
-                .unwrap_or_default();
-            let _ = tx.try_send(payload);
-            query.reply(own_key.as_str(), reply).wait().unwrap();
+            // The verb asked for, and the operator's own key to answer on (the query's key
+            // holds the `*` the CLI asks every operator with).
+            let asked = query.key_expr().as_str();
+            let verb = asked
+                .split_once("/@ctl/")
+                .and_then(|(_, rest)| rest.split_once('/'))
+                .map_or("?", |(_, verb)| verb);
+            let _ = tx.try_send(verb.to_owned());
+            query
+                .reply(format!("{prefix}{verb}"), reply)
+                .wait()
+                .unwrap();
         })
         .wait()
         .unwrap();
@@ -104,12 +113,12 @@ fn estop(port: u16, args: &[&str]) -> Output {
         .unwrap()
 }
 
-fn asked(operator: &FakeOperator) -> serde_json::Value {
-    let payload = operator
+/// The verb the operator was asked next.
+fn asked(operator: &FakeOperator) -> String {
+    operator
         .asked
         .recv_timeout(Duration::from_secs(5))
-        .expect("the operator was never asked");
-    serde_json::from_str(&payload).unwrap()
+        .expect("the operator was never asked")
 }
 
 #[test]
@@ -137,8 +146,8 @@ fn estop_asks_every_operator_of_the_flow_at_once_and_reports_each() {
     let output = estop(router.port, &["drone"]);
     let text = output_text(&output);
     assert!(output.status.success(), "{text}");
-    assert_eq!(asked(&arbiter), serde_json::json!({ "reset": false }));
-    assert_eq!(asked(&sim), serde_json::json!({ "reset": false }));
+    assert_eq!(asked(&arbiter), "estop");
+    assert_eq!(asked(&sim), "estop");
     let stdout = String::from_utf8_lossy(&output.stdout);
     let mut lines: Vec<&str> = stdout.lines().collect();
     lines.sort_unstable();
@@ -153,8 +162,8 @@ fn estop_asks_every_operator_of_the_flow_at_once_and_reports_each() {
 
     let output = estop(router.port, &["drone", "--reset"]);
     assert!(output.status.success(), "{}", output_text(&output));
-    assert_eq!(asked(&arbiter), serde_json::json!({ "reset": true }));
-    assert_eq!(asked(&sim), serde_json::json!({ "reset": true }));
+    assert_eq!(asked(&arbiter), "estop/reset");
+    assert_eq!(asked(&sim), "estop/reset");
 
     assert!(
         other_flow.asked.try_recv().is_err(),
@@ -183,7 +192,7 @@ fn estop_fails_loudly_when_nobody_answers_or_everyone_refuses() {
     let output = estop(router.port, &["refusing"]);
     let text = output_text(&output);
     assert_eq!(output.status.code(), Some(1), "{text}");
-    assert_eq!(asked(&refusing), serde_json::json!({ "reset": false }));
+    assert_eq!(asked(&refusing), "estop");
     assert!(
         text.contains("refusing/arbiter: REFUSED, state Manual: no vehicle"),
         "{text}"

@@ -71,18 +71,18 @@ fn a_python_operator_answers_hitl_flow_estop() {
         &dir,
         "vehicle.py",
         "\
-import json
 from hitl_flow import Node, log
 
 with Node.from_env() as node:
     node.control('estop')
+    node.control('estop/reset')
     beat = node.output('beat')  # declared after the control: a beat seen means it is declared
     state = 'Manual'
     for event in node.events(timers={'beat': 0.05}):
         if event.kind == 'timer':
             beat.send({'count': beat.next_seq, 'payload': b''})
         elif event.kind == 'control':
-            reset = json.loads(event.value).get('reset', False)
+            reset = event.name == 'estop/reset'
             state = 'Landed' if reset else 'EStop'
             log(node.name, f'estop request, reset={reset}')
             event.reply({'ok': True, 'operator': node.name, 'state': state, 'message': 'landing in place'})

@@ -251,16 +251,18 @@ fn only_the_owning_ground_station_commands_a_secured_flow() {
         "the arbiter left e_stop after another machine's reset: {released:?}"
     );
 
-    eprintln!("security: the owner resets and commands");
-    // Positive controls: the owner's reset and the owner's commands do get through.
+    eprintln!("security: the owner resets once the vehicle is down, and commands");
+    // Positive controls: the owner's reset and the owner's commands do get through. The vehicle
+    // leaves its e-stop only once it has landed.
+    until::<VehicleState>(&states, Duration::from_secs(30), |s| {
+        s.mode == FlightMode::Landed
+    })
+    .expect("the e-stopped vehicle never landed");
     let (reset, text) = estop(up.port, &gcs, true);
     assert!(reset, "the owner's reset failed: {text}");
-    until::<ControlTick>(&ticks, Duration::from_secs(5), |t| t.state != "e_stop")
+    // Reset on the ground: the arbiter waits, landed, for the next start.
+    until::<ControlTick>(&ticks, Duration::from_secs(5), |t| t.state == "landed")
         .expect("the owner's reset did not release the e-stop");
-    until::<VehicleState>(&states, Duration::from_secs(60), |s| {
-        s.mode == FlightMode::Velocity
-    })
-    .expect("the vehicle never flew again after the owner's reset");
     assert!(
         commands_reach_vehicle(
             &owner,

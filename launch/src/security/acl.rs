@@ -6,10 +6,10 @@
 //! Who may do what, by the common name of the certificate on the link:
 //! - every lab certificate (any link, all of them QUIC with mutual TLS): see the flow — subscribe, declare
 //!   queryables and liveliness interest, reply (except for another machine's operators' control
-//!   verbs), query Zenoh's admin space and the operators' clocks, and e-stop any vehicle;
+//!   verbs), query Zenoh's admin space and the operators' clocks;
 //! - a machine's certificate: publish the outputs and liveliness of the operators placed on it,
-//!   and answer their control verbs (and, for an agent, its own token, logs and events) —
-//!   nothing else;
+//!   answer their control verbs, e-stop the flow's vehicle (and, for an agent, its own token,
+//!   logs and events) — nothing else;
 //! - the owning GCS's certificate: that, plus the control verbs (`@ctl`: the reset, policy load)
 //!   and the agents' verbs (start, stop).
 //!
@@ -62,7 +62,7 @@ fn every_key_but_control() -> Vec<String> {
 }
 
 /// What every lab member may do: see everything, send anything out to it, answer anything but
-/// an operator's control verb, and stop any flow's vehicle.
+/// an operator's control verb.
 fn lab_rules() -> Vec<Value> {
     vec![
         rule(
@@ -88,26 +88,11 @@ fn lab_rules() -> Vec<Value> {
         // Reading an operator's clock moves nothing, and the vehicle must read the arbiter's
         // to judge how old a command is (sdk/src/remote_clock.rs).
         rule("clock", &["query"], INGRESS, vec![keys::ALL_CLOCKS.into()]),
-        // Any station of the lab may stop a vehicle; resetting it is the owner's.
-        rule(
-            "stop",
-            &["query"],
-            INGRESS,
-            vec![format!("{}/*/@ctl/*/{}", keys::ROOT, keys::ESTOP)],
-        ),
     ]
 }
 
 /// The lab-wide rules, by id, for the policies.
-const LAB_RULES: [&str; 7] = [
-    "observe",
-    "answer",
-    "answer-in",
-    "send",
-    "probe",
-    "clock",
-    "stop",
-];
+const LAB_RULES: [&str; 6] = ["observe", "answer", "answer-in", "send", "probe", "clock"];
 
 /// Only QUIC links (TLS inside): a certificate-less link never matches a subject, so it gets
 /// nothing.
@@ -160,6 +145,12 @@ pub fn flow_rules(access: &FlowAccess) -> Value {
             (format!("publish-{index}"), &["put", "delete"][..], publish),
             (format!("alive-{index}"), &["liveliness_token"][..], tokens),
             (format!("answer-{index}"), &["reply"][..], answers),
+            // Every machine of the flow may stop its vehicle; resetting it is the owner's.
+            (
+                format!("stop-{index}"),
+                &["query"][..],
+                vec![format!("{}/{flow}/@ctl/*/{}", keys::ROOT, keys::ESTOP)],
+            ),
         ] {
             // Zenoh refuses a rule without keys: a machine with nothing to publish gets none.
             if !keys.is_empty() {
@@ -306,12 +297,13 @@ mod tests {
     }
 
     #[test]
-    fn every_station_stops_only_the_owner_resets_only_the_operators_machine_answers() {
+    fn every_machine_of_the_flow_stops_only_the_owner_resets_only_the_operators_machine_answers() {
         let rules = flow_rules(&field());
         assert_eq!(
             may(&rules, "query", "hitl/field/@ctl/sim/estop"),
-            ["*", "gcs"]
+            ["gcs", "drone1"]
         );
+        assert!(may(&rules, "query", "hitl/other/@ctl/sim/estop").is_empty());
         assert_eq!(
             may(&rules, "query", "hitl/field/@ctl/sim/estop/reset"),
             ["gcs"]
