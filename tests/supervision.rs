@@ -8,7 +8,10 @@
 
 use std::time::Duration;
 
-use hitl_flow_e2e::{events::UpEvents, *};
+use hitl_flow_e2e::{
+    events::{FlowEvent, UpEvents},
+    *,
+};
 
 #[test]
 fn failing_operator_is_restarted_n_times_then_the_flow_fails() {
@@ -46,6 +49,44 @@ operators:
     assert!(
         output.contains("'ticker' stopped"),
         "the rest of the flow is stopped:\n{output}"
+    );
+}
+
+/// Exit code 78 says a restart cannot mend the failure (a full disk): no restart, whatever the
+/// policy, and the flow fails at once.
+#[test]
+fn an_operator_that_fails_for_good_is_never_restarted() {
+    let dir = temp_dir("permanent");
+    let file = write(
+        &dir,
+        "permanent.yaml",
+        "\
+name: permanent
+operators:
+  doomed:
+    run: [sh, -c, 'echo attempt; exit 78']
+    restart: { policy: always, max_restarts: 5, backoff_ms: 50 }
+  ticker: { op: ticker }
+",
+    );
+    let mut up = UpEvents::start(&["up", file.to_str().unwrap()]);
+    let status = up.wait_exit(Duration::from_secs(30));
+    assert_eq!(status.code(), Some(3), "{}", up.output());
+    let starts = up
+        .seen
+        .iter()
+        .filter(
+            |e| matches!(e, FlowEvent::OperatorStarted { operator, .. } if operator == "doomed"),
+        )
+        .count();
+    assert_eq!(starts, 1, "{:#?}", up.seen);
+    assert!(
+        up.seen.iter().any(|e| matches!(
+            e,
+            FlowEvent::OperatorExited { operator, code: Some(78), restarting: false, .. } if operator == "doomed"
+        )),
+        "{:#?}",
+        up.seen
     );
 }
 
