@@ -75,6 +75,18 @@ impl FreshInput {
             }
             Err(Stale::ClockUnknown) => {
                 self.before_clock += 1;
+                // A sender's clock answers within milliseconds of its start; a second of its
+                // messages without one is worth saying (then at each doubling).
+                if self.before_clock >= 64 && self.before_clock.is_power_of_two() {
+                    tracing::warn!(
+                        "input '{}': {} message(s) not acted on: the clock of '{}' has not \
+                         answered yet (is it an SDK operator? does the flow's access allow \
+                         reading clocks?)",
+                        self.input,
+                        self.before_clock,
+                        self.clock.operator()
+                    );
+                }
                 false
             }
             Err(stale) => {
