@@ -182,19 +182,13 @@ fn a_full_disk_stops_the_flow_with_one_line_and_loses_nothing_written() {
         "{seen:#?}"
     );
     // One line says what happened, where, and what to do.
-    let lines: Vec<&String> = up
-        .lines()
-        .iter()
-        .filter(|l| l.contains("recording stopped: cannot write"))
-        .collect();
-    assert_eq!(lines.len(), 1, "{output}");
-    assert!(
-        lines[0].contains(&disk.display().to_string()),
-        "{}",
-        lines[0]
+    one_line_naming(
+        up.lines(),
+        &output,
+        "recording stopped: cannot write",
+        &disk,
+        "No space left on device",
     );
-    assert!(lines[0].contains("No space left on device"), "{}", lines[0]);
-    assert!(lines[0].contains("another `dir`"), "{}", lines[0]);
 
     // Nothing that was on the disk before the fill is gone.
     let after = readable(&run);
@@ -268,19 +262,23 @@ operators:
         ),
         "{exits:?}"
     );
-    let lines: Vec<&String> = up
-        .lines()
-        .iter()
-        .filter(|l| l.contains("cannot create the run directory under"))
-        .collect();
-    assert_eq!(lines.len(), 1, "{output}");
-    assert!(
-        lines[0].contains(&disk.display().to_string()),
-        "{}",
-        lines[0]
+    one_line_naming(
+        up.lines(),
+        &output,
+        "cannot create the run directory under",
+        &disk,
+        "Read-only file system",
     );
-    assert!(lines[0].contains("Read-only file system"), "{}", lines[0]);
-    assert!(lines[0].contains("another `dir`"), "{}", lines[0]);
+}
+
+/// Exactly one of `lines` says `what`, and it names the disk, the system's reason and the fix.
+fn one_line_naming(lines: &[String], output: &str, what: &str, disk: &Path, reason: &str) {
+    let said: Vec<&String> = lines.iter().filter(|l| l.contains(what)).collect();
+    assert_eq!(said.len(), 1, "{output}");
+    let line = said[0];
+    assert!(line.contains(&disk.display().to_string()), "{line}");
+    assert!(line.contains(reason), "{line}");
+    assert!(line.contains("another `dir`"), "{line}");
 }
 
 fn flow_text(path: &Path) -> String {

@@ -20,18 +20,18 @@ type Msg = (String, u32, u64, u64, Vec<u8>);
 fn messages_of(mcap: &[u8]) -> Vec<Msg> {
     mcap::MessageStream::new(mcap)
         .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            let topic = m.channel.topic.clone();
-            (
-                topic,
-                m.sequence,
-                m.log_time,
-                m.publish_time,
-                m.data.to_vec(),
-            )
-        })
+        .map(|m| as_msg(m.unwrap()))
         .collect()
+}
+
+fn as_msg(m: mcap::Message) -> Msg {
+    (
+        m.channel.topic.clone(),
+        m.sequence,
+        m.log_time,
+        m.publish_time,
+        m.data.to_vec(),
+    )
 }
 
 #[test]
@@ -71,17 +71,7 @@ operators:
             summary
                 .stream_chunk(&whole, index)
                 .unwrap()
-                .map(|m| {
-                    let m = m.unwrap();
-                    let topic = m.channel.topic.clone();
-                    (
-                        topic,
-                        m.sequence,
-                        m.log_time,
-                        m.publish_time,
-                        m.data.to_vec(),
-                    )
-                })
+                .map(|m| as_msg(m.unwrap()))
                 .collect()
         })
         .collect();
