@@ -35,6 +35,10 @@ pub struct Manifest {
     /// the recorder stops).
     #[serde(default)]
     pub undecodable: u64,
+    /// What the command line changed in the flow (`--set policy.model=x.onnx`, in order): the
+    /// params the run flew with are the file's with these applied.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub overrides: Vec<String>,
 }
 
 /// What a file holds: an episode, or what happened between episodes.

@@ -28,6 +28,11 @@ pub const DATAFLOW_ENV_VAR: &str = "HITL_DATAFLOW";
 /// each operator ran with without parsing the flow file itself.
 pub const FLOW_PARAMS_ENV_VAR: &str = "HITL_FLOW_PARAMS";
 
+/// Environment variable with what the command line changed in the flow (`--set`, `--params`,
+/// `--var`), one JSON array of lines such as `"--set policy.model=x.onnx"`; set only when
+/// something was, so a recording says its params are not the file's.
+pub const FLOW_OVERRIDES_ENV_VAR: &str = "HITL_FLOW_OVERRIDES";
+
 /// Everything an operator needs to join its flow.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]

@@ -15,6 +15,7 @@ use std::{path::PathBuf, process::ExitCode};
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
     hitl-flow check dataflows/example.yaml\n  \
+    hitl-flow check dataflows/sim-goto-tag.yaml --set policy.model=my.onnx   # with a param changed\n  \
     hitl-flow check field.yaml --connect tcp/192.168.1.20:7451    # ask the drone's agent too")]
 pub struct Args {
     #[arg(required = true)]
@@ -23,13 +24,15 @@ pub struct Args {
     #[arg(long)]
     local: bool,
     #[command(flatten)]
+    overrides: super::overrides::OverrideArgs,
+    #[command(flatten)]
     remote: super::RemoteArg,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut failed = 0;
     for file in &args.files {
-        match super::load(file) {
+        match super::load(file, &args.overrides) {
             Some(dataflow) => {
                 // "ok" is the verdict on the whole flow, so it waits for the agents' answers.
                 if args.local || agents::ask(file, &dataflow, &args.remote)? {

@@ -6,6 +6,8 @@ pub struct Args {
     file: PathBuf,
     #[arg(long, value_enum, default_value = "mermaid")]
     format: Format,
+    #[command(flatten)]
+    overrides: super::overrides::OverrideArgs,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -15,7 +17,7 @@ enum Format {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let Some(dataflow) = super::load(&args.file) else {
+    let Some(dataflow) = super::load(&args.file, &args.overrides) else {
         return Ok(ExitCode::from(super::EXIT_INVALID));
     };
     match args.format {

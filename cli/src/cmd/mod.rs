@@ -11,6 +11,7 @@ pub mod logs;
 #[cfg(feature = "recorder")]
 pub mod metrics;
 pub mod op;
+pub mod overrides;
 #[cfg(feature = "player")]
 pub mod play;
 pub mod policy;
@@ -30,9 +31,13 @@ pub const EXIT_INVALID: u8 = 1;
 /// Exit code when the flow ran and an operator failed.
 pub const EXIT_FLOW_FAILED: u8 = 3;
 
-/// Loads a dataflow, printing its diagnostics to stderr if it does not validate.
-pub fn load(path: &Path) -> Option<Dataflow> {
-    match spec::load(path, &crate::builtins::all()) {
+/// Loads a dataflow with the command line's overrides, printing its diagnostics to stderr if it
+/// does not validate.
+pub fn load(path: &Path, overrides: &overrides::OverrideArgs) -> Option<Dataflow> {
+    let loaded = overrides
+        .overrides(path)
+        .and_then(|overrides| spec::load_with(path, &crate::builtins::all(), &overrides));
+    match loaded {
         Ok(dataflow) => Some(dataflow),
         Err(diagnostics) => {
             eprintln!("{diagnostics}");

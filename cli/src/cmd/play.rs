@@ -29,6 +29,7 @@ use serde_json::json;
 #[command(after_help = "Examples:\n  \
     hitl-flow play dataflows/recordings/RUN --replace sim --replace expert   # re-run the detector, the policy, the arbiter\n  \
     hitl-flow play RUN --replace sim --episodes 2,3 --speed 2\n  \
+    hitl-flow play RUN --replace sim --set apriltag.quad_decimate=1   # re-run the detector with another param\n  \
     hitl-flow play RUN --replace sim --flow my-detector-test.yaml --dry-run  # print the flow it would run")]
 pub struct Args {
     /// The recorded run: a directory with a manifest.json and its .mcap files.
@@ -50,6 +51,10 @@ pub struct Args {
     /// Print the flow that would run, and run nothing.
     #[arg(long)]
     dry_run: bool,
+    /// `--set`, `--params`, `--var`: change the flow replayed into (a detector's threshold, the
+    /// model) before the players are put in.
+    #[command(flatten)]
+    overrides: super::overrides::OverrideArgs,
     /// Options for `up` (after `--`).
     #[arg(last = true, value_name = "UP_OPTIONS")]
     up: Vec<String>,
@@ -73,7 +78,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ),
         None => source::recorded_flow(&files)?,
     };
-    let mut dataflow = spec::parse_str(&original, &text)
+    let overrides = args
+        .overrides
+        .overrides(&original)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut dataflow = spec::parse_str_with(&original, &text, &overrides)
         .map_err(|e| anyhow::anyhow!("the flow to replay into does not parse:\n{e}"))?;
     let run = std::path::absolute(&args.run).unwrap_or_else(|_| args.run.clone());
     for id in &args.replace {

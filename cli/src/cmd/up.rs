@@ -32,6 +32,7 @@ use hitl_sdk::zenoh_config;
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
     hitl-flow up dataflows/sim-goto-tag.yaml --episodes 10\n  \
+    hitl-flow up dataflows/sim-goto-tag.yaml --set policy.model=my.onnx --set recorder.dir=/data/runs\n  \
     hitl-flow up field.yaml --connect tcp/192.168.1.20:7451     # the drone's agent listens there\n  \
     hitl-flow up field.yaml --listen tcp/0.0.0.0:7447           # the drone's agent --connects here")]
 pub struct Args {
@@ -80,6 +81,8 @@ pub struct Args {
     #[arg(long, value_name = "FORMAT")]
     events: Option<EventsFormat>,
     #[command(flatten)]
+    overrides: super::overrides::OverrideArgs,
+    #[command(flatten)]
     port: super::PortArg,
 }
 
@@ -91,7 +94,7 @@ enum EventsFormat {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let Some(dataflow) = super::load(&args.file) else {
+    let Some(dataflow) = super::load(&args.file, &args.overrides) else {
         return Ok(ExitCode::from(super::EXIT_INVALID));
     };
     if let Some(until) = &args.until {
@@ -136,6 +139,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         // environment (the flow file, the `env:` entries, the wiring) and its command.
         let quote = |text: &str| format!("'{}'", text.replace('\'', r"'\''"));
         let mut out = std::io::stdout().lock();
+        let changes: String = dataflow
+            .overrides
+            .iter()
+            .map(|change| format!("# override: {change}\n"))
+            .collect();
+        match out.write_all(changes.as_bytes()) {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(ExitCode::SUCCESS),
+            other => other?,
+        }
         for op in &operators {
             if let Some(machine) = machines.iter().find(|m| m.operators.contains(&op.id)) {
                 let written = writeln!(

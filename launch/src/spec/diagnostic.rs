@@ -22,6 +22,10 @@ pub enum Code {
     CommandBypassesArbiter,
     /// A machine's `agent:` is not a name an agent can have (it is found by name on the network).
     BadAgentName,
+    /// A `--set`, `--params` or `--var` is malformed or names nothing in the flow.
+    BadOverride,
+    /// A `${name}` in the flow names no variable of its `vars:`, or one without a value.
+    UnknownVariable,
 }
 
 impl Code {
@@ -43,6 +47,8 @@ impl Code {
             Code::UnknownType => "DF013",
             Code::CommandBypassesArbiter => "DF014",
             Code::BadAgentName => "DF015",
+            Code::BadOverride => "DF016",
+            Code::UnknownVariable => "DF017",
         }
     }
 }
@@ -61,6 +67,9 @@ pub struct Diagnostic {
     pub loc: Loc,
     pub message: String,
     pub hint: Option<String>,
+    /// Where the mistake was written when it is not in the flow file: `--set policy.model
+    /// (command line)`, a `--params` file's line. Shown instead of `loc`.
+    pub origin: Option<String>,
 }
 
 impl Diagnostic {
@@ -70,7 +79,19 @@ impl Diagnostic {
             loc,
             message: message.into(),
             hint: None,
+            origin: None,
         }
+    }
+
+    /// The mistake was written at `origin`, not in the flow file.
+    pub fn at_origin(mut self, origin: impl fmt::Display) -> Self {
+        self.origin = Some(origin.to_string());
+        self
+    }
+
+    /// The mistake is in the command line's arguments.
+    pub fn from_command_line(self) -> Self {
+        self.at_origin("the command line")
     }
 
     pub fn hint(mut self, hint: impl Into<String>) -> Self {
@@ -116,6 +137,14 @@ impl fmt::Display for Diagnostics {
                 writeln!(f)?;
             }
             writeln!(f, "error[{}]: {}", error.code.as_str(), error.message)?;
+            if let Some(origin) = &error.origin {
+                writeln!(f, "  --> {origin}")?;
+                if let Some(hint) = &error.hint {
+                    writeln!(f, "  = hint: {hint}")?;
+                }
+                writeln!(f, "  = see: docs/errors/{}.md", error.code.as_str())?;
+                continue;
+            }
             writeln!(
                 f,
                 "  --> {}:{}:{}",

@@ -15,6 +15,9 @@ use schemars::JsonSchema;
 struct DataflowFile {
     /// Flow name: the second chunk of every key (`hitl/<name>/...`); isolates flows on one network.
     name: String,
+    /// Variables: NAME: DEFAULT (empty: `--var NAME=VALUE` must give it). A value `${NAME}`
+    /// anywhere below takes the variable's value; `--var` changes it from the command line.
+    vars: Option<BTreeMap<String, serde_json::Value>>,
     /// Machines operators may be placed on; absent means everything runs here.
     machines: Option<BTreeMap<String, Option<MachineFile>>>,
     /// Operators by id.

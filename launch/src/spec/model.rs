@@ -15,6 +15,9 @@ pub struct Dataflow {
     pub operators: Vec<OperatorSpec>,
     /// The `zenoh:` section, merged over the default operator configuration.
     pub zenoh: Option<serde_json::Value>,
+    /// What the command line changed (`--set policy.model=x.onnx`, in order): kept with every
+    /// recording and shown by `up --print-env`.
+    pub overrides: Vec<String>,
 }
 
 impl Dataflow {
@@ -61,6 +64,8 @@ pub struct OperatorSpec {
     pub params_loc: Loc,
     /// Position of every param by path (`a.b`, `list[0]`), for pointing at a bad one.
     pub param_locs: BTreeMap<String, Loc>,
+    /// Params set from outside the file (`--set`, `--params`): path → where, for errors.
+    pub param_origins: BTreeMap<String, crate::spec::Origin>,
     pub restart: Restart,
     pub critical: bool,
     /// `control_path:` as written; unset, the kind's own ([`hitl_sdk::Operator::CONTROL_PATH`]).

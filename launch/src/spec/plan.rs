@@ -8,7 +8,10 @@ use std::{
 
 use hitl_sdk::{
     keys,
-    wiring::{InputWiring, OutputWiring, Wiring, DATAFLOW_ENV_VAR, FLOW_PARAMS_ENV_VAR},
+    wiring::{
+        InputWiring, OutputWiring, Wiring, DATAFLOW_ENV_VAR, FLOW_OVERRIDES_ENV_VAR,
+        FLOW_PARAMS_ENV_VAR,
+    },
     BuiltinKind, InputMode,
 };
 
@@ -68,6 +71,7 @@ pub fn plan(
             .collect(),
     )
     .to_string();
+    let overrides = serde_json::Value::from(dataflow.overrides.clone()).to_string();
     let planned = dataflow.operators.iter().map(|op| {
         let kind = kind_of(op);
         let inputs = op
@@ -112,6 +116,9 @@ pub fn plan(
                 let mut env = op.env.clone();
                 env.insert(DATAFLOW_ENV_VAR.into(), file.display().to_string());
                 env.insert(FLOW_PARAMS_ENV_VAR.into(), flow_params.clone());
+                if !dataflow.overrides.is_empty() {
+                    env.insert(FLOW_OVERRIDES_ENV_VAR.into(), overrides.clone());
+                }
                 env
             },
             wiring: Wiring {

@@ -185,17 +185,17 @@ fn check_builtin(op: &OperatorSpec, kind: &BuiltinKind, base: &Path, errors: &mu
         }
     }
     if let Err(error) = (kind.check_params)(&op.params, base) {
-        let at = param_loc(op, error.path());
+        let general = format!(
+            "`hitl-flow op --list` shows the params of every kind; see docs/operators.md#{}",
+            kind.kind
+        );
         errors.push(
-            Diagnostic::new(
-                Code::InvalidParams,
-                at,
+            param_diagnostic(
+                op,
+                error.path(),
                 format!("operator '{}' (kind '{}'): {error}", op.id, kind.kind),
             )
-            .hint(format!(
-                "`hitl-flow op --list` shows the params of every kind; see docs/operators.md#{}",
-                kind.kind
-            )),
+            .hint(unknown_param_guess(&error).unwrap_or(general)),
         );
     }
 }
@@ -243,7 +243,17 @@ fn check_declared_outputs(
                 .iter()
                 .find(|d| &d.name == output)
                 .map_or(op.loc, |d| d.loc),
-            hitl_sdk::OutputsError::Params(e) => param_loc(op, e.path()),
+            hitl_sdk::OutputsError::Params(e) => {
+                errors.push(
+                    param_diagnostic(
+                        op,
+                        e.path(),
+                        format!("operator '{}' (kind '{}'): {error}", op.id, kind.kind),
+                    )
+                    .hint(format!("see docs/operators.md#{}", kind.kind)),
+                );
+                return;
+            }
         };
         errors.push(
             Diagnostic::new(
@@ -254,6 +264,45 @@ fn check_declared_outputs(
             .hint(format!("see docs/operators.md#{}", kind.kind)),
         );
     }
+}
+
+/// A DF007 about param `path`: at the override that set it (or one of its fields or parents), or
+/// where the file writes it.
+fn param_diagnostic(op: &OperatorSpec, path: &str, message: String) -> Diagnostic {
+    let covers = |set: &str| {
+        set == path
+            || path
+                .strip_prefix(set)
+                .is_some_and(|rest| rest.starts_with(['.', '[']))
+            || (!path.is_empty()
+                && set
+                    .strip_prefix(path)
+                    .is_some_and(|rest| rest.starts_with('.')))
+    };
+    let diagnostic = Diagnostic::new(Code::InvalidParams, param_loc(op, path), message);
+    match op.param_origins.iter().find(|(set, _)| covers(set)) {
+        Some((_, origin)) => diagnostic.at_origin(origin),
+        None => diagnostic,
+    }
+}
+
+/// "did you mean 'model'?" for a param the kind does not have.
+fn unknown_param_guess(error: &hitl_sdk::ParamsError) -> Option<String> {
+    let (path, known): (&str, Vec<&str>) = match error {
+        hitl_sdk::ParamsError::Unknown { path, known } => {
+            (path, known.split(", ").map(str::trim).collect())
+        }
+        // serde's own words: "unknown field `modle`, expected one of `model`, `watch`".
+        hitl_sdk::ParamsError::Invalid { path, message }
+            if message.starts_with("unknown field") =>
+        {
+            let expected = message.split_once("expected").map_or("", |(_, rest)| rest);
+            (path, expected.split('`').skip(1).step_by(2).collect())
+        }
+        hitl_sdk::ParamsError::Invalid { .. } => return None,
+    };
+    let wrong = path.rsplit('.').next().unwrap_or(path);
+    did_you_mean(wrong, known)
 }
 
 /// Where param `path` is written (its key if known), else the `params:` map.

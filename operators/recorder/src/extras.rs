@@ -8,7 +8,7 @@ use std::{
     sync::Arc,
 };
 
-use hitl_sdk::wiring::{DATAFLOW_ENV_VAR, FLOW_PARAMS_ENV_VAR};
+use hitl_sdk::wiring::{DATAFLOW_ENV_VAR, FLOW_OVERRIDES_ENV_VAR, FLOW_PARAMS_ENV_VAR};
 
 use crate::writer::{Extras, ONNX_MEDIA_TYPE};
 
@@ -77,6 +77,15 @@ pub fn collect(flow: &str, run: &str, recorder: &str) -> (Extras, Vec<String>) {
         return (extras, warnings);
     };
     about.insert("dataflow".into(), path.display().to_string());
+    match overrides() {
+        Ok(lines) if lines.is_empty() => {}
+        Ok(lines) => {
+            about.insert("overrides".into(), lines.join("\n"));
+        }
+        Err(e) => warnings.push(format!(
+            "{e}: the command line's overrides are not recorded"
+        )),
+    }
     extras.metadata.push(("hitl.run".into(), about));
     let text = match std::fs::read_to_string(&path) {
         Ok(text) => text,
@@ -122,6 +131,16 @@ pub fn collect(flow: &str, run: &str, recorder: &str) -> (Extras, Vec<String>) {
         }
     }
     (extras, warnings)
+}
+
+/// What the command line changed in the flow, as `up` handed it over in
+/// [`FLOW_OVERRIDES_ENV_VAR`] (unset: nothing).
+pub fn overrides() -> Result<Vec<String>, String> {
+    match std::env::var(FLOW_OVERRIDES_ENV_VAR) {
+        Ok(text) => serde_json::from_str(&text)
+            .map_err(|e| format!("{FLOW_OVERRIDES_ENV_VAR} is not a JSON list of lines: {e}")),
+        Err(_) => Ok(Vec::new()),
+    }
 }
 
 /// Every operator's params, as `up` handed them over in [`FLOW_PARAMS_ENV_VAR`].

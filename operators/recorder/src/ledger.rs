@@ -85,6 +85,11 @@ impl Ledger {
         (ledger, vec![open, Step::Manifest])
     }
 
+    /// What the command line changed in the flow, for the manifest.
+    pub fn set_overrides(&mut self, overrides: Vec<String>) {
+        self.manifest.overrides = overrides;
+    }
+
     pub fn manifest(&self) -> &Manifest {
         &self.manifest
     }

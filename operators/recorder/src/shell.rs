@@ -43,6 +43,8 @@ pub fn run(node: &Node, settings: Settings) -> Result<(), NodeError> {
     let mut events = node.events::<Ev>();
     let mut topics = Vec::new();
     let (mut ledger, first) = Ledger::new(node.flow(), &run, node.name(), started_ns);
+    // A bad list was warned about by `collect`; the manifest then lists none.
+    ledger.set_overrides(extras::overrides().unwrap_or_default());
     for (name, input) in &node.wiring().inputs {
         let type_name = input
             .r#type

@@ -130,6 +130,10 @@ pub fn to_yaml(value: &Value) -> String {
 
 fn scalar(value: &Value) -> String {
     match value {
+        // `${` would be read back as a variable (docs/dataflow.md#overrides): `$${` is its text.
+        Value::String(text) if text.contains("${") => {
+            Value::String(text.replace("${", "$${")).to_string()
+        }
         Value::String(text) if is_plain(text) => text.clone(),
         // A JSON scalar is a YAML flow scalar of the same meaning (strings double-quoted).
         other => other.to_string(),

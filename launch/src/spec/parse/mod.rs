@@ -6,7 +6,10 @@ use std::{collections::BTreeMap, path::Path};
 use marked_yaml::{LoadError, LoaderOptions, Node};
 
 use super::{
+    apply,
     model::*,
+    overrides::Overrides,
+    vars,
     yaml::{loc, node_loc, to_json},
     Code, Diagnostic, Loc,
 };
@@ -17,7 +20,7 @@ mod values;
 use values::{is_null, self_string};
 
 /// Fields allowed at the top of a dataflow file.
-pub const TOP_KEYS: &[&str] = &["name", "machines", "operators", "zenoh"];
+pub const TOP_KEYS: &[&str] = &["name", "vars", "machines", "operators", "zenoh"];
 /// Fields allowed in an operator.
 pub const OPERATOR_KEYS: &[&str] = &[
     "op",
@@ -35,15 +38,36 @@ pub(crate) const INPUT_KEYS: &[&str] = &["from", "mode", "queue", "type"];
 pub(crate) const RESTART_KEYS: &[&str] = &["policy", "max_restarts", "backoff_ms"];
 pub(crate) const MACHINE_KEYS: &[&str] = &["agent"];
 
-pub(crate) fn parse(path: &Path, text: &str) -> (Option<Dataflow>, Vec<Diagnostic>) {
-    let options = LoaderOptions::default().error_on_duplicate_keys(true);
-    let root = match marked_yaml::parse_yaml_with_options(0, text, options) {
+pub(crate) fn parse(
+    path: &Path,
+    text: &str,
+    overrides: &Overrides,
+) -> (Option<Dataflow>, Vec<Diagnostic>) {
+    let options = yaml_options();
+    let mut root = match marked_yaml::parse_yaml_with_options(0, text, options) {
         Ok(root) => root,
         Err(error) => return (None, vec![load_error(error)]),
     };
-    let mut parser = Parser { errors: Vec::new() };
-    let dataflow = parser.dataflow(path, &root);
+    let mut errors = vars::substitute(&mut root, &overrides.vars);
+    let (origins, apply_errors) = apply::apply(&mut root, &overrides.params);
+    errors.extend(apply_errors);
+    let mut parser = Parser { errors };
+    let mut dataflow = parser.dataflow(path, &root);
+    if let Some(dataflow) = &mut dataflow {
+        for op in &mut dataflow.operators {
+            op.param_origins = origins.get(&op.id).cloned().unwrap_or_default();
+        }
+        dataflow.overrides = overrides.describe();
+    }
     (dataflow, parser.errors)
+}
+
+/// How every YAML of a flow is read (the file, `--set` values, `--params` files): a key twice is
+/// an error, and a quoted scalar stays text (`'7'` is the string "7", as YAML means it).
+pub(crate) fn yaml_options() -> LoaderOptions {
+    LoaderOptions::default()
+        .error_on_duplicate_keys(true)
+        .prevent_coercion(true)
 }
 
 fn load_error(error: LoadError) -> Diagnostic {
@@ -147,6 +171,7 @@ impl Parser {
             machines,
             operators,
             zenoh,
+            overrides: Vec::new(),
         })
     }
 
@@ -269,6 +294,7 @@ impl Parser {
             params,
             params_loc,
             param_locs,
+            param_origins: BTreeMap::new(),
             restart,
             critical,
             control_path,
