@@ -305,6 +305,21 @@ class Node:
             f"hitl/{self.flow}/@clock/{self.name}",
             lambda query: query.reply(query.key_expr, now_ns().to_bytes(8, "little")),
         )
+        # What this operator declares, for `hitl-flow topic list` (as sdk/src/ports.rs answers).
+        ports = json.dumps(
+            {
+                side: {
+                    name: {"key": port["key"], "type": port.get("type")}
+                    for name, port in (wiring.get(side) or {}).items()
+                }
+                for side in ("inputs", "outputs")
+            }
+        ).encode()
+        ports_key = f"hitl/{self.flow}/@ports/{self.name}"
+        # On its own key: `@ports/*` asks every operator at once.
+        self._ports = self.session.declare_queryable(
+            ports_key, lambda query: query.reply(ports_key, ports)
+        )
 
     @classmethod
     def from_env(cls) -> "Node":

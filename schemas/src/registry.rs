@@ -1,7 +1,7 @@
 //! From a type name to its codec and JSON Schema, for tools that meet messages of any type
 //! (`hitl-flow check`, `topic echo`, the recorder).
 
-use crate::{codec::decode_as, msg::*, DecodeError, Delivery, Message};
+use crate::{codec::decode_as, msg::*, DecodeError, Delivery, EncodeError, Message};
 
 /// What the tools know about one message type.
 #[derive(Debug, Clone, Copy)]
@@ -9,6 +9,7 @@ pub struct TypeEntry {
     pub name: &'static str,
     pub delivery: Delivery,
     decode_json: fn(&[u8]) -> Result<serde_json::Value, DecodeError>,
+    encode_json: fn(serde_json::Value) -> Result<Vec<u8>, EncodeError>,
     json_schema: fn() -> serde_json::Value,
 }
 
@@ -16,6 +17,12 @@ impl TypeEntry {
     /// Decodes a CBOR payload of this type into JSON (for printing and recording).
     pub fn decode_json(&self, bytes: &[u8]) -> Result<serde_json::Value, DecodeError> {
         (self.decode_json)(bytes)
+    }
+
+    /// Encodes this type's JSON form as the CBOR payload an output would send (`topic pub`);
+    /// JSON that is not a message of this type is an error naming the field.
+    pub fn encode_json(&self, json: serde_json::Value) -> Result<Vec<u8>, EncodeError> {
+        (self.encode_json)(json)
     }
 
     /// The JSON Schema (draft 2020-12) of this type's JSON form.
@@ -35,6 +42,13 @@ fn entry<M: Message>() -> TypeEntry {
                 len: bytes.len(),
                 reason: e.to_string(),
             })
+        },
+        encode_json: |json| {
+            let message: M = serde_json::from_value(json).map_err(|e| EncodeError {
+                type_name: M::TYPE_NAME,
+                reason: e.to_string(),
+            })?;
+            crate::encode(&message)
         },
         json_schema: || serde_json::to_value(schemars::schema_for!(M)).unwrap_or_default(),
     }

@@ -50,6 +50,15 @@ pub fn clock(flow: &str, operator: &str) -> String {
 /// Every operator's clock of every flow (for access rules).
 pub const ALL_CLOCKS: &str = "hitl/*/@clock/*";
 
+/// `hitl/<flow>/@ports/<operator>`: what the operator declares, answered by the SDK as JSON
+/// ([`crate::ports::Ports`]): its inputs and outputs with their keys and types.
+pub fn ports(flow: &str, operator: &str) -> String {
+    format!("{ROOT}/{flow}/@ports/{operator}")
+}
+
+/// Every operator's ports of every flow (for access rules).
+pub const ALL_PORTS: &str = "hitl/*/@ports/*";
+
 /// Control verbs of a `policy` operator: send it a model, ask what it runs.
 pub const POLICY_LOAD: &str = "policy/load";
 pub const POLICY_INFO: &str = "policy/info";

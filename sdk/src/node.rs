@@ -25,6 +25,7 @@ pub struct Node {
     _alive: LivelinessToken,
     /// Answers `hitl/<flow>/@clock/<operator>` (see [`RemoteClock`]).
     _clock: Queryable<()>,
+    _ports: Queryable<()>,
 }
 
 impl Node {
@@ -51,6 +52,12 @@ impl Node {
             .declare_queryable(keys::clock(&wiring.flow, &wiring.operator))
             .callback(|query| crate::remote_clock::answer(&query))
             .wait()?;
+        let ports = serde_json::to_vec(&crate::ports::Ports::of(&wiring)).unwrap_or_default();
+        let ports_key = keys::ports(&wiring.flow, &wiring.operator);
+        let ports = session
+            .declare_queryable(ports_key.clone())
+            .callback(move |query| crate::ports::answer(&query, &ports_key, &ports))
+            .wait()?;
         Ok(Node {
             wiring,
             session,
@@ -58,6 +65,7 @@ impl Node {
             settle: Arc::default(),
             _alive: alive,
             _clock: clock,
+            _ports: ports,
         })
     }
 

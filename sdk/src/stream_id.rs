@@ -9,7 +9,7 @@ use std::{
 /// A random, non-zero stream id (0 means "no stream"). Uniqueness is what matters, not
 /// secrecy: a replayed message carries its stream id with it, and is told from a new one by
 /// its seq and age, not by the id.
-pub(crate) fn new_stream_id() -> u64 {
+pub fn new_stream_id() -> u64 {
     let mut bytes = [0u8; 8];
     let read = std::fs::File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut bytes));
     let id = if read.is_ok() {

@@ -1,3 +1,7 @@
+mod declared;
+mod list;
+mod publish;
+
 use std::{
     process::ExitCode,
     time::{Duration, Instant},
@@ -5,9 +9,60 @@ use std::{
 
 use zenoh::{sample::Sample, Wait};
 
-/// Look at the messages on a key: `flow/operator/output`, or any key expression (`hitl/flow/**`).
+/// The keys of a running flow: what its operators declare, the messages on them, a message of
+/// your own. Keys are `flow/operator/output`; echo and hz take any key expression
+/// (`hitl/flow/**`).
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
+    /// Every key the running flow's operators publish or subscribe to: its type, rate,
+    /// publishers and subscribers (asked of the operators themselves, so also for a flow on
+    /// another machine or started with --set).
+    List {
+        flow: String,
+        /// Seconds to count messages for the rates (0: no rates).
+        #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+        window: f64,
+        #[arg(long, value_enum, default_value_t)]
+        format: list::Format,
+        #[command(flatten)]
+        port: super::RemoteArg,
+    },
+    /// One key: its type, rate, publishers and subscribers.
+    Info {
+        key: String,
+        /// Seconds to count messages for the rate (0: no rate).
+        #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+        window: f64,
+        #[arg(long, value_enum, default_value_t)]
+        format: list::Format,
+        #[command(flatten)]
+        port: super::RemoteArg,
+    },
+    /// Publish a message written as JSON, encoded into the key's type (as the flow declares it,
+    /// or --type); the header (seq, stamp, stream) is filled in where the JSON leaves it out.
+    /// A vehicle's command key, or any other only an arbiter feeds, is refused.
+    #[command(after_help = "Examples:\n  \
+        hitl-flow topic pub example/tool/tick '{\"count\": 7}' --type Tick --count 1\n  \
+        hitl-flow topic pub my-flow/tool/pose '{\"position\": [0, 0, 1], \"orientation\": [1, 0, 0, 0]}' --type Pose --rate 10")]
+    Pub {
+        key: String,
+        /// The message, as `topic echo` prints one (`hitl-flow schema TYPE` lists the fields).
+        json: String,
+        /// The message type, when no operator of the flow declares the key.
+        #[arg(long, value_name = "TYPE")]
+        r#type: Option<String>,
+        /// Messages per second.
+        #[arg(long, value_name = "HZ", default_value_t = 1.0)]
+        rate: f64,
+        /// Exit after this many messages (default: until Ctrl-C).
+        #[arg(long, value_name = "N")]
+        count: Option<u64>,
+        /// Publish even a vehicle command or an episode event (a bench with no vehicle).
+        #[arg(long)]
+        allow_command: bool,
+        #[command(flatten)]
+        port: super::RemoteArg,
+    },
     /// Print each message as one line of JSON, decoded by its type.
     Echo {
         key: String,
@@ -33,6 +88,47 @@ pub enum Command {
 
 pub fn run(command: Command) -> anyhow::Result<ExitCode> {
     match command {
+        Command::List {
+            flow,
+            window,
+            format,
+            port,
+        } => list::list(
+            &super::remote_session(&port)?,
+            &flow,
+            seconds(window)?,
+            format,
+        ),
+        Command::Info {
+            key,
+            window,
+            format,
+            port,
+        } => list::info(
+            &super::remote_session(&port)?,
+            &super::full_key(&key),
+            seconds(window)?,
+            format,
+        ),
+        Command::Pub {
+            key,
+            json,
+            r#type,
+            rate,
+            count,
+            allow_command,
+            port,
+        } => publish::publish(
+            &super::remote_session(&port)?,
+            publish::Request {
+                key: &super::full_key(&key),
+                json: &json,
+                declared_type: r#type.as_deref(),
+                rate_hz: rate,
+                count,
+                allow_command,
+            },
+        ),
         Command::Echo {
             key,
             count,
@@ -41,6 +137,13 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         } => echo(&super::full_key(&key), count, full, port),
         Command::Hz { key, count, port } => hz(&super::full_key(&key), count, port),
     }
+}
+
+fn seconds(window: f64) -> anyhow::Result<Duration> {
+    Duration::try_from_secs_f64(window)
+        .ok()
+        .filter(|d| *d <= Duration::from_secs(60))
+        .ok_or_else(|| anyhow::anyhow!("--window {window}: must be seconds in [0, 60]"))
 }
 
 /// The message as JSON: `{"key": ..., "type": ..., "message": {...}}`.

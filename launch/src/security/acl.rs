@@ -40,6 +40,7 @@ fn every_key() -> Vec<String> {
         "hitl/*/@up/**",
         "hitl/*/@ctl/**",
         "hitl/*/@clock/**",
+        "hitl/*/@ports/**",
         "hitl/@agent/**",
     ]
     .map(String::from)
@@ -87,7 +88,13 @@ fn lab_rules() -> Vec<Value> {
         rule("probe", &["query"], INGRESS, vec!["@/**".into()]),
         // Reading an operator's clock moves nothing, and the vehicle must read the arbiter's
         // to judge how old a command is (sdk/src/remote_clock.rs).
-        rule("clock", &["query"], INGRESS, vec![keys::ALL_CLOCKS.into()]),
+        // Nor does reading what an operator declares (`topic list`).
+        rule(
+            "clock",
+            &["query"],
+            INGRESS,
+            vec![keys::ALL_CLOCKS.into(), keys::ALL_PORTS.into()],
+        ),
     ]
 }
 
