@@ -36,6 +36,8 @@ enum Command {
     Op(cmd::op::Args),
     #[command(subcommand)]
     Policy(cmd::policy::Command),
+    #[command(subcommand)]
+    Param(cmd::param::Command),
     Estop(cmd::estop::Args),
     Logs(cmd::logs::Args),
     Certs(cmd::certs::Args),
@@ -71,6 +73,7 @@ fn main() -> ExitCode {
         Command::Topic(command) => cmd::topic::run(command),
         Command::Op(args) => return cmd::op::run(args),
         Command::Policy(command) => cmd::policy::run(command),
+        Command::Param(command) => cmd::param::run(command),
         Command::Estop(args) => cmd::estop::run(args),
         Command::Logs(args) => cmd::logs::run(args),
         Command::Certs(args) => cmd::certs::run(args),

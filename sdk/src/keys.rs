@@ -61,6 +61,12 @@ pub const ALL_PORTS: &str = "hitl/*/@ports/*";
 
 /// Control verbs of a `policy` operator: send it a model, ask what it runs.
 pub const POLICY_LOAD: &str = "policy/load";
+/// Every operator's params as they are now and which may change (answered by the SDK for every
+/// node; `hitl-flow param get|list|dump`).
+pub const PARAM_GET: &str = "param/get";
+/// Change one live param (`{"param": NAME, "value": VALUE}`), checked as the flow file's params
+/// are; answered by operators that make a [`crate::LiveParams`] (`hitl-flow param set`).
+pub const PARAM_SET: &str = "param/set";
 pub const POLICY_INFO: &str = "policy/info";
 
 /// Control verb of every operator that can stop the vehicle — the arbiter and the vehicle

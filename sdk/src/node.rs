@@ -26,6 +26,8 @@ pub struct Node {
     /// Answers `hitl/<flow>/@clock/<operator>` (see [`RemoteClock`]).
     _clock: Queryable<()>,
     _ports: Queryable<()>,
+    params: crate::live_params::SharedParams,
+    _params: Queryable<()>,
 }
 
 impl Node {
@@ -58,7 +60,19 @@ impl Node {
             .declare_queryable(ports_key.clone())
             .callback(move |query| crate::ports::answer(&query, &ports_key, &ports))
             .wait()?;
+        let params = Arc::new(std::sync::Mutex::new(crate::live_params::ParamsState {
+            current: wiring.params.clone(),
+            live: Vec::new(),
+        }));
+        let params_key = keys::control(&wiring.flow, &wiring.operator, keys::PARAM_GET);
+        let answered = Arc::clone(&params);
+        let params_queryable = session
+            .declare_queryable(params_key.clone())
+            .callback(move |query| crate::live_params::answer_get(&query, &params_key, &answered))
+            .wait()?;
         Ok(Node {
+            params,
+            _params: params_queryable,
             wiring,
             session,
             shutdown,
@@ -67,6 +81,11 @@ impl Node {
             _clock: clock,
             _ports: ports,
         })
+    }
+
+    /// The params as they are now and which may change, shared with a [`crate::LiveParams`].
+    pub(crate) fn params_state(&self) -> crate::live_params::SharedParams {
+        Arc::clone(&self.params)
     }
 
     /// The operator's id in the dataflow.

@@ -1,4 +1,5 @@
 pub mod agent;
+pub mod ask;
 pub mod certs;
 pub mod check;
 #[cfg(feature = "recorder")]
@@ -12,6 +13,7 @@ pub mod logs;
 pub mod metrics;
 pub mod op;
 pub mod overrides;
+pub mod param;
 #[cfg(feature = "player")]
 pub mod play;
 pub mod policy;

@@ -26,7 +26,7 @@ pub use graph::{to_dot, to_mermaid};
 pub use model::{
     Dataflow, Exec, InputSpec, MachineSpec, OperatorSpec, OutputDecl, Restart, RestartPolicy,
 };
-pub use overrides::{Origin, Overrides};
+pub use overrides::{yaml_value, Origin, Overrides};
 pub use parse::{OPERATOR_KEYS, TOP_KEYS};
 pub use plan::{plan, PlannedOperator};
 pub(crate) use validate::resolve_program;

@@ -201,6 +201,13 @@ fn parse_value(text: &str) -> Result<Node, marked_yaml::LoadError> {
         .unwrap_or_else(|| Node::from("")))
 }
 
+/// A value written on the command line, as YAML reads it, in its JSON form (`param set`): the
+/// same reading `--set` gives it.
+pub fn yaml_value(text: &str) -> Result<serde_json::Value, String> {
+    let node = parse_value(text).map_err(|e| format!("'{text}' is not YAML: {e}"))?;
+    Ok(super::yaml::to_json(&node, "", &mut Default::default()))
+}
+
 fn describe_value(node: &Node) -> String {
     match node {
         Node::Scalar(s) => s.as_str().to_owned(),

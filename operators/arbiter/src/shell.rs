@@ -14,8 +14,8 @@ use hitl_schemas::{
 };
 use hitl_sdk::{
     control::{EstopReply, EstopRequest, RESET_IS_ITS_OWN_VERB},
-    keys, now_ns, Cause, FreshInput, In, Node, NodeError, Operator, Optional, Out, ParamsError,
-    PortSpec, Rejects, Request,
+    keys, now_ns, Cause, FreshInput, In, LiveParams, Node, NodeError, Operator, Optional, Out,
+    ParamsError, PortSpec, Rejects, Request,
 };
 
 use crate::machine::{Arbiter as Machine, Input, Peer, State, Step, Trigger};
@@ -33,7 +33,16 @@ const COMMAND: Out<VehicleCommand> = Out::new("command");
 const TICK: Out<ControlTick> = Out::new("tick");
 const EPISODE: Out<EpisodeEvent> = Out::new("episode");
 
+/// The params `hitl-flow param set` may change while it runs: when a stick takes over, and the
+/// vehicle's full rates. Not the timeouts, the rate or the episode kind.
+const LIVE: &[&str] = &[
+    "override_threshold",
+    "max_velocity_m_s",
+    "max_yaw_rate_deg_s",
+];
+
 enum Event {
+    SetParam(Request),
     Estop(Request),
     Reset(Request),
     Human(HumanInput),
@@ -75,16 +84,19 @@ impl Operator for Arbiter {
         // Whether to wait for the recorder's acknowledgement and the task's report is the
         // wiring's to say, so that part of the machine's config is made here, not in
         // `configure` (which `hitl-flow check` calls with the params alone).
-        let config = settings.machine(params::Wired {
+        let wired = params::Wired {
             saved: node.is_wired(SAVED),
             task: node.is_wired(TASK),
-        });
+        };
+        let config = settings.machine(wired);
+        let mut live = LiveParams::new(&node, LIVE, Self::configure);
         let mut machine = Machine::new(config, now_ns());
         let mut events = node.events::<Event>();
         // Priority when several are ready: e-stop, then the human, then everything else.
         events.control(keys::ESTOP, Event::Estop)?;
         events.control(keys::ESTOP_RESET, Event::Reset)?;
         events.on(HUMAN, Event::Human)?;
+        events.control(keys::PARAM_SET, Event::SetParam)?;
         events.on_if_wired(POLICY, Event::Policy)?;
         events.on(VEHICLE, Event::Vehicle)?;
         events.on_if_wired(TASK, Event::Task)?;
@@ -112,6 +124,13 @@ impl Operator for Arbiter {
         while let Some(event) = events.next() {
             let now = event.received_ns;
             let (input, request) = match event.value {
+                Event::SetParam(request) => {
+                    if let Some(changed) = live.set(request) {
+                        let changed = changed.machine(wired);
+                        machine.retune(changed.override_threshold, changed.limits);
+                    }
+                    continue;
+                }
                 // Every request to the stop verb stops, whatever it carries.
                 Event::Estop(request) => (Input::Estop, Some((request, false))),
                 Event::Reset(request) => (Input::EstopReset, Some((request, true))),

@@ -131,6 +131,23 @@ proptest! {
     ) {
         run(&mut Model::new(config, start), events)?;
     }
+
+    /// Thresholds and limits changed while it flies (`hitl-flow param set`), to anything: every
+    /// invariant still holds after every step, every command within the limits of its time.
+    #[test]
+    fn invariants_hold_when_retuned_in_flight(
+        config in random::config(),
+        events in random::events(200),
+        retunes in prop::collection::vec((0usize..200, random::retune()), 0..6),
+    ) {
+        let mut model = flying_rollout(config)?;
+        for (i, (clock, event)) in events.into_iter().enumerate() {
+            for (_, (threshold, limits)) in retunes.iter().filter(|(at, _)| *at == i) {
+                model.retune(*threshold, *limits);
+            }
+            model.step(clock, event)?;
+        }
+    }
 }
 
 proptest! {

@@ -87,6 +87,14 @@ impl ScriptedHuman {
         })
     }
 
+    /// The live params changed (`hitl-flow param set`): how it flies and when it takes over,
+    /// from the next stick on. Noise, seed and reaction time stay as it started (not live).
+    pub fn retune(&mut self, config: &Config) {
+        self.style = config.style;
+        self.supervise = config.supervise;
+        self.supervisor.retune(config.thresholds);
+    }
+
     /// An episode started or ended: fly it the way its kind asks, or keep hands off.
     pub fn episode(&mut self, event: &EpisodeEvent) {
         match event.kind {

@@ -17,8 +17,8 @@ use std::path::Path;
 
 use hitl_schemas::{EpisodeEvent, EpisodeKind, HumanInput, Pose};
 use hitl_sdk::{
-    now_ns, Events, In, Node, NodeError, Operator, Optional, Out, Output, ParamsError, PortSpec,
-    Rejects,
+    keys, now_ns, Events, In, LiveParams, Node, NodeError, Operator, Optional, Out, Output,
+    ParamsError, PortSpec, Rejects, Request,
 };
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -100,7 +100,22 @@ const EPISODE: In<EpisodeEvent, Optional> = In::every("episode").optional();
 const OBSTACLE: In<Pose, Optional> = In::latest("obstacle").optional();
 const HUMAN: Out<HumanInput> = Out::new("human");
 
+/// The params `hitl-flow param set` may change while it flies: its gains and deadbands, and when
+/// it takes over and hands back. Not the stick rate, reaction time, noise or seed.
+const LIVE: &[&str] = &[
+    "gain",
+    "yaw_deadband_deg",
+    "forward_cone_deg",
+    "lateral_deadband_m",
+    "supervise",
+    "takeover_bearing_deg",
+    "handback_bearing_deg",
+    "handback_s",
+    "takeover_obstacle_m",
+];
+
 enum Event {
+    SetParam(Request),
     Episode(EpisodeEvent),
     Pose(Pose),
     Target(Pose),
@@ -134,7 +149,9 @@ impl Operator for Expert {
             pilot: config,
             stick_period,
         } = settings;
+        let mut live = LiveParams::new(&node, LIVE, Self::configure);
         let mut events = node.events::<Event>();
+        events.control(keys::PARAM_SET, Event::SetParam)?;
         let episodes = events.on_if_wired(EPISODE, Event::Episode)?;
         events.on(POSE, Event::Pose)?;
         events.on(TARGET, Event::Target)?;
@@ -147,7 +164,13 @@ impl Operator for Expert {
         let mut human = ScriptedHuman::new(&config, flying).map_err(NodeError::operator)?;
 
         let mut rejects = Rejects::default();
-        let served = serve(&mut events, &mut human, &mut human_out, &mut rejects);
+        let served = serve(
+            &mut events,
+            &mut human,
+            &mut human_out,
+            &mut rejects,
+            &mut live,
+        );
         if let Some(summary) = rejects.summary() {
             tracing::warn!("{summary}");
         }
@@ -162,9 +185,16 @@ fn serve(
     human: &mut ScriptedHuman,
     human_out: &mut Output<HumanInput>,
     rejects: &mut Rejects,
+    live: &mut LiveParams<Params, Settings>,
 ) -> Result<(), NodeError> {
     while let Some(event) = events.next() {
         let refused = match event.value {
+            Event::SetParam(request) => {
+                if let Some(settings) = live.set(request) {
+                    human.retune(&settings.pilot);
+                }
+                Ok(())
+            }
             Event::Episode(e) => {
                 human.episode(&e);
                 Ok(())

@@ -34,6 +34,11 @@ impl Supervisor {
         }
     }
 
+    /// New thresholds (`param set`), from the next decision on; whether it intervenes now stays.
+    pub fn retune(&mut self, thresholds: Thresholds) {
+        self.thresholds = thresholds;
+    }
+
     /// Whether the pilot is flying the vehicle itself now.
     pub fn intervening(&self) -> bool {
         self.intervening

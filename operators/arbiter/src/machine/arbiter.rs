@@ -12,7 +12,7 @@ use hitl_schemas::{
 
 use super::input::sanitise_axes;
 use super::output::Link;
-use super::{Config, HumanSample, Input, Peer, PolicySample, State, Trigger};
+use super::{Config, HumanSample, Input, Limits, Peer, PolicySample, State, Trigger};
 
 /// How far `now_ns` may step back and still count as no time passing: events served out of
 /// the order they arrived in (by priority) carry slightly earlier receipt times. A clock that
@@ -97,6 +97,17 @@ pub struct Arbiter {
 }
 
 impl Arbiter {
+    /// A new override threshold and rate limits (`hitl-flow param set`), made safe as at start;
+    /// the rest of the config — timeouts, the episode kind — stays as it started.
+    pub fn retune(&mut self, override_threshold: f32, limits: Limits) {
+        self.config = Config {
+            override_threshold,
+            limits,
+            ..self.config
+        }
+        .sanitised();
+    }
+
     /// An arbiter in `Landed`.
     pub fn new(config: Config, now_ns: u64) -> Arbiter {
         let config = config.sanitised();

@@ -208,6 +208,21 @@ pub fn events(max: usize) -> impl Strategy<Value = Vec<(Clock, Event)>> {
     prop::collection::vec((clock(), event()), 1..max)
 }
 
+/// A live change (`param set`): any threshold, limits valid or garbage.
+pub fn retune() -> impl Strategy<Value = (f32, Limits)> {
+    let threshold = prop_oneof![8 => 0.05f32..0.8, 2 => hitl_testkit::hostile_f32()];
+    let axis = prop_oneof![8 => 0.0f64..5.0, 2 => hitl_testkit::hostile_f64()];
+    (threshold, [axis.clone(), axis.clone(), axis.clone()], axis).prop_map(|(t, v, yaw)| {
+        (
+            t,
+            Limits {
+                max_velocity_m_s: v,
+                max_yaw_rate_rad_s: yaw,
+            },
+        )
+    })
+}
+
 /// Valid limits and realistic timeouts, with now and then a garbage threshold.
 pub fn config() -> impl Strategy<Value = Config> {
     let kind = prop_oneof![

@@ -187,6 +187,18 @@ impl Model {
         }
     }
 
+    /// A `param set` while it runs: the new threshold and limits, for the machine and for the
+    /// checks of every command after it.
+    pub fn retune(&mut self, override_threshold: f32, limits: hitl_op_arbiter::Limits) {
+        self.arbiter.retune(override_threshold, limits);
+        self.config = Config {
+            override_threshold,
+            limits,
+            ..self.config
+        }
+        .sanitised();
+    }
+
     /// Runs one input through the arbiter and checks everything that must hold after it.
     pub fn step(&mut self, clock: Clock, event: Event) -> Result<Step, TestCaseError> {
         self.now_ns = clock.apply(self.now_ns);
