@@ -6,7 +6,7 @@
 
 use std::sync::Arc;
 
-use hitl_schemas::{Blob, Chain, Header, Image, ImageEncoding, Message, ModelFile};
+use hitl_schemas::{Blob, Chain, DecodeError, Header, Image, ImageEncoding, Message, ModelFile};
 use serde::Serialize;
 
 /// One recorded channel: an input of the recorder and the output it comes from.
@@ -23,12 +23,60 @@ pub struct Topic {
     pub schema: Arc<Vec<u8>>,
 }
 
+impl Topic {
+    /// The channel of `key`, a `type_name` output, named `topic` (`/operator/output`): its
+    /// JSON Schema looked up in the schemas registry (empty for a type it does not know).
+    pub fn new(input: String, topic: String, key: String, type_name: String) -> Topic {
+        let schema = hitl_schemas::registry::lookup(&type_name)
+            .map(|entry| serde_json::to_vec(&entry.json_schema()).unwrap_or_default())
+            .unwrap_or_default();
+        Topic {
+            input,
+            topic,
+            type_name,
+            key,
+            schema: Arc::new(schema),
+        }
+    }
+}
+
 /// A message on its way to the writer, still typed: encoding it is the writer's work.
 pub enum Body {
     Json(Box<dyn ToJson>),
     Image(Image),
     /// A policy's model as it took over: attached, and recorded as a [`ModelRecord`].
     Model(ModelFile),
+}
+
+impl Body {
+    /// A message received as its CBOR bytes, typed by its registry name: the body the recorder
+    /// records for it (the live view encodes what it receives this way, so one Foxglove layout
+    /// serves a live flow and its recordings). `None` for a type the registry does not know.
+    pub fn from_cbor(type_name: &str, bytes: &[u8]) -> Option<Result<Body, DecodeError>> {
+        use hitl_schemas::*;
+        fn json<M: Message>(bytes: &[u8]) -> Result<Body, DecodeError> {
+            decode::<M>(bytes).map(|message| Body::Json(Box::new(message)))
+        }
+        Some(match type_name {
+            Image::TYPE_NAME => decode::<Image>(bytes).map(Body::Image),
+            ModelFile::TYPE_NAME => decode::<ModelFile>(bytes).map(Body::Model),
+            Tick::TYPE_NAME => json::<Tick>(bytes),
+            Imu::TYPE_NAME => json::<Imu>(bytes),
+            Pose::TYPE_NAME => json::<Pose>(bytes),
+            Gaze::TYPE_NAME => json::<Gaze>(bytes),
+            VehicleState::TYPE_NAME => json::<VehicleState>(bytes),
+            VehicleCommand::TYPE_NAME => json::<VehicleCommand>(bytes),
+            TagDetections::TYPE_NAME => json::<TagDetections>(bytes),
+            Features::TYPE_NAME => json::<Features>(bytes),
+            PolicyAction::TYPE_NAME => json::<PolicyAction>(bytes),
+            PolicyInfo::TYPE_NAME => json::<PolicyInfo>(bytes),
+            HumanInput::TYPE_NAME => json::<HumanInput>(bytes),
+            TaskStatus::TYPE_NAME => json::<TaskStatus>(bytes),
+            EpisodeEvent::TYPE_NAME => json::<EpisodeEvent>(bytes),
+            ControlTick::TYPE_NAME => json::<ControlTick>(bytes),
+            _ => return None,
+        })
+    }
 }
 
 /// A message that serialises to JSON, type-erased.
@@ -207,6 +255,32 @@ mod tests {
         for (plain, encoded) in cases {
             assert_eq!(base64(plain.as_bytes()), encoded);
         }
+    }
+
+    #[test]
+    fn every_registry_type_comes_from_cbor() {
+        for name in hitl_schemas::registry::names() {
+            assert!(Body::from_cbor(name, b"").is_some(), "{name}");
+        }
+        assert!(Body::from_cbor("NoSuchType", b"").is_none());
+    }
+
+    #[test]
+    fn a_received_message_encodes_as_the_recorder_encodes_it() {
+        let tick = hitl_schemas::ControlTick::default();
+        let cbor = hitl_schemas::encode(&tick).unwrap();
+        let topic = Topic::new(
+            "arbiter/tick".into(),
+            "/arbiter/tick".into(),
+            "hitl/f/arbiter/tick".into(),
+            "ControlTick".into(),
+        );
+        let received = Body::from_cbor("ControlTick", &cbor).unwrap().unwrap();
+        let live = received.encode(&topic).unwrap();
+        let recorded = Body::Json(Box::new(tick)).encode(&topic).unwrap();
+        assert_eq!(live.data, recorded.data);
+        assert_eq!(live.schema_name, "hitl.ControlTick");
+        assert!(!topic.schema.is_empty());
     }
 
     #[test]

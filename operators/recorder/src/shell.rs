@@ -55,21 +55,17 @@ pub fn run(node: &Node, settings: Settings) -> Result<(), NodeError> {
                 type_name,
             }));
         }
-        let schema = hitl_schemas::registry::lookup(&type_name)
-            .map(|entry| serde_json::to_vec(&entry.json_schema()).unwrap_or_default())
-            .unwrap_or_default();
         let topic = match hitl_sdk::keys::parse_data(&input.key) {
             Some((_, operator, output)) => format!("/{operator}/{output}"),
             None => format!("/{name}"),
         };
         ledger.declare(name, &type_name);
-        topics.push(Arc::new(Topic {
-            input: name.clone(),
+        topics.push(Arc::new(Topic::new(
+            name.clone(),
             topic,
+            input.key.clone(),
             type_name,
-            key: input.key.clone(),
-            schema: Arc::new(schema),
-        }));
+        )));
     }
     let reports = events.channel();
     let (commands, receiver) = writer::channel(settings.queue);
