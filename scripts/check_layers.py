@@ -11,6 +11,7 @@ that `cargo tree --edges normal` would not show:
     hitl-testkit   hitl-sdk, hitl-schemas            (dev-only: nobody's normal dependency)
     hitl-tag-pattern   nothing internal              (a leaf: the tag36h11 cells, for operators)
     hitl-recording     hitl-schemas                  (the recording format, for recorder and player)
+    hitl-view      hitl-sdk, hitl-schemas, hitl-recording   (the live view; a tool, like the launcher)
     operators/*    hitl-sdk, hitl-schemas, the leaves; hitl-testkit as a dev-dependency only
     hitl-bench     anything but the CLI
     hitl-flow, hitl-flow-e2e   anything
@@ -18,8 +19,9 @@ that `cargo tree --edges normal` would not show:
 External rules come from `cargo tree`: what an operator links through the SDK.
 
 `--self-test` runs the manifest check on planted workspaces (an operator that dev-depends on
-another operator, one that depends on the launcher, a leaf that depends on the SDK) and fails
-unless each is refused, and one where an operator uses the leaf, which must pass.
+another operator, one that depends on the launcher, a leaf that depends on the SDK, the view that
+depends on the launcher, an operator that depends on the view) and fails unless each is refused,
+and ones where an operator uses the leaf and the view uses the recording format, which must pass.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ from pathlib import Path
 
 SCHEMAS, SDK, LAUNCH, TESTKIT = "hitl-schemas", "hitl-sdk", "hitl-launch", "hitl-testkit"
 CLI, BENCH, E2E = "hitl-flow", "hitl-bench", "hitl-flow-e2e"
+# The live view: reads a flow through the SDK's keys, encodes with the recording format.
+VIEW = "hitl-view"
 # Leaves: code operators share, since they may not depend on each other; a leaf depends on
 # nothing internal but hitl-schemas, so an operator using one reaches no other layer through it.
 TAG_PATTERN, RECORDING = "hitl-tag-pattern", "hitl-recording"
@@ -44,6 +48,7 @@ FORBIDDEN_IN_TREE = {
     SCHEMAS: {"zenoh", "tokio", "ort", "mcap"},  # messages are plain data
     SDK: {"marked-yaml", "mcap", "ort", LAUNCH},  # an operator links this
     RECORDING: {"zenoh", "tokio", "ort"},  # a file format reads without a network
+    VIEW: {"ort", "marked-yaml", LAUNCH},  # shows a flow; runs nothing, parses no flow file
 }
 # What a crate must not name itself (Zenoh's QUIC link brings tokio, x509-parser and rcgen).
 FORBIDDEN_DIRECT = {SDK: {"tokio", "x509-parser", "rcgen", "marked-yaml"}}
@@ -87,6 +92,8 @@ def allowed(name: str, directory: Path, kind: str, dependency: str, root: Path) 
         return False
     if name in LEAVES:
         return dependency in LEAVES[name]
+    if name == VIEW:
+        return dependency in (SCHEMAS, SDK, RECORDING)
     if name == SDK:
         return dependency == SCHEMAS or (dependency == TESTKIT and kind == "dev-dependencies")
     if name in (LAUNCH, TESTKIT):
@@ -137,7 +144,7 @@ def plant(root: Path, crates: dict[str, dict[str, dict]]) -> None:
     names = {d: Path(d).name if not d.startswith("operators/") else f"hitl-op-{Path(d).name}"
              for d in crates}
     names.update({"schemas": SCHEMAS, "sdk": SDK, "launch": LAUNCH,
-                  "support/tag-pattern": TAG_PATTERN})
+                  "support/tag-pattern": TAG_PATTERN, "recording": RECORDING, "view": VIEW})
     (root / "Cargo.toml").write_text(
         "[workspace]\nmembers = [" + ", ".join(f'"{d}"' for d in crates) + "]\n")
     for directory, tables in crates.items():
@@ -168,6 +175,15 @@ def self_test() -> int:
         ("an operator depending on the launcher",
          {"operators/a": {"dependencies": {LAUNCH: {}}}},
          "hitl-op-a (operators/a/Cargo.toml) may not depend on hitl-launch [dependencies]"),
+        ("the view using the SDK and the recording format",
+         {"recording": {"dependencies": {SCHEMAS: {}}},
+          "view": {"dependencies": {SDK: {}, RECORDING: {}, SCHEMAS: {}}}}, None),
+        ("the view depending on the launcher",
+         {"view": {"dependencies": {LAUNCH: {}}}},
+         "hitl-view (view/Cargo.toml) may not depend on hitl-launch [dependencies]"),
+        ("an operator depending on the view",
+         {"view": {}, "operators/a": {"dependencies": {VIEW: {}}}},
+         "hitl-op-a (operators/a/Cargo.toml) may not depend on hitl-view [dependencies]"),
         ("the SDK building with the launcher",
          {"operators/a": {}, "sdk": {"build-dependencies": {LAUNCH: {}}}},
          "hitl-sdk (sdk/Cargo.toml) may not depend on hitl-launch [build-dependencies]"),
