@@ -50,6 +50,7 @@ enum Command {
     #[cfg(feature = "player")]
     Play(cmd::play::Args),
     Schema(cmd::schema::Args),
+    View(cmd::view::Args),
 }
 
 fn main() -> ExitCode {
@@ -85,6 +86,7 @@ fn main() -> ExitCode {
         #[cfg(feature = "player")]
         Command::Play(args) => cmd::play::run(args),
         Command::Schema(args) => cmd::schema::run(args),
+        Command::View(args) => cmd::view::run(args),
     };
     match result {
         Ok(code) => code,

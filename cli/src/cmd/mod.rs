@@ -20,6 +20,7 @@ pub mod recover;
 pub mod schema;
 pub mod topic;
 pub mod up;
+pub mod view;
 
 use std::path::Path;
 

@@ -79,6 +79,10 @@ pub struct Args {
     /// For scripts and tests to wait on; the shapes are in docs/dataflow.md.
     #[arg(long, value_name = "FORMAT")]
     events: Option<EventsFormat>,
+    /// Also serve the Foxglove live view of the flow (`hitl-flow view`) on ADDRESS, by
+    /// default 127.0.0.1:8765 (docs/view.md).
+    #[arg(long, value_name = "ADDRESS", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    view: Option<std::net::SocketAddr>,
     #[command(flatten)]
     port: super::PortArg,
 }
@@ -305,6 +309,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         false => None,
     };
+    let identity = security.as_ref().map(|s| &s.identity);
+    let view = super::view::beside(args.view, &dataflow.name, args.port, identity)?;
+    if let Some((view, _)) = &view {
+        logs.launcher(&format!(
+            "live view on ws://{} (docs/view.md)",
+            view.local_addr()
+        ));
+    }
     logs.event(&FlowEvent::FlowStarted {
         flow: dataflow.name.clone(),
         operators: operators.iter().map(|op| op.id.clone()).collect(),
@@ -320,6 +332,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let end = runtime.block_on(up::run_placed(
         operators, &remotes, &options, &logs, stop_when,
     ));
+    drop(view);
     drop(remotes);
     drop(session);
     drop(claim);
