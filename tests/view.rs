@@ -1,0 +1,231 @@
+//! `hitl-flow view` and `up --view` with the real Foxglove client: `@foxglove/ws-protocol`'s
+//! `FoxgloveClient` in Node (tests/view_client/, installed by scripts/setup), while the embedded
+//! default flies. One client watches the camera and the ControlTicks; a second subscribes to the
+//! camera and stops reading its socket: the first keeps its ticks at their rate, the flow
+//! shows no failsafe, and the second, once it reads again, is told it was too slow.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests: a panic is a failure"
+)]
+
+use std::{process::Command, time::Duration};
+
+use hitl_flow_e2e::{
+    events::{FlowEvent, UpEvents},
+    *,
+};
+use serde_json::Value;
+
+const STARTUP: Duration = Duration::from_secs(90);
+const SOON: Duration = Duration::from_secs(30);
+/// How long the stalling client reads nothing.
+const STALL_S: u64 = 6;
+
+/// `node client.mjs MODE URL`, its JSON lines collected.
+fn node_client(mode: &str, url: &str) -> Collected {
+    let dir = repo().join("tests/view_client");
+    assert!(
+        dir.join("node_modules/@foxglove/ws-protocol").is_dir(),
+        "{}: no node_modules: run scripts/setup (npm ci there)",
+        dir.display()
+    );
+    Collected::spawn(
+        Command::new("node")
+            .arg("client.mjs")
+            .args([mode, url])
+            .env("STALL_S", STALL_S.to_string())
+            .current_dir(&dir),
+        mode,
+    )
+}
+
+/// The next event `event` the client reports, as JSON.
+fn next_event(client: &mut Collected, event: &str, timeout: Duration) -> Value {
+    let line = client.wait_for_new(&format!("{{\"event\":\"{event}\""), timeout);
+    serde_json::from_str(&line).unwrap_or_else(|e| panic!("{line}: {e}"))
+}
+
+/// Every channel advertised until each of `topics` is: (topic, schema name).
+fn advertised_until(client: &mut Collected, topics: &[String]) -> Vec<(String, String)> {
+    let mut channels: Vec<(String, String)> = Vec::new();
+    while !topics
+        .iter()
+        .all(|t| channels.iter().any(|(topic, _)| topic == t))
+    {
+        let advertise = next_event(client, "advertise", STARTUP);
+        for channel in advertise["channels"].as_array().unwrap() {
+            assert_eq!(channel["encoding"], "json", "{channel}");
+            assert_eq!(channel["schemaEncoding"], "jsonschema", "{channel}");
+            channels.push((
+                channel["topic"].as_str().unwrap().to_owned(),
+                channel["schemaName"].as_str().unwrap().to_owned(),
+            ));
+        }
+    }
+    channels
+}
+
+/// The topics the shipped layout shows (`/op/output` before any `.field` path).
+fn layout_topics() -> Vec<String> {
+    fn walk(value: &Value, topics: &mut Vec<String>) {
+        match value {
+            Value::String(text) if text.starts_with('/') => {
+                let topic = text.split(['.', '[']).next().unwrap_or_default().to_owned();
+                if !topics.contains(&topic) {
+                    topics.push(topic);
+                }
+            }
+            Value::Array(items) => items.iter().for_each(|v| walk(v, topics)),
+            Value::Object(fields) => fields.values().for_each(|v| walk(v, topics)),
+            _ => {}
+        }
+    }
+    let file = repo().join("configs/foxglove/goto-tag.json");
+    let layout: Value = serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
+    let mut topics = Vec::new();
+    walk(&layout["configById"], &mut topics);
+    topics
+}
+
+fn rate(report: &Value, what: &str) -> f64 {
+    report[what].as_f64().unwrap()
+}
+
+#[test]
+fn a_real_foxglove_client_watches_the_flow_while_another_stalls() {
+    let view_port = free_port();
+    let flow = repo().join("dataflows/sim-goto-tag.yaml");
+    let listen = format!("127.0.0.1:{view_port}");
+    let mut up = UpEvents::start(&[
+        "up",
+        &flow.to_string_lossy(),
+        "--timeout",
+        "400",
+        "--view",
+        &listen,
+    ]);
+    up.wait("the flow started", STARTUP, |e| {
+        matches!(e, FlowEvent::FlowStarted { .. })
+    });
+    let line = up.wait_line("live view on ws://", SOON);
+    let url = format!("ws://{listen}");
+    assert!(line.contains(&url), "{line}");
+
+    // The advertisement: the camera as Foxglove's RawImage, the arbiter's ControlTicks.
+    let mut watch = node_client("watch", &url);
+    let connected = next_event(&mut watch, "connected", SOON);
+    assert_eq!(connected["subprotocol"], "foxglove.websocket.v1");
+    let info = next_event(&mut watch, "server_info", SOON);
+    assert_eq!(info["name"], "hitl-flow view: sim-goto-tag");
+    // Every topic of the shipped layout is one of the view's channels.
+    let topics = layout_topics();
+    assert!(topics.len() >= 5, "{topics:?}");
+    let channels = advertised_until(&mut watch, &topics);
+    assert!(
+        channels.contains(&("/sim/image".into(), "foxglove.RawImage".into())),
+        "{channels:?}"
+    );
+    assert!(
+        channels.contains(&("/arbiter/tick".into(), "hitl.ControlTick".into())),
+        "{channels:?}"
+    );
+
+    // At least 20 images, each as large as width × height × channels.
+    let twentieth = watch.wait_for("{\"event\":\"image\",\"n\":20,", STARTUP);
+    let images: Vec<Value> = watch
+        .seen
+        .iter()
+        .filter(|l| l.starts_with("{\"event\":\"image\""))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(images.len() >= 20, "{twentieth}");
+    for image in &images {
+        assert_eq!(image["ok"], true, "{image}");
+        assert_eq!(image["frame_id"], "sim", "{image}");
+        assert!(image["width"].as_u64().unwrap() > 0, "{image}");
+    }
+
+    // The ticks' rate with one client.
+    // (The first report may cover less than a second of subscription.)
+    next_event(&mut watch, "rate", SOON);
+    let alone = next_event(&mut watch, "rate", SOON);
+    let ticks_alone = rate(&alone, "ticks_hz");
+    assert!(ticks_alone > 10.0, "ticks at {ticks_alone} Hz: {alone}");
+
+    // A second client takes the camera and reads nothing: the first keeps its ticks.
+    let mut stall = node_client("stall", &url);
+    let connected = next_event(&mut stall, "connected", SOON);
+    assert_eq!(connected["subprotocol"], "foxglove.sdk.v1");
+    next_event(&mut stall, "stalled", SOON);
+    let during: Vec<Value> = (0..STALL_S - 2)
+        .map(|_| next_event(&mut watch, "rate", SOON))
+        .collect();
+    let ticks_during =
+        during.iter().map(|r| rate(r, "ticks_hz")).sum::<f64>() / during.len() as f64;
+    eprintln!(
+        "ticks: {ticks_alone:.1} Hz with one client, {ticks_during:.1} Hz beside a stalled one"
+    );
+    assert!(
+        ticks_during >= 0.75 * ticks_alone,
+        "ticks fell from {ticks_alone:.1} to {ticks_during:.1} Hz beside a stalled client: {during:?}"
+    );
+    assert!(
+        during.iter().all(|r| rate(r, "images_hz") > 0.0),
+        "{during:?}"
+    );
+
+    // Reading again, the stalled client is told why it missed frames.
+    next_event(&mut stall, "resumed", SOON);
+    let status = next_event(&mut stall, "status", SOON);
+    assert_eq!(status["id"], "hitl-view/slow-client", "{status}");
+    assert!(
+        status["message"].as_str().unwrap().contains("camera frame"),
+        "{status}"
+    );
+    drop(stall);
+    drop(watch);
+
+    // The standalone view finds the one flow running, and throttles the camera.
+    let mut view = Collected::spawn(
+        Command::new(bin()).args([
+            "view",
+            "--listen",
+            "127.0.0.1:0",
+            "--throttle",
+            "sim/image=2",
+            "--port",
+            &up.port.to_string(),
+        ]),
+        "view",
+    );
+    let line = view.wait_for("listening on ws://", SOON);
+    assert!(line.contains("flow 'sim-goto-tag'"), "{line}");
+    let url = line.rsplit(' ').next().unwrap().to_owned();
+    let mut throttled = node_client("watch", &url);
+    throttled.wait_for("{\"event\":\"image\",\"n\":3,", SOON);
+    next_event(&mut throttled, "rate", SOON);
+    let report = next_event(&mut throttled, "rate", SOON);
+    assert!(
+        rate(&report, "images_hz") <= 3.0,
+        "throttled to 2 Hz: {report}"
+    );
+    assert!(
+        rate(&report, "ticks_hz") > 10.0,
+        "ticks unthrottled: {report}"
+    );
+
+    // The flow never noticed: no failsafe, no e-stop while it flew (stopping it ends the
+    // policy's actions before the arbiter's, which may enter a failsafe on the way down).
+    up.signal(libc::SIGINT);
+    let status = up.wait_exit(Duration::from_secs(60));
+    let safety: Vec<&FlowEvent> = up
+        .seen
+        .iter()
+        .take_while(|e| !matches!(e, FlowEvent::FlowStopping { .. }))
+        .filter(|e| matches!(e, FlowEvent::SafetyState { .. }))
+        .collect();
+    assert!(safety.is_empty(), "the flow entered {safety:?}");
+    assert!(status.success(), "{}", up.output());
+}

@@ -1,0 +1,82 @@
+// A Foxglove WebSocket client for tests/view.rs: @foxglove/ws-protocol's FoxgloveClient, the
+// one Lichtblick uses, over the `ws` package (Node 20 has no WebSocket of its own).
+//
+//   node client.mjs watch URL    subscribes to the camera and the ControlTicks, checks every
+//                                image's size, reports what it sees as JSON lines
+//   node client.mjs stall URL    subscribes to the camera, then stops reading its socket for
+//                                STALL_S seconds; once it reads again, reports the status the
+//                                view sent it
+//
+// Every line on stdout is one JSON object with an "event"; the test waits on them.
+import wsProtocol from "@foxglove/ws-protocol"; // CommonJS: no named exports
+import WebSocket from "ws";
+
+const { FoxgloveClient } = wsProtocol;
+
+const [mode, url] = process.argv.slice(2);
+const STALL_S = Number(process.env.STALL_S ?? "4");
+const subprotocol = mode === "stall" ? "foxglove.sdk.v1" : FoxgloveClient.SUPPORTED_SUBPROTOCOL;
+const say = (event, fields = {}) => console.log(JSON.stringify({ event, ...fields }));
+const ws = new WebSocket(url, [subprotocol]);
+const client = new FoxgloveClient({ ws });
+const decoder = new TextDecoder();
+const channels = new Map(); // subscription id → channel
+const counts = { images: 0, badImages: 0, ticks: 0 };
+let window = { start: Date.now(), images: 0, ticks: 0 };
+
+ws.on("upgrade", (response) => say("connected", { subprotocol: response.headers["sec-websocket-protocol"] }));
+client.on("error", (error) => say("error", { message: String(error?.message ?? error) }));
+client.on("close", () => { say("closed"); process.exit(0); });
+client.on("serverInfo", (info) => say("server_info", { name: info.name, capabilities: info.capabilities }));
+client.on("status", (status) => say("status", { level: status.level, message: status.message, id: status.id }));
+client.on("advertise", (advertised) => {
+  say("advertise", {
+    channels: advertised.map((c) => ({ id: c.id, topic: c.topic, encoding: c.encoding, schemaName: c.schemaName, schemaEncoding: c.schemaEncoding })),
+  });
+  for (const channel of advertised) {
+    const camera = channel.schemaName === "foxglove.RawImage";
+    const tick = channel.schemaName === "hitl.ControlTick";
+    if (camera || (tick && mode === "watch")) {
+      channels.set(client.subscribe(channel.id), channel);
+      say("subscribed", { topic: channel.topic });
+      if (camera && mode === "stall") stall();
+    }
+  }
+});
+
+function stall() {
+  // Let the subscription go out, then read nothing: the view's frames pile up in the sockets.
+  setTimeout(() => {
+    ws._socket.pause();
+    say("stalled");
+    setTimeout(() => { ws._socket.resume(); say("resumed"); }, STALL_S * 1000);
+  }, 100);
+}
+
+client.on("message", ({ subscriptionId, data }) => {
+  const channel = channels.get(subscriptionId);
+  if (channel === undefined) return;
+  const message = JSON.parse(decoder.decode(data));
+  if (channel.schemaName === "foxglove.RawImage") {
+    const perPixel = { rgb8: 3, mono8: 1 }[message.encoding] ?? 0;
+    const bytes = Buffer.from(message.data, "base64").length;
+    const ok = perPixel > 0 && bytes === message.width * message.height * perPixel && message.step === message.width * perPixel;
+    counts.images += 1;
+    window.images += 1;
+    if (!ok) counts.badImages += 1;
+    if (counts.images <= 25 || !ok) {
+      say("image", { n: counts.images, ok, width: message.width, height: message.height, encoding: message.encoding, bytes, frame_id: message.frame_id });
+    }
+  } else {
+    counts.ticks += 1;
+    window.ticks += 1;
+  }
+});
+
+// Rates every second, for the test to compare before and during a stalled client.
+setInterval(() => {
+  const now = Date.now();
+  const seconds = (now - window.start) / 1000;
+  say("rate", { ticks: counts.ticks, images: counts.images, bad_images: counts.badImages, ticks_hz: window.ticks / seconds, images_hz: window.images / seconds });
+  window = { start: now, images: 0, ticks: 0 };
+}, 1000);
