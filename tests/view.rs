@@ -4,7 +4,8 @@
 //! camera and stops reading its socket: the first keeps its ticks at their rate, the flow
 //! shows no failsafe, and the second, once it reads again, is told it was too slow. Then a real
 //! browser (Debian's Chromium, headless, driven by Playwright) draws one frame and is
-//! screenshotted.
+//! screenshotted, and a standalone `hitl-flow view --allow-estop` stops the vehicle through its
+//! one service.
 
 #![allow(
     clippy::unwrap_used,
@@ -121,6 +122,11 @@ fn a_real_foxglove_client_watches_the_flow_while_another_stalls() {
     assert_eq!(connected["subprotocol"], "foxglove.websocket.v1");
     let info = next_event(&mut watch, "server_info", SOON);
     assert_eq!(info["name"], "hitl-flow view: sim-goto-tag");
+    assert_eq!(
+        info["capabilities"],
+        serde_json::json!([]),
+        "up --view offers no services"
+    );
     // Every topic of the shipped layout is one of the view's channels.
     let topics = layout_topics();
     assert!(topics.len() >= 5, "{topics:?}");
@@ -230,6 +236,7 @@ fn a_real_foxglove_client_watches_the_flow_while_another_stalls() {
             "127.0.0.1:0",
             "--throttle",
             "sim/image=2",
+            "--allow-estop",
             "--port",
             &up.port.to_string(),
         ]),
@@ -250,6 +257,31 @@ fn a_real_foxglove_client_watches_the_flow_while_another_stalls() {
         rate(&report, "ticks_hz") > 10.0,
         "ticks unthrottled: {report}"
     );
+    drop(throttled);
+
+    // With --allow-estop, a client may stop the vehicle (and nothing else): the arbiter and
+    // the sim obey, and `up` reports the e-stop. The view of `up --view` offers no service.
+    let mut estop = node_client("estop", &url);
+    let info = next_event(&mut estop, "server_info", SOON);
+    assert_eq!(
+        info["capabilities"],
+        serde_json::json!(["services"]),
+        "{info}"
+    );
+    let response = next_event(&mut estop, "service_response", SOON);
+    assert_eq!(response["answer"]["ok"], true, "{response}");
+    let answered: Vec<&str> = response["answer"]["answers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["operator"].as_str().unwrap())
+        .collect();
+    assert!(answered.contains(&"arbiter"), "{response}");
+    up.wait(
+        "the e-stop",
+        SOON,
+        |e| matches!(e, FlowEvent::SafetyState { state, .. } if state == "e_stop"),
+    );
 
     // Chromium starting on two shared cores can starve the flow for a moment (a policy_stale
     // failsafe has been seen then): what follows the clients' part is reported, not judged.
@@ -259,7 +291,7 @@ fn a_real_foxglove_client_watches_the_flow_while_another_stalls() {
         .seen
         .iter()
         .take_while(|e| !matches!(e, FlowEvent::FlowStopping { .. }))
-        .filter(|e| matches!(e, FlowEvent::SafetyState { .. }))
+        .filter(|e| matches!(e, FlowEvent::SafetyState { state, .. } if state != "e_stop"))
         .collect();
     if !later.is_empty() {
         eprintln!("after the clients' part (browser, standalone view) the flow entered {later:?}");

@@ -6,6 +6,8 @@
 //   node client.mjs stall URL    subscribes to the camera, then stops reading its socket for
 //                                STALL_S seconds; once it reads again, reports the status the
 //                                view sent it
+//   node client.mjs estop URL    calls the view's /hitl/estop service (--allow-estop) once it
+//                                is advertised, reports the answer
 //
 // Every line on stdout is one JSON object with an "event"; the test waits on them.
 import wsProtocol from "@foxglove/ws-protocol"; // CommonJS: no named exports
@@ -29,6 +31,19 @@ client.on("error", (error) => say("error", { message: String(error?.message ?? e
 client.on("close", () => { say("closed"); process.exit(0); });
 client.on("serverInfo", (info) => say("server_info", { name: info.name, capabilities: info.capabilities }));
 client.on("status", (status) => say("status", { level: status.level, message: status.message, id: status.id }));
+client.on("advertiseServices", (services) => {
+  say("services", { names: services.map((s) => s.name) });
+  const estop = services.find((s) => s.name === "/hitl/estop");
+  if (mode === "estop" && estop !== undefined) {
+    const data = new TextEncoder().encode("{}");
+    client.sendServiceCallRequest({ serviceId: estop.id, callId: 7, encoding: "json", data: new DataView(data.buffer) });
+    say("called", { service: estop.name });
+  }
+});
+client.on("serviceCallResponse", (response) => {
+  say("service_response", { callId: response.callId, encoding: response.encoding, answer: JSON.parse(decoder.decode(response.data)) });
+});
+client.on("serviceCallFailure", (failure) => say("service_failure", { callId: failure.callId, message: failure.message }));
 client.on("advertise", (advertised) => {
   say("advertise", {
     channels: advertised.map((c) => ({ id: c.id, topic: c.topic, encoding: c.encoding, schemaName: c.schemaName, schemaEncoding: c.schemaEncoding })),

@@ -76,6 +76,8 @@ struct State {
 #[derive(Debug, Default)]
 pub(crate) struct Hub {
     state: Mutex<State>,
+    /// The e-stop service, when the view was started with it.
+    pub(crate) estop: Option<crate::estop::Estop>,
 }
 
 fn advertise<'a>(channels: impl IntoIterator<Item = &'a Arc<Channel>>) -> Message {
@@ -84,6 +86,13 @@ fn advertise<'a>(channels: impl IntoIterator<Item = &'a Arc<Channel>>) -> Messag
 }
 
 impl Hub {
+    pub(crate) fn new(estop: Option<crate::estop::Estop>) -> Hub {
+        Hub {
+            state: Mutex::default(),
+            estop,
+        }
+    }
+
     fn state(&self) -> MutexGuard<'_, State> {
         self.state
             .lock()
@@ -97,6 +106,9 @@ impl Hub {
         {
             let mut mail = client.mail();
             mail.control(server_info);
+            if let Some(services) = self.estop.as_ref().and_then(|_| crate::estop::advertise()) {
+                mail.control(services);
+            }
             if !state.channels.is_empty() {
                 mail.control(advertise(&state.channels));
             }

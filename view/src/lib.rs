@@ -2,6 +2,7 @@
 
 mod bridge;
 mod error;
+mod estop;
 mod handshake;
 mod hub;
 mod mailbox;

@@ -60,7 +60,7 @@ pub(crate) async fn serve(stream: TcpStream, addr: SocketAddr, hub: Arc<Hub>, in
     tracing::info!("client {addr} gone: {why}");
 }
 
-fn handle(hub: &Hub, client: &Client, message: &Message) {
+fn handle(hub: &Hub, client: &Arc<Client>, message: &Message) {
     let refuse = |text: String| {
         client.mail().control(Message::from(&Status::error(text)));
         client.wake.notify_one();
@@ -87,9 +87,25 @@ fn handle(hub: &Hub, client: &Client, message: &Message) {
         Ok(ClientMessage::Advertise(_) | ClientMessage::MessageData(_)) => {
             refuse("hitl-flow view is read-only: clients may not publish into the flow".into())
         }
-        Ok(ClientMessage::ServiceCallRequest(_)) => {
-            refuse("hitl-flow view offers no services".into())
-        }
+        Ok(ClientMessage::ServiceCallRequest(call)) => match &hub.estop {
+            Some(estop) if call.service_id == crate::estop::SERVICE_ID => {
+                let (estop, client, call_id) = (estop.clone(), Arc::clone(client), call.call_id);
+                tokio::spawn(async move {
+                    let answer = estop.call(call_id).await;
+                    client.mail().control(answer);
+                    client.wake.notify_one();
+                });
+            }
+            _ => {
+                let failure = crate::estop::failure(
+                    call.service_id,
+                    call.call_id,
+                    "hitl-flow view offers no such service (the e-stop only with --allow-estop)",
+                );
+                client.mail().control(failure);
+                client.wake.notify_one();
+            }
+        },
         Ok(other) => tracing::debug!("ignored client message {other:?}"),
         Err(error) => tracing::debug!("unreadable client message: {error}"),
     }

@@ -9,7 +9,7 @@ use std::{
     thread::JoinHandle,
 };
 
-use foxglove::websocket::ws_protocol::server::ServerInfo;
+use foxglove::websocket::ws_protocol::server::{server_info::Capability, ServerInfo};
 use tokio_tungstenite::tungstenite::Message;
 
 use crate::{
@@ -29,6 +29,8 @@ pub struct Options {
     pub flow: String,
     pub listen: SocketAddr,
     pub throttles: Vec<Throttle>,
+    /// Offer the e-stop service (`/hitl/estop`): the one thing a client may do to the flow.
+    pub allow_estop: bool,
 }
 
 /// A running view; dropping it stops it.
@@ -47,11 +49,16 @@ impl std::fmt::Debug for View {
     }
 }
 
-fn server_info(flow: &str) -> Message {
+fn server_info(flow: &str, services: bool) -> Message {
     let metadata = HashMap::from([("flow".to_owned(), flow.to_owned())]);
-    let info = ServerInfo::new(format!("hitl-flow view: {flow}"))
+    let mut info = ServerInfo::new(format!("hitl-flow view: {flow}"))
         .with_metadata(metadata)
         .with_session_id(format!("{flow}-{}", std::process::id()));
+    if services {
+        info = info
+            .with_capabilities([Capability::Services])
+            .with_supported_encodings(["json"]);
+    }
     Message::from(&info)
 }
 
@@ -69,7 +76,11 @@ impl View {
         let listener = std::net::TcpListener::bind(options.listen).map_err(listen_error)?;
         listener.set_nonblocking(true).map_err(listen_error)?;
         let addr = listener.local_addr().map_err(listen_error)?;
-        let hub = Arc::new(Hub::default());
+        let estop = options.allow_estop.then(|| crate::estop::Estop {
+            session: session.clone(),
+            flow: options.flow.clone(),
+        });
+        let hub = Arc::new(Hub::new(estop));
         let inbox = Arc::new(Inbox::default());
         let encoder = {
             let (inbox, hub) = (Arc::clone(&inbox), Arc::clone(&hub));
@@ -92,7 +103,7 @@ impl View {
             .inspect_err(|_| close(&inbox))
             .map_err(start_error("runtime"))?;
         let (stop, stopped) = tokio::sync::oneshot::channel();
-        let info = server_info(&options.flow);
+        let info = server_info(&options.flow, options.allow_estop);
         let server = std::thread::Builder::new()
             .name("view-server".into())
             .spawn(move || runtime.block_on(accept(listener, hub, info, stopped)))

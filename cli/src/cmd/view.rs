@@ -12,7 +12,8 @@ use zenoh::Wait;
 /// encoded exactly as the recorder records it, so the shipped layout
 /// (configs/foxglove/goto-tag.json) shows a live flow and its recordings alike. Each client
 /// gets the latest message of each channel it subscribed to; a client slower than the flow
-/// misses camera frames first and is told so. Clients cannot publish into the flow.
+/// misses camera frames first and is told so. Clients cannot publish into the flow; with
+/// --allow-estop they may stop the vehicle, nothing else.
 ///
 /// In Foxglove: Open connection → Foxglove WebSocket → ws://127.0.0.1:8765. Listening beyond
 /// this machine (--listen 0.0.0.0:8765) shows the flow to anyone who can reach the port.
@@ -31,6 +32,11 @@ pub struct Args {
     /// Repeatable.
     #[arg(long, value_name = "OPERATOR/OUTPUT=HZ")]
     throttle: Vec<hitl_view::Throttle>,
+    /// Offer one service, `/hitl/estop`: Foxglove's Service Call panel stops the vehicle (as
+    /// `hitl-flow estop FLOW`; the reset stays on the command line). Off by default: without
+    /// it no client can do anything to the flow.
+    #[arg(long)]
+    allow_estop: bool,
     #[command(flatten)]
     port: super::RemoteArg,
 }
@@ -58,6 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         flow: flow.clone(),
         listen: args.listen,
         throttles: args.throttle,
+        allow_estop: args.allow_estop,
     };
     let view = hitl_view::View::start(&session, options)?;
     println!(
@@ -117,6 +124,7 @@ pub fn beside(
         flow: flow.to_owned(),
         listen,
         throttles: Vec::new(),
+        allow_estop: false,
     };
     let view = hitl_view::View::start(&session, options).context("up --view")?;
     Ok(Some((view, session)))
