@@ -70,26 +70,99 @@ fn advertised_until(client: &mut Collected, topics: &[String]) -> Vec<(String, S
     channels
 }
 
-/// The topics the shipped layout shows (`/op/output` before any `.field` path).
-fn layout_topics() -> Vec<String> {
-    fn walk(value: &Value, topics: &mut Vec<String>) {
+/// Every message path the shipped layout names (`/arbiter/tick.source`, `/sim/image`).
+fn layout_paths() -> Vec<String> {
+    fn walk(value: &Value, paths: &mut Vec<String>) {
         match value {
-            Value::String(text) if text.starts_with('/') => {
-                let topic = text.split(['.', '[']).next().unwrap_or_default().to_owned();
-                if !topics.contains(&topic) {
-                    topics.push(topic);
-                }
+            Value::String(text) if text.starts_with('/') && !paths.contains(text) => {
+                paths.push(text.clone())
             }
-            Value::Array(items) => items.iter().for_each(|v| walk(v, topics)),
-            Value::Object(fields) => fields.values().for_each(|v| walk(v, topics)),
+            Value::Array(items) => items.iter().for_each(|v| walk(v, paths)),
+            Value::Object(fields) => fields.values().for_each(|v| walk(v, paths)),
             _ => {}
         }
     }
     let file = repo().join("configs/foxglove/goto-tag.json");
     let layout: Value = serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
-    let mut topics = Vec::new();
-    walk(&layout["configById"], &mut topics);
-    topics
+    let mut paths = Vec::new();
+    walk(&layout["configById"], &mut paths);
+    paths
+}
+
+/// The topic of a message path: what comes before its first `.field` or `[index]`.
+fn topic_of(path: &str) -> &str {
+    path.split(['.', '[']).next().unwrap_or_default()
+}
+
+/// Whether `fields` (`.a.b[1]` after the topic) exists in the JSON Schema `schema` (schemars'
+/// form: `$ref`s into `$defs`, options as `anyOf` with null, arrays with `items`).
+fn has_path(root: &Value, schema: &Value, fields: &str) -> bool {
+    let node = resolve(root, schema);
+    if fields.is_empty() {
+        return true;
+    }
+    if let Some(rest) = fields.strip_prefix('[') {
+        let Some((_, after)) = rest.split_once(']') else {
+            return false;
+        };
+        return node["items"].is_object() && has_path(root, &node["items"], after);
+    }
+    let Some(rest) = fields.strip_prefix('.') else {
+        return false;
+    };
+    let end = rest.find(['.', '[']).unwrap_or(rest.len());
+    let (name, after) = rest.split_at(end);
+    let field = &node["properties"][name];
+    !field.is_null() && has_path(root, field, after)
+}
+
+/// A schema node with its `$ref`s followed and an option's null alternative skipped.
+fn resolve<'a>(root: &'a Value, mut node: &'a Value) -> &'a Value {
+    loop {
+        if let Some(target) = node["$ref"].as_str() {
+            node = &root["$defs"][target.trim_start_matches("#/$defs/")];
+        } else if let Some(option) = node["anyOf"]
+            .as_array()
+            .and_then(|options| options.iter().find(|o| o["type"] != "null"))
+        {
+            node = option;
+        } else {
+            return node;
+        }
+    }
+}
+
+#[test]
+fn every_path_of_the_shipped_layout_is_in_its_topics_schema() {
+    // The topics' types in the embedded default (the e2e test checks the view advertises them so).
+    let types = [
+        ("/arbiter/tick", "ControlTick"),
+        ("/sim/pose", "Pose"),
+        ("/sim/target", "Pose"),
+        ("/apriltag/detections", "TagDetections"),
+    ];
+    for path in layout_paths() {
+        let topic = topic_of(&path);
+        if topic == "/sim/image" {
+            assert_eq!(path, topic, "the camera is shown whole");
+            continue;
+        }
+        let (_, type_name) = types
+            .iter()
+            .find(|(t, _)| *t == topic)
+            .unwrap_or_else(|| panic!("{path}: a topic the layout test does not know"));
+        let schema = hitl_schemas::registry::lookup(type_name)
+            .unwrap()
+            .json_schema();
+        assert!(
+            has_path(&schema, &schema, &path[topic.len()..]),
+            "{path}: no such field in hitl.{type_name}"
+        );
+    }
+    let tick = hitl_schemas::registry::lookup("ControlTick")
+        .unwrap()
+        .json_schema();
+    assert!(!has_path(&tick, &tick, ".sauce"), "a typo is caught");
 }
 
 fn rate(report: &Value, what: &str) -> f64 {
@@ -128,7 +201,13 @@ fn a_real_foxglove_client_watches_the_flow_while_another_stalls() {
         "up --view offers no services"
     );
     // Every topic of the shipped layout is one of the view's channels.
-    let topics = layout_topics();
+    let mut topics: Vec<String> = Vec::new();
+    for path in layout_paths() {
+        let topic = topic_of(&path).to_owned();
+        if !topics.contains(&topic) {
+            topics.push(topic);
+        }
+    }
     assert!(topics.len() >= 5, "{topics:?}");
     let channels = advertised_until(&mut watch, &topics);
     assert!(
