@@ -254,6 +254,14 @@ fn a_real_foxglove_client_watches_the_flow_while_another_stalls() {
     eprintln!(
         "ticks: {ticks_alone:.1} Hz with one client, {ticks_during:.1} Hz beside a stalled one"
     );
+    eprintln!(
+        "camera: {:.1} Hz, stamp to client p50 {} ms (max {}) with one client; {:.1} Hz, p50 {} ms beside a stalled one",
+        rate(&alone, "images_hz"),
+        alone["image_latency_ms_p50"],
+        alone["image_latency_ms_max"],
+        during.iter().map(|r| rate(r, "images_hz")).sum::<f64>() / during.len() as f64,
+        during[during.len() - 1]["image_latency_ms_p50"],
+    );
     assert!(
         ticks_during >= 0.75 * ticks_alone,
         "ticks fell from {ticks_alone:.1} to {ticks_during:.1} Hz beside a stalled client: {during:?}"

@@ -24,7 +24,7 @@ const client = new FoxgloveClient({ ws });
 const decoder = new TextDecoder();
 const channels = new Map(); // subscription id → channel
 const counts = { images: 0, badImages: 0, ticks: 0 };
-let window = { start: Date.now(), images: 0, ticks: 0 };
+let window = { start: Date.now(), images: 0, ticks: 0, latencies: [] };
 
 ws.on("upgrade", (response) => say("connected", { subprotocol: response.headers["sec-websocket-protocol"] }));
 client.on("error", (error) => say("error", { message: String(error?.message ?? error) }));
@@ -78,6 +78,8 @@ client.on("message", ({ subscriptionId, data }) => {
     const ok = perPixel > 0 && bytes === message.width * message.height * perPixel && message.step === message.width * perPixel;
     counts.images += 1;
     window.images += 1;
+    // From the camera's stamp (wall clock in the default flow) to here, decoded.
+    window.latencies.push(Date.now() - Number(BigInt(message.header.stamp_ns) / 1000000n));
     if (!ok) counts.badImages += 1;
     if (counts.images <= 25 || !ok) {
       say("image", { n: counts.images, ok, width: message.width, height: message.height, encoding: message.encoding, bytes, frame_id: message.frame_id });
@@ -92,6 +94,8 @@ client.on("message", ({ subscriptionId, data }) => {
 setInterval(() => {
   const now = Date.now();
   const seconds = (now - window.start) / 1000;
-  say("rate", { ticks: counts.ticks, images: counts.images, bad_images: counts.badImages, ticks_hz: window.ticks / seconds, images_hz: window.images / seconds });
-  window = { start: now, images: 0, ticks: 0 };
+  const latencies = window.latencies.sort((a, b) => a - b);
+  const latency = latencies.length ? { image_latency_ms_p50: latencies[Math.floor(latencies.length / 2)], image_latency_ms_max: latencies[latencies.length - 1] } : {};
+  say("rate", { ticks: counts.ticks, images: counts.images, bad_images: counts.badImages, ticks_hz: window.ticks / seconds, images_hz: window.images / seconds, ...latency });
+  window = { start: now, images: 0, ticks: 0, latencies: [] };
 }, 1000);

@@ -82,6 +82,7 @@ pub(crate) fn subscribe(
     inbox: Arc<Inbox>,
     gate: Gate,
 ) -> Result<Subscriber<()>, ViewError> {
+    let open = gate.is_open();
     let gate = Mutex::new(gate);
     session
         .declare_subscriber(format!("{}/{flow}/**", keys::ROOT))
@@ -90,10 +91,11 @@ pub(crate) fn subscribe(
             let Some((_, operator, output)) = keys::parse_data(key) else {
                 return;
             };
-            let admitted = gate
-                .lock()
-                .map(|mut gate| gate.admit(&format!("{operator}/{output}"), Instant::now()))
-                .unwrap_or(true);
+            let admitted = open
+                || gate
+                    .lock()
+                    .map(|mut gate| gate.admit(&format!("{operator}/{output}"), Instant::now()))
+                    .unwrap_or(true);
             if !admitted {
                 return;
             }

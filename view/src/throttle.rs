@@ -57,6 +57,11 @@ impl Gate {
         }
     }
 
+    /// True when no output is throttled (every message goes on).
+    pub(crate) fn is_open(&self) -> bool {
+        self.periods.is_empty()
+    }
+
     /// Whether a message of `output` (`operator/output`) arriving at `now` goes on.
     pub(crate) fn admit(&mut self, output: &str, now: Instant) -> bool {
         let Some(period) = self.periods.get(output) else {
