@@ -3,7 +3,9 @@
 # toggles it), and any stick past the override threshold takes control back at once.
 # Start an episode with the start button (keyboard: Enter), end it with end (Backspace);
 # e-stop is the chord (keyboard: Esc), reset with `hitl-flow estop sim-teleop --reset`.
-#   hitl-flow up dataflows/sim-teleop.yaml
+# Every flight is recorded (dataflows/recordings/<date-time>-sim-teleop/, docs/recording.md);
+# `--view` shows it live in Foxglove (docs/view.md).
+#   hitl-flow up dataflows/sim-teleop.yaml --view
 name: sim-teleop
 operators:
   sim:
@@ -43,5 +45,12 @@ operators:
       policy: policy/action
       vehicle: sim/state
       task: task/status
+      # The recorder's acknowledgement: Sleep waits until the last episode is on disk.
+      saved: recorder/saved
     params:
       episode_kind: rollout
+  recorder:
+    op: recorder
+    inputs: { all: "**" }      # every output of the flow
+    restart: on-failure
+    params: { dir: recordings }
