@@ -63,15 +63,15 @@ fn server_info(flow: &str, services: bool) -> Message {
 }
 
 fn start_error(what: &'static str) -> impl Fn(std::io::Error) -> ViewError {
-    move |source| ViewError::Start { what, source }
+    move |error| ViewError::Start { what, error }
 }
 
 impl View {
     /// Listens on `options.listen` and shows `options.flow`, reached through `session`.
     pub fn start(session: &zenoh::Session, options: Options) -> Result<View, ViewError> {
-        let listen_error = |source| ViewError::Listen {
+        let listen_error = |error| ViewError::Listen {
             addr: options.listen,
-            source,
+            error,
         };
         let listener = std::net::TcpListener::bind(options.listen).map_err(listen_error)?;
         listener.set_nonblocking(true).map_err(listen_error)?;

@@ -266,6 +266,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             dataflow.name
         ));
     }
+    // Before any operator starts: a taken port fails `up` with nothing to stop.
+    let identity = security.as_ref().map(|s| &s.identity);
+    let view = super::view::beside(args.view, &dataflow.name, args.port, identity)?;
+    if let Some((view, _)) = &view {
+        logs.launcher(&format!(
+            "live view on ws://{} (docs/view.md)",
+            view.local_addr()
+        ));
+    }
     let options = UpOptions {
         timeout: args
             .timeout
@@ -309,14 +318,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         false => None,
     };
-    let identity = security.as_ref().map(|s| &s.identity);
-    let view = super::view::beside(args.view, &dataflow.name, args.port, identity)?;
-    if let Some((view, _)) = &view {
-        logs.launcher(&format!(
-            "live view on ws://{} (docs/view.md)",
-            view.local_addr()
-        ));
-    }
     logs.event(&FlowEvent::FlowStarted {
         flow: dataflow.name.clone(),
         operators: operators.iter().map(|op| op.id.clone()).collect(),

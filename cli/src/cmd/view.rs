@@ -42,8 +42,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    hitl_sdk::init_logging();
     let session = super::remote_session(&args.port)?;
+    // After the session: Zenoh's own warnings while it looks for the flow would say what the
+    // error above says.
+    hitl_sdk::init_logging();
     let flow = match args.flow.as_deref() {
         Some(given) if given.ends_with(".yaml") || given.ends_with(".yml") => {
             match super::load(Path::new(given)) {
