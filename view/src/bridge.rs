@@ -129,6 +129,8 @@ pub(crate) fn encode_loop(inbox: &Inbox, hub: &Hub) {
     }
 }
 
+/// Encodes one sample for the clients that want it; `unknown` holds the outputs already warned
+/// about (a type the registry does not know, or bytes that do not decode as it).
 fn encode_one(hub: &Hub, key: &str, arrival: &Arrival, unknown: &mut HashSet<String>) {
     let known = hub.known(key);
     if known
@@ -141,7 +143,9 @@ fn encode_one(hub: &Hub, key: &str, arrival: &Arrival, unknown: &mut HashSet<Str
     let body = match Body::from_cbor(&arrival.type_name, &bytes) {
         Some(Ok(body)) => body,
         Some(Err(error)) => {
-            tracing::debug!("{key}: not shown: {error}");
+            if unknown.insert(key.to_owned()) {
+                tracing::warn!("{key}: not shown: {error} (said once per output)");
+            }
             return;
         }
         None => {
