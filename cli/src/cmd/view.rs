@@ -48,7 +48,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     hitl_sdk::init_logging();
     let flow = match args.flow.as_deref() {
         Some(given) if given.ends_with(".yaml") || given.ends_with(".yml") => {
-            match super::load(Path::new(given)) {
+            match super::load(Path::new(given), &Default::default()) {
                 Some(dataflow) => dataflow.name,
                 None => return Ok(ExitCode::from(super::EXIT_INVALID)),
             }
