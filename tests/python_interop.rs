@@ -37,7 +37,19 @@ struct Case {
 
 fn describe<M: Message + std::fmt::Debug>(bytes: &[u8]) -> Result<String, DecodeError> {
     let mut message: M = decode(bytes)?;
+    let seq = message.header().seq;
     *message.header_mut() = Header::default();
+    // What the Python SDK's output adds to a chained message it sends: its own hop, last, with
+    // the seq it sent and its send time. Checked here, then taken off to compare the rest.
+    if let Some(chain) = message.chain_mut() {
+        let added = chain
+            .hops
+            .last()
+            .is_some_and(|hop| hop.operator == "py" && hop.seq == seq && hop.sent_ns > 0);
+        if added {
+            chain.hops.pop();
+        }
+    }
     Ok(format!("{message:?}"))
 }
 

@@ -66,6 +66,39 @@ def log(node: str, message: str) -> None:
     print(f" INFO {message}", file=sys.stderr, flush=True)
 
 
+#: The message types that carry provenance (a ``chain``), as the Rust schemas mark them
+#: (``message!(chained ...)``); an output of one of them adds its operator's hop.
+CHAINED_TYPES = frozenset({"Image", "Features", "PolicyAction", "HumanInput", "VehicleCommand"})
+#: As ``Chain::MAX_HOPS`` and ``Chain::MAX_OPERATOR_BYTES``: a chain never grows without bound.
+MAX_HOPS = 16
+MAX_OPERATOR_BYTES = 64
+
+
+def chain_of(message: dict) -> dict:
+    """The provenance of a received message: its chain, or one that starts at its stamp when its
+    type carries none (as the Rust SDK's ``Cause::of``)."""
+    chain = message.get("chain")
+    if isinstance(chain, dict) and isinstance(chain.get("hops"), list):
+        return chain
+    header = message.get("header") or {}
+    return {"origin_ns": int(header.get("stamp_ns", 0)), "hops": []}
+
+
+def extended(chain: dict, hop: dict) -> dict:
+    """``chain`` continued by ``hop``, within :data:`MAX_HOPS` (the origin's hop is kept, the
+    oldest after it dropped) and with operator names cut to :data:`MAX_OPERATOR_BYTES`."""
+    hops = [dict(h) for h in chain.get("hops") or [] if isinstance(h, dict)]
+    keep = MAX_HOPS - 1
+    if len(hops) > keep:
+        del hops[1 : 1 + len(hops) - keep]
+    hops.append(dict(hop))
+    for h in hops:
+        name = str(h.get("operator", "")).encode()
+        if len(name) > MAX_OPERATOR_BYTES:
+            h["operator"] = name[:MAX_OPERATOR_BYTES].decode(errors="ignore")
+    return {"origin_ns": int(chain.get("origin_ns", 0)), "hops": hops}
+
+
 def first_non_finite(value: Any, path: str = "") -> Optional[str]:
     """The path of the first NaN or infinity in a message (``"action[2]"``), or ``None``."""
     if isinstance(value, float):
@@ -104,8 +137,11 @@ class Input:
     :meth:`Node.events`.
     """
 
-    def __init__(self, session: zenoh.Session, name: str, wiring: dict, hub: Optional[_Hub] = None):
+    def __init__(
+        self, session: zenoh.Session, name: str, wiring: dict, hub: Optional[_Hub] = None, operator: str = ""
+    ):
         self.name = name
+        self.operator = operator
         self.type = wiring.get("type")
         self.latest = wiring.get("mode") == "latest"
         self.capacity = 1 if self.latest else max(1, int(wiring.get("queue", 1024)))
@@ -228,8 +264,11 @@ class Event:
 class Output:
     """A publisher. ``send`` numbers messages (``header.seq`` from 0) and stamps them."""
 
-    def __init__(self, session: zenoh.Session, name: str, wiring: dict, hub: Optional[_Hub] = None):
+    def __init__(
+        self, session: zenoh.Session, name: str, wiring: dict, hub: Optional[_Hub] = None, operator: str = ""
+    ):
         self.name = name
+        self.operator = operator
         self.type = wiring.get("type")
         self._hub = hub
         encoding = zenoh.Encoding.APPLICATION_CBOR
@@ -252,7 +291,15 @@ class Output:
 
         As in the Rust SDK, nothing non-finite leaves an operator: a message with a NaN or an
         infinity anywhere is counted and warned about (the 1st, 2nd, 4th… time), not sent; its
-        seq is used up, so receivers see the gap."""
+        seq is used up, so receivers see the gap. A message of a type with provenance starts its
+        chain here (or carries on the one it holds) with this operator's hop."""
+        return self.send_from(None, message, stamp_ns)
+
+    def send_from(self, cause: Optional["Event"], message: dict, stamp_ns: Optional[int] = None) -> int:
+        """As :meth:`send`, for a message computed from the input event ``cause``: its chain is
+        the cause's (:func:`chain_of` its message) followed by this operator's hop, received when
+        the cause arrived — so ``hitl-flow`` tools see where the time went through a Python
+        stage as through a Rust one."""
         seq = self.next_seq
         self.next_seq += 1
         field = first_non_finite(message)
@@ -266,7 +313,18 @@ class Output:
                 )
             return seq
         body = dict(message)
-        body["header"] = {"seq": seq, "stamp_ns": stamp_ns or now_ns(), "stream": self.stream}
+        stamp = stamp_ns or now_ns()
+        body["header"] = {"seq": seq, "stamp_ns": stamp, "stream": self.stream}
+        if self.type in CHAINED_TYPES:
+            own = body.get("chain")
+            if cause is not None and isinstance(cause.value, dict):
+                upstream, received_ns = chain_of(cause.value), cause.received_ns
+            elif isinstance(own, dict) and own.get("hops"):
+                upstream, received_ns = own, 0
+            else:
+                upstream, received_ns = {"origin_ns": stamp, "hops": []}, 0
+            hop = {"operator": self.operator, "seq": seq, "received_ns": received_ns, "sent_ns": now_ns()}
+            body["chain"] = extended(upstream, hop)
         self._publisher.put(cbor2.dumps(body))
         return seq
 
@@ -443,7 +501,7 @@ class Node:
                 f"operator '{self.name}' has no output '{name}' (declared: {', '.join(outputs) or 'none'}); "
                 "declare it under `outputs:` in the dataflow"
             )
-        return Output(self.session, name, outputs[name], self._hub)
+        return Output(self.session, name, outputs[name], self._hub, operator=self.name)
 
     def close(self) -> None:
         self._hub.stop()  # frees any callback blocked on a full queue before Zenoh shuts down

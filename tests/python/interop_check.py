@@ -15,7 +15,7 @@ import time
 
 import cbor2
 
-from hitl_flow import Node, log
+from hitl_flow import MAX_HOPS, Node, chain_of, extended, log
 
 U64_MAX = 2**64 - 1
 
@@ -177,6 +177,21 @@ def differences(expected, got, path=""):
     return []
 
 
+def provenance_problems() -> list:
+    """The SDK's chain rules, as the Rust SDK's: the hop bound and the operator name bound."""
+    problems = []
+    long = {"origin_ns": 5, "hops": [{"operator": f"op{i}", "seq": i} for i in range(20)]}
+    chain = extended(long, {"operator": "x" * 100, "seq": 99, "received_ns": 1, "sent_ns": 2})
+    if len(chain["hops"]) != MAX_HOPS or chain["hops"][0]["operator"] != "op0":
+        problems.append(f"provenance: a long chain keeps {len(chain['hops'])} hops from {chain['hops'][0]}")
+    if chain["hops"][-1]["operator"] != "x" * 64 or chain["hops"][1]["operator"] != "op6":
+        problems.append(f"provenance: kept {[h['operator'] for h in chain['hops']]}")
+    started = chain_of({"header": {"seq": 1, "stamp_ns": 42}})
+    if started != {"origin_ns": 42, "hops": []}:
+        problems.append(f"provenance: a chainless message starts {started}")
+    return problems
+
+
 def main() -> int:
     with Node.from_env() as node:
         inputs = [node.input(name) for name in MESSAGES]
@@ -192,6 +207,7 @@ def main() -> int:
             raw[name].put(cbor2.dumps(body))
 
         problems = []
+        problems += provenance_problems()
         # The SDK's own output refuses what is not finite: counted, never sent (Rust checks
         # that nothing more than the two versions arrived).
         refused = outputs["Gaze"]
