@@ -1,0 +1,538 @@
+//! The mavlink operator's loop: commands, the `estop` verbs and episodes from the flow, the
+//! link's messages, the setpoint timer and this driver's own heartbeat, all as events on the
+//! operator's thread. The vehicle's state goes out on each setpoint tick while its heartbeat is
+//! fresh, and its IMU with each sample.
+
+use std::time::{Duration, Instant};
+
+use hitl_schemas::{ControlSource, EpisodeEvent, FlightMode, Imu, VehicleCommand, VehicleState};
+use hitl_sdk::{
+    control::{EstopReply, EstopRequest, RESET_IS_ITS_OWN_VERB},
+    keys, now_ns, Events, FreshInput, Node, NodeError, Output, Rejects, Request,
+};
+use mavlink::{dialects::ardupilotmega::MavMessage, MavHeader};
+
+use crate::{
+    control::{Hold, Note, Phase, Pilot, Refusal, Settings},
+    link::{Link, LinkEvent},
+    modes::Autopilot,
+    telemetry::{Telemetry, Update},
+    url::Url,
+    validate::Config,
+    wire::{self, Action},
+    MavlinkError, COMMAND, EPISODE, IMU, STATE,
+};
+
+enum Event {
+    Command(VehicleCommand),
+    Estop(Request),
+    Reset(Request),
+    Link(LinkEvent),
+    Episode(EpisodeEvent),
+    Tick,
+    Beat,
+}
+
+/// Message ids asked for once the vehicle is found, with their rate (Hz; `None`: `imu_hz`,
+/// `Some(0.0)`: the setpoint rate).
+const STREAMS: [(u32, &str, Option<f64>); 6] = [
+    (0, "HEARTBEAT", Some(4.0)),
+    (1, "SYS_STATUS", Some(2.0)),
+    (30, "ATTITUDE", Some(0.0)),
+    (32, "LOCAL_POSITION_NED", Some(0.0)),
+    (105, "HIGHRES_IMU", None),
+    (245, "EXTENDED_SYS_STATE", Some(4.0)),
+];
+const PARAM_RETRY: Duration = Duration::from_secs(1);
+
+pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
+    let Config {
+        params,
+        url,
+        timing,
+    } = config;
+    let mut events = node.events::<Event>();
+    let listen = params.commands && node.has_input(COMMAND.name());
+    if listen {
+        events.on_if_wired(COMMAND, Event::Command)?;
+    } else if node.has_input(COMMAND.name()) {
+        tracing::warn!("commands: false: the wired 'command' input is not listened to");
+    }
+    events.control(keys::ESTOP, Event::Estop)?;
+    events.control(keys::ESTOP_RESET, Event::Reset)?;
+    let link = Link::start(&url, events.channel(), Event::Link).map_err(NodeError::operator)?;
+    events.on_if_wired(EPISODE, Event::Episode)?;
+    events.timer(timing.setpoint_period, || Event::Tick)?;
+    events.timer(Duration::from_secs(1), || Event::Beat)?;
+    let fresh = if listen {
+        Some(FreshInput::new(
+            &node,
+            COMMAND.name(),
+            timing.command_max_age,
+        )?)
+    } else {
+        None
+    };
+    let pilot = Pilot::new(Settings {
+        autopilot: params.autopilot,
+        allow_arm: params.allow_arm,
+        allow_terminate: params.allow_terminate,
+        takeoff_alt_m: params.takeoff_alt_m,
+        limits: params.limits,
+        command_timeout: timing.command_timeout,
+        land_timeout: timing.land_timeout,
+    });
+    tracing::info!(
+        "waiting for a vehicle's HEARTBEAT on {url} (at most {:.1} s){}",
+        timing.connect_timeout.as_secs_f64(),
+        if params.commands {
+            ""
+        } else {
+            "; telemetry only"
+        }
+    );
+    let mut driver = Driver {
+        name: node.name().to_owned(),
+        commands: params.commands,
+        imu_hz: params.imu_hz,
+        setpoint_hz: params.setpoint_hz,
+        connect_timeout: timing.connect_timeout,
+        heartbeat_timeout: timing.heartbeat_timeout,
+        url,
+        started: Instant::now(),
+        link,
+        telemetry: Telemetry::default(),
+        pilot,
+        state_out: node.output_for(STATE)?,
+        imu_out: node.output_for(IMU)?,
+        fresh,
+        rejects: Rejects::default(),
+        refused: 0,
+        alive: false,
+        failsafe_param: None,
+        param_asked: None,
+        acted: (0, 0),
+        source: ControlSource::None,
+        episode_id: 0,
+        messages: 0,
+        actions: Vec::new(),
+    };
+    let served = driver.serve(&mut events);
+    if let Some(summary) = driver.rejects.summary() {
+        tracing::warn!("{summary}");
+    }
+    if let Some(summary) = driver.fresh.as_ref().and_then(FreshInput::summary) {
+        tracing::warn!("{summary}");
+    }
+    let unparsed = driver
+        .link
+        .unparsed
+        .load(std::sync::atomic::Ordering::Relaxed);
+    tracing::info!(
+        "{} MAVLink messages read, {unparsed} unparsed, {} not sent (no link)",
+        driver.messages,
+        driver.link.unsent
+    );
+    served
+}
+
+struct Driver {
+    name: String,
+    commands: bool,
+    imu_hz: f64,
+    setpoint_hz: f64,
+    connect_timeout: Duration,
+    heartbeat_timeout: Duration,
+    url: Url,
+    started: Instant,
+    link: Link,
+    telemetry: Telemetry,
+    pilot: Pilot,
+    state_out: Output<VehicleState>,
+    imu_out: Output<Imu>,
+    fresh: Option<FreshInput>,
+    rejects: Rejects,
+    /// Commands not acted on for a reason other than absurdity (logged at powers of two).
+    refused: u64,
+    /// The vehicle's heartbeat is fresh.
+    alive: bool,
+    /// The autopilot's command-loss timeout, once read.
+    failsafe_param: Option<f32>,
+    param_asked: Option<Instant>,
+    acted: (u64, u64),
+    source: ControlSource,
+    episode_id: u64,
+    messages: u64,
+    actions: Vec<Action>,
+}
+
+impl Driver {
+    fn serve(&mut self, events: &mut Events<Event>) -> Result<(), NodeError> {
+        while let Some(event) = events.next() {
+            let now = event.received;
+            match event.value {
+                Event::Command(c) => {
+                    let fresh = self
+                        .fresh
+                        .as_mut()
+                        .is_some_and(|f| f.admit(&c.header, event.received_ns));
+                    if fresh {
+                        self.command(&c, now);
+                    }
+                }
+                Event::Estop(request) => self.estop(request, now),
+                Event::Reset(request) => self.reset(request),
+                Event::Link(LinkEvent::Message(header, message)) => {
+                    self.message(&header, &message, now)?;
+                }
+                Event::Link(LinkEvent::Down(reason)) => {
+                    tracing::warn!("link {}: {reason}; reconnecting", self.url);
+                }
+                Event::Link(LinkEvent::Up) => tracing::info!("link {}: connected", self.url),
+                Event::Link(LinkEvent::Ended) => {
+                    tracing::info!(
+                        "end of the telemetry log {} ({} messages): stopping",
+                        self.url,
+                        self.messages
+                    );
+                    return Ok(());
+                }
+                Event::Episode(e) => self.episode_id = e.episode_id,
+                Event::Tick => self.tick(now)?,
+                Event::Beat => {
+                    if self.url.is_network() || matches!(self.url, Url::Serial { .. }) {
+                        self.link.send(&wire::heartbeat());
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn command(&mut self, c: &VehicleCommand, now: Instant) {
+        let mut out = std::mem::take(&mut self.actions);
+        match self.pilot.command(c, now, &self.telemetry, &mut out) {
+            Ok(()) => {
+                self.acted = (c.header.stamp_ns, now_ns());
+                self.source = c.source;
+            }
+            Err(Refusal::NonFinite(field)) => self.rejects.reject(
+                COMMAND.name(),
+                format_args!(
+                    "{field} of command {} from {:?} is not finite",
+                    c.header.seq, c.source
+                ),
+            ),
+            Err(refusal) => {
+                self.refused = self.refused.saturating_add(1);
+                if self.refused.is_power_of_two() {
+                    let why = match refusal {
+                        Refusal::EStopped => {
+                            "in e-stop; reset with `hitl-flow estop FLOW --reset`".to_owned()
+                        }
+                        Refusal::NoAutopilotFailsafe => format!(
+                            "the autopilot's {} is 0 or unread: it has no command-loss \
+                             failsafe of its own",
+                            self.pilot.autopilot().loss_timeout_param()
+                        ),
+                        Refusal::NotAirborne => {
+                            "the vehicle is not airborne: take off first".into()
+                        }
+                        Refusal::NonFinite(_) => String::new(),
+                    };
+                    tracing::warn!(
+                        "not acted on: a {:?} command from {:?}: {why} ({} such so far)",
+                        c.mode,
+                        c.source,
+                        self.refused
+                    );
+                }
+            }
+        }
+        self.send(&mut out, now);
+        self.actions = out;
+    }
+
+    fn send(&mut self, out: &mut Vec<Action>, now: Instant) {
+        let Some(target) = self.telemetry.target else {
+            out.clear();
+            return;
+        };
+        let boot_ms = u32::try_from(now.saturating_duration_since(self.started).as_millis())
+            .unwrap_or(u32::MAX);
+        for action in out.drain(..) {
+            match action {
+                Action::Setpoint(_) => {}
+                Action::SetMode(mode) => tracing::info!(
+                    "asking for {}",
+                    self.pilot
+                        .autopilot()
+                        .mode_name(self.pilot.autopilot().custom_mode(mode))
+                ),
+                other => tracing::info!("sending {other:?}"),
+            }
+            let message = wire::message(action, self.pilot.autopilot(), target, boot_ms);
+            self.link.send(&message);
+        }
+    }
+
+    fn message(
+        &mut self,
+        header: &MavHeader,
+        message: &MavMessage,
+        now: Instant,
+    ) -> Result<(), NodeError> {
+        self.messages += 1;
+        match self.telemetry.update(header, message, now) {
+            Update::Found => self.found(now),
+            Update::Heartbeat | Update::Nothing => {}
+            Update::Imu(imu) => {
+                if self.alive {
+                    self.imu_out.send(imu)?;
+                }
+            }
+            Update::Param { name, value } => self.param(&name, value),
+            Update::Ack {
+                command,
+                accepted,
+                result,
+            } => {
+                if !accepted {
+                    tracing::warn!("the autopilot refused {command}: {result}");
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The vehicle's first heartbeat: which autopilot, then its streams and its failsafe.
+    fn found(&mut self, now: Instant) {
+        let t = &self.telemetry;
+        let Some(target) = t.target else { return };
+        let configured = self.pilot.autopilot();
+        let autopilot = match (configured, t.seen_autopilot) {
+            (Autopilot::Auto, Some(seen)) => seen,
+            (Autopilot::Auto, None) => Autopilot::Auto,
+            (configured, seen) => {
+                if seen.is_some_and(|s| s != configured) {
+                    tracing::warn!(
+                        "autopilot: {} is configured but the vehicle says it is {}; \
+                         flying it as {}",
+                        configured.name(),
+                        seen.map_or("unknown", Autopilot::name),
+                        configured.name()
+                    );
+                }
+                configured
+            }
+        };
+        self.pilot.set_autopilot(autopilot);
+        self.alive = true;
+        tracing::info!(
+            "found {} system {} component {} ({}, {}) after {:.1} s",
+            if autopilot == Autopilot::Auto {
+                "an unknown autopilot,"
+            } else {
+                autopilot.name()
+            },
+            target.system,
+            target.component,
+            autopilot.mode_name(t.custom_mode),
+            if t.armed { "armed" } else { "disarmed" },
+            now.saturating_duration_since(self.started).as_secs_f64()
+        );
+        if autopilot == Autopilot::Auto && self.commands {
+            tracing::warn!(
+                "the vehicle is neither PX4 nor ArduPilot: commands are refused (set \
+                 `autopilot:` to fly it as one); telemetry still flows"
+            );
+        }
+        if matches!(self.url, Url::File(_)) {
+            return;
+        }
+        for (id, name, hz) in STREAMS {
+            let hz = match hz {
+                None => self.imu_hz,
+                Some(0.0) => self.setpoint_hz,
+                Some(hz) => hz,
+            };
+            tracing::debug!("asking for {name} at {hz} Hz");
+            self.link
+                .send(&wire::message_interval(target, id, (1e6 / hz) as f32));
+        }
+        self.ask_param(now);
+    }
+
+    fn ask_param(&mut self, now: Instant) {
+        let Some(target) = self.telemetry.target else {
+            return;
+        };
+        if !self.commands || self.pilot.autopilot() == Autopilot::Auto {
+            return;
+        }
+        self.param_asked = Some(now);
+        let name = self.pilot.autopilot().loss_timeout_param();
+        self.link.send(&wire::param_read(target, name));
+    }
+
+    fn param(&mut self, name: &str, value: f32) {
+        let wanted = self.pilot.autopilot().loss_timeout_param();
+        if name != wanted || self.failsafe_param == Some(value) {
+            return;
+        }
+        self.failsafe_param = Some(value);
+        if value > 0.0 {
+            tracing::info!("{name} = {value} s: the autopilot's own failsafe if setpoints stop");
+            self.pilot.failsafe_ok = true;
+        } else {
+            tracing::error!(
+                "{name} = {value}: the autopilot has no command-loss failsafe of its own; \
+                 takeoff is refused (set {name} > 0 on the autopilot)"
+            );
+            self.pilot.failsafe_ok = false;
+        }
+    }
+
+    fn tick(&mut self, now: Instant) -> Result<(), NodeError> {
+        let Some(heard) = self.telemetry.heartbeat_at else {
+            if now.saturating_duration_since(self.started) >= self.connect_timeout {
+                return Err(NodeError::operator(MavlinkError::NoHeartbeat {
+                    url: self.url.to_string(),
+                    timeout: self.connect_timeout,
+                }));
+            }
+            return Ok(());
+        };
+        let quiet = now.saturating_duration_since(heard);
+        let alive = quiet <= self.heartbeat_timeout;
+        if alive != self.alive {
+            self.alive = alive;
+            if alive {
+                tracing::info!("heartbeat back: state resumes");
+                self.found(now);
+            } else {
+                tracing::warn!(
+                    "heartbeat lost: none for {:.1} s; state stops until it is back",
+                    quiet.as_secs_f64()
+                );
+            }
+        }
+        if self.commands {
+            if self.failsafe_param.is_none()
+                && self
+                    .param_asked
+                    .is_some_and(|at| now.saturating_duration_since(at) >= PARAM_RETRY)
+            {
+                self.ask_param(now);
+            }
+            let mut out = std::mem::take(&mut self.actions);
+            match self.pilot.tick(now, &self.telemetry, &mut out) {
+                Some(Note::ArmRefused) => tracing::warn!(
+                    "takeoff: the vehicle is disarmed and allow_arm is false: arm it yourself \
+                     (or set allow_arm: true)"
+                ),
+                Some(Note::Hold(Hold::Hover)) => tracing::warn!("no command: hovering"),
+                Some(Note::Hold(Hold::Land)) => tracing::warn!("no command: landing"),
+                Some(Note::Hold(Hold::None)) => tracing::info!("commands resumed"),
+                None => {}
+            }
+            if self.pilot.phase == Phase::Landing && !self.telemetry.airborne() {
+                tracing::info!("landed");
+                self.pilot.phase = Phase::Idle;
+            }
+            if self.alive {
+                self.send(&mut out, now);
+            }
+            out.clear();
+            self.actions = out;
+        }
+        if self.alive {
+            self.state_out.send(self.state())?;
+        }
+        Ok(())
+    }
+
+    fn state(&self) -> VehicleState {
+        let t = &self.telemetry;
+        let airborne = t.airborne();
+        let mode = match self.pilot.phase {
+            Phase::TakingOff => FlightMode::TakingOff,
+            Phase::Landing if airborne => FlightMode::Landing,
+            Phase::Flying if self.pilot.hold() == Hold::None => FlightMode::Velocity,
+            _ if airborne => FlightMode::Hover,
+            _ => FlightMode::Landed,
+        };
+        VehicleState {
+            mode,
+            velocity_body_m_s: t.velocity_body_m_s(),
+            altitude_m: t.altitude_m,
+            battery_fraction: t.battery_fraction,
+            last_command_source: self.source,
+            watchdog_active: self.pilot.hold() != Hold::None,
+            episode_id: self.episode_id,
+            collided: false,
+            command_stamp_ns: self.acted.0,
+            command_handled_ns: self.acted.1,
+            ..VehicleState::default()
+        }
+    }
+
+    /// `estop`: land in place; every command is refused until `estop/reset`.
+    fn estop(&mut self, request: Request, now: Instant) {
+        let mut out = std::mem::take(&mut self.actions);
+        let entered = self.pilot.estop(now, &self.telemetry, &mut out);
+        self.send(&mut out, now);
+        self.actions = out;
+        let altitude_m = self.telemetry.altitude_m;
+        let mut message = if entered {
+            let m = format!(
+                "landing (NAV_LAND) from {altitude_m:.2} m; every command is ignored until reset"
+            );
+            tracing::warn!("e-stop: {m}");
+            m
+        } else {
+            format!("already in e-stop (altitude {altitude_m:.2} m)")
+        };
+        if EstopRequest::asked_reset(&request.payload()) {
+            message = format!("{RESET_IS_ITS_OWN_VERB}; {message}");
+        }
+        self.reply(request, true, message);
+    }
+
+    fn reset(&mut self, request: Request) {
+        let (ok, message) = if !self.pilot.estopped {
+            (true, "not in e-stop: nothing to reset".to_owned())
+        } else if self.telemetry.airborne() {
+            (
+                false,
+                format!(
+                    "refused: still landing from the e-stop ({:.2} m up); reset once it has \
+                     landed",
+                    self.telemetry.altitude_m
+                ),
+            )
+        } else {
+            self.pilot.reset();
+            tracing::info!("e-stop reset: the vehicle stays landed until a new command");
+            (
+                true,
+                "e-stop reset: the vehicle stays landed until a new command".to_owned(),
+            )
+        };
+        self.reply(request, ok, message);
+    }
+
+    fn reply(&self, request: Request, ok: bool, message: String) {
+        request.reply(&EstopReply {
+            ok,
+            operator: self.name.clone(),
+            state: if self.pilot.estopped {
+                "e_stop"
+            } else {
+                "normal"
+            }
+            .into(),
+            message,
+        });
+    }
+}
