@@ -29,8 +29,12 @@ pub fn repo() -> PathBuf {
 }
 
 /// The `hitl-flow` binary built beside this test (`cargo build -p hitl-flow` first; the test
-/// script does).
+/// script does), or the one `HITL_FLOW_BIN` names (a build with other features, kept apart from
+/// the default build a shared target directory may replace meanwhile).
 pub fn bin() -> PathBuf {
+    if let Some(bin) = std::env::var_os("HITL_FLOW_BIN") {
+        return PathBuf::from(bin);
+    }
     let exe = std::env::current_exe().unwrap();
     let dir = exe.parent().unwrap().parent().unwrap();
     let bin = dir.join("hitl-flow");

@@ -9,6 +9,7 @@ use hitl_schemas::{ControlSource, EpisodeEvent, FlightMode, Imu, VehicleCommand,
 use hitl_sdk::{
     control::{EstopReply, EstopRequest, RESET_IS_ITS_OWN_VERB},
     keys, now_ns, Events, FreshInput, Node, NodeError, Output, Rejects, Request,
+    DEFAULT_CONSUMER_WAIT,
 };
 use mavlink::{dialects::ardupilotmega::MavMessage, MavHeader};
 
@@ -60,6 +61,12 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     }
     events.control(keys::ESTOP, Event::Estop)?;
     events.control(keys::ESTOP_RESET, Event::Reset)?;
+    let state_out = node.output_for(STATE)?;
+    let imu_out = node.output_for(IMU)?;
+    if matches!(url, Url::File(_)) {
+        // A log is read at once: a consumer started with the flow must be there first.
+        imu_out.wait_for_consumer(DEFAULT_CONSUMER_WAIT)?;
+    }
     let link = Link::start(&url, events.channel(), Event::Link).map_err(NodeError::operator)?;
     events.on_if_wired(EPISODE, Event::Episode)?;
     events.timer(timing.setpoint_period, || Event::Tick)?;
@@ -103,8 +110,8 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         link,
         telemetry: Telemetry::default(),
         pilot,
-        state_out: node.output_for(STATE)?,
-        imu_out: node.output_for(IMU)?,
+        state_out,
+        imu_out,
         fresh,
         rejects: Rejects::default(),
         refused: 0,
