@@ -244,3 +244,53 @@ operators:
     assert_eq!(seen, (0..200).collect::<Vec<u64>>());
     assert!(up.wait_exit(WAIT).success(), "{}", up.output());
 }
+
+#[test]
+fn check_names_each_bad_param_once() {
+    let dir = temp_dir("mavlink-check");
+    for (params, field) in [
+        ("url: \"udp:1.2.3.4:5\"", "url"),
+        ("url: \"file:missing.tlog\"", "url"),
+        (
+            "url: \"udpin:0.0.0.0:14550\", setpoint_hz: 0",
+            "setpoint_hz",
+        ),
+        (
+            "url: \"udpin:0.0.0.0:14550\", land_timeout_s: 0.1",
+            "land_timeout_s",
+        ),
+        (
+            "url: \"udpin:0.0.0.0:14550\", limits: { vertical_m_s: 50 }",
+            "limits.vertical_m_s",
+        ),
+        (
+            "url: \"udpin:0.0.0.0:14550\", autopilot: betaflight",
+            "autopilot",
+        ),
+    ] {
+        let text = format!(
+            "name: mavlink-check\noperators:\n  vehicle:\n    op: mavlink\n    params: {{ {params} }}\n"
+        );
+        let file = write(&dir, "flow.yaml", &text);
+        let output = Command::new(bin())
+            .arg("check")
+            .arg(&file)
+            .output()
+            .unwrap();
+        let text = output_text(&output);
+        assert!(!output.status.success(), "{params}: {text}");
+        let errors: Vec<&str> = text.lines().filter(|l| l.starts_with("error[")).collect();
+        assert_eq!(errors.len(), 1, "{params}: {text}");
+        assert!(
+            errors[0].contains(&format!("param '{field}'")),
+            "{params}: {text}"
+        );
+    }
+    let ok = write(
+        &dir,
+        "ok.yaml",
+        "name: mavlink-check\noperators:\n  vehicle:\n    op: mavlink\n    params: { url: \"udpin:0.0.0.0:14550\", commands: false }\n",
+    );
+    let output = Command::new(bin()).arg("check").arg(&ok).output().unwrap();
+    assert!(output.status.success(), "{}", output_text(&output));
+}

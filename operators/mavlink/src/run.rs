@@ -125,6 +125,9 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         actions: Vec::new(),
     };
     let served = driver.serve(&mut events);
+    // Undeclares the inputs and the verbs: nothing more is obeyed.
+    drop(events);
+    driver.land_on_stop();
     if let Some(summary) = driver.rejects.summary() {
         tracing::warn!("{summary}");
     }
@@ -482,6 +485,33 @@ impl Driver {
             command_handled_ns: self.acted.1,
             ..VehicleState::default()
         }
+    }
+
+    /// Stopped with the vehicle in the air under our control: `NAV_LAND` once, so the vehicle
+    /// does not wait for the autopilot's own command-loss failsafe (which may only hold it).
+    fn land_on_stop(&mut self) {
+        let flying = matches!(self.pilot.phase, Phase::TakingOff | Phase::Flying);
+        if !self.commands || !flying || !self.telemetry.airborne() {
+            return;
+        }
+        let Some(target) = self.telemetry.target else {
+            return;
+        };
+        let sent = self.link.send(&wire::message(
+            Action::Land,
+            self.pilot.autopilot(),
+            target,
+            0,
+        ));
+        tracing::warn!(
+            "stopping with the vehicle at {:.2} m: {}",
+            self.telemetry.altitude_m,
+            if sent {
+                "NAV_LAND sent; the autopilot lands it"
+            } else {
+                "NAV_LAND could not be sent; the autopilot's own failsafe takes over"
+            }
+        );
     }
 
     /// `estop`: land in place; every command is refused until `estop/reset`.

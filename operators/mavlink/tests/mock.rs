@@ -582,3 +582,54 @@ fn estop_lands_and_holds_until_reset() {
     );
     flight.stop();
 }
+
+#[test]
+fn px4_streams_setpoints_then_offboard_then_arms_climbs_and_lands_when_stopped() {
+    let mut flight = start("px4", "px4", json!({ "allow_arm": true }));
+    flight.take_off_and_fly(10);
+    // Stopped mid-air (the flow shutting down): NAV_LAND before the operator ends.
+    flight.running.stop();
+    assert_eq!(flight.ended.recv_timeout(WAIT).unwrap(), "ok");
+    flight
+        .mock
+        .until("NAV_LAND", |v| is_command(v, "MAV_CMD_NAV_LAND"));
+    flight.mock.until("AUTO.LAND", |v| {
+        v["event"] == "mode" && v["why"] == "nav_land"
+    });
+    let log = flight.mock.seen.clone();
+    let param = position(&log, "COM_OF_LOSS_T read", |v| {
+        v["rx"] == "PARAM_REQUEST_READ" && v["param_id"] == "COM_OF_LOSS_T"
+    });
+    let first_setpoint = position(&log, "a setpoint", is_setpoint);
+    // OFFBOARD (main mode 6, sub 0) accepted: setpoints were streaming before it.
+    let offboard = position(&log, "OFFBOARD", |v| {
+        is_command(v, "MAV_CMD_DO_SET_MODE") && f(v, "param2") == 6.0 && f(v, "param3") == 0.0
+    });
+    let accepted = position(&log, "OFFBOARD accepted", |v| {
+        v["event"] == "mode" && v["custom_mode"] == 6 << 16
+    });
+    let arm = position(&log, "an arm", |v| {
+        is_command(v, "MAV_CMD_COMPONENT_ARM_DISARM") && f(v, "param1") == 1.0
+    });
+    let climb = position(&log, "a climb setpoint", |v| {
+        is_setpoint(v) && f(v, "vz") < 0.0
+    });
+    let velocity = position(&log, "a velocity setpoint", |v| {
+        is_setpoint(v) && f(v, "vx") > 0.5
+    });
+    let land = position(&log, "NAV_LAND", |v| is_command(v, "MAV_CMD_NAV_LAND"));
+    assert!(
+        param < offboard && first_setpoint < offboard && offboard < accepted,
+        "{param} {first_setpoint} {offboard} {accepted}"
+    );
+    assert!(accepted < arm && arm < climb && climb < velocity && velocity < land);
+    // At least a second of setpoints (20 Hz) before OFFBOARD was asked.
+    let before = log[..offboard].iter().filter(|v| is_setpoint(v)).count();
+    assert!(before >= 20, "{before} setpoints before OFFBOARD");
+    // No NAV_TAKEOFF on PX4 (the climb is by setpoints), and never refused OFFBOARD.
+    assert!(!log.iter().any(|v| is_command(v, "MAV_CMD_NAV_TAKEOFF")));
+    assert!(!log
+        .iter()
+        .any(|v| v["event"] == "ack" && v["result"] != "MAV_RESULT_ACCEPTED"));
+    assert!(!log.iter().any(|v| v["why"] == "offboard_loss"));
+}
