@@ -95,6 +95,31 @@ fn no_heartbeat_is_one_line_and_exit_1() {
 }
 
 #[test]
+fn a_serial_port_that_is_not_there_is_one_line_and_exit_1() {
+    let dir = temp_dir("mavlink-no-serial");
+    let text = "\
+name: mavlink-mock
+operators:
+  vehicle:
+    op: mavlink
+    critical: true
+    params: { url: \"serial:/dev/ttyHITLNONE0:57600\" }
+";
+    let file = write(&dir, "flow.yaml", text).display().to_string();
+    let mut up = Running::start(&["up", &file]);
+    let status = up.wait_exit(WAIT);
+    let output = up.output();
+    assert!(!status.success(), "{output}");
+    let lines: Vec<&str> = output
+        .lines()
+        .filter(|l| l.contains("cannot open serial:/dev/ttyHITLNONE0:57600"))
+        .collect();
+    assert_eq!(lines.len(), 1, "{output}");
+    assert!(lines[0].contains("ERROR"), "{}", lines[0]);
+    assert!(output.contains("'vehicle' exited with code 1"), "{output}");
+}
+
+#[test]
 fn telemetry_only_publishes_imu_and_state_and_sends_nothing_that_moves() {
     let dir = temp_dir("mavlink-telemetry");
     let port = free_udp_port();
