@@ -33,11 +33,16 @@ fn free_udp_port() -> u16 {
 
 /// The mock autopilot, sending to the operator's `udpin` port.
 fn mock(port: u16, autopilot: &str, more: &[&str]) -> Collected {
+    mock_at(&format!("udpout:127.0.0.1:{port}"), autopilot, more)
+}
+
+/// The mock autopilot on a pymavlink address.
+fn mock_at(url: &str, autopilot: &str, more: &[&str]) -> Collected {
     let script = repo().join("tests/mavlink_peer_mock.py");
     let mut command = Command::new(python());
     command
         .arg(script)
-        .args(["--url", &format!("udpout:127.0.0.1:{port}")])
+        .args(["--url", url])
         .args(["--autopilot", autopilot])
         .args(more);
     let mut mock = Collected::spawn(&mut command, "mock");
@@ -48,6 +53,10 @@ fn mock(port: u16, autopilot: &str, more: &[&str]) -> Collected {
 /// A flow of the vehicle alone (commands come only from an arbiter: a flow without one cannot
 /// wire them, DF014; the commanded flights are `operators/mavlink/tests/mock.rs`).
 fn flow(dir: &Path, port: u16, vehicle_params: &str) -> String {
+    flow_at(dir, &format!("udpin:127.0.0.1:{port}"), vehicle_params)
+}
+
+fn flow_at(dir: &Path, url: &str, vehicle_params: &str) -> String {
     // A loaded CI machine may take a while to start Python: wait long for the mock's heartbeat.
     let vehicle_params = if vehicle_params.contains("connect_timeout_s") {
         vehicle_params.to_owned()
@@ -61,7 +70,7 @@ operators:
   vehicle:
     op: mavlink
     critical: true
-    params: {{ url: \"udpin:127.0.0.1:{port}\", {vehicle_params} }}
+    params: {{ url: \"{url}\", {vehicle_params} }}
 "
     );
     write(dir, "flow.yaml", &text).display().to_string()
@@ -318,4 +327,42 @@ fn check_names_each_bad_param_once() {
     );
     let output = Command::new(bin()).arg("check").arg(&ok).output().unwrap();
     assert!(output.status.success(), "{}", output_text(&output));
+}
+
+#[test]
+fn a_tcp_link_that_drops_is_reconnected_and_state_resumes() {
+    let dir = temp_dir("mavlink-tcp");
+    let port = free_port();
+    let file = flow_at(&dir, &format!("tcpout:127.0.0.1:{port}"), "commands: false");
+    let mut up = Running::start(&["up", &file]);
+    // Nobody listens yet: said once, retried.
+    up.wait_for("; reconnecting", WAIT);
+    let watcher = client(up.port);
+    let (state_tx, states) = mpsc::sync_channel(4096);
+    let _state = watcher
+        .declare_subscriber("hitl/mavlink-mock/vehicle/state")
+        .callback(move |s| {
+            let _ = state_tx.try_send(s.payload().to_bytes().len());
+        })
+        .wait()
+        .unwrap();
+    let url = format!("tcpin:127.0.0.1:{port}");
+    let first = mock_at(&url, "ardupilot", &[]);
+    up.wait_for(&format!("link tcpout:127.0.0.1:{port}: connected"), WAIT);
+    up.wait_for("found ArduPilot system 1 component 1", WAIT);
+    states
+        .recv_timeout(WAIT)
+        .expect("state over the first connection");
+    drop(first);
+    up.wait_for("the peer closed the connection; reconnecting", WAIT);
+    up.wait_for("heartbeat lost", WAIT);
+    while states.try_recv().is_ok() {}
+    let _second = mock_at(&url, "ardupilot", &[]);
+    up.wait_for_new(&format!("link tcpout:127.0.0.1:{port}: connected"), WAIT);
+    up.wait_for("heartbeat back", WAIT);
+    states
+        .recv_timeout(WAIT)
+        .expect("state over the second connection");
+    up.signal(libc::SIGINT);
+    assert!(up.wait_exit(WAIT).success(), "{}", up.output());
 }
