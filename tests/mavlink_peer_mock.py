@@ -15,7 +15,7 @@ Copter or as PX4:
   a first-order vehicle (time constant 0.2 s), with the autopilot's documented command-loss
   behaviour: ArduPilot GUIDED stops after GUID_TIMEOUT (3 s) without a setpoint; PX4 leaves
   OFFBOARD for AUTO.LOITER after COM_OF_LOSS_T (1 s); PX4 refuses OFFBOARD with no setpoints
-  streaming;
+  streaming; on request (--takeover-after) an RC pilot switching to LOITER mid-flight;
 - streams EXTENDED_SYS_STATE, SYS_STATUS, ATTITUDE, LOCAL_POSITION_NED, HIGHRES_IMU (FRD).
 
 Every message it receives is printed as one JSON line ({"rx": NAME, ...decoded fields}), and
@@ -40,7 +40,7 @@ LAND_SPEED_M_S = 0.5
 TAKEOFF_SPEED_M_S = 1.0
 STEP_S = 0.01
 
-AP_STABILIZE, AP_GUIDED, AP_LAND = 0, 4, 9
+AP_STABILIZE, AP_GUIDED, AP_LOITER, AP_LAND = 0, 4, 5, 9
 PX4_POSCTL, PX4_OFFBOARD = 3 << 16, 6 << 16
 PX4_LAND, PX4_LOITER = (4 << 16) | (6 << 24), (4 << 16) | (3 << 24)
 
@@ -154,6 +154,7 @@ class Mock:
         self.period = {0: 1.0, 1: 0.5, 30: 0.1, 32: 0.1, 105: 0.1, 245: 0.25}
         self.due = {i: 0.0 for i in self.period}
         self.heartbeats = True
+        self.velocity_setpoints = 0
 
     def boot_ms(self):
         return int((time.monotonic() - self.start) * 1000) & 0xFFFFFFFF
@@ -216,6 +217,12 @@ class Mock:
                 self.command(m)
             elif name == "SET_POSITION_TARGET_LOCAL_NED" and m.target_system == self.args.sysid:
                 self.v.setpoint(m, now)
+                if m.vx > 0.5:
+                    self.velocity_setpoints += 1
+                    if self.velocity_setpoints == self.args.takeover_after:
+                        # A pilot on the RC link flips the mode switch.
+                        self.v.set_mode(PX4_LOITER if self.v.px4 else AP_LOITER, "rc_takeover")
+                        self.v.target_vel, self.v.target_yaw_rate = [0.0, 0.0, 0.0], 0.0
             elif name == "PARAM_REQUEST_READ" and m.target_system == self.args.sysid:
                 param = "COM_OF_LOSS_T" if self.v.px4 else "GUID_TIMEOUT"
                 pid = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()
@@ -273,6 +280,8 @@ def main():
                    help="GUID_TIMEOUT / COM_OF_LOSS_T, s (default 3.0 / 1.0)")
     p.add_argument("--heartbeats-for", type=float, default=0.0,
                    help="stop sending HEARTBEAT after this many seconds (0: never)")
+    p.add_argument("--takeover-after", type=int, default=0,
+                   help="after this many velocity setpoints, an RC pilot switches to LOITER (0: never)")
     args = p.parse_args()
     if args.loss_timeout is None:
         args.loss_timeout = 1.0 if args.autopilot == "px4" else 3.0

@@ -68,6 +68,9 @@ pub enum Note {
     ArmRefused,
     /// The watchdog's stage changed.
     Hold(Hold),
+    /// The autopilot left GUIDED/OFFBOARD for this `custom_mode` (a pilot on the RC link, a
+    /// ground station, its own failsafe): this driver lets go of the vehicle.
+    LetGo(u32),
 }
 
 #[derive(Debug)]
@@ -85,6 +88,8 @@ pub struct Pilot {
     takeoff_sent: bool,
     hold: Hold,
     arm_refused: bool,
+    /// The vehicle was seen in GUIDED/OFFBOARD during this takeoff or flight.
+    guided_seen: bool,
 }
 
 impl Pilot {
@@ -101,6 +106,7 @@ impl Pilot {
             takeoff_sent: false,
             hold: Hold::None,
             arm_refused: false,
+            guided_seen: false,
         }
     }
 
@@ -169,6 +175,7 @@ impl Pilot {
                     self.phase = Phase::TakingOff;
                     self.takeoff_sent = false;
                     self.arm_refused = false;
+                    self.guided_seen = false;
                     self.setpoints_since = None;
                     self.sent.clear();
                 }
@@ -233,6 +240,9 @@ impl Pilot {
 
     /// Each setpoint period: the watchdog, and what the phase keeps sending.
     pub fn tick(&mut self, now: Instant, t: &Telemetry, out: &mut Vec<Action>) -> Option<Note> {
+        if let Some(note) = self.someone_else(t) {
+            return Some(note);
+        }
         let mut note = None;
         let quiet = self
             .last_command
@@ -267,6 +277,30 @@ impl Pilot {
             }
         }
         note
+    }
+
+    /// Once the vehicle was in GUIDED/OFFBOARD for us, another mode means someone else took it:
+    /// LAND is followed (no more setpoints), any other mode lets go (never fought over).
+    fn someone_else(&mut self, t: &Telemetry) -> Option<Note> {
+        if !matches!(self.phase, Phase::TakingOff | Phase::Flying) || self.estopped {
+            return None;
+        }
+        let ap = self.s.autopilot;
+        if ap.is(t.custom_mode, Mode::Guided) {
+            self.guided_seen = true;
+            return None;
+        }
+        if !self.guided_seen {
+            return None;
+        }
+        self.guided_seen = false;
+        if ap.is(t.custom_mode, Mode::Land) {
+            self.phase = Phase::Landing;
+            return None;
+        }
+        self.phase = Phase::Idle;
+        self.hold = Hold::None;
+        Some(Note::LetGo(t.custom_mode))
     }
 
     /// One step of the takeoff; true when arming is refused (the first time this attempt).

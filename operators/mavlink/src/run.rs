@@ -246,7 +246,9 @@ impl Driver {
                             self.pilot.autopilot().loss_timeout_param()
                         ),
                         Refusal::NotAirborne => {
-                            "the vehicle is not airborne: take off first".into()
+                            "this driver has not taken the vehicle off (on the ground, or \
+                             flown by someone else): take off first"
+                                .into()
                         }
                         Refusal::NonFinite(_) => String::new(),
                     };
@@ -444,6 +446,11 @@ impl Driver {
                 Some(Note::Hold(Hold::Hover)) => tracing::warn!("no command: hovering"),
                 Some(Note::Hold(Hold::Land)) => tracing::warn!("no command: landing"),
                 Some(Note::Hold(Hold::None)) => tracing::info!("commands resumed"),
+                Some(Note::LetGo(mode)) => tracing::warn!(
+                    "the autopilot is now in {}: someone else flies the vehicle; no command is \
+                     acted on until it has landed and takes off again",
+                    self.pilot.autopilot().mode_name(mode)
+                ),
                 None => {}
             }
             if self.pilot.phase == Phase::Landing && !self.telemetry.airborne() {

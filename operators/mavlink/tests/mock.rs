@@ -70,11 +70,12 @@ struct Mock {
 }
 
 impl Mock {
-    fn start(udp_port: u16, autopilot: &str) -> Mock {
+    fn start(udp_port: u16, autopilot: &str, more: &[&str]) -> Mock {
         let mut child = Command::new(python())
             .arg(repo().join("tests/mavlink_peer_mock.py"))
             .args(["--url", &format!("udpout:127.0.0.1:{udp_port}")])
             .args(["--autopilot", autopilot])
+            .args(more)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .spawn()
@@ -321,6 +322,10 @@ struct Flight {
 }
 
 fn start(name: &str, autopilot: &str, params: Value) -> Flight {
+    start_with(name, autopilot, params, &[])
+}
+
+fn start_with(name: &str, autopilot: &str, params: Value, mock: &[&str]) -> Flight {
     hitl_sdk::init_logging();
     let flow = format!("mavlink-{name}-{}", std::process::id());
     let (port, udp) = (free_tcp_port(), free_udp_port());
@@ -334,7 +339,7 @@ fn start(name: &str, autopilot: &str, params: Value) -> Flight {
     let session = zenoh::open(config).wait().unwrap();
     let (states, subscriber) = watch_state(&session, &flow);
     let driver = Driver::start(&flow, port);
-    let mock = Mock::start(udp, autopilot);
+    let mock = Mock::start(udp, autopilot, mock);
     Flight {
         running,
         ended,
@@ -632,4 +637,50 @@ fn px4_streams_setpoints_then_offboard_then_arms_climbs_and_lands_when_stopped()
         .iter()
         .any(|v| v["event"] == "ack" && v["result"] != "MAV_RESULT_ACCEPTED"));
     assert!(!log.iter().any(|v| v["why"] == "offboard_loss"));
+}
+
+#[test]
+fn a_pilot_who_takes_the_vehicle_on_the_rc_link_is_never_fought() {
+    let mut flight = start_with(
+        "takeover",
+        "ardupilot",
+        json!({ "allow_arm": true, "command_timeout_s": 0.5, "land_timeout_s": 2.0 }),
+        &["--takeover-after", "20"],
+    );
+    flight.take_off_and_fly(20);
+    flight
+        .mock
+        .until("the RC takeover", |v| v["why"] == "rc_takeover");
+    let takeover = flight.mock.seen.len() - 1;
+    // The driver keeps sending velocity commands, then stops: neither moves the vehicle now.
+    let state = until_state(&flight.states, "let go", |s| s.mode == FlightMode::Hover);
+    assert!(!state.watchdog_active, "{state:?}");
+    flight
+        .mock
+        .count("GCS heartbeats", 2, |v| v["rx"] == "HEARTBEAT");
+    flight.driver.silence();
+    flight
+        .mock
+        .count("GCS heartbeats", 3, |v| v["rx"] == "HEARTBEAT");
+    let after = &flight.mock.seen[takeover..];
+    // What was already on its way when the mode changed (the next heartbeat tells the driver),
+    // then nothing: no setpoint, no mode change back, no NAV_LAND from the watchdog.
+    let first_beat = position(after, "a GCS heartbeat", |v| v["rx"] == "HEARTBEAT");
+    let late = after[..first_beat]
+        .iter()
+        .filter(|v| is_setpoint(v))
+        .count();
+    assert!(late <= 20, "{late} setpoints after the takeover");
+    let last_setpoint = after.iter().rposition(is_setpoint).unwrap_or(0);
+    let acted: Vec<&Value> = after
+        .iter()
+        .filter(|v| v["rx"] == "COMMAND_LONG" && v["command"] != "MAV_CMD_SET_MESSAGE_INTERVAL")
+        .collect();
+    assert!(acted.is_empty(), "{acted:#?}");
+    let beats_after_last = after[last_setpoint..]
+        .iter()
+        .filter(|v| v["rx"] == "HEARTBEAT")
+        .count();
+    assert!(beats_after_last >= 4, "setpoints went on: {after:#?}");
+    flight.stop();
 }

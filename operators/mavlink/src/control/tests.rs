@@ -240,3 +240,41 @@ fn clamping_keeps_the_direction() {
     assert!((v.vx_m_s - 1.2).abs() < 1e-12 && (v.vy_m_s - 1.6).abs() < 1e-12);
     assert_eq!((v.vz_m_s, v.yaw_rate_rad_s), (-1.0, 1.0));
 }
+
+#[test]
+fn a_mode_change_by_someone_else_lets_go_and_is_never_fought() {
+    let ap = Autopilot::Ardupilot;
+    let mut p = pilot(ap, true);
+    let now = Instant::now();
+    let mut t = in_air(ap);
+    p.phase = Phase::TakingOff;
+    p.command(
+        &command(FlightMode::Velocity, 1.0),
+        now,
+        &t,
+        &mut Vec::new(),
+    )
+    .unwrap();
+    assert!(matches!(tick(&mut p, now, &t)[..], [Action::Setpoint(_)]));
+    // The RC pilot switches to LOITER (5): no setpoint, no mode change, no landing, ever.
+    t.custom_mode = 5;
+    let mut out = Vec::new();
+    assert_eq!(p.tick(now, &t, &mut out), Some(Note::LetGo(5)));
+    assert_eq!(p.phase, Phase::Idle);
+    for ms in [100, 1000, 10_000] {
+        assert_eq!(tick(&mut p, now + Duration::from_millis(ms), &t), []);
+    }
+    assert!(out.is_empty());
+    assert_eq!(
+        p.command(&command(FlightMode::Velocity, 1.0), now, &t, &mut out),
+        Err(Refusal::NotAirborne)
+    );
+    // A LAND by someone else is followed: no more setpoints.
+    let mut p = pilot(ap, true);
+    let mut t = in_air(ap);
+    p.phase = Phase::Flying;
+    tick(&mut p, now, &t);
+    t.custom_mode = 9;
+    assert_eq!(tick(&mut p, now, &t), []);
+    assert_eq!(p.phase, Phase::Landing);
+}
