@@ -1,13 +1,13 @@
 //! The mavlink operator's loop: commands, the `estop` verbs and episodes from the flow, the
 //! link's messages, the setpoint timer and this driver's own heartbeat, all as events on the
 //! operator's thread. The vehicle's state goes out on each setpoint tick while its heartbeat is
-//! fresh, and its IMU with each sample.
+//! fresh, and its IMU with each sample. The vehicle found: `found`; the e-stop verbs and landing
+//! when stopped: `verbs`.
 
 use std::time::{Duration, Instant};
 
 use hitl_schemas::{ControlSource, EpisodeEvent, FlightMode, Imu, VehicleCommand, VehicleState};
 use hitl_sdk::{
-    control::{EstopReply, EstopRequest, RESET_IS_ITS_OWN_VERB},
     keys, now_ns, Events, FreshInput, Node, NodeError, Output, Rejects, Request,
     DEFAULT_CONSUMER_WAIT,
 };
@@ -16,13 +16,17 @@ use mavlink::{dialects::ardupilotmega::MavMessage, MavHeader};
 use crate::{
     control::{Hold, Note, Phase, Pilot, Refusal, Settings},
     link::{Link, LinkEvent},
-    modes::Autopilot,
     telemetry::{Telemetry, Update},
     url::Url,
     validate::Config,
     wire::{self, Action},
     MavlinkError, COMMAND, EPISODE, IMU, STATE,
 };
+
+mod found;
+mod verbs;
+
+use found::PARAM_RETRY;
 
 enum Event {
     Command(VehicleCommand),
@@ -33,18 +37,6 @@ enum Event {
     Tick,
     Beat,
 }
-
-/// Message ids asked for once the vehicle is found, with their rate (Hz; `None`: `imu_hz`,
-/// `Some(0.0)`: the setpoint rate).
-const STREAMS: [(u32, &str, Option<f64>); 6] = [
-    (0, "HEARTBEAT", Some(4.0)),
-    (1, "SYS_STATUS", Some(2.0)),
-    (30, "ATTITUDE", Some(0.0)),
-    (32, "LOCAL_POSITION_NED", Some(0.0)),
-    (105, "HIGHRES_IMU", None),
-    (245, "EXTENDED_SYS_STATE", Some(4.0)),
-];
-const PARAM_RETRY: Duration = Duration::from_secs(1);
 
 pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     let Config {
@@ -317,94 +309,6 @@ impl Driver {
         Ok(())
     }
 
-    /// The vehicle's first heartbeat: which autopilot, then its streams and its failsafe.
-    fn found(&mut self, now: Instant) {
-        let t = &self.telemetry;
-        let Some(target) = t.target else { return };
-        let configured = self.pilot.autopilot();
-        let autopilot = match (configured, t.seen_autopilot) {
-            (Autopilot::Auto, Some(seen)) => seen,
-            (Autopilot::Auto, None) => Autopilot::Auto,
-            (configured, seen) => {
-                if seen.is_some_and(|s| s != configured) {
-                    tracing::warn!(
-                        "autopilot: {} is configured but the vehicle says it is {}; \
-                         flying it as {}",
-                        configured.name(),
-                        seen.map_or("unknown", Autopilot::name),
-                        configured.name()
-                    );
-                }
-                configured
-            }
-        };
-        self.pilot.set_autopilot(autopilot);
-        self.alive = true;
-        tracing::info!(
-            "found {} system {} component {} ({}, {}) after {:.1} s",
-            if autopilot == Autopilot::Auto {
-                "an unknown autopilot,"
-            } else {
-                autopilot.name()
-            },
-            target.system,
-            target.component,
-            autopilot.mode_name(t.custom_mode),
-            if t.armed { "armed" } else { "disarmed" },
-            now.saturating_duration_since(self.started).as_secs_f64()
-        );
-        if autopilot == Autopilot::Auto && self.commands {
-            tracing::warn!(
-                "the vehicle is neither PX4 nor ArduPilot: commands are refused (set \
-                 `autopilot:` to fly it as one); telemetry still flows"
-            );
-        }
-        if matches!(self.url, Url::File(_)) {
-            return;
-        }
-        for (id, name, hz) in STREAMS {
-            let hz = match hz {
-                None => self.imu_hz,
-                Some(0.0) => self.setpoint_hz,
-                Some(hz) => hz,
-            };
-            tracing::debug!("asking for {name} at {hz} Hz");
-            self.link
-                .send(&wire::message_interval(target, id, (1e6 / hz) as f32));
-        }
-        self.ask_param(now);
-    }
-
-    fn ask_param(&mut self, now: Instant) {
-        let Some(target) = self.telemetry.target else {
-            return;
-        };
-        if !self.commands || self.pilot.autopilot() == Autopilot::Auto {
-            return;
-        }
-        self.param_asked = Some(now);
-        let name = self.pilot.autopilot().loss_timeout_param();
-        self.link.send(&wire::param_read(target, name));
-    }
-
-    fn param(&mut self, name: &str, value: f32) {
-        let wanted = self.pilot.autopilot().loss_timeout_param();
-        if name != wanted || self.failsafe_param == Some(value) {
-            return;
-        }
-        self.failsafe_param = Some(value);
-        if value > 0.0 {
-            tracing::info!("{name} = {value} s: the autopilot's own failsafe if setpoints stop");
-            self.pilot.failsafe_ok = true;
-        } else {
-            tracing::error!(
-                "{name} = {value}: the autopilot has no command-loss failsafe of its own; \
-                 takeoff is refused (set {name} > 0 on the autopilot)"
-            );
-            self.pilot.failsafe_ok = false;
-        }
-    }
-
     fn tick(&mut self, now: Instant) -> Result<(), NodeError> {
         let Some(heard) = self.telemetry.heartbeat_at else {
             if now.saturating_duration_since(self.started) >= self.connect_timeout {
@@ -492,91 +396,5 @@ impl Driver {
             command_handled_ns: self.acted.1,
             ..VehicleState::default()
         }
-    }
-
-    /// Stopped with the vehicle in the air under our control: `NAV_LAND` once, so the vehicle
-    /// does not wait for the autopilot's own command-loss failsafe (which may only hold it).
-    fn land_on_stop(&mut self) {
-        let flying = matches!(self.pilot.phase, Phase::TakingOff | Phase::Flying);
-        if !self.commands || !flying || !self.telemetry.airborne() {
-            return;
-        }
-        let Some(target) = self.telemetry.target else {
-            return;
-        };
-        let sent = self.link.send(&wire::message(
-            Action::Land,
-            self.pilot.autopilot(),
-            target,
-            0,
-        ));
-        tracing::warn!(
-            "stopping with the vehicle at {:.2} m: {}",
-            self.telemetry.altitude_m,
-            if sent {
-                "NAV_LAND sent; the autopilot lands it"
-            } else {
-                "NAV_LAND could not be sent; the autopilot's own failsafe takes over"
-            }
-        );
-    }
-
-    /// `estop`: land in place; every command is refused until `estop/reset`.
-    fn estop(&mut self, request: Request, now: Instant) {
-        let mut out = std::mem::take(&mut self.actions);
-        let entered = self.pilot.estop(now, &self.telemetry, &mut out);
-        self.send(&mut out, now);
-        self.actions = out;
-        let altitude_m = self.telemetry.altitude_m;
-        let mut message = if entered {
-            let m = format!(
-                "landing (NAV_LAND) from {altitude_m:.2} m; every command is ignored until reset"
-            );
-            tracing::warn!("e-stop: {m}");
-            m
-        } else {
-            format!("already in e-stop (altitude {altitude_m:.2} m)")
-        };
-        if EstopRequest::asked_reset(&request.payload()) {
-            message = format!("{RESET_IS_ITS_OWN_VERB}; {message}");
-        }
-        self.reply(request, true, message);
-    }
-
-    fn reset(&mut self, request: Request) {
-        let (ok, message) = if !self.pilot.estopped {
-            (true, "not in e-stop: nothing to reset".to_owned())
-        } else if self.telemetry.airborne() {
-            (
-                false,
-                format!(
-                    "refused: still landing from the e-stop ({:.2} m up); reset once it has \
-                     landed",
-                    self.telemetry.altitude_m
-                ),
-            )
-        } else {
-            self.pilot.reset();
-            tracing::info!("e-stop reset: the vehicle stays landed until a new command");
-            (
-                true,
-                "e-stop reset: the vehicle stays landed until a new command".to_owned(),
-            )
-        };
-        self.reply(request, ok, message);
-    }
-
-    fn reply(&self, request: Request, ok: bool, message: String) {
-        request.reply(&EstopReply {
-            ok,
-            operator: self.name.clone(),
-            state: if self.pilot.estopped {
-                "e_stop"
-            } else {
-                "normal"
-            }
-            .into(),
-            message,
-        });
     }
 }
