@@ -210,7 +210,8 @@ class Mock:
             fields.pop("mavpackettype", None)
             if name == "COMMAND_LONG":
                 fields["command"] = mav.enums["MAV_CMD"][m.command].name
-            say(rx=name, src_system=m.get_srcSystem(), mavlink2=m.get_msgbuf()[0] == 0xFD, **fields)
+            say(rx=name, t_ns=time.monotonic_ns(), src_system=m.get_srcSystem(),
+                mavlink2=m.get_msgbuf()[0] == 0xFD, **fields)
             if m.get_srcSystem() == self.args.sysid:
                 continue
             if name == "COMMAND_LONG" and m.target_system == self.args.sysid:

@@ -95,6 +95,8 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         commands: params.commands,
         imu_hz: params.imu_hz,
         setpoint_hz: params.setpoint_hz,
+        setpoint_period: timing.setpoint_period,
+        last_setpoint: None,
         connect_timeout: timing.connect_timeout,
         heartbeat_timeout: timing.heartbeat_timeout,
         url,
@@ -143,6 +145,9 @@ struct Driver {
     commands: bool,
     imu_hz: f64,
     setpoint_hz: f64,
+    setpoint_period: Duration,
+    /// When the last command's own setpoint went out.
+    last_setpoint: Option<Instant>,
     connect_timeout: Duration,
     heartbeat_timeout: Duration,
     url: Url,
@@ -253,6 +258,9 @@ impl Driver {
                 }
             }
         }
+        if out.iter().any(|a| matches!(a, Action::Setpoint(_))) {
+            self.last_setpoint = Some(now);
+        }
         self.send(&mut out, now);
         self.actions = out;
     }
@@ -360,6 +368,15 @@ impl Driver {
             if self.pilot.phase == Phase::Landing && !self.telemetry.airborne() {
                 tracing::info!("landed");
                 self.pilot.phase = Phase::Idle;
+            }
+            // A command's own setpoint went out lately: the timer's would only double the
+            // stream (a telemetry radio's bandwidth); it fills the gaps between commands.
+            let lately = self.setpoint_period * 3 / 4;
+            if self
+                .last_setpoint
+                .is_some_and(|at| now.saturating_duration_since(at) < lately)
+            {
+                out.retain(|a| !matches!(a, Action::Setpoint(_)));
             }
             if self.alive {
                 self.send(&mut out, now);
