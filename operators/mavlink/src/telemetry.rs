@@ -192,7 +192,7 @@ fn imu(accel_frd: [f64; 3], gyro_frd: [f64; 3]) -> Imu {
 mod tests {
     #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
 
-    use mavlink::dialects::ardupilotmega::{MavState, HIGHRES_IMU_DATA};
+    use mavlink::dialects::ardupilotmega::{MavState, HIGHRES_IMU_DATA, SCALED_IMU_DATA};
 
     use super::*;
 
@@ -252,5 +252,29 @@ mod tests {
         };
         assert_eq!(imu.accel_m_s2, [0.0, 0.0, f64::from(9.81_f32)]);
         assert_eq!(imu.gyro_rad_s, [0.0, -0.5, 0.0]);
+    }
+
+    #[test]
+    fn scaled_imu_milli_g_and_milli_rad_are_si_in_flu() {
+        let mut t = Telemetry::default();
+        let now = Instant::now();
+        let hb = autopilot_heartbeat(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA, false);
+        t.update(&header(1), &hb, now);
+        let sample = MavMessage::SCALED_IMU(SCALED_IMU_DATA {
+            xacc: 100,
+            zacc: -1000,
+            zgyro: 250,
+            ..SCALED_IMU_DATA::DEFAULT
+        });
+        let Update::Imu(imu) = t.update(&header(1), &sample, now) else {
+            panic!("no imu");
+        };
+        let g = 9.806_65;
+        assert!((imu.accel_m_s2[0] - 0.1 * g).abs() < 1e-9, "{imu:?}");
+        assert!((imu.accel_m_s2[2] - g).abs() < 1e-9, "{imu:?}");
+        // 0.25 rad/s clockwise (FRD z) is −0.25 counter-clockwise (FLU z).
+        assert!((imu.gyro_rad_s[2] + 0.25).abs() < 1e-9, "{imu:?}");
+        // Another system's samples are not this vehicle's.
+        assert_eq!(t.update(&header(7), &sample, now), Update::Nothing);
     }
 }
