@@ -366,3 +366,31 @@ fn a_tcp_link_that_drops_is_reconnected_and_state_resumes() {
     up.signal(libc::SIGINT);
     assert!(up.wait_exit(WAIT).success(), "{}", up.output());
 }
+
+#[test]
+fn a_vehicle_that_keeps_1_hz_heartbeats_is_not_lost_every_second() {
+    let dir = temp_dir("mavlink-slow-heartbeat");
+    let port = free_udp_port();
+    let file = flow(&dir, port, "commands: false, heartbeat_timeout_s: 1.0");
+    let mut up = Running::start(&["up", &file]);
+    up.wait_for("telemetry only", WAIT);
+    let mut mock = mock(port, "ardupilot", &["--keep-heartbeat-rate"]);
+    up.wait_for("found ArduPilot", WAIT);
+    mock.wait_for("\"result\": \"MAV_RESULT_UNSUPPORTED\"", WAIT);
+    let said = up.wait_for("the vehicle's HEARTBEAT comes every", WAIT);
+    assert!(said.contains("not heartbeat_timeout_s (1.00 s)"), "{said}");
+    // Five more of the driver's own heartbeats (one a second): never lost meanwhile.
+    for _ in 0..5 {
+        mock.wait_for_new("\"rx\": \"HEARTBEAT\"", WAIT);
+    }
+    let output = up.output();
+    assert!(!output.contains("heartbeat lost"), "{output}");
+    assert_eq!(
+        output
+            .matches("the vehicle's HEARTBEAT comes every")
+            .count(),
+        1
+    );
+    up.signal(libc::SIGINT);
+    assert!(up.wait_exit(WAIT).success(), "{}", up.output());
+}

@@ -191,6 +191,8 @@ class Mock:
             return self.ack(cmd, mav.MAV_RESULT_ACCEPTED)
         if cmd == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             msg_id, interval_us = int(m.param1), m.param2
+            if msg_id == 0 and self.args.keep_heartbeat_rate:
+                return self.ack(cmd, mav.MAV_RESULT_UNSUPPORTED)
             if msg_id in self.period and interval_us > 0:
                 self.period[msg_id] = interval_us / 1e6
                 return self.ack(cmd, mav.MAV_RESULT_ACCEPTED)
@@ -283,6 +285,8 @@ def main():
                    help="stop sending HEARTBEAT after this many seconds (0: never)")
     p.add_argument("--takeover-after", type=int, default=0,
                    help="after this many velocity setpoints, an RC pilot switches to LOITER (0: never)")
+    p.add_argument("--keep-heartbeat-rate", action="store_true",
+                   help="refuse SET_MESSAGE_INTERVAL for HEARTBEAT: keep 1 Hz, as some boards do")
     args = p.parse_args()
     if args.loss_timeout is None:
         args.loss_timeout = 1.0 if args.autopilot == "px4" else 3.0

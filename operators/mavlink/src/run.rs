@@ -26,6 +26,9 @@ use crate::{
 mod found;
 mod verbs;
 
+/// How long the streams asked of a vehicle may take to reach their rates.
+const STREAMS_SETTLE: Duration = Duration::from_secs(3);
+
 use found::PARAM_RETRY;
 
 enum Event {
@@ -110,6 +113,8 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         rejects: Rejects::default(),
         refused: 0,
         alive: false,
+        slow_heartbeat_said: false,
+        streams_asked: None,
         failsafe_param: None,
         param_asked: None,
         acted: (0, 0),
@@ -163,6 +168,10 @@ struct Driver {
     refused: u64,
     /// The vehicle's heartbeat is fresh.
     alive: bool,
+    /// Its heartbeat was found slower than `heartbeat_timeout_s` allows, and that was said.
+    slow_heartbeat_said: bool,
+    /// When the vehicle's streams were last asked for.
+    streams_asked: Option<Instant>,
     /// The autopilot's command-loss timeout, once read.
     failsafe_param: Option<f32>,
     param_asked: Option<Instant>,
@@ -328,7 +337,7 @@ impl Driver {
             return Ok(());
         };
         let quiet = now.saturating_duration_since(heard);
-        let alive = quiet <= self.heartbeat_timeout;
+        let alive = quiet <= self.heartbeat_limit();
         if alive != self.alive {
             self.alive = alive;
             if alive {
@@ -388,6 +397,29 @@ impl Driver {
             self.state_out.send(self.state())?;
         }
         Ok(())
+    }
+
+    /// How long without a heartbeat is a loss: `heartbeat_timeout_s`, or one and a half of the
+    /// vehicle's own heartbeat interval if that is longer (an autopilot that kept 1 Hz for the
+    /// 4 Hz asked would otherwise be lost and found every second). Said once when it is.
+    fn heartbeat_limit(&mut self) -> Duration {
+        let interval = self.telemetry.heartbeat_interval.unwrap_or_default();
+        let limit = self.heartbeat_timeout.max(interval * 3 / 2);
+        // Until the rates asked have had time to take effect, the autopilot's default is no news.
+        let settled = self
+            .streams_asked
+            .is_some_and(|at| at.elapsed() >= STREAMS_SETTLE);
+        if limit > self.heartbeat_timeout && settled && !self.slow_heartbeat_said {
+            self.slow_heartbeat_said = true;
+            tracing::warn!(
+                "the vehicle's HEARTBEAT comes every {:.2} s (4 Hz was asked): a heartbeat counts \
+                 as lost after {:.2} s, not heartbeat_timeout_s ({:.2} s)",
+                interval.as_secs_f64(),
+                limit.as_secs_f64(),
+                self.heartbeat_timeout.as_secs_f64()
+            );
+        }
+        limit
     }
 
     fn state(&self) -> VehicleState {

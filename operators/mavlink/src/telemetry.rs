@@ -26,6 +26,8 @@ pub struct Telemetry {
     /// What its HEARTBEAT says it is (`None`: not an autopilot this driver knows).
     pub seen_autopilot: Option<Autopilot>,
     pub heartbeat_at: Option<Instant>,
+    /// Between the last two heartbeats.
+    pub heartbeat_interval: Option<std::time::Duration>,
     pub custom_mode: u32,
     pub armed: bool,
     pub landed_state: Option<MavLandedState>,
@@ -147,6 +149,9 @@ impl Telemetry {
                 return Update::Nothing;
             }
         };
+        if let Some(previous) = self.heartbeat_at {
+            self.heartbeat_interval = Some(now.saturating_duration_since(previous));
+        }
         self.heartbeat_at = Some(now);
         self.custom_mode = h.custom_mode;
         self.armed = h

@@ -64,6 +64,7 @@ impl Driver {
         if matches!(self.url, Url::File(_)) {
             return;
         }
+        self.streams_asked = Some(now);
         for (id, name, hz) in STREAMS {
             let hz = match hz {
                 None => self.imu_hz,
