@@ -182,6 +182,16 @@ fn telemetry_only_publishes_imu_and_state_and_sends_nothing_that_moves() {
         .iter()
         .any(|v| v["rx"] == "SET_POSITION_TARGET_LOCAL_NED"));
     assert!(!log.iter().any(|v| v["rx"] == "PARAM_REQUEST_READ"));
+    // It cannot stop the vehicle, so it does not answer the e-stop as if it could.
+    let replies = watcher
+        .get("hitl/mavlink-mock/@ctl/vehicle/estop")
+        .timeout(WAIT)
+        .wait()
+        .unwrap();
+    assert!(
+        replies.recv().is_err(),
+        "a telemetry-only vehicle answered the e-stop"
+    );
     up.signal(libc::SIGINT);
     assert!(up.wait_exit(WAIT).success(), "{}", up.output());
 }

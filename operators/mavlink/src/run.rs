@@ -54,8 +54,12 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     } else if node.has_input(COMMAND.name()) {
         tracing::warn!("commands: false: the wired 'command' input is not listened to");
     }
-    events.control(keys::ESTOP, Event::Estop)?;
-    events.control(keys::ESTOP_RESET, Event::Reset)?;
+    // Telemetry only, it cannot stop the vehicle: it does not answer the e-stop as if it could
+    // (nor sends a vehicle someone else flies a NAV_LAND).
+    if params.commands {
+        events.control(keys::ESTOP, Event::Estop)?;
+        events.control(keys::ESTOP_RESET, Event::Reset)?;
+    }
     let state_out = node.output_for(STATE)?;
     let imu_out = node.output_for(IMU)?;
     if matches!(url, Url::File(_)) {
