@@ -37,6 +37,7 @@ use hitl_flow_e2e::{
     netns::{Net, Netem},
     *,
 };
+use hitl_launch::remote::protocol::PROTOCOL;
 
 /// The port the agent listens on, on the edge's end of the link.
 const AGENT_PORT: u16 = 7451;
@@ -124,7 +125,7 @@ impl TwoHosts {
             &args,
             &[("HITL_LOG_DIR", self.edge_logs.to_str().unwrap())],
         );
-        agent.wait_for("agent 'drone1' (protocol 2", WAIT);
+        agent.wait_for(&format!("agent 'drone1' (protocol {PROTOCOL}"), WAIT);
         agent
     }
 
@@ -295,19 +296,21 @@ fn a_flow_flies_across_two_hosts_and_the_edge_fails_safe_alone() {
     assert!(!text.contains("started '"), "it started something:\n{text}");
 
     // The agent refuses a non-owner, another protocol and a kind it lacks.
-    let mut probe = hosts
-        .net
-        .edge
-        .start(&python(), &["-c", PROBE, "tcp/127.0.0.1:7450"], &[]);
+    let mut probe = hosts.net.edge.start(
+        &python(),
+        &["-c", PROBE, "tcp/127.0.0.1:7450", &PROTOCOL.to_string()],
+        &[],
+    );
     assert!(probe.wait_exit(WAIT).success(), "{}", probe.output());
     let answers = probe.output();
     assert!(
-        answers.contains("intruder: ok=False agent 'drone1' refuses to start flow 'two-hosts' for 'intruder-1', which does not own it"),
+        answers.contains("intruder: ok=False agent 'drone1' refuses to start flow 'two-hosts': `up` intruder-1 does not own it"),
         "{answers}"
     );
     assert!(
-        answers.contains("protocol: ok=False agent 'drone1' speaks protocol 2")
-            && answers.contains("this up speaks protocol 999 (hitl-flow 9.9.9)"),
+        answers.contains(&format!(
+            "protocol: ok=False agent 'drone1' speaks protocol {PROTOCOL}"
+        )) && answers.contains("this up speaks protocol 999 (hitl-flow 9.9.9)"),
         "{answers}"
     );
     assert!(
@@ -487,21 +490,22 @@ fn the_flow_flies_over_a_link_with_delay_and_loss_where_netem_exists() {
 /// not own the flow, one of another protocol, one of a kind the agent lacks. Each answer as a
 /// line `NAME: ok=BOOL message`.
 const PROBE: &str = r#"
-import json, sys, time, zenoh
+import json, sys, zenoh
 conf = zenoh.Config.from_json5(json.dumps({"mode": "client", "connect": {"endpoints": [sys.argv[1]]},
     "scouting": {"multicast": {"enabled": False}}}))
 s = zenoh.open(conf)
-# A flow this probe owns, so only the kind is wrong in the last request.
+PROTOCOL = int(sys.argv[2])
+# A flow this probe owns, so only the kind is wrong in the last request. No wait: the token is
+# declared before the requests on the same link, so it reaches the agent first.
 token = s.liveliness().declare_token("hitl/probe/@up/probe-1")
-time.sleep(0.5)
 def op(kind):
     return {"id": "x", "exec": {"builtin": kind}, "env": {}, "restart": {"policy": "never", "max_restarts": 0, "backoff_ms": 0},
             "critical": False, "realtime": False,
             "wiring": {"flow": "probe", "operator": "x", "inputs": {}, "outputs": {}, "params": {}, "zenoh": {}}}
 requests = {
-    "intruder": {"protocol": 2, "version": "0.1.0", "flow": "two-hosts", "owner": "intruder-1", "grace_ms": 1000, "operators": []},
+    "intruder": {"protocol": PROTOCOL, "version": "0.1.0", "flow": "two-hosts", "owner": "intruder-1", "nonce": "1", "grace_ms": 1000, "operators": []},
     "protocol": {"protocol": 999, "version": "9.9.9", "flow": "two-hosts", "owner": "intruder-1"},
-    "kind": {"protocol": 2, "version": "0.1.0", "flow": "probe", "owner": "probe-1", "grace_ms": 1000, "operators": [op("warp-drive")]},
+    "kind": {"protocol": PROTOCOL, "version": "0.1.0", "flow": "probe", "owner": "probe-1", "nonce": "2", "grace_ms": 1000, "operators": [op("warp-drive")]},
 }
 for name, request in requests.items():
     answered = False

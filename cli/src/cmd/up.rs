@@ -279,6 +279,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             &operators,
             &machines,
             &claim.id,
+            security.as_ref().map(|s| &s.identity),
             &logs,
             options.grace,
         ))?,

@@ -3,12 +3,15 @@
 //! `up` that owns the flow, with the launcher's own supervisor. Found by name over Zenoh
 //! ([`hitl_sdk::keys::agent`]); speaks [`crate::remote::protocol`].
 
+mod admit;
 pub mod allow;
 pub mod config;
 mod flow;
+mod owners;
 mod place;
 mod serve;
 
 pub use allow::{AllowError, Allowed};
+pub use owners::declare_owner;
 pub use place::{place, Site};
 pub use serve::{serve, AgentError, AgentOptions};

@@ -5,13 +5,15 @@
 use std::{collections::BTreeMap, path::PathBuf, time::Duration};
 
 use tokio::sync::mpsc;
-use zenoh::{query::Query, sample::SampleKind, Session, Wait};
+use zenoh::{query::Query, Session, Wait};
 
 use hitl_sdk::{keys, zenoh_config, BuiltinKind};
 
 use super::{
+    admit::{Admission, Grounds},
     allow::Allowed,
     flow::{self, Command, FlowRun},
+    owners::Owners,
     place::{is_plain_name, place, Site},
 };
 use crate::{
@@ -137,6 +139,13 @@ async fn serve_on(
     let check_q = queryable(keys::AGENT_CHECK)
         .await
         .map_err(AgentError::Zenoh)?;
+    // Before any request is served: the owner tokens it is judged by.
+    let owners = Owners::follow(&session).await.map_err(AgentError::Zenoh)?;
+    let grounds = options.security.as_ref().map(|(identity, names)| Grounds {
+        ca: identity.ca.clone(),
+        names: names.clone(),
+    });
+    let mut admission = Admission::new(grounds, owners);
     let me = Logs::new(&[]);
     let site = Site {
         agent: name.clone(),
@@ -173,7 +182,7 @@ async fn serve_on(
                 answer_json(&query, &info).await;
             }
             Ok(query) = start_q.recv_async() => {
-                let result = start(&query, &session, &site, &kinds, &options, &flows, &ended_tx).await;
+                let result = start(&query, &mut admission, &session, &site, &kinds, &options, &flows, &ended_tx).await;
                 let answer = match result {
                     Ok((flow, running, message)) => {
                         me.launcher(&format!("flow '{flow}': {message}"));
@@ -297,8 +306,13 @@ fn parse<T: serde::de::DeserializeOwned>(
         .map_err(|e| format!("agent '{agent}': not a valid {verb} request ({e})"))
 }
 
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the agent's state, borrowed for one request"
+)]
 async fn start(
     query: &Query,
+    admission: &mut Admission,
     session: &Session,
     site: &Site,
     kinds: &[BuiltinKind],
@@ -309,26 +323,12 @@ async fn start(
     let agent = &site.agent;
     let request: StartRequest = parse(query, agent, "start")?;
     let flow = plain_flow(agent, &request.flow)?;
-    let owners = owners_seeing(session, &flow, &request.owner).await;
-    if !owners.contains(&request.owner) {
-        return Err(format!(
-            "agent '{agent}' refuses to start flow '{flow}' for '{}', which does not own it ({}); \
-             only the `up` that holds the flow's owner token may start its operators",
-            request.owner,
-            if owners.is_empty() {
-                "nobody holds it".to_owned()
-            } else {
-                format!("its owner: {}", owners.join(", "))
-            }
-        ));
-    }
-    if owners.len() > 1 {
-        return Err(format!(
-            "agent '{agent}' refuses to start flow '{flow}': it has several owners ({}); stop all \
-             but one",
-            owners.join(", ")
-        ));
-    }
+    let payload = query
+        .payload()
+        .map(|p| p.to_bytes().into_owned())
+        .unwrap_or_default();
+    let attachment = query.attachment().map(|a| a.to_bytes().into_owned());
+    let sender = admission.admit(agent, &request, &payload, attachment.as_deref())?;
     if let Some(running) = flows.get(&flow) {
         return Err(format!(
             "flow '{flow}' already runs on agent '{agent}' for `up` {}; one flow has one owner",
@@ -370,9 +370,8 @@ async fn start(
         let _ = ended.send(name).await;
     });
     let message = format!(
-        "starting {} for `up` {} (failsafe hold {:.1} s)",
+        "starting {} for {sender} (failsafe hold {:.1} s)",
         names.join(", "),
-        request.owner,
         hold.as_secs_f64()
     );
     Ok((
@@ -502,69 +501,4 @@ async fn flow_logs(
         }),
         Err(_) => logs,
     }
-}
-
-/// The last chunk of every liveliness token on `key`.
-/// How long a start waits for its sender's owner token to reach this agent: the token lives on
-/// another session of the `up` than the request, which reaches the agent through gossip, so the
-/// request may arrive first — by more than 3 s once, with an agent restarted a moment before.
-/// A non-owner's refusal takes this long.
-const OWNER_WAIT: Duration = Duration::from_secs(6);
-
-/// The owners of `flow` once `owner`'s token is seen here, or whoever holds it after
-/// [`OWNER_WAIT`] without it: the tokens the liveliness subscriber saw together with those a
-/// liveliness query finds (a query once found none right after the subscriber had seen the
-/// owner's: "nobody holds it").
-async fn owners_seeing(session: &Session, flow: &str, owner: &str) -> Vec<String> {
-    let key = keys::owners(flow);
-    let mut seen: Vec<String> = Vec::new();
-    if let Ok(tokens) = session
-        .liveliness()
-        .declare_subscriber(&key)
-        .history(true)
-        .await
-    {
-        let deadline = tokio::time::Instant::now() + OWNER_WAIT;
-        while let Ok(Ok(sample)) = tokio::time::timeout_at(deadline, tokens.recv_async()).await {
-            let Some(holder) = sample.key_expr().as_str().rsplit('/').next() else {
-                continue;
-            };
-            let holder = holder.to_owned();
-            seen.retain(|h| *h != holder);
-            if sample.kind() == SampleKind::Put {
-                let is_owner = holder == owner;
-                seen.push(holder);
-                if is_owner {
-                    break;
-                }
-            }
-        }
-    }
-    let mut owners = holders(session, &key).await;
-    owners.extend(seen);
-    owners.sort();
-    owners.dedup();
-    owners
-}
-
-async fn holders(session: &Session, key: &str) -> Vec<String> {
-    let mut found = Vec::new();
-    let Ok(replies) = session
-        .liveliness()
-        .get(key)
-        .timeout(Duration::from_secs(2))
-        .await
-    else {
-        return found;
-    };
-    while let Ok(reply) = replies.recv_async().await {
-        if let Ok(sample) = reply.result() {
-            if let Some(last) = sample.key_expr().as_str().rsplit('/').next() {
-                found.push(last.to_owned());
-            }
-        }
-    }
-    found.sort();
-    found.dedup();
-    found
 }

@@ -9,7 +9,7 @@ use std::{
 };
 
 use tokio::sync::{mpsc, watch};
-use zenoh::{pubsub::Subscriber, sample::SampleKind, Session};
+use zenoh::{liveliness::LivelinessToken, pubsub::Subscriber, sample::SampleKind, Session};
 
 use hitl_sdk::{
     keys,
@@ -25,15 +25,18 @@ use super::{
     ship,
 };
 use crate::{
+    agent::declare_owner,
+    security::{proof, Identity},
     spec::{Exec, OperatorSpec, PlannedOperator},
     supervise::{Ended, Event, Logs, LAUNCHER},
 };
 
 /// Beyond `--grace`, how long an agent may take to confirm that an operator stopped.
 const STOP_MARGIN: Duration = Duration::from_secs(3);
-/// How long a start may take: the agent waits up to 6 s for the owner token, asks who owns the
-/// flow (2 s at most) and checks every operator.
-const START_TIMEOUT: Duration = Duration::from_secs(15);
+/// How long an agent that answered `info` a moment ago may leave a start unanswered before it
+/// is taken for dead or cut off. It judges who asks at once (launch/src/agent/admit.rs), so
+/// this is only its own work: writing the shipped files, starting the processes.
+const DEAD_AGENT: Duration = Duration::from_secs(10);
 /// How long a stop request may take to be acknowledged.
 const STOP_TIMEOUT: Duration = Duration::from_secs(3);
 
@@ -47,6 +50,11 @@ pub struct Remote {
     flow: String,
     owner: String,
     session: Session,
+    /// This ground station's identity in a secured flow: it signs the start.
+    identity: Option<Identity>,
+    /// The flow's owner token, on the session the requests leave from, so that it reaches the
+    /// agent before they do (launch/src/agent/owners.rs).
+    _owner_token: LivelinessToken,
     /// How each operator ended, as the agent reports it; taken by its follower.
     endings: Mutex<BTreeMap<String, mpsc::Receiver<How>>>,
     _subscribers: Vec<Subscriber<()>>,
@@ -77,16 +85,23 @@ impl Remote {
     }
 
     /// Listens to the agent's reports on `flow` (log lines into `logs`, each operator's end)
-    /// before anything is started, so nothing it says is missed.
+    /// before anything is started, so nothing it says is missed, and holds `flow`'s owner
+    /// token `owner` on `session`. `identity`: the ground station's, in a secured flow.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "one call per machine, every field named"
+    )]
     pub async fn connect(
         session: &Session,
         agent: &str,
         machine: &str,
         flow: &str,
         owner: &str,
+        identity: Option<&Identity>,
         operators: &[String],
         logs: &Logs,
     ) -> Result<Remote, zenoh::Error> {
+        let owner_token = declare_owner(session, flow, owner).await?;
         let mut senders = BTreeMap::new();
         let mut endings = BTreeMap::new();
         for id in operators {
@@ -125,13 +140,15 @@ impl Remote {
             flow: flow.to_owned(),
             owner: owner.to_owned(),
             session: session.clone(),
+            identity: identity.cloned(),
+            _owner_token: owner_token,
             endings: Mutex::new(endings),
             _subscribers: vec![events, lines],
         })
     }
 
-    /// Has the agent start `operators` (dependency order, producers first); its refusal as
-    /// the error.
+    /// Has the agent start `operators` (dependency order, producers first), the request signed
+    /// in a secured flow; its refusal as the error.
     pub async fn start(
         &self,
         operators: Vec<RemoteOperator>,
@@ -142,15 +159,29 @@ impl Remote {
             version: VERSION.into(),
             flow: self.flow.clone(),
             owner: self.owner.clone(),
+            nonce: proof::nonce(),
             grace_ms: u64::try_from(grace.as_millis()).unwrap_or(u64::MAX),
             operators,
         };
-        self.request(
-            keys::AGENT_START,
-            &serde_json::to_vec(&request).unwrap_or_default(),
-            START_TIMEOUT,
-        )
-        .await
+        let payload = serde_json::to_vec(&request).map_err(|e| e.to_string())?;
+        let attachment = match &self.identity {
+            None => None,
+            Some(identity) => {
+                let proof = proof::sign(identity, keys::AGENT_START, &self.agent, &payload)
+                    .map_err(|e| format!("cannot sign the start request: {e}"))?;
+                Some(serde_json::to_vec(&proof).map_err(|e| e.to_string())?)
+            }
+        };
+        let key = keys::agent_verb(&self.agent, keys::AGENT_START);
+        let Some(bytes) =
+            ask_with(&self.session, &key, Some(&payload), attachment, DEAD_AGENT).await
+        else {
+            return Err(format!(
+                "agent '{}' (machine '{}') answered `info` but not its start request within                  {DEAD_AGENT:?}: it died or the link to it was cut",
+                self.agent, self.machine
+            ));
+        };
+        answered(&bytes, &self.agent)
     }
 
     /// Has the agent stop one operator, or all of this flow's.
@@ -204,9 +235,23 @@ async fn ask(
     payload: Option<&[u8]>,
     timeout: Duration,
 ) -> Option<Vec<u8>> {
+    ask_with(session, key, payload, None, timeout).await
+}
+
+/// [`ask`] with an attachment.
+async fn ask_with(
+    session: &Session,
+    key: &str,
+    payload: Option<&[u8]>,
+    attachment: Option<Vec<u8>>,
+    timeout: Duration,
+) -> Option<Vec<u8>> {
     let mut get = session.get(key).timeout(timeout);
     if let Some(payload) = payload {
         get = get.payload(payload.to_vec());
+    }
+    if let Some(attachment) = attachment {
+        get = get.attachment(attachment);
     }
     let replies = get.await.ok()?;
     while let Ok(reply) = replies.recv_async().await {

@@ -11,7 +11,7 @@ use hitl_sdk::wiring::Wiring;
 use crate::spec::{Restart, RestartPolicy};
 
 /// Version of this protocol. Raised whenever a message changes shape or meaning.
-pub const PROTOCOL: u32 = 2;
+pub const PROTOCOL: u32 = 3;
 
 /// The hitl-flow version both sides report, for the refusal message.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -47,8 +47,13 @@ pub struct StartRequest {
     pub protocol: u32,
     pub version: String,
     pub flow: String,
-    /// The requester's owner token name (`<host>-<pid>`, `hitl/<flow>/@up/<owner>`).
+    /// The requester's owner token name (`<host>-<pid>`, `hitl/<flow>/@up/<owner>`), which it
+    /// holds on the session it sends this request on.
     pub owner: String,
+    /// Random, new for every request: an agent obeys a request once, never its replay. (The
+    /// proof of who sent it travels beside it, as the query's attachment:
+    /// [`crate::security::proof::Proof`].)
+    pub nonce: String,
     /// How long an operator has to exit after SIGTERM.
     pub grace_ms: u64,
     /// In start order (consumers first).

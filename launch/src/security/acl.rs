@@ -184,9 +184,21 @@ pub fn flow_rules(access: &FlowAccess) -> Value {
 }
 
 /// The `access_control` section of agent `name`'s own session: lab members see it; only the
-/// ground stations in `grounds` may claim flows and call its verbs.
+/// ground stations in `grounds` may claim flows and call its verbs. Any lab member may *ask*
+/// it who it is and to start a flow: a start proves its sender in the request
+/// (security/proof.rs), and the agent refuses a non-ground's at once, with a line saying why,
+/// instead of leaving it to wait for an answer that access control would never let through.
 pub fn agent_rules(name: &str, grounds: &[String]) -> Value {
     let mut rules = lab_rules();
+    rules.push(rule(
+        "ask",
+        &["query"],
+        INGRESS,
+        vec![
+            keys::agent_verb(name, keys::AGENT_INFO),
+            keys::agent_verb(name, keys::AGENT_START),
+        ],
+    ));
     rules.push(rule(
         "operators-alive",
         &["liveliness_token"],
@@ -205,7 +217,7 @@ pub fn agent_rules(name: &str, grounds: &[String]) -> Value {
         INGRESS,
         vec![format!("{}/**", keys::agent(name))],
     ));
-    let lab_and_operators = [LAB_RULES.as_slice(), &["operators-alive"]].concat();
+    let lab_and_operators = [LAB_RULES.as_slice(), &["operators-alive", "ask"]].concat();
     config(
         rules,
         vec![subject("lab", None), subject("grounds", Some(grounds))],
@@ -318,6 +330,23 @@ mod tests {
         );
         assert_eq!(may(&rules, "query", "hitl/field/@clock/arbiter"), ["*"]);
         assert_eq!(may(&rules, "reply", "hitl/field/@clock/arbiter"), ["*"]);
+    }
+
+    #[test]
+    fn any_lab_member_may_ask_an_agent_to_start_only_its_grounds_may_stop_or_claim() {
+        let rules = agent_rules("drone1", &["gcs".into()]);
+        assert_eq!(
+            may(&rules, "query", "hitl/@agent/drone1/start"),
+            ["*", "gcs"]
+        );
+        assert_eq!(
+            may(&rules, "query", "hitl/@agent/drone1/info"),
+            ["*", "gcs"]
+        );
+        assert_eq!(may(&rules, "query", "hitl/@agent/drone1/stop"), ["gcs"]);
+        assert_eq!(may(&rules, "query", "hitl/@agent/drone1/check"), ["gcs"]);
+        assert_eq!(may(&rules, "liveliness_token", "hitl/f/@up/gcs-1"), ["gcs"]);
+        assert!(may(&rules, "query", "hitl/@agent/drone2/start").is_empty());
     }
 
     #[test]

@@ -4,6 +4,7 @@
 
 mod acl;
 mod identity;
+pub mod proof;
 mod tls;
 
 use std::path::PathBuf;

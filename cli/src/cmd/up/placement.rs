@@ -9,6 +9,7 @@ use hitl_launch::{
         protocol::{RemoteOperator, PROTOCOL, VERSION},
         remote_operator, wait_alive, Remote, Remotes,
     },
+    security::Identity,
     spec::{Dataflow, PlannedOperator},
     supervise::Logs,
 };
@@ -126,13 +127,19 @@ pub async fn find_agents(
 }
 
 /// Has each agent start its machine's operators and waits until all of them are alive on the
-/// network. On any failure, what was started is stopped again.
+/// network. On any failure, what was started is stopped again. `owner` signs as `identity` in a
+/// secured flow.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "up's one call, every part of the flow named"
+)]
 pub async fn start(
     session: &Session,
     dataflow: &Dataflow,
     planned: &[PlannedOperator],
     machines: &[Machine],
     owner: &str,
+    identity: Option<&Identity>,
     logs: &Logs,
     grace: Duration,
 ) -> anyhow::Result<Remotes> {
@@ -146,6 +153,7 @@ pub async fn start(
                 &machine.name,
                 &dataflow.name,
                 owner,
+                identity,
                 &machine.operators,
                 logs,
             )

@@ -1,0 +1,116 @@
+//! Whether a start request comes from the flow's owner, decided the moment it arrives: in a
+//! secured agent its proof (the sender's certificate and signature, [`crate::security::proof`])
+//! must name a ground station this agent serves; in every agent its owner must hold the flow's
+//! owner token, alone ([`Owners`]), and its nonce must be new. Each refusal is one line.
+
+use std::{
+    collections::{BTreeSet, VecDeque},
+    path::PathBuf,
+};
+
+use hitl_sdk::keys;
+
+use super::owners::Owners;
+use crate::{
+    remote::protocol::StartRequest,
+    security::proof::{self, Proof},
+};
+
+/// How many nonces of accepted requests are kept to refuse their replay.
+const NONCES_KEPT: usize = 1024;
+
+/// A secured agent's lab CA and the ground stations it serves.
+#[derive(Debug, Clone)]
+pub(crate) struct Grounds {
+    pub ca: PathBuf,
+    pub names: Vec<String>,
+}
+
+pub(crate) struct Admission {
+    grounds: Option<Grounds>,
+    owners: Owners,
+    nonces: VecDeque<String>,
+    seen: BTreeSet<String>,
+}
+
+impl Admission {
+    pub(crate) fn new(grounds: Option<Grounds>, owners: Owners) -> Admission {
+        Admission {
+            grounds,
+            owners,
+            nonces: VecDeque::new(),
+            seen: BTreeSet::new(),
+        }
+    }
+
+    /// `Ok` with who sent `request` (for the agent's log), or the refusal. `payload` is the
+    /// request's bytes as received, `attachment` its proof.
+    pub(crate) fn admit(
+        &mut self,
+        agent: &str,
+        request: &StartRequest,
+        payload: &[u8],
+        attachment: Option<&[u8]>,
+    ) -> Result<String, String> {
+        let flow = &request.flow;
+        let refuse = |why: String| format!("agent '{agent}' refuses to start flow '{flow}': {why}");
+        let sender = match &self.grounds {
+            None => format!("`up` {}", request.owner),
+            Some(grounds) => {
+                let Some(proof) = attachment.and_then(|a| serde_json::from_slice::<Proof>(a).ok())
+                else {
+                    return Err(refuse(
+                        "the request carries no proof of who sent it, and this agent is secured \
+                         (an `up` without --tls?)"
+                            .into(),
+                    ));
+                };
+                let name = proof::verify(&grounds.ca, &proof, keys::AGENT_START, agent, payload)
+                    .map_err(|e| refuse(format!("its proof of who sent it does not hold: {e}")))?;
+                if !grounds.names.contains(&name) {
+                    return Err(refuse(format!(
+                        "it comes from '{name}', which is not a ground station of this agent \
+                         (--allow-gcs {}); only those may run flows here",
+                        grounds.names.join(", ")
+                    )));
+                }
+                format!("`up` {} of ground station '{name}'", request.owner)
+            }
+        };
+        if self.seen.contains(&request.nonce) {
+            return Err(refuse(
+                "this very request was received before: a replay is never obeyed".into(),
+            ));
+        }
+        let owners = self.owners.of(flow);
+        if !owners.contains(&request.owner) {
+            return Err(refuse(format!(
+                "{sender} does not own it ({}); only the `up` that holds the flow's owner token \
+                 may start its operators",
+                if owners.is_empty() {
+                    "nobody holds its owner token".to_owned()
+                } else {
+                    format!("its owner: {}", owners.join(", "))
+                }
+            )));
+        }
+        if owners.len() > 1 {
+            return Err(refuse(format!(
+                "it has several owners ({}); stop all but one",
+                owners.join(", ")
+            )));
+        }
+        self.remember(&request.nonce);
+        Ok(sender)
+    }
+
+    fn remember(&mut self, nonce: &str) {
+        self.seen.insert(nonce.to_owned());
+        self.nonces.push_back(nonce.to_owned());
+        if self.nonces.len() > NONCES_KEPT {
+            if let Some(old) = self.nonces.pop_front() {
+                self.seen.remove(&old);
+            }
+        }
+    }
+}
