@@ -54,6 +54,15 @@ operators:
         "{text}"
     );
     assert_eq!(zenoh["scouting"]["multicast"]["enabled"], false, "{text}");
+    // The transport limits (docs/security.md) stay beside the merged lease.
+    let unicast = &zenoh["transport"]["unicast"];
+    assert_eq!(unicast["accept_pending"], 512, "{text}");
+    assert_eq!(unicast["accept_timeout"], 5000, "{text}");
+    assert_eq!(
+        zenoh["transport"]["link"]["rx"]["max_message_size"],
+        128 << 20,
+        "{text}"
+    );
 }
 
 #[test]

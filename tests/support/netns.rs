@@ -82,6 +82,29 @@ impl Net {
     }
 }
 
+impl Net {
+    /// [`Net::new`], or `None` after saying why test `test` is skipped; where CI requires
+    /// namespaces (`HITL_REQUIRE_NETNS=1`), a missing one is a failure instead of a skip.
+    pub fn for_test(test: &str) -> Option<Net> {
+        match Net::new() {
+            Ok(net) => Some(net),
+            Err(reason) if std::env::var_os("HITL_REQUIRE_NETNS").is_some_and(|v| v == "1") => {
+                panic!(
+                    "{test}: network namespaces are not available here ({reason}), and \
+                     HITL_REQUIRE_NETNS=1 requires them; run as root with iproute2"
+                )
+            }
+            Err(reason) => {
+                eprintln!(
+                    "SKIPPED {test}: network namespaces are not available here ({reason}); run \
+                     as root with iproute2 (HITL_REQUIRE_NETNS=1 makes this a failure)"
+                );
+                None
+            }
+        }
+    }
+}
+
 impl Drop for Net {
     fn drop(&mut self) {
         // Deleting a namespace deletes the veth end in it, and with it the pair.

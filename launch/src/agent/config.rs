@@ -48,6 +48,8 @@ pub fn agent(port: u16, listen: &[String], connect: &[String]) -> Value {
         "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": true, "multihop": true } },
         "transport": { "link": { "tx": { "lease": 2000 } } },
     });
+    // What a GCS and every peer on its link reach: the limits matter here most.
+    zenoh_config::merge(&mut config, &json!({ "transport": zenoh_config::limits() }));
     add_endpoints(&mut config, listen, connect);
     config
 }
@@ -79,6 +81,11 @@ mod tests {
         let mut peer = zenoh_config::peer(7450);
         across_machines(&mut peer);
         assert_eq!(peer["listen"]["endpoints"][0], "tcp/0.0.0.0:0");
+        assert_eq!(
+            agent["transport"]["unicast"]["accept_pending"],
+            zenoh_config::ACCEPT_PENDING
+        );
+        assert_eq!(agent["transport"]["link"]["tx"]["lease"], 2000);
         for config in [router, agent, peer] {
             zenoh_config::to_config(&config).unwrap();
         }
