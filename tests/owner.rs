@@ -6,7 +6,8 @@
 //! itself — its sender's certificate and signature — and whether that sender holds the flow's
 //! owner token from the tokens it follows, so it answers at once: a lab certificate that is not
 //! one of its ground stations, a request with no proof, and a ground station's request for a
-//! flow it holds no token of are each refused with one line; the owner's `up` is obeyed.
+//! flow it holds no token of are each refused with one line; the owner's `up` is obeyed. The
+//! same across two network namespaces, the agent on the drone's side of the link.
 
 #![allow(
     clippy::unwrap_used,
@@ -20,7 +21,7 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_flow_e2e::{events::UpEvents, *};
+use hitl_flow_e2e::{events::UpEvents, netns::Net, *};
 use hitl_launch::{
     remote::protocol::{Answer, StartRequest, PROTOCOL, VERSION},
     security::{self, proof, Identity},
@@ -91,21 +92,26 @@ struct SecuredLab {
     agent: Collected,
 }
 
+/// A lab CA in `dir/lab` and certificates for gcs, drone3 and other.
+fn issue_certs(dir: &Path) {
+    for args in [
+        &["init", "--dir", "lab"][..],
+        &["issue", "gcs", "drone3", "other", "--dir", "lab"],
+    ] {
+        let out = Command::new(bin())
+            .arg("certs")
+            .args(args)
+            .current_dir(dir)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", output_text(&out));
+    }
+}
+
 impl SecuredLab {
     fn new(test: &str) -> SecuredLab {
         let dir = temp_dir(test);
-        for args in [
-            &["init", "--dir", "lab"][..],
-            &["issue", "gcs", "drone3", "other", "--dir", "lab"],
-        ] {
-            let out = Command::new(bin())
-                .arg("certs")
-                .args(args)
-                .current_dir(&dir)
-                .output()
-                .unwrap();
-            assert!(out.status.success(), "{}", output_text(&out));
-        }
+        issue_certs(&dir);
         let listen = format!("tcp/127.0.0.1:{}", free_port());
         let cert = dir.join("lab/drone3");
         let agent = start_agent(
@@ -129,17 +135,8 @@ impl SecuredLab {
         self.dir.join("lab").join(name)
     }
 
-    /// A flow whose ticker runs on the agent and whose sink stays here.
     fn flow(&self, name: &str) -> PathBuf {
-        write(
-            &self.dir,
-            &format!("{name}.yaml"),
-            &format!(
-                "name: {name}\nmachines: {{ edge: {{ agent: drone3 }} }}\noperators:\n  \
-                 ticker: {{ op: ticker, machine: edge, params: {{ rate_hz: 20 }} }}\n  \
-                 sink: {{ op: sink, inputs: {{ tick: ticker/tick }} }}\n"
-            ),
-        )
+        placed_flow(&self.dir, name)
     }
 
     /// `up FLOW --tls lab/CERT --connect AGENT`.
@@ -188,6 +185,19 @@ impl SecuredLab {
         session.close().wait().unwrap();
         answer
     }
+}
+
+/// A flow whose ticker runs on agent drone3 and whose sink stays on the ground station.
+fn placed_flow(dir: &Path, name: &str) -> PathBuf {
+    write(
+        dir,
+        &format!("{name}.yaml"),
+        &format!(
+            "name: {name}\nmachines: {{ edge: {{ agent: drone3 }} }}\noperators:\n  \
+             ticker: {{ op: ticker, machine: edge, params: {{ rate_hz: 20 }} }}\n  \
+             sink: {{ op: sink, inputs: {{ tick: ticker/tick }} }}\n"
+        ),
+    )
 }
 
 /// A start request for `flow` in the name of `owner`, starting nothing.
@@ -270,4 +280,86 @@ fn a_secured_agent_accepts_the_owners_up_at_once() {
     up.signal(libc::SIGINT);
     let status = up.wait_exit(WAIT);
     assert!(status.success(), "{status}\n{}", up.output());
+}
+
+#[test]
+fn across_two_namespaces_a_secured_agent_refuses_a_stranger_at_once_and_obeys_the_owner() {
+    let Some(net) = Net::for_test("owner::across_two_namespaces") else {
+        return;
+    };
+    let dir = temp_dir("owner-netns");
+    issue_certs(&dir);
+    let cert = |name: &str| dir.join("lab").join(name).display().to_string();
+    let agent_at = format!("tcp/{}:7451", net.edge.addr);
+    let edge_logs = dir.join("edge-logs");
+    let mut agent = net.edge.start(
+        &bin(),
+        &[
+            "agent",
+            "--name",
+            "drone3",
+            "--tls",
+            &cert("drone3"),
+            "--allow-gcs",
+            "gcs",
+            "--listen",
+            &agent_at,
+            "--root",
+            dir.to_str().unwrap(),
+        ],
+        &[("HITL_LOG_DIR", edge_logs.to_str().unwrap())],
+    );
+    agent.wait_for("agent 'drone3' (protocol", WAIT);
+    let flow = placed_flow(&dir, "across");
+    let up = |name: &str| {
+        let logs = dir.join(format!("{name}-logs"));
+        net.gcs.start(
+            &bin(),
+            &[
+                "up",
+                flow.to_str().unwrap(),
+                "--tls",
+                &cert(name),
+                "--connect",
+                &agent_at,
+                "--timeout",
+                "60",
+            ],
+            &[("HITL_LOG_DIR", logs.to_str().unwrap())],
+        )
+    };
+
+    let asked = Instant::now();
+    let mut stranger = up("other");
+    stranger.wait_for("refuses to start flow 'across'", WAIT);
+    eprintln!(
+        "the stranger's up refused {:?} after it started",
+        asked.elapsed()
+    );
+    let status = stranger.wait_exit(WAIT);
+    eprintln!("the stranger's up ran {:?} in all", asked.elapsed());
+    let output = stranger.output();
+    assert!(!status.success(), "{status}\n{output}");
+    let refusal = "agent 'drone3' refuses to start flow 'across': it comes from 'other', which \
+                   is not a ground station of this agent (--allow-gcs gcs)";
+    assert!(output.contains(refusal), "{output}");
+    agent.wait_for(&format!("refused a start: {refusal}"), WAIT);
+    assert!(
+        children_of(agent.pid()).is_empty(),
+        "the agent runs something"
+    );
+
+    let asked = Instant::now();
+    let mut owner = up("gcs");
+    let accepted = owner.wait_for("agent 'drone3': starting ticker for `up` ", WAIT);
+    eprintln!(
+        "the owner's up accepted {:?} after it started: {accepted}",
+        asked.elapsed()
+    );
+    assert!(accepted.contains("of ground station 'gcs'"), "{accepted}");
+    owner.wait_for("drone3 | started 'ticker'", WAIT);
+    owner.wait_for("started 'sink'", WAIT);
+    owner.signal(libc::SIGINT);
+    let status = owner.wait_exit(WAIT);
+    assert!(status.success(), "{status}\n{}", owner.output());
 }
