@@ -114,3 +114,98 @@ impl Admission {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
+
+    use super::*;
+    use crate::remote::protocol::{PROTOCOL, VERSION};
+
+    fn request(flow: &str, owner: &str, nonce: &str) -> StartRequest {
+        StartRequest {
+            protocol: PROTOCOL,
+            version: VERSION.into(),
+            flow: flow.into(),
+            owner: owner.into(),
+            nonce: nonce.into(),
+            grace_ms: 1000,
+            operators: Vec::new(),
+        }
+    }
+
+    /// A session alone (no links): it sees its own tokens.
+    async fn session() -> zenoh::Session {
+        let config = serde_json::json!({
+            "mode": "peer",
+            "listen": { "endpoints": [] },
+            "scouting": { "multicast": { "enabled": false } },
+        });
+        zenoh::open(hitl_sdk::zenoh_config::to_config(&config).unwrap())
+            .await
+            .unwrap()
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_plain_agent_obeys_the_token_holder_once_and_nobody_else() {
+        let session = session().await;
+        let _token = super::super::declare_owner(&session, "f", "gcs-1")
+            .await
+            .unwrap();
+        let owners = Owners::follow(&session).await.unwrap();
+        let mut admission = Admission::new(None, owners);
+        let mut admit = |request: &StartRequest| admission.admit("drone1", request, b"", None);
+
+        assert_eq!(admit(&request("f", "gcs-1", "a")).unwrap(), "`up` gcs-1");
+        let replay = admit(&request("f", "gcs-1", "a")).unwrap_err();
+        assert!(replay.contains("a replay is never obeyed"), "{replay}");
+        let other = admit(&request("f", "gcs-2", "b")).unwrap_err();
+        assert!(
+            other.contains("`up` gcs-2 does not own it (its owner: gcs-1)"),
+            "{other}"
+        );
+        let unclaimed = admit(&request("g", "gcs-1", "c")).unwrap_err();
+        assert!(
+            unclaimed.contains("nobody holds its owner token"),
+            "{unclaimed}"
+        );
+
+        let _second = super::super::declare_owner(&session, "f", "gcs-2")
+            .await
+            .unwrap();
+        let several = admit(&request("f", "gcs-1", "d")).unwrap_err();
+        assert!(
+            several.contains("several owners (gcs-1, gcs-2)"),
+            "{several}"
+        );
+        session.close().await.unwrap();
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_secured_agent_wants_a_proof_first() {
+        let session = session().await;
+        let _token = super::super::declare_owner(&session, "f", "gcs-1")
+            .await
+            .unwrap();
+        let owners = Owners::follow(&session).await.unwrap();
+        let grounds = Grounds {
+            ca: PathBuf::from("/nonexistent/ca.pem"),
+            names: vec!["gcs".into()],
+        };
+        let mut admission = Admission::new(Some(grounds), owners);
+        let unsigned = admission
+            .admit("drone1", &request("f", "gcs-1", "a"), b"{}", None)
+            .unwrap_err();
+        assert!(unsigned.contains("carries no proof"), "{unsigned}");
+        let garbage = admission
+            .admit(
+                "drone1",
+                &request("f", "gcs-1", "a"),
+                b"{}",
+                Some(b"not json"),
+            )
+            .unwrap_err();
+        assert!(garbage.contains("carries no proof"), "{garbage}");
+        session.close().await.unwrap();
+    }
+}
