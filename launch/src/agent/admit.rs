@@ -12,7 +12,7 @@ use hitl_sdk::keys;
 
 use super::owners::Owners;
 use crate::{
-    remote::protocol::StartRequest,
+    remote::protocol::{StartRequest, StopRequest},
     security::proof::{self, Proof},
 };
 
@@ -43,39 +43,24 @@ impl Admission {
         }
     }
 
-    /// `Ok` with who sent `request` (for the agent's log), or the refusal. `payload` is the
-    /// request's bytes as received, `attachment` its proof.
+    /// `Ok` with who sent `request` (for the agent's log) and, on a secured agent, its ground
+    /// station; or the refusal. `payload` is the request's bytes as received, `attachment` its
+    /// proof.
     pub(crate) fn admit(
         &mut self,
         agent: &str,
         request: &StartRequest,
         payload: &[u8],
         attachment: Option<&[u8]>,
-    ) -> Result<String, String> {
+    ) -> Result<(String, Option<String>), String> {
         let flow = &request.flow;
         let refuse = |why: String| format!("agent '{agent}' refuses to start flow '{flow}': {why}");
-        let sender = match &self.grounds {
+        let ground = self
+            .ground(keys::AGENT_START, agent, payload, attachment)
+            .map_err(refuse)?;
+        let sender = match &ground {
             None => format!("`up` {}", request.owner),
-            Some(grounds) => {
-                let Some(proof) = attachment.and_then(|a| serde_json::from_slice::<Proof>(a).ok())
-                else {
-                    return Err(refuse(
-                        "the request carries no proof of who sent it, and this agent is secured \
-                         (an `up` without --tls?)"
-                            .into(),
-                    ));
-                };
-                let name = proof::verify(&grounds.ca, &proof, keys::AGENT_START, agent, payload)
-                    .map_err(|e| refuse(format!("its proof of who sent it does not hold: {e}")))?;
-                if !grounds.names.contains(&name) {
-                    return Err(refuse(format!(
-                        "it comes from '{name}', which is not a ground station of this agent \
-                         (--allow-gcs {}); only those may run flows here",
-                        grounds.names.join(", ")
-                    )));
-                }
-                format!("`up` {} of ground station '{name}'", request.owner)
-            }
+            Some(name) => format!("`up` {} of ground station '{name}'", request.owner),
         };
         if self.seen.contains(&request.nonce) {
             return Err(refuse(
@@ -101,7 +86,70 @@ impl Admission {
             )));
         }
         self.remember(&request.nonce);
-        Ok(sender)
+        Ok((sender, ground))
+    }
+
+    /// Whether a stop of a flow started by `started_by` (its ground station, on a secured
+    /// agent) holds: signed by that same ground station, and new.
+    pub(crate) fn admit_stop(
+        &mut self,
+        agent: &str,
+        request: &StopRequest,
+        started_by: Option<&str>,
+        payload: &[u8],
+        attachment: Option<&[u8]>,
+    ) -> Result<(), String> {
+        let flow = &request.flow;
+        let refuse = |why: String| format!("agent '{agent}' refuses to stop flow '{flow}': {why}");
+        let ground = self
+            .ground(keys::AGENT_STOP, agent, payload, attachment)
+            .map_err(refuse)?;
+        if ground.as_deref() != started_by {
+            return Err(refuse(format!(
+                "it comes from '{}', and the flow was started by ground station '{}'",
+                ground.unwrap_or_default(),
+                started_by.unwrap_or_default()
+            )));
+        }
+        if self.seen.contains(&request.nonce) {
+            return Err(refuse(
+                "this very request was received before: a replay is never obeyed".into(),
+            ));
+        }
+        self.remember(&request.nonce);
+        Ok(())
+    }
+
+    /// On a secured agent, the ground station whose proof `attachment` is for a `verb`
+    /// request `payload` to `agent`; `None` on a plain one. The error says why not, for a
+    /// refusal line.
+    fn ground(
+        &self,
+        verb: &str,
+        agent: &str,
+        payload: &[u8],
+        attachment: Option<&[u8]>,
+    ) -> Result<Option<String>, String> {
+        let Some(grounds) = &self.grounds else {
+            return Ok(None);
+        };
+        let Some(proof) = attachment.and_then(|a| serde_json::from_slice::<Proof>(a).ok()) else {
+            return Err(
+                "the request carries no proof of who sent it, and this agent is secured \
+                        (an `up` without --tls?)"
+                    .into(),
+            );
+        };
+        let name = proof::verify(&grounds.ca, &proof, verb, agent, payload)
+            .map_err(|e| format!("its proof of who sent it does not hold: {e}"))?;
+        if !grounds.names.contains(&name) {
+            return Err(format!(
+                "it comes from '{name}', which is not a ground station of this agent \
+                 (--allow-gcs {}); only those may run flows here",
+                grounds.names.join(", ")
+            ));
+        }
+        Ok(Some(name))
     }
 
     fn remember(&mut self, nonce: &str) {
@@ -156,7 +204,10 @@ mod tests {
         let mut admission = Admission::new(None, owners);
         let mut admit = |request: &StartRequest| admission.admit("drone1", request, b"", None);
 
-        assert_eq!(admit(&request("f", "gcs-1", "a")).unwrap(), "`up` gcs-1");
+        assert_eq!(
+            admit(&request("f", "gcs-1", "a")).unwrap(),
+            ("`up` gcs-1".to_owned(), None)
+        );
         let replay = admit(&request("f", "gcs-1", "a")).unwrap_err();
         assert!(replay.contains("a replay is never obeyed"), "{replay}");
         let other = admit(&request("f", "gcs-2", "b")).unwrap_err();
@@ -169,6 +220,22 @@ mod tests {
             unclaimed.contains("nobody holds its owner token"),
             "{unclaimed}"
         );
+
+        let stop = StopRequest {
+            protocol: PROTOCOL,
+            flow: "f".into(),
+            owner: "gcs-1".into(),
+            operator: None,
+            nonce: "s".into(),
+        };
+        admission
+            .admit_stop("drone1", &stop, None, b"", None)
+            .unwrap();
+        let replay = admission
+            .admit_stop("drone1", &stop, None, b"", None)
+            .unwrap_err();
+        assert!(replay.contains("refuses to stop flow 'f'"), "{replay}");
+        let mut admit = |request: &StartRequest| admission.admit("drone1", request, b"", None);
 
         let _second = super::super::declare_owner(&session, "f", "gcs-2")
             .await
@@ -206,6 +273,20 @@ mod tests {
             )
             .unwrap_err();
         assert!(garbage.contains("carries no proof"), "{garbage}");
+        let stop = StopRequest {
+            protocol: PROTOCOL,
+            flow: "f".into(),
+            owner: "gcs-1".into(),
+            operator: None,
+            nonce: "s".into(),
+        };
+        let unsigned = admission
+            .admit_stop("drone1", &stop, Some("gcs"), b"{}", None)
+            .unwrap_err();
+        assert!(
+            unsigned.contains("refuses to stop flow 'f': the request carries no proof"),
+            "{unsigned}"
+        );
         session.close().await.unwrap();
     }
 }

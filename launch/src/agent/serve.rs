@@ -67,6 +67,8 @@ pub enum AgentError {
 
 struct Running {
     owner: String,
+    /// The ground station that started it, on a secured agent: only it may stop it.
+    ground: Option<String>,
     commands: mpsc::Sender<Command>,
     pids: Pids,
 }
@@ -197,7 +199,7 @@ async fn serve_on(
                 answer_json(&query, &answer).await;
             }
             Ok(query) = stop_q.recv_async() => {
-                let answer = match stop(&query, &name, &flows).await {
+                let answer = match stop(&query, &mut admission, &name, &flows).await {
                     Ok(message) => Answer { ok: true, message },
                     Err(message) => {
                         me.launcher(&format!("refused a stop: {message}"));
@@ -328,7 +330,7 @@ async fn start(
         .map(|p| p.to_bytes().into_owned())
         .unwrap_or_default();
     let attachment = query.attachment().map(|a| a.to_bytes().into_owned());
-    let sender = admission.admit(agent, &request, &payload, attachment.as_deref())?;
+    let (sender, ground) = admission.admit(agent, &request, &payload, attachment.as_deref())?;
     if let Some(running) = flows.get(&flow) {
         return Err(format!(
             "flow '{flow}' already runs on agent '{agent}' for `up` {}; one flow has one owner",
@@ -378,6 +380,7 @@ async fn start(
         flow,
         Running {
             owner: request.owner,
+            ground,
             commands,
             pids,
         },
@@ -435,6 +438,7 @@ fn check(
 
 async fn stop(
     query: &Query,
+    admission: &mut Admission,
     agent: &str,
     flows: &BTreeMap<String, Running>,
 ) -> Result<String, String> {
@@ -451,6 +455,18 @@ async fn stop(
             request.flow, request.owner, running.owner
         ));
     }
+    let payload = query
+        .payload()
+        .map(|p| p.to_bytes().into_owned())
+        .unwrap_or_default();
+    let attachment = query.attachment().map(|a| a.to_bytes().into_owned());
+    admission.admit_stop(
+        agent,
+        &request,
+        running.ground.as_deref(),
+        &payload,
+        attachment.as_deref(),
+    )?;
     let (command, what) = match request.operator {
         Some(op) => (Command::StopOne(op.clone()), format!("stopping '{op}'")),
         None => (

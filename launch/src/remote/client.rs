@@ -164,24 +164,7 @@ impl Remote {
             operators,
         };
         let payload = serde_json::to_vec(&request).map_err(|e| e.to_string())?;
-        let attachment = match &self.identity {
-            None => None,
-            Some(identity) => {
-                let proof = proof::sign(identity, keys::AGENT_START, &self.agent, &payload)
-                    .map_err(|e| format!("cannot sign the start request: {e}"))?;
-                Some(serde_json::to_vec(&proof).map_err(|e| e.to_string())?)
-            }
-        };
-        let key = keys::agent_verb(&self.agent, keys::AGENT_START);
-        let Some(bytes) =
-            ask_with(&self.session, &key, Some(&payload), attachment, DEAD_AGENT).await
-        else {
-            return Err(format!(
-                "agent '{}' (machine '{}') answered `info` but not its start request within                  {DEAD_AGENT:?}: it died or the link to it was cut",
-                self.agent, self.machine
-            ));
-        };
-        answered(&bytes, &self.agent)
+        self.request(keys::AGENT_START, &payload, DEAD_AGENT).await
     }
 
     /// Has the agent stop one operator, or all of this flow's.
@@ -191,25 +174,39 @@ impl Remote {
             flow: self.flow.clone(),
             owner: self.owner.clone(),
             operator: operator.map(str::to_owned),
+            nonce: proof::nonce(),
         };
-        self.request(
-            keys::AGENT_STOP,
-            &serde_json::to_vec(&request).unwrap_or_default(),
-            STOP_TIMEOUT,
-        )
-        .await
+        let payload = serde_json::to_vec(&request).map_err(|e| e.to_string())?;
+        self.request(keys::AGENT_STOP, &payload, STOP_TIMEOUT).await
     }
 
+    /// The proof of a `verb` request `payload` to this agent, in a secured flow.
+    fn proof(&self, verb: &str, payload: &[u8]) -> Result<Option<Vec<u8>>, String> {
+        let Some(identity) = &self.identity else {
+            return Ok(None);
+        };
+        let proof = proof::sign(identity, verb, &self.agent, payload)
+            .map_err(|e| format!("cannot sign the {verb} request: {e}"))?;
+        serde_json::to_vec(&proof)
+            .map(Some)
+            .map_err(|e| e.to_string())
+    }
+
+    /// Sends a `verb` request, signed in a secured flow; the agent's answer, or its refusal
+    /// as the error. `timeout` is for an agent that died or was cut off.
     async fn request(
         &self,
         verb: &str,
         payload: &[u8],
         timeout: Duration,
     ) -> Result<String, String> {
+        let attachment = self.proof(verb, payload)?;
         let key = keys::agent_verb(&self.agent, verb);
-        let Some(bytes) = ask(&self.session, &key, Some(payload), timeout).await else {
+        let Some(bytes) = ask_with(&self.session, &key, Some(payload), attachment, timeout).await
+        else {
             return Err(format!(
-                "agent '{}' (machine '{}') did not answer its {verb} request within {timeout:?}",
+                "agent '{}' (machine '{}') did not answer its {verb} request within {timeout:?}: \
+                 it died or the link to it was cut",
                 self.agent, self.machine
             ));
         };

@@ -153,6 +153,9 @@ pub struct StopRequest {
     pub flow: String,
     pub owner: String,
     pub operator: Option<String>,
+    /// As a start's: obeyed once. Signed as a start is, by the ground station that started the
+    /// flow, on a secured agent.
+    pub nonce: String,
 }
 
 /// The answer to `start` and `stop`: done, or why not.
