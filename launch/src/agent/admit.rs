@@ -1,7 +1,9 @@
 //! Whether a start request comes from the flow's owner, decided the moment it arrives: in a
 //! secured agent its proof (the sender's certificate and signature, [`crate::security::proof`])
 //! must name a ground station this agent serves; in every agent its owner must hold the flow's
-//! owner token, alone ([`Owners`]), and its nonce must be new. Each refusal is one line.
+//! owner token, alone ([`Owners`]), and its nonce must be new. A stop is judged the same way,
+//! and on a secured agent only the ground station that started the flow may send it. Each
+//! refusal is one line.
 
 use std::{
     collections::{BTreeSet, VecDeque},
