@@ -243,7 +243,12 @@ async fn ask_with(
     attachment: Option<Vec<u8>>,
     timeout: Duration,
 ) -> Option<Vec<u8>> {
-    let mut get = session.get(key).timeout(timeout);
+    // No consolidation: the first reply is handed over as it arrives (Zenoh's default for such
+    // a key keeps replies until every route has finished).
+    let mut get = session
+        .get(key)
+        .consolidation(zenoh::query::ConsolidationMode::None)
+        .timeout(timeout);
     if let Some(payload) = payload {
         get = get.payload(payload.to_vec());
     }
