@@ -114,6 +114,13 @@ impl Lab {
     }
 }
 
+/// Waits for `up`'s `flow_started`, after which it handles SIGINT.
+fn flow_started(up: &mut UpEvents) {
+    up.wait("flow_started", WAIT, |e| {
+        matches!(e, events::FlowEvent::FlowStarted { .. })
+    });
+}
+
 #[test]
 fn a_plain_agent_does_not_start_without_insecure() {
     let run = |args: &[&str]| {
@@ -175,6 +182,8 @@ fn an_allowed_program_runs() {
     );
     let mut up = lab.up(&flow);
     up.ready("pwn", WAIT);
+    // `up` handles Ctrl-C once the flow has started; the remote operator can be ready first.
+    flow_started(&mut up);
     let written = std::fs::read_to_string(lab.root.join("pwned.txt")).unwrap();
     assert!(written.contains("uid="), "{written}");
     up.signal(libc::SIGINT);
@@ -214,6 +223,8 @@ fn an_allowed_interpreter_runs_scripts_under_the_root_only() {
     let script = lab.flow("py-script", &format!("[{}, op.py]", python.display()));
     let mut up = lab.up(&script);
     up.ready("pwn", WAIT);
+    // `up` handles Ctrl-C once the flow has started; the remote operator can be ready first.
+    flow_started(&mut up);
     assert!(lab.root.join("ran.txt").is_file());
     up.signal(libc::SIGINT);
     let status = up.wait_exit(WAIT);
