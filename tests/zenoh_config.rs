@@ -60,7 +60,7 @@ operators:
     assert_eq!(unicast["accept_timeout"], 5000, "{text}");
     assert_eq!(
         zenoh["transport"]["link"]["rx"]["max_message_size"],
-        128 << 20,
+        264 << 20,
         "{text}"
     );
 }

@@ -20,9 +20,11 @@ pub const DEFAULT_ROUTER_PORT: u16 = 7450;
 /// - `max_sessions` 256 (Zenoh: 1000): transports one session keeps; a flow's busiest session,
 ///   the router, has one per operator and tool — tens.
 /// - `max_links` 1 (Zenoh's): one link per peer.
-/// - `max_message_size` 128 MiB (Zenoh: 1 GiB): the largest message a receiver reassembles
-///   per link. The largest the flow sends is a start request with a shipped file (64 MiB,
-///   86 MiB in base64); an image is a few MB.
+/// - `max_message_size` 264 MiB (Zenoh: 1 GiB): the largest message a receiver reassembles
+///   per link. The largest a flow may legitimately send is an `Image` or a ticker's padded
+///   `Tick` of 256 MiB (the sizes their params and decoders allow) with its other fields; a
+///   start request with a shipped file is at most 86 MiB. Smaller would drop, unseen, messages
+///   that every check accepted.
 pub fn limits() -> Value {
     json!({
         "unicast": {
@@ -40,7 +42,7 @@ pub const ACCEPT_PENDING: u64 = 512;
 /// See [`limits`].
 pub const ACCEPT_TIMEOUT_MS: u64 = 5000;
 /// See [`limits`].
-pub const MAX_MESSAGE_BYTES: u64 = 128 << 20;
+pub const MAX_MESSAGE_BYTES: u64 = 264 << 20;
 
 /// `config` with [`limits`] under its `transport`.
 fn limited(mut config: Value) -> Value {
