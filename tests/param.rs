@@ -57,7 +57,12 @@ fn a_live_param_changes_in_flight_and_the_next_episodes_follow_it() {
             &format!("recorder.dir={}", runs.display()),
         ],
     );
-    up.ready("expert", WAIT);
+    // Every operator is running its loop once the first episode has started (the arbiter starts
+    // one only with the pilot, the policy and the vehicle heard): each has declared what it
+    // lets change by then.
+    up.wait("the first episode", WAIT, |e| {
+        matches!(e, FlowEvent::EpisodeStarted { .. })
+    });
     let target = "sim-goto-tag/expert";
 
     let (ok, output) = param(port, &["list", "sim-goto-tag"]);

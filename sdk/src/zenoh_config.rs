@@ -136,7 +136,7 @@ mod tests {
             let get = |key: &str| zenoh.get_json(key).unwrap();
             assert_eq!(get("transport/unicast/accept_pending"), "512");
             assert_eq!(get("transport/unicast/accept_timeout"), "5000");
-            assert_eq!(get("transport/link/rx/max_message_size"), "134217728");
+            assert_eq!(get("transport/link/rx/max_message_size"), "276824064");
         }
         assert_eq!(peer(7450)["transport"]["link"]["tx"]["lease"], 2000);
     }
