@@ -147,6 +147,15 @@ fn cases() -> Vec<Case> {
             valid: true,
             confidence: -1.5,
         }),
+        case(FilteredGaze {
+            header: Header::default(),
+            x: 0.5,
+            y: 1.5,
+            valid: true,
+            label: GazeLabel::Fixation,
+            fixation: U64_MAX,
+            velocity_deg_s: 1.5,
+        }),
         case(VehicleState {
             header: Header::default(),
             mode: FlightMode::Velocity,

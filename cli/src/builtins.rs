@@ -28,6 +28,8 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_sdk::builtin::<hitl_op_recorder::Recorder>(),
         #[cfg(feature = "player")]
         hitl_sdk::builtin::<hitl_op_player::Player>(),
+        #[cfg(feature = "gaze_filter")]
+        hitl_sdk::builtin::<hitl_op_gaze_filter::GazeFilter>(),
         #[cfg(feature = "mavlink")]
         hitl_sdk::builtin::<hitl_op_mavlink::Mavlink>(),
     ]

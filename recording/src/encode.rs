@@ -64,6 +64,7 @@ impl Body {
             Imu::TYPE_NAME => json::<Imu>(bytes),
             Pose::TYPE_NAME => json::<Pose>(bytes),
             Gaze::TYPE_NAME => json::<Gaze>(bytes),
+            FilteredGaze::TYPE_NAME => json::<FilteredGaze>(bytes),
             VehicleState::TYPE_NAME => json::<VehicleState>(bytes),
             VehicleCommand::TYPE_NAME => json::<VehicleCommand>(bytes),
             TagDetections::TYPE_NAME => json::<TagDetections>(bytes),

@@ -68,6 +68,7 @@ fn catalogue() -> Vec<TypeEntry> {
         entry::<Imu>(),
         entry::<Pose>(),
         entry::<Gaze>(),
+        entry::<FilteredGaze>(),
         entry::<VehicleState>(),
         entry::<VehicleCommand>(),
         entry::<TagDetections>(),

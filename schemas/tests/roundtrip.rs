@@ -79,6 +79,15 @@ fn every_type_roundtrips() {
         valid: true,
         confidence: 0.9,
     });
+    roundtrip(FilteredGaze {
+        header: header(),
+        x: 0.5,
+        y: 0.25,
+        valid: true,
+        label: GazeLabel::Fixation,
+        fixation: u64::MAX,
+        velocity_deg_s: 12.5,
+    });
     roundtrip(VehicleState {
         header: header(),
         mode: FlightMode::Velocity,
@@ -204,7 +213,7 @@ fn registry_covers_every_type_once() {
     unique.sort_unstable();
     unique.dedup();
     assert_eq!(unique.len(), names.len(), "duplicate type names: {names:?}");
-    assert_eq!(names.len(), 16);
+    assert_eq!(names.len(), 17);
     assert!(registry::lookup("Nope").is_none());
 }
 

@@ -39,6 +39,7 @@ MESSAGES = {
     "Imu": {"accel_m_s2": [0.5, -1.5, 9.75], "gyro_rad_s": [1.5, 0.125, -0.25]},
     "Pose": {"position_m": [0.5, 1.5, -1.5], "orientation": [1.0, 0.0, -0.0, 0.25]},
     "Gaze": {"x": 0.5, "y": 1.5, "valid": True, "confidence": -1.5},
+    "FilteredGaze": {"x": 0.5, "y": 1.5, "valid": True, "label": "fixation", "fixation": U64_MAX, "velocity_deg_s": 1.5},
     "VehicleState": {
         "mode": "velocity",
         "velocity_body_m_s": [0.5, -1.5, 0.0],

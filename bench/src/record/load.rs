@@ -30,6 +30,7 @@ pub const REPLAYED: &[&str] = &[
     "Imu",
     "Pose",
     "Gaze",
+    "FilteredGaze",
     "VehicleState",
     "VehicleCommand",
     "TagDetections",

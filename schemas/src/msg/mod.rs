@@ -2,6 +2,7 @@
 
 mod control;
 mod example;
+mod gaze;
 mod human;
 mod perception;
 mod policy;
@@ -11,6 +12,7 @@ mod vehicle;
 
 pub use control::{ControlTick, InterventionCause};
 pub use example::Tick;
+pub use gaze::{FilteredGaze, GazeLabel};
 pub use human::HumanInput;
 pub use perception::{Features, TagDetection, TagDetections};
 pub use policy::{ModelFile, PolicyAction, PolicyInfo};

@@ -1,0 +1,123 @@
+//! The first stage of the filter: each sample's angular speed, from the valid samples around it
+//! within half the velocity window (Tobii's I-VT "velocity calculator"). A sample leaves this
+//! stage once no later sample can change its speed: half a window later, or at the next invalid
+//! sample (a speed is never measured across a gap).
+
+use std::collections::VecDeque;
+
+/// A gaze sample in angles: `at` is where the eye looks (degrees, horizontal and vertical, in one
+/// linear frame), `None` for no usable sample. Stamps only increase (the filter sees to it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub t_ns: u64,
+    pub at: Option<[f64; 2]>,
+}
+
+/// A sample with its speed (degrees per second); `None` when it is invalid or stands alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timed {
+    pub sample: Sample,
+    pub speed: Option<f64>,
+}
+
+/// At most this many samples wait for their window to close: a tracker at 1200 Hz has 12 in a
+/// 20 ms window; a peer stamping samples a nanosecond apart would otherwise fill memory.
+const MAX_WINDOW: usize = 256;
+
+pub struct Velocity {
+    half_window_ns: u64,
+    /// Samples still needed: those not yet out, and those out but still in the window of one
+    /// that is not.
+    window: VecDeque<Sample>,
+    /// How many of `window`'s first samples are out already.
+    out: usize,
+}
+
+impl Velocity {
+    pub fn new(half_window_ns: u64) -> Self {
+        Velocity {
+            half_window_ns,
+            window: VecDeque::new(),
+            out: 0,
+        }
+    }
+
+    /// Takes one sample; gives the samples whose speed is now known, in order.
+    pub fn push(&mut self, sample: Sample, done: &mut Vec<Timed>) {
+        self.window.push_back(sample);
+        while self.out < self.window.len() - 1
+            && (self.settled(self.out) || self.window.len() - self.out > MAX_WINDOW)
+        {
+            done.push(self.timed(self.out));
+            self.out += 1;
+        }
+        self.forget();
+    }
+
+    /// The rest, as if the stream ended here.
+    pub fn flush(&mut self, done: &mut Vec<Timed>) {
+        while self.out < self.window.len() {
+            done.push(self.timed(self.out));
+            self.out += 1;
+        }
+        self.forget();
+    }
+
+    /// Whether a later sample closes `i`'s window: one past its half window, or an invalid one.
+    fn settled(&self, i: usize) -> bool {
+        let Some(sample) = self.window.get(i) else {
+            return true;
+        };
+        self.window.iter().skip(i + 1).any(|later| {
+            later.at.is_none() || later.t_ns.saturating_sub(sample.t_ns) > self.half_window_ns
+        })
+    }
+
+    fn timed(&self, i: usize) -> Timed {
+        let sample = self.window[i];
+        let speed = sample.at.and_then(|_| {
+            let first = self.reach(i, (0..i).rev());
+            let last = self.reach(i, i + 1..self.window.len());
+            let (a, b) = (self.window[first], self.window[last]);
+            let (pa, pb) = (a.at?, b.at?);
+            let dt_s = b.t_ns.checked_sub(a.t_ns).filter(|&dt| dt > 0)? as f64 * 1e-9;
+            Some((pb[0] - pa[0]).hypot(pb[1] - pa[1]) / dt_s)
+        });
+        Timed { sample, speed }
+    }
+
+    /// The furthest sample from `i` along `towards` that is valid, unbroken by an invalid one,
+    /// and within half a window of `i`; `i` itself when there is none.
+    fn reach(&self, i: usize, towards: impl Iterator<Item = usize>) -> usize {
+        let t = self.window[i].t_ns;
+        let mut furthest = i;
+        for j in towards {
+            let other = self.window[j];
+            if other.at.is_none() || other.t_ns.abs_diff(t) > self.half_window_ns {
+                break;
+            }
+            furthest = j;
+        }
+        furthest
+    }
+
+    /// Drops the samples out already that no sample still to come out can reach.
+    fn forget(&mut self) {
+        // Samples still to come are no earlier than the newest one.
+        let horizon = self
+            .window
+            .get(self.out)
+            .or(self.window.back())
+            .map(|next| next.t_ns.saturating_sub(self.half_window_ns));
+        while self.out > 0 {
+            let Some(front) = self.window.front() else {
+                break;
+            };
+            if horizon.is_some_and(|h| front.t_ns >= h) && self.window.len() <= 2 * MAX_WINDOW {
+                break;
+            }
+            self.window.pop_front();
+            self.out -= 1;
+        }
+    }
+}
