@@ -39,9 +39,9 @@ CLI, BENCH, E2E = "hitl-flow", "hitl-bench", "hitl-flow-e2e"
 VIEW = "hitl-view"
 # Leaves: code operators share, since they may not depend on each other; a leaf depends on
 # nothing internal but hitl-schemas, so an operator using one reaches no other layer through it.
-TAG_PATTERN, RECORDING = "hitl-tag-pattern", "hitl-recording"
+TAG_PATTERN, PINHOLE, RECORDING = "hitl-tag-pattern", "hitl-pinhole", "hitl-recording"
 # Each leaf, and the internal crates it may itself depend on.
-LEAVES = {TAG_PATTERN: set(), RECORDING: {SCHEMAS}}
+LEAVES = {TAG_PATTERN: set(), PINHOLE: set(), RECORDING: {SCHEMAS}}
 
 # What each crate's tree (normal edges) must never contain, and why.
 FORBIDDEN_IN_TREE = {

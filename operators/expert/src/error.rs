@@ -9,4 +9,7 @@ pub enum ExpertError {
         field: &'static str,
         source: rand_distr::NormalError,
     },
+    /// A gaze noise `check` should have refused.
+    #[error("param 'gaze_noise': {0} is not a noise level")]
+    GazeNoise(f64),
 }

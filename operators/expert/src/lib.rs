@@ -7,6 +7,7 @@
 //! dropped and counted; whatever arrives, its sticks are finite.
 
 mod error;
+mod gaze;
 mod human;
 mod params;
 mod pilot;
@@ -15,7 +16,7 @@ mod supervisor;
 
 use std::path::Path;
 
-use hitl_schemas::{EpisodeEvent, EpisodeKind, HumanInput, Pose};
+use hitl_schemas::{EpisodeEvent, EpisodeKind, FilteredGaze, Gaze, HumanInput, Pose};
 use hitl_sdk::{
     keys, now_ns, Events, In, LiveParams, Node, NodeError, Operator, Optional, Out, Output,
     ParamsError, PortSpec, Rejects, Request,
@@ -24,6 +25,7 @@ use schemars::JsonSchema;
 use serde::Deserialize;
 
 pub use error::ExpertError;
+pub use gaze::{GazeConfig, Gazer, WatchedCamera};
 pub use human::{Absurd, ScriptedHuman};
 pub use params::{Config, Settings};
 pub use pilot::{bearing, decide, decide_around, Situation, Sticks, Style};
@@ -64,8 +66,17 @@ pub struct Params {
     /// When flying: keep this far (metres) from obstacles (input `obstacle`), going round one
     /// that stands between the vehicle and the tag. 0: fly straight as if there were none.
     pub clearance_m: f64,
-    /// Seeds the misjudgement noise.
+    /// Seeds the misjudgement noise (and the scripted gaze).
     pub seed: u64,
+    /// Scripted eye-tracker samples per second on output `gaze`, with the truth on
+    /// `gaze_truth`; 0: no gaze.
+    pub gaze_hz: f64,
+    /// The camera the pilot watches (for where its gaze lands): the sim's `params.camera`.
+    pub camera: WatchedCamera,
+    /// Gaze noise per sample, standard deviation in normalised image units.
+    pub gaze_noise: f64,
+    /// Blinks per second (at random; each 0.1–0.3 s without a valid sample).
+    pub blink_rate_hz: f64,
 }
 
 impl Default for Params {
@@ -86,6 +97,10 @@ impl Default for Params {
             takeover_obstacle_m: 0.6,
             clearance_m: 0.7,
             seed: 0,
+            gaze_hz: 0.0,
+            camera: WatchedCamera::default(),
+            gaze_noise: 0.003,
+            blink_rate_hz: 0.25,
         }
     }
 }
@@ -99,6 +114,9 @@ const EPISODE: In<EpisodeEvent, Optional> = In::every("episode").optional();
 /// supervising.
 const OBSTACLE: In<Pose, Optional> = In::latest("obstacle").optional();
 const HUMAN: Out<HumanInput> = Out::new("human");
+/// What an eye tracker on the pilot would report, and the truth about each sample.
+const GAZE: Out<Gaze> = Out::new("gaze");
+const GAZE_TRUTH: Out<FilteredGaze> = Out::new("gaze_truth");
 
 /// The params `hitl-flow param set` may change while it flies: its gains and deadbands, and when
 /// it takes over and hands back. Not the stick rate, reaction time, noise or seed.
@@ -121,6 +139,7 @@ enum Event {
     Target(Pose),
     Obstacle(Pose),
     Stick,
+    Look,
 }
 
 impl Operator for Expert {
@@ -136,7 +155,7 @@ impl Operator for Expert {
     }
 
     fn outputs() -> Vec<PortSpec> {
-        vec![HUMAN.spec()]
+        vec![HUMAN.spec(), GAZE.spec(), GAZE_TRUTH.spec()]
     }
 
     /// Every range and consistency rule of the params (`params.rs`).
@@ -148,8 +167,9 @@ impl Operator for Expert {
         let Settings {
             pilot: config,
             stick_period,
+            gaze,
         } = settings;
-        let mut live = LiveParams::new(&node, LIVE, Self::configure);
+        let live = LiveParams::new(&node, LIVE, Self::configure);
         let mut events = node.events::<Event>();
         events.control(keys::PARAM_SET, Event::SetParam)?;
         let episodes = events.on_if_wired(EPISODE, Event::Episode)?;
@@ -157,61 +177,108 @@ impl Operator for Expert {
         events.on(TARGET, Event::Target)?;
         events.on_if_wired(OBSTACLE, Event::Obstacle)?;
         events.timer(stick_period, || Event::Stick)?;
-        let mut human_out = node.output_for(HUMAN)?;
+        let eyes = match gaze {
+            Some((period, config)) => {
+                events.timer(period, || Event::Look)?;
+                let gazer = Gazer::new(&config)
+                    .ok_or_else(|| NodeError::operator(ExpertError::GazeNoise(config.noise)))?;
+                Some(Eyes {
+                    gazer,
+                    gaze: node.output_for(GAZE)?,
+                    truth: node.output_for(GAZE_TRUTH)?,
+                })
+            }
+            None => None,
+        };
         // Without episode events the pilot simply flies; with them, it flies each episode the
         // way its kind asks and keeps its hands off between episodes.
         let flying = (!episodes).then_some(EpisodeKind::Demonstration);
-        let mut human = ScriptedHuman::new(&config, flying).map_err(NodeError::operator)?;
-
-        let mut rejects = Rejects::default();
-        let served = serve(
-            &mut events,
-            &mut human,
-            &mut human_out,
-            &mut rejects,
-            &mut live,
-        );
-        if let Some(summary) = rejects.summary() {
+        let mut pilot = Pilot {
+            human: ScriptedHuman::new(&config, flying).map_err(NodeError::operator)?,
+            human_out: node.output_for(HUMAN)?,
+            eyes,
+            rejects: Rejects::default(),
+            live,
+        };
+        let served = pilot.serve(&mut events);
+        if let Some(summary) = pilot.rejects.summary() {
             tracing::warn!("{summary}");
         }
         served
     }
 }
 
-/// The operator's loop: every input into the pilot (absurd ones counted in `rejects`), its
-/// sticks out on every tick.
-fn serve(
-    events: &mut Events<Event>,
-    human: &mut ScriptedHuman,
-    human_out: &mut Output<HumanInput>,
-    rejects: &mut Rejects,
-    live: &mut LiveParams<Params, Settings>,
-) -> Result<(), NodeError> {
-    while let Some(event) = events.next() {
-        let refused = match event.value {
-            Event::SetParam(request) => {
-                if let Some(settings) = live.set(request) {
-                    human.retune(&settings.pilot);
+/// The scripted gaze and where it goes.
+struct Eyes {
+    gazer: Gazer,
+    gaze: Output<Gaze>,
+    truth: Output<FilteredGaze>,
+}
+
+/// The operator's state: the pilot, its eyes, its outputs.
+struct Pilot {
+    human: ScriptedHuman,
+    human_out: Output<HumanInput>,
+    eyes: Option<Eyes>,
+    rejects: Rejects,
+    live: LiveParams<Params, Settings>,
+}
+
+impl Pilot {
+    /// Every input into the pilot (absurd ones counted in `rejects`), its sticks out on every
+    /// tick, its gaze on every look.
+    fn serve(&mut self, events: &mut Events<Event>) -> Result<(), NodeError> {
+        while let Some(event) = events.next() {
+            let human = &mut self.human;
+            let refused = match event.value {
+                Event::SetParam(request) => {
+                    if let Some(settings) = self.live.set(request) {
+                        human.retune(&settings.pilot);
+                    }
+                    Ok(())
                 }
-                Ok(())
+                Event::Episode(e) => {
+                    human.episode(&e);
+                    Ok(())
+                }
+                Event::Pose(pose) => {
+                    let accepted = human.pose(pose.clone(), event.received_ns);
+                    if let (Ok(()), Some(eyes)) = (&accepted, &mut self.eyes) {
+                        eyes.gazer.pose(&pose);
+                    }
+                    accepted.map_err(|e| (POSE.name(), e))
+                }
+                Event::Target(t) => {
+                    let accepted = human.target(t.clone());
+                    if let (Ok(()), Some(eyes)) = (&accepted, &mut self.eyes) {
+                        eyes.gazer.target(&t);
+                    }
+                    accepted.map_err(|e| (TARGET.name(), e))
+                }
+                Event::Obstacle(o) => {
+                    let accepted = human.obstacle(o.clone());
+                    if let (Ok(()), Some(eyes)) = (&accepted, &mut self.eyes) {
+                        eyes.gazer.obstacle(&o);
+                    }
+                    accepted.map_err(|e| (OBSTACLE.name(), e))
+                }
+                Event::Stick => {
+                    self.human_out.send(human.tick(now_ns()))?;
+                    Ok(())
+                }
+                Event::Look => {
+                    if let Some(eyes) = &mut self.eyes {
+                        let (gaze, truth) = eyes.gazer.sample(now_ns());
+                        eyes.gaze.send(gaze)?;
+                        eyes.truth.send(truth)?;
+                    }
+                    Ok(())
+                }
+            };
+            if let Err((input, why)) = refused {
+                self.rejects.reject(input, why);
             }
-            Event::Episode(e) => {
-                human.episode(&e);
-                Ok(())
-            }
-            Event::Pose(pose) => human
-                .pose(pose, event.received_ns)
-                .map_err(|e| (POSE.name(), e)),
-            Event::Target(t) => human.target(t).map_err(|e| (TARGET.name(), e)),
-            Event::Obstacle(o) => human.obstacle(o).map_err(|e| (OBSTACLE.name(), e)),
-            Event::Stick => {
-                human_out.send(human.tick(now_ns()))?;
-                Ok(())
-            }
-        };
-        if let Err((input, why)) = refused {
-            rejects.reject(input, why);
         }
+        Ok(())
     }
-    Ok(())
 }

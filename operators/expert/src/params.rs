@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use hitl_sdk::{rate_param, seconds_param, ParamsError};
 
-use crate::{pilot::Style, supervisor::Thresholds, Params};
+use crate::{gaze::GazeConfig, pilot::Style, supervisor::Thresholds, Params};
 
 /// A gamepad reports at a few hundred Hz at most.
 const MAX_STICK_HZ: f64 = 1_000.0;
@@ -32,10 +32,12 @@ pub struct Config {
 }
 
 /// What the operator runs with: the pilot's settings and how often it reports its sticks.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Settings {
     pub pilot: Config,
     pub stick_period: Duration,
+    /// The scripted gaze's period and settings; `None` without gaze (`gaze_hz: 0`).
+    pub gaze: Option<(Duration, GazeConfig)>,
 }
 
 /// Checks every rule; the operator's settings when all hold.
@@ -44,7 +46,80 @@ pub(crate) fn settings(params: &Params) -> Result<Settings, ParamsError> {
     Ok(Settings {
         pilot,
         stick_period,
+        gaze: gaze(params)?,
     })
+}
+
+/// Gaze samples per second at most: the fastest research trackers sample at 2 kHz.
+const MAX_GAZE_HZ: f64 = 2_000.0;
+
+/// The scripted gaze's rules; `None` for `gaze_hz: 0`.
+fn gaze(params: &Params) -> Result<Option<(Duration, GazeConfig)>, ParamsError> {
+    if params.gaze_hz == 0.0 {
+        return Ok(None);
+    }
+    let period = rate_param("gaze_hz", params.gaze_hz, MAX_GAZE_HZ)?;
+    if !(0.0..=0.5).contains(&params.gaze_noise) {
+        return Err(invalid(
+            "gaze_noise",
+            format!(
+                "must be in [0, 0.5] (image widths), got {}",
+                params.gaze_noise
+            ),
+        ));
+    }
+    if !(0.0..=10.0).contains(&params.blink_rate_hz) {
+        return Err(invalid(
+            "blink_rate_hz",
+            format!(
+                "must be blinks per second in [0, 10], got {}",
+                params.blink_rate_hz
+            ),
+        ));
+    }
+    let camera = &params.camera;
+    for (field, pixels) in [
+        ("camera.width", camera.width),
+        ("camera.height", camera.height),
+    ] {
+        if !(1..=100_000).contains(&pixels) {
+            return Err(invalid(
+                field,
+                format!("must be pixels in [1, 100000], got {pixels}"),
+            ));
+        }
+    }
+    for (field, value) in [
+        ("camera.fx", Some(camera.fx)),
+        ("camera.fy", Some(camera.fy)),
+        ("camera.cx", camera.cx),
+        ("camera.cy", camera.cy),
+    ] {
+        if value.is_some_and(|v| !(v.is_finite() && v > 0.0 && v < 1e6)) {
+            return Err(invalid(
+                field,
+                format!("must be pixels in (0, 1e6), got {value:?}"),
+            ));
+        }
+    }
+    if !(-90.0..=90.0).contains(&camera.pitch_down_deg) {
+        return Err(invalid(
+            "camera.pitch_down_deg",
+            format!(
+                "must be degrees in [-90, 90], got {}",
+                camera.pitch_down_deg
+            ),
+        ));
+    }
+    Ok(Some((
+        period,
+        GazeConfig {
+            camera: camera.params(),
+            noise: params.gaze_noise,
+            blink_rate_hz: params.blink_rate_hz,
+            seed: params.seed,
+        },
+    )))
 }
 
 /// Checks every rule; the pilot's settings and the stick period when all hold.

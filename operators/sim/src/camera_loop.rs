@@ -13,8 +13,9 @@ use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use hitl_pinhole::Camera;
+
 use crate::{
-    camera::Camera,
     flight::stamped,
     frames,
     render::{Lighting, Scene},

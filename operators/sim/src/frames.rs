@@ -6,7 +6,7 @@ use std::{io::Write, path::Path};
 
 use nalgebra::Vector3;
 
-use crate::camera::Camera;
+use hitl_pinhole::Camera;
 
 pub fn write(
     dir: &Path,

@@ -7,7 +7,6 @@
 //! is stopped lands before the operator exits. Ground truth (`pose`, and the tag's own pose as
 //! `target`) is for metrics and the scripted human, never a policy input by default.
 
-pub mod camera;
 mod camera_loop;
 pub mod collision;
 mod error;
@@ -33,8 +32,8 @@ use schemars::JsonSchema;
 use serde::Deserialize;
 use validate::Config;
 
-pub use camera::{Camera, CameraParams};
 pub use error::SimError;
+pub use hitl_pinhole::{Camera, CameraParams};
 pub use render::{ImageParams, Lighting, Scene};
 pub use spawn::SpawnSet;
 pub use tag_pattern::TagPattern;

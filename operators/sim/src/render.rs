@@ -7,7 +7,9 @@ use rand::{Rng, SeedableRng};
 use schemars::JsonSchema;
 use serde::Deserialize;
 
-use crate::{camera::Camera, tag_pattern::TagPattern, world::World};
+use hitl_pinhole::Camera;
+
+use crate::{tag_pattern::TagPattern, world::World};
 
 /// Image degradations (`params.image`).
 #[derive(Debug, Clone, Deserialize, JsonSchema)]
