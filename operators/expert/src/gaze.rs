@@ -23,6 +23,11 @@ const FIXATION_S: std::ops::Range<f64> = 0.3..1.0;
 const BLINK_S: std::ops::Range<f64> = 0.1..0.3;
 /// While the tag is in view, the share of looks that go to it rather than to a near obstacle.
 const TAG_SHARE: f64 = 0.75;
+/// A fixated point moving faster than this across the image (widths per second; 9 °/s on the
+/// thesis's screen) is followed in smooth pursuit, labelled so in the truth.
+const PURSUIT_WIDTHS_S: f64 = 0.2;
+/// How far the eye lags a point it follows (a first-order lag, seconds).
+const PURSUIT_LAG_S: f64 = 0.05;
 /// Where a motion-leading look lands, from the image's edge (normalised).
 const SIDE_MARGIN: f64 = 0.15;
 
@@ -118,6 +123,8 @@ pub struct Gazer {
     last_ns: Option<u64>,
     /// Where the eyes were at the last valid sample.
     last_at: [f64; 2],
+    /// When the eye last followed its fixation's point, and where it was then.
+    followed: Option<(u64, [f64; 2])>,
     pose: Option<Pose>,
     target: Option<Pose>,
     obstacle: Option<Pose>,
@@ -136,6 +143,7 @@ impl Gazer {
             blink_until_ns: 0,
             last_ns: None,
             last_at: [0.5, 0.5],
+            followed: None,
             pose: None,
             target: None,
             obstacle: None,
@@ -153,6 +161,25 @@ impl Gazer {
 
     pub fn obstacle(&mut self, obstacle: &Pose) {
         self.obstacle = Some(obstacle.clone());
+    }
+
+    /// Every sample due by `now_ns` at `period_ns` apart, stamped on that regular clock as a
+    /// tracker stamps its samples (a late timer makes no uneven gap: its samples come at once).
+    /// At most a second's worth: a loop stalled longer resumes from now.
+    pub fn due(&mut self, now_ns: u64, period_ns: u64) -> Vec<(Gaze, FilteredGaze)> {
+        let period_ns = period_ns.max(1);
+        let mut next = self
+            .last_ns
+            .map_or(now_ns, |last| last.saturating_add(period_ns));
+        if now_ns.saturating_sub(next) > 1_000_000_000 {
+            next = now_ns;
+        }
+        let mut samples = Vec::new();
+        while next <= now_ns {
+            samples.push(self.sample(next));
+            next = next.saturating_add(period_ns);
+        }
+        samples
     }
 
     /// The tracker's sample at `now_ns` and the truth about it, stamped alike.
@@ -219,8 +246,8 @@ impl Gazer {
                     number,
                 }) if now_ns < until_ns => match self.point(on) {
                     Some(p) => {
-                        let at = [p[0] + offset[0], p[1] + offset[1]];
-                        return (at, GazeLabel::Fixation, number);
+                        let (eye, label) = self.follow(now_ns, p);
+                        return ([eye[0] + offset[0], eye[1] + offset[1]], label, number);
                     }
                     // Its point left the view: look elsewhere.
                     None => self.plan = self.saccade_from(now_ns, self.last_at),
@@ -254,7 +281,34 @@ impl Gazer {
         (self.last_at, GazeLabel::Unclassified, 0)
     }
 
+    /// Where the eye is at `now_ns` while it follows point `p`, and whether that is pursuit.
+    /// The image changes in steps (a frame, a pose at a time); the eye follows smoothly, a
+    /// first-order lag of `PURSUIT_LAG_S` behind the point.
+    fn follow(&mut self, now_ns: u64, p: [f64; 2]) -> ([f64; 2], GazeLabel) {
+        let (eye, label) = match self.followed {
+            Some((then, eye)) => {
+                let dt_s = now_ns.saturating_sub(then) as f64 * 1e-9;
+                let k = 1.0 - (-dt_s / PURSUIT_LAG_S).exp();
+                let next = [eye[0] + (p[0] - eye[0]) * k, eye[1] + (p[1] - eye[1]) * k];
+                let moved = (next[0] - eye[0]).hypot(next[1] - eye[1]);
+                let pursuit = dt_s > 0.0 && moved > PURSUIT_WIDTHS_S * dt_s;
+                (
+                    next,
+                    if pursuit {
+                        GazeLabel::Pursuit
+                    } else {
+                        GazeLabel::Fixation
+                    },
+                )
+            }
+            None => (p, GazeLabel::Fixation),
+        };
+        self.followed = Some((now_ns, eye));
+        (eye, label)
+    }
+
     fn fixate(&mut self, now_ns: u64, on: Look) -> Plan {
+        self.followed = None;
         self.fixations += 1;
         let fixation_s = self.rng.random_range(FIXATION_S);
         let mut offset = || self.rng.random_range(-0.01..0.01);

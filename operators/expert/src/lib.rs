@@ -184,6 +184,7 @@ impl Operator for Expert {
                     .ok_or_else(|| NodeError::operator(ExpertError::GazeNoise(config.noise)))?;
                 Some(Eyes {
                     gazer,
+                    period_ns: u64::try_from(period.as_nanos()).unwrap_or(u64::MAX),
                     gaze: node.output_for(GAZE)?,
                     truth: node.output_for(GAZE_TRUTH)?,
                 })
@@ -211,6 +212,7 @@ impl Operator for Expert {
 /// The scripted gaze and where it goes.
 struct Eyes {
     gazer: Gazer,
+    period_ns: u64,
     gaze: Output<Gaze>,
     truth: Output<FilteredGaze>,
 }
@@ -268,9 +270,10 @@ impl Pilot {
                 }
                 Event::Look => {
                     if let Some(eyes) = &mut self.eyes {
-                        let (gaze, truth) = eyes.gazer.sample(now_ns());
-                        eyes.gaze.send(gaze)?;
-                        eyes.truth.send(truth)?;
+                        for (gaze, truth) in eyes.gazer.due(now_ns(), eyes.period_ns) {
+                            eyes.gaze.send(gaze)?;
+                            eyes.truth.send(truth)?;
+                        }
                     }
                     Ok(())
                 }

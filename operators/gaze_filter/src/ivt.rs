@@ -15,6 +15,8 @@ pub struct Settings {
     pub window_ns: u64,
     pub max_gap_ns: u64,
     pub min_fixation_ns: u64,
+    /// Positions through a moving median of three before the speed is measured.
+    pub median: bool,
 }
 
 impl Settings {
@@ -36,7 +38,7 @@ pub struct Ivt {
 impl Ivt {
     pub fn new(settings: Settings) -> Self {
         Ivt {
-            velocity: Velocity::new(settings.window_ns / 2),
+            velocity: Velocity::new(settings.window_ns / 2, settings.median),
             runs: Runs::new(Rules {
                 threshold_deg_s: settings.threshold_deg_s,
                 max_gap_ns: settings.max_gap_ns,

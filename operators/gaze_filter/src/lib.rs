@@ -17,7 +17,7 @@ use hitl_schemas::{FilteredGaze, Gaze, Header};
 use hitl_sdk::{In, Node, NodeError, Operator, Out, ParamsError, PortSpec};
 
 pub use ivt::{classify, Ivt, Settings};
-pub use params::{Config, Params};
+pub use params::{Config, NoiseReduction, Params};
 pub use runs::Labelled;
 pub use velocity::Sample;
 pub use viewing::{Screen, Viewing, Window};
@@ -178,7 +178,7 @@ impl Counts {
             }
             Saccade => self.saccade += 1,
             Invalid => self.invalid += 1,
-            Unclassified => {}
+            Unclassified | Pursuit => {}
         }
     }
 }

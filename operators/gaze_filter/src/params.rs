@@ -24,6 +24,9 @@ pub struct Params {
     pub max_gap_ms: f64,
     /// Slow samples make a fixation only if they last this long (milliseconds).
     pub min_fixation_ms: f64,
+    /// `median`: positions through a moving median of three samples before the speed is
+    /// measured (a screen tracker's noise would otherwise read as saccades); `none`: raw.
+    pub noise_reduction: NoiseReduction,
     /// The display the image is shown on.
     pub screen: Screen,
     /// Where on the screen the image is shown (screen pixels); absent = the whole screen.
@@ -39,11 +42,19 @@ impl Default for Params {
             velocity_window_ms: 20.0,
             max_gap_ms: 75.0,
             min_fixation_ms: 60.0,
+            noise_reduction: NoiseReduction::Median,
             screen: Screen::default(),
             window: None,
             distance_cm: 61.0,
         }
     }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseReduction {
+    Median,
+    None,
 }
 
 /// The checked params: the filter's settings and the geometry.
@@ -132,6 +143,7 @@ pub fn configure(params: &Params) -> Result<Config, ParamsError> {
             window_ns,
             max_gap_ns,
             min_fixation_ns,
+            median: params.noise_reduction == NoiseReduction::Median,
         },
         viewing: Viewing::new(screen, params.window, distance_cm),
     })

@@ -26,6 +26,9 @@ const MAX_WINDOW: usize = 256;
 
 pub struct Velocity {
     half_window_ns: u64,
+    /// Positions through a moving median of three (Tobii's I-VT "noise reduction") before the
+    /// speed is measured: it halves the noise's share of the speed and keeps a saccade's edge.
+    median: bool,
     /// Samples still needed: those not yet out, and those out but still in the window of one
     /// that is not.
     window: VecDeque<Sample>,
@@ -34,9 +37,10 @@ pub struct Velocity {
 }
 
 impl Velocity {
-    pub fn new(half_window_ns: u64) -> Self {
+    pub fn new(half_window_ns: u64, median: bool) -> Self {
         Velocity {
             half_window_ns,
+            median,
             window: VecDeque::new(),
             out: 0,
         }
@@ -79,11 +83,31 @@ impl Velocity {
             let first = self.reach(i, (0..i).rev());
             let last = self.reach(i, i + 1..self.window.len());
             let (a, b) = (self.window[first], self.window[last]);
-            let (pa, pb) = (a.at?, b.at?);
+            let (pa, pb) = (self.position(first)?, self.position(last)?);
             let dt_s = b.t_ns.checked_sub(a.t_ns).filter(|&dt| dt > 0)? as f64 * 1e-9;
             Some((pb[0] - pa[0]).hypot(pb[1] - pa[1]) / dt_s)
         });
         Timed { sample, speed }
+    }
+
+    /// Sample `j`'s position, through the median of it and its neighbours when all three are
+    /// valid (the median per axis, so a moved trace moves its medians alike).
+    fn position(&self, j: usize) -> Option<[f64; 2]> {
+        let here = self.window.get(j)?.at?;
+        if !self.median {
+            return Some(here);
+        }
+        let around = j
+            .checked_sub(1)
+            .and_then(|before| self.window.get(before)?.at)
+            .zip(self.window.get(j + 1).and_then(|after| after.at));
+        Some(match around {
+            Some((before, after)) => [
+                median(before[0], here[0], after[0]),
+                median(before[1], here[1], after[1]),
+            ],
+            None => here,
+        })
     }
 
     /// The furthest sample from `i` along `towards` that is valid, unbroken by an invalid one,
@@ -109,15 +133,20 @@ impl Velocity {
             .get(self.out)
             .or(self.window.back())
             .map(|next| next.t_ns.saturating_sub(self.half_window_ns));
-        while self.out > 0 {
-            let Some(front) = self.window.front() else {
+        // One sample before the horizon stays: the median of the first one reachable needs it.
+        while self.out > 1 {
+            let Some(second) = self.window.get(1) else {
                 break;
             };
-            if horizon.is_some_and(|h| front.t_ns >= h) && self.window.len() <= 2 * MAX_WINDOW {
+            if horizon.is_some_and(|h| second.t_ns >= h) && self.window.len() <= 2 * MAX_WINDOW {
                 break;
             }
             self.window.pop_front();
             self.out -= 1;
         }
     }
+}
+
+fn median(a: f64, b: f64, c: f64) -> f64 {
+    a.max(b).min(a.min(b).max(c))
 }

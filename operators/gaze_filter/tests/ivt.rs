@@ -15,6 +15,7 @@ fn settings(threshold_deg_s: f64) -> Settings {
         window_ns: 20_000_000,
         max_gap_ns: 75_000_000,
         min_fixation_ns: 60_000_000,
+        median: true,
     }
 }
 
@@ -79,7 +80,12 @@ proptest! {
     }
 
     #[test]
-    fn a_moved_trace_labels_the_same(samples in trace(), dx in -2000i32..2000, dy in -2000i32..2000) {
+    fn a_moved_trace_labels_the_same(
+        samples in trace(),
+        dx in -2000i32..2000,
+        dy in -2000i32..2000,
+        median: bool,
+    ) {
         let moved: Vec<Sample> = samples
             .iter()
             .map(|s| Sample {
@@ -87,7 +93,8 @@ proptest! {
                 at: s.at.map(|[x, y]| [x + f64::from(dx) / 64.0, y + f64::from(dy) / 64.0]),
             })
             .collect();
-        let (a, b) = (classify(settings(30.0), &samples), classify(settings(30.0), &moved));
+        let settings = Settings { median, ..settings(30.0) };
+        let (a, b) = (classify(settings, &samples), classify(settings, &moved));
         prop_assert_eq!(labels(&a), labels(&b));
     }
 
@@ -120,9 +127,9 @@ proptest! {
     }
 
     #[test]
-    fn streaming_and_whole_agree_and_the_delay_is_bounded(samples in trace()) {
+    fn streaming_and_whole_agree_and_the_delay_is_bounded(samples in trace(), median: bool) {
         use hitl_op_gaze_filter::Ivt;
-        let settings = settings(30.0);
+        let settings = Settings { median, ..settings(30.0) };
         let mut ivt = Ivt::new(settings);
         let mut out = Vec::new();
         for (i, &sample) in samples.iter().enumerate() {

@@ -16,6 +16,9 @@ pub enum GazeLabel {
     Saccade,
     /// No usable sample: a blink, the tracker lost the eye, or the gaze left the image.
     Invalid,
+    /// The eye following a moving point (smooth pursuit). Only a script's truth says so: a
+    /// velocity-threshold filter labels pursuit a fixation or a saccade by its speed.
+    Pursuit,
 }
 
 /// One gaze sample as an eye-movement filter labelled it: the raw sample's stamp and position,
