@@ -19,7 +19,9 @@
 use std::{path::Path, process::Command, time::Duration};
 
 use hitl_flow_e2e::{events::FlowEvent, events::UpEvents, process::Collected, *};
+use hitl_schemas::{encode, Gaze, Header};
 use serde_json::Value;
+use zenoh::Wait;
 
 /// The check script's summary of a run directory.
 fn check(run_dir: &Path, raw: &str, filtered: &str, truth: (&str, &str)) -> Value {
@@ -164,7 +166,9 @@ fn the_filter_finds_the_scripted_pilots_fixations_and_rejects_every_blink() {
     println!("{summary}");
     let raw = summary["raw"].as_u64().unwrap();
     assert!(raw > 600, "seconds of gaze at 120 Hz: {summary}");
-    assert_eq!(summary["truth"], raw, "{summary}");
+    // The recorder subscribes to the two topics a moment apart: their first samples may differ.
+    let truth = summary["truth"].as_u64().unwrap();
+    assert!(truth.abs_diff(raw) <= raw / 50, "{summary}");
     assert_eq!(summary["same_order"], true, "{summary}");
     let blinks = total(&summary, "invalid");
     assert!(blinks > 0, "blinks at 0.5 per second: {summary}");
@@ -292,4 +296,123 @@ fn pupil_gaze_arrives_whole_and_upright() {
     assert_eq!(summary["raw"], 480, "{summary}");
     assert_eq!(summary["validity_matches"], 480, "{summary}");
     assert_eq!(summary["y_flipped_right"], 480, "{summary}");
+}
+
+/// A peer on the filter's input key sending well-typed but absurd gaze — NaN and infinite
+/// positions, 1e30, stamps at 0, at `u64::MAX`, going back, the same message replayed, a burst
+/// of thousands — between plain samples: the filter never exits, labels every sample it took
+/// (the recorder has one per sample it counted), and the plain fixation is still found.
+#[test]
+fn absurd_gaze_from_a_peer_never_takes_the_filter_down() {
+    let dir = temp_dir("gaze-hostile");
+    let flow = write(
+        &dir,
+        "hostile.yaml",
+        "name: gaze-hostile
+operators:
+  tracker:
+    run: [sleep, '600']
+    outputs: { raw: Gaze }
+  gaze_filter:
+    op: gaze_filter
+    inputs: { raw: tracker/raw }
+  recorder:
+    op: recorder
+    inputs: { filtered: gaze_filter/gaze }
+    params: { dir: runs }
+",
+    );
+    let mut up = UpEvents::start(&["up", flow.to_str().unwrap(), "--timeout", "120"]);
+    for operator in ["gaze_filter", "recorder"] {
+        up.ready(operator, Duration::from_secs(60));
+    }
+    let peer = client(up.port);
+    let publisher = peer
+        .declare_publisher("hitl/gaze-hostile/tracker/raw")
+        .wait()
+        .unwrap();
+    let gaze = |stamp_ns: u64, x: f32, y: f32, valid: bool, confidence: f32| Gaze {
+        header: Header {
+            stamp_ns,
+            ..Header::default()
+        },
+        x,
+        y,
+        valid,
+        confidence,
+    };
+    let start = u64::try_from(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_nanos(),
+    )
+    .unwrap();
+    let period = 8_333_333;
+    let mut plain = Vec::new();
+    let mut absurd = Vec::new();
+    for i in 0..360u64 {
+        let t = start + i * period;
+        plain.push(gaze(t, 0.5, 0.5, true, 1.0));
+        absurd.push(match i % 9 {
+            0 => gaze(t + 1, f32::NAN, 0.5, true, 1.0),
+            1 => gaze(t + 1, 0.5, f32::INFINITY, true, f32::NAN),
+            2 => gaze(t + 1, 1e30, -1e30, true, 1e30),
+            3 => gaze(0, 0.5, 0.5, true, 1.0),
+            4 => gaze(u64::MAX, 0.5, 0.5, true, 1.0),
+            5 => gaze(t.saturating_sub(10 * period), 0.5, 0.5, true, 1.0),
+            6 => plain[plain.len() - 1].clone(), // a replay
+            7 => gaze(t + 1, -0.0, 2.0, false, -1.0),
+            _ => gaze(t + 1, f32::MIN_POSITIVE, f32::MAX, true, 0.0),
+        });
+    }
+    let mut sent = 0u64;
+    for (plain, absurd) in plain.iter().zip(&absurd) {
+        for message in [plain, absurd] {
+            publisher.put(encode(message).unwrap()).wait().unwrap();
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // A burst: thousands at once, stamped a nanosecond apart.
+    for i in 0..5_000u64 {
+        let message = gaze(start + 360 * period + i, 0.5, 0.5, true, 1.0);
+        publisher.put(encode(&message).unwrap()).wait().unwrap();
+        sent += 1;
+    }
+    up.signal(libc::SIGINT);
+    assert!(
+        up.wait_exit(Duration::from_secs(60)).success(),
+        "{}",
+        up.output()
+    );
+    let output = up.output();
+    assert!(
+        !up.seen.iter().any(
+            |e| matches!(e, FlowEvent::OperatorExited { operator, code, .. }
+            if operator == "gaze_filter" && *code != Some(0))
+        ),
+        "{output}"
+    );
+    let labelled: u64 = output
+        .lines()
+        .find_map(|l| l.split("labelled ").nth(1)?.split(' ').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no summary line: {output}"));
+    eprintln!("sent {sent}, the filter labelled {labelled}");
+    assert!(labelled >= 720 && labelled <= sent, "{output}");
+    let summary = check(
+        &dir.join("runs"),
+        "gaze_filter/gaze",
+        "gaze_filter/gaze",
+        ("--truth-topic", "gaze_filter/gaze"),
+    );
+    assert_eq!(
+        summary["raw"], labelled,
+        "one recorded label per sample labelled: {summary}"
+    );
+    let fixation = count(&summary, "fixation", "fixation");
+    assert!(
+        fixation >= 300,
+        "the plain fixation is still found: {summary}"
+    );
 }

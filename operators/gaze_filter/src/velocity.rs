@@ -1,7 +1,6 @@
 //! The first stage of the filter: each sample's angular speed, from the valid samples around it
 //! within half the velocity window (Tobii's I-VT "velocity calculator"). A sample leaves this
-//! stage once no later sample can change its speed: half a window later, or at the next invalid
-//! sample (a speed is never measured across a gap).
+//! stage once no later sample can change its speed: once one half a window later has come.
 
 use std::collections::VecDeque;
 
@@ -67,14 +66,14 @@ impl Velocity {
         self.forget();
     }
 
-    /// Whether a later sample closes `i`'s window: one past its half window, or an invalid one.
+    /// Whether a later sample closes `i`'s window: one past its half window.
     fn settled(&self, i: usize) -> bool {
         let Some(sample) = self.window.get(i) else {
             return true;
         };
-        self.window.iter().skip(i + 1).any(|later| {
-            later.at.is_none() || later.t_ns.saturating_sub(sample.t_ns) > self.half_window_ns
-        })
+        self.window
+            .back()
+            .is_some_and(|newest| newest.t_ns.saturating_sub(sample.t_ns) > self.half_window_ns)
     }
 
     fn timed(&self, i: usize) -> Timed {
@@ -110,17 +109,20 @@ impl Velocity {
         })
     }
 
-    /// The furthest sample from `i` along `towards` that is valid, unbroken by an invalid one,
-    /// and within half a window of `i`; `i` itself when there is none.
+    /// The furthest valid sample from `i` along `towards` within half a window of `i`; `i`
+    /// itself when there is none. An invalid sample in between is passed over: a lost sample
+    /// within the window leaves the speed measurable, while a blink is longer than any window.
     fn reach(&self, i: usize, towards: impl Iterator<Item = usize>) -> usize {
         let t = self.window[i].t_ns;
         let mut furthest = i;
         for j in towards {
             let other = self.window[j];
-            if other.at.is_none() || other.t_ns.abs_diff(t) > self.half_window_ns {
+            if other.t_ns.abs_diff(t) > self.half_window_ns {
                 break;
             }
-            furthest = j;
+            if other.at.is_some() {
+                furthest = j;
+            }
         }
         furthest
     }

@@ -245,3 +245,47 @@ fn absurd_samples_are_invalid_and_never_break_the_stream() {
     }
     assert_eq!(out[10].label, GazeLabel::Fixation);
 }
+
+/// One sample stamped absurdly far ahead is invalid (the next does not follow on from it), and
+/// the fixation goes on being found; a real jump of the clock (the samples go on from it) is
+/// believed; and a clock set back is a restart after three samples.
+#[test]
+fn one_absurd_stamp_ahead_does_not_stop_the_filter() {
+    let mut samples: Vec<Sample> = (0..40).map(|i| at(i, Some([1.0, 1.0]))).collect();
+    samples.push(Sample {
+        t_ns: u64::MAX,
+        at: Some([1.0, 1.0]),
+    });
+    samples.extend((40..120).map(|i| at(i, Some([1.0, 1.0]))));
+    let out = classify(settings(30.0), &samples);
+    assert_eq!(out.len(), samples.len());
+    let found = out[41..]
+        .iter()
+        .filter(|l| l.label == GazeLabel::Fixation)
+        .count();
+    assert!(
+        found >= 70,
+        "{found} of 80 after the absurd stamp: {:?}",
+        labels(&out[41..])
+    );
+}
+
+/// A replayed sample (the same stamp again) and a late one are invalid; the ones after them
+/// go on as before.
+#[test]
+fn a_replayed_or_late_sample_is_invalid_and_changes_nothing_else() {
+    let plain: Vec<Sample> = (0..60).map(|i| at(i, Some([1.0, 1.0]))).collect();
+    let mut spoilt = plain.clone();
+    spoilt.insert(30, plain[29]);
+    spoilt.insert(45, at(10, Some([1.0, 1.0])));
+    let (a, b) = (
+        classify(settings(30.0), &plain),
+        classify(settings(30.0), &spoilt),
+    );
+    assert_eq!(b[30].label, GazeLabel::Invalid);
+    assert_eq!(b[45].label, GazeLabel::Invalid);
+    let mut kept = b.clone();
+    kept.remove(45);
+    kept.remove(30);
+    assert_eq!(labels(&kept), labels(&a));
+}
