@@ -131,7 +131,7 @@ fn the_filter_finds_the_scripted_pilots_fixations_and_rejects_every_blink() {
     inputs: { raw: expert/gaze }
   recorder:
     op: recorder
-    inputs: { raw: expert/gaze, truth: expert/gaze_truth, filtered: gaze_filter/gaze }
+    inputs: { all: \"**\" }
     params: { dir: runs }
 ";
     let flow = expert_flight("gaze-scripted", "spawn_set: eval, seed: 3", more).replace(
@@ -181,6 +181,57 @@ fn the_filter_finds_the_scripted_pilots_fixations_and_rejects_every_blink() {
         found * 100 >= fixation * 93,
         "{found} of {fixation} fixation samples: {summary}"
     );
+    // Pursuit (the tag followed while the vehicle turns) is what a velocity threshold cannot
+    // label: reported, not judged.
+    println!(
+        "pursuit: {} samples, {} labelled fixation",
+        total(&summary, "pursuit"),
+        count(&summary, "pursuit", "fixation")
+    );
+
+    // The export's gaze target is the filter's: valid in fixations only.
+    let run = only_dir(&dir.join("runs"));
+    let npz = dir.join("gaze.npz");
+    let export = Command::new(bin())
+        .args([
+            "export",
+            run.to_str().unwrap(),
+            "--out",
+            npz.to_str().unwrap(),
+        ])
+        .args(["--gaze", "gaze_filter/gaze"])
+        .output()
+        .unwrap();
+    assert!(export.status.success(), "{}", output_text(&export));
+    let read = Command::new(python())
+        .args(["-c", "import numpy, sys; v = numpy.load(sys.argv[1])['gaze_valid']; print(len(v), int(v.sum()))"])
+        .arg(&npz)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&read.stdout).into_owned();
+    let numbers: Vec<u64> = text
+        .split_whitespace()
+        .filter_map(|n| n.parse().ok())
+        .collect();
+    let [rows, valid] = numbers[..] else {
+        panic!("{}", output_text(&read));
+    };
+    // A tick's gaze is valid when the latest sample was in a fixation: some of the time, not
+    // always (saccades, pursuit, blinks).
+    assert!(
+        rows > 100 && valid > rows / 10 && valid < rows,
+        "{rows} rows, {valid} valid"
+    );
+}
+
+/// The one directory in `dir`.
+fn only_dir(dir: &Path) -> std::path::PathBuf {
+    let entries: Vec<_> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{dir:?}: {e}"))
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(entries.len(), 1, "{entries:?}");
+    entries[0].clone()
 }
 
 /// The `gaze` operator alone into a recorder, from `source` (extra params `more`).

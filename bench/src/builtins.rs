@@ -19,5 +19,6 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_sdk::builtin::<hitl_op_teleop::Teleop>(),
         hitl_sdk::builtin::<hitl_op_recorder::Recorder>(),
         hitl_sdk::builtin::<hitl_op_player::Player>(),
+        hitl_sdk::builtin::<hitl_op_gaze_filter::GazeFilter>(),
     ]
 }

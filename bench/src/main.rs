@@ -4,6 +4,7 @@ mod builtins;
 mod chain;
 mod exe;
 mod flows;
+mod gaze;
 mod hop;
 mod link;
 mod link_peer;
@@ -20,7 +21,8 @@ use clap::{Parser, Subcommand};
 
 /// Measure the SDK's hop against raw Zenoh pub/sub (latency p50/p99, throughput); with a
 /// subcommand, the arbiter's override latency, the camera → command chain, the event loop's
-/// wake-up, the recorder's soak and headroom, or the command's latency between two hosts.
+/// wake-up, the recorder's soak and headroom, the command's latency between two hosts, or an
+/// eye tracker's gaze through the flow.
 /// Each prints a Markdown table (docs/benchmarks.md).
 ///
 /// Build with `--release` first, with the hitl-flow the flows run:
@@ -47,6 +49,7 @@ enum What {
     Wake(wake::Args),
     Link(link::Args),
     Record(record::Args),
+    Gaze(gaze::Args),
     // What the benchmarks start: this executable again, as a peer or a flow's operator.
     #[command(hide = true)]
     Peer(peer::Args),
@@ -60,6 +63,8 @@ enum What {
     LinkPeer(link_peer::Args),
     #[command(hide = true)]
     RecordLoad(record::LoadArgs),
+    #[command(hide = true)]
+    GazeProbe(gaze::ProbeArgs),
 }
 
 fn main() -> ExitCode {
@@ -80,6 +85,8 @@ fn main() -> ExitCode {
         Some(What::WakePeer(args)) => wake::peer(args),
         Some(What::LinkPeer(args)) => link_peer::run(args),
         Some(What::RecordLoad(args)) => record::load::run(args),
+        Some(What::Gaze(args)) => gaze::run(args),
+        Some(What::GazeProbe(args)) => gaze::probe(args),
     };
     match result {
         Ok(code) => code,

@@ -90,6 +90,8 @@ def main() -> int:
     if not outlet.wait_for_consumers(a.consumer_wait):
         print(f"lsl_gaze_outlet: no consumer of '{a.name}' within {a.consumer_wait:g} s", file=sys.stderr)
         return 1
+    # One line when the first consumer is there, so a benchmark can time the push alone.
+    print(f"lsl_gaze_outlet: a consumer of '{a.name}' connected; pushing", file=sys.stderr, flush=True)
     start = pylsl.local_clock()
     with open(a.truth, "w", newline="") as f:
         truth = csv.writer(f, lineterminator="\n")

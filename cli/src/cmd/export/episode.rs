@@ -2,11 +2,15 @@
 //! inputs, policy actions and gaze it holds, each with its log time (when the recorder received
 //! it) — read up to the damage when its writer died.
 
-use std::{collections::BTreeMap, path::Path};
+use std::{
+    collections::{BTreeMap, BTreeSet},
+    path::Path,
+};
 
 use anyhow::Context;
 use hitl_schemas::{
-    ControlSource, ControlTick, EpisodeKind, Features, Gaze, HumanInput, PolicyAction, Velocity,
+    ControlSource, ControlTick, EpisodeKind, Features, FilteredGaze, Gaze, GazeLabel, HumanInput,
+    PolicyAction, Velocity,
 };
 use mcap::records::Record;
 
@@ -51,7 +55,10 @@ pub struct Recorded {
     pub feature_names_changed: BTreeMap<String, Vec<String>>,
     pub human: Series<[f32; 4]>,
     pub policy: Series<Vec<f32>>,
+    /// Gaze and FilteredGaze topics alike: a FilteredGaze sample is valid only in a fixation.
     pub gaze: Series<Gazed>,
+    /// Which of the `gaze` topics are FilteredGaze (a `gaze_filter`'s labels).
+    pub filtered_gaze: BTreeSet<String>,
     /// Per topic: messages that did not decode as their channel's `hitl.type`, and why.
     pub undecodable: BTreeMap<String, (u64, String)>,
     pub walked: Walked,
@@ -109,6 +116,15 @@ impl Recorded {
                     xy: [g.x, g.y],
                     valid: g.valid,
                 };
+                push(&mut self.gaze, topic, log_time, gazed)
+            }),
+            "FilteredGaze" => decode(json).map(|g: FilteredGaze| {
+                // The training target is where the eye rested: fixations only (thesis §4).
+                let gazed = Gazed {
+                    xy: [g.x, g.y],
+                    valid: g.valid && g.label == GazeLabel::Fixation,
+                };
+                self.filtered_gaze.insert(topic.to_owned());
                 push(&mut self.gaze, topic, log_time, gazed)
             }),
             _ => Ok(()),

@@ -1,6 +1,6 @@
 //! Which recorded topics the export reads, by their channels' `hitl.type`: the one ControlTick
-//! topic, the Features topic (the observation), and the HumanInput, PolicyAction and Gaze topics
-//! when there are any. Where a type has several topics, a flag chooses.
+//! topic, the Features topic (the observation), and the HumanInput, PolicyAction and Gaze (or
+//! FilteredGaze) topics when there are any. Where a type has several topics, a flag chooses.
 
 use std::{collections::BTreeSet, path::Path};
 
@@ -74,8 +74,21 @@ pub fn choose(runs: &[RunFiles<'_>], flags: &Flags<'_>) -> anyhow::Result<Chosen
             flags.policy,
             "--policy",
         )?,
-        gaze: one("Gaze", &topics(&all, |r| &r.gaze), flags.gaze, "--gaze")?,
+        gaze: gaze(&all, flags.gaze)?,
     })
+}
+
+/// The gaze topic: the one `--gaze` names, else a FilteredGaze topic (fixations, the training
+/// target) over raw Gaze, else the only Gaze topic.
+fn gaze(all: &[&Recorded], flag: Option<&str>) -> anyhow::Result<Option<String>> {
+    let filtered: BTreeSet<String> = all
+        .iter()
+        .flat_map(|r| r.filtered_gaze.iter().cloned())
+        .collect();
+    if flag.is_none() && !filtered.is_empty() {
+        return one("FilteredGaze", &filtered, None, "--gaze");
+    }
+    one("Gaze", &topics(all, |r| &r.gaze), flag, "--gaze")
 }
 
 fn topics<T>(all: &[&Recorded], series: impl Fn(&Recorded) -> &Series<T>) -> BTreeSet<String> {
