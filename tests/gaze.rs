@@ -467,3 +467,109 @@ operators:
         "the plain fixation is still found: {summary}"
     );
 }
+
+/// LSL stays on this machine with `configs/lsl/loopback.cfg`: in a network namespace with a
+/// real (veth) interface beside loopback, the whole LSL chain — outlet, `gaze`, recorder — sends
+/// not one packet on the veth, while a resolver with liblsl's defaults does (the control: the
+/// counter would have seen it).
+#[test]
+fn lsl_with_the_loopback_config_sends_nothing_beyond_loopback() {
+    let Some(net) = hitl_flow_e2e::netns::Net::for_test(
+        "lsl_with_the_loopback_config_sends_nothing_beyond_loopback",
+    ) else {
+        return;
+    };
+    let host = &net.gcs;
+    let in_ns = |args: &[&str]| {
+        let out = Command::new("ip")
+            .args(["netns", "exec", &host.ns])
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{args:?}: {}", output_text(&out));
+        String::from_utf8_lossy(&out.stdout).trim().to_owned()
+    };
+    // No IPv6 router solicitations on the veth: only what the processes send is counted.
+    in_ns(&[
+        "sysctl",
+        "-qw",
+        &format!("net.ipv6.conf.{}.disable_ipv6=1", host.link),
+    ]);
+    let tx = || -> u64 {
+        in_ns(&[
+            "cat",
+            &format!("/sys/class/net/{}/statistics/tx_packets", host.link),
+        ])
+        .parse()
+        .unwrap()
+    };
+    let python = python();
+    let config = repo().join("configs/lsl/loopback.cfg");
+    let config = config.to_str().unwrap();
+
+    // The control: a resolver with liblsl's defaults multicasts on the veth.
+    let before = tx();
+    let resolve = "import pylsl; pylsl.resolve_byprop('type', 'Gaze', 1, 1.0)";
+    let mut plain = host.start(&python, &["-c", resolve], &[("LSLAPICFG", "/nonexistent")]);
+    assert!(plain.wait_exit(Duration::from_secs(30)).success());
+    assert!(
+        tx() > before,
+        "the default resolver sent nothing on the veth: no control"
+    );
+
+    let dir = temp_dir("gaze-netns");
+    let stream = format!("hitl-netns-{}", std::process::id());
+    let flow = write(
+        &dir,
+        "flow.yaml",
+        &source_flow(
+            "gaze-netns",
+            &format!("lsl:{stream}"),
+            &format!(", lsl_config: {config}"),
+        ),
+    );
+    let before = tx();
+    let port = free_port().to_string();
+    let mut up = host.start(
+        &bin(),
+        &[
+            "up",
+            flow.to_str().unwrap(),
+            "--timeout",
+            "60",
+            "--events",
+            "json",
+        ],
+        &[("HITL_ROUTER_PORT", port.as_str())],
+    );
+    up.wait_for(
+        r#"{"event":"operator_ready","operator":"recorder"}"#,
+        Duration::from_secs(60),
+    );
+    let truth = dir.join("truth.csv");
+    let outlet_py = repo().join("tests/python/lsl_gaze_outlet.py");
+    let mut outlet = host.start(
+        &python,
+        &[
+            outlet_py.to_str().unwrap(),
+            "--name",
+            &stream,
+            "--duration",
+            "2",
+            "--truth",
+            truth.to_str().unwrap(),
+        ],
+        &[("LSLAPICFG", config)],
+    );
+    outlet.wait_for("pushed 240 samples", Duration::from_secs(60));
+    up.signal(libc::SIGINT);
+    assert!(up.wait_exit(Duration::from_secs(60)).success());
+    assert_eq!(tx(), before, "LSL or the flow sent packets beyond loopback");
+    let summary = check(
+        &dir.join("runs"),
+        "gaze/raw",
+        "gaze_filter/none",
+        ("--truth-csv", truth.to_str().unwrap()),
+    );
+    assert_eq!(summary["raw"], 240, "{summary}");
+}
