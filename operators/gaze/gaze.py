@@ -4,12 +4,12 @@ video. Wire it as `run: [python3, ../operators/gaze/gaze.py]` (docs/devices/gaze
 
 import sys
 
-from hitl_flow import Node
+from hitl_flow import Node, error, info, warn
 
 # The modules beside this file, which Python finds first: it puts a script's directory on sys.path.
 import params
 from publish import Publisher
-from report import SetupError, error, info, warn
+from report import SetupError
 from screen import Mapping
 
 

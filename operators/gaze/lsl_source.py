@@ -6,8 +6,8 @@ import math
 import os
 from typing import Callable, Iterator, Optional
 
-from hitl_flow import now_ns
-from report import Backoff, SetupError, State, info, missing, warn
+from hitl_flow import Backoff, info, now_ns, warn
+from report import SetupError, State, missing
 from sample import Item, Reject, from_channels, implausible
 
 CONNECT_TIMEOUT_S = 2.0

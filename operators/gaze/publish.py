@@ -2,7 +2,7 @@
 
 import math
 
-from report import warn
+from hitl_flow import warn
 from sample import Item, Reject
 from screen import Mapping
 

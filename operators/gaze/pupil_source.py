@@ -7,8 +7,8 @@ import math
 import time
 from typing import Callable, Iterator, Optional
 
-from hitl_flow import now_ns
-from report import Backoff, State, info, missing, warn
+from hitl_flow import Backoff, info, now_ns, warn
+from report import State, missing
 from sample import Item, Reject, Sample, implausible, number
 
 TOPIC = b"gaze.3d."

@@ -5,8 +5,8 @@ import math
 import time
 from typing import Callable, Iterable, Iterator, NamedTuple, Optional, Union
 
-from hitl_flow import now_ns
-from report import info, sleep
+from hitl_flow import info, now_ns, sleep_while
+
 from sample import Item, Reject, Sample
 
 # A recording longer than a day is not a gaze trace; a t_s that far off is a broken row, and
@@ -46,7 +46,7 @@ def replay(rows: Iterable[Union[Row, Reject]], pace: bool, running: Callable[[],
             continue
         last = row.t_s
         if pace:
-            sleep(start + offset - time.monotonic(), running)
+            sleep_while(start + offset - time.monotonic(), running)
             if not running():
                 return
         count += 1

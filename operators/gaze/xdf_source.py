@@ -6,7 +6,8 @@ import os
 from typing import Callable, Iterator, Union
 
 from replay import Row, replay
-from report import SetupError, missing, warn
+from hitl_flow import warn
+from report import SetupError, missing
 from sample import Item, Reject, Sample, from_channels
 
 

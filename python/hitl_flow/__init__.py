@@ -38,7 +38,7 @@ import signal
 import sys
 import threading
 import time
-from typing import Any, Dict, Iterator, List, Optional
+from typing import Any, Callable, Dict, Iterator, List, Optional
 
 import cbor2
 import zenoh
@@ -63,7 +63,56 @@ def now_ns() -> int:
 
 def log(node: str, message: str) -> None:
     """One line on stderr; the launcher prefixes it with the operator's name."""
-    print(f" INFO {message}", file=sys.stderr, flush=True)
+    info(message)
+
+
+def _line(level: str, message: str) -> None:
+    # The Rust operators' format (` INFO …`, ` WARN …`, `ERROR …`): the launcher colours and
+    # prefixes it the same way, and `hitl-flow logs` filters it alike.
+    print(f"{level:>5} {message}", file=sys.stderr, flush=True)
+
+
+def info(message: str) -> None:
+    """An ``INFO`` line on stderr (the launcher prefixes the operator's name)."""
+    _line("INFO", message)
+
+
+def warn(message: str) -> None:
+    """A ``WARN`` line: something went wrong, and the operator goes on."""
+    _line("WARN", message)
+
+
+def error(message: str) -> None:
+    """An ``ERROR`` line: what failed and what to do; the operator usually exits after it."""
+    _line("ERROR", message)
+
+
+class Backoff:
+    """Retry waits for a source that is not answering: 0.25 s, doubling up to 5 s, back to 0.25
+    once it answers (as the Rust operators' links). ``wait`` sleeps in 50 ms slices and returns
+    early once ``running()`` is false, so a shutdown is obeyed at once."""
+
+    FIRST_S, MAX_S = 0.25, 5.0
+
+    def __init__(self) -> None:
+        self.next_s = self.FIRST_S
+
+    def reset(self) -> None:
+        self.next_s = self.FIRST_S
+
+    def wait(self, running: Callable[[], bool]) -> None:
+        sleep_while(self.next_s, running)
+        self.next_s = min(self.next_s * 2, self.MAX_S)
+
+
+def sleep_while(seconds: float, running: Callable[[], bool]) -> None:
+    """Sleeps ``seconds``, in short slices, while ``running()`` holds."""
+    deadline = time.monotonic() + seconds
+    while running():
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(min(left, 0.05))
 
 
 #: The message types that carry provenance (a ``chain``), as the Rust schemas mark them
