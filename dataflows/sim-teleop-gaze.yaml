@@ -54,6 +54,7 @@ operators:
   gaze:
     run: [../.venv/bin/python, ../operators/gaze/gaze.py]
     outputs: { raw: Gaze }
+    check: true                                   # `hitl-flow check` asks it about its params
     restart: on-failure
     params:
       source: "lsl:"                              # the first stream of type Gaze

@@ -573,3 +573,53 @@ fn lsl_with_the_loopback_config_sends_nothing_beyond_loopback() {
     );
     assert_eq!(summary["raw"], 240, "{summary}");
 }
+
+/// `check: true`: `hitl-flow check` and `up` ask the gaze source about its params before anything
+/// starts — a window off the screen, a file that is not there — and report its refusal as DF007
+/// at the param (here the command line that set it); `up` starts nothing.
+#[test]
+fn the_gaze_sources_own_check_runs_in_check_and_up() {
+    let flow = repo().join("dataflows/sim-teleop-gaze.yaml");
+    let flow = flow.to_str().unwrap();
+    let run = |args: &[&str]| {
+        let out = Command::new(bin()).args(args).output().unwrap();
+        (out.status.success(), output_text(&out))
+    };
+    let (ok, output) = run(&["check", flow]);
+    assert!(ok, "{output}");
+    let (ok, output) = run(&[
+        "check",
+        flow,
+        "--set",
+        "gaze.window={x: 0, y: 0, width: 5000, height: 10}",
+    ]);
+    assert!(!ok, "{output}");
+    assert!(
+        output.contains("error[DF007]: operator 'gaze' refused its params: param 'window'"),
+        "{output}"
+    );
+    assert!(
+        output.contains("--> --set gaze.window (command line)"),
+        "{output}"
+    );
+    let (ok, output) = run(&["check", flow, "--set", "gaze.source=file:nope.csv"]);
+    assert!(!ok, "{output}");
+    assert!(
+        output.contains("param 'source': nope.csv: no such file"),
+        "{output}"
+    );
+    let (ok, output) = run(&[
+        "up",
+        flow,
+        "--set",
+        "gaze.source=file:nope.csv",
+        "--timeout",
+        "5",
+    ]);
+    assert!(!ok, "{output}");
+    assert!(output.contains("refused its params"), "{output}");
+    assert!(
+        !output.contains("started '"),
+        "up started operators: {output}"
+    );
+}

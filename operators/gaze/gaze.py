@@ -4,7 +4,7 @@ video. Wire it as `run: [python3, ../operators/gaze/gaze.py]` (docs/devices/gaze
 
 import sys
 
-from hitl_flow import Node, error, info, warn
+from hitl_flow import Node, checking, error, info, warn, wiring_from_env
 
 # The modules beside this file, which Python finds first: it puts a script's directory on sys.path.
 import params
@@ -32,7 +32,21 @@ def open_source(config: params.Config):
     return PupilSource(config.target)
 
 
+def check() -> int:
+    """`--check` (`check: true`): the params and the files they name, with no session and no
+    source opened."""
+    try:
+        config = params.parse(wiring_from_env().get("params") or {})
+        params.check_files(config)
+    except params.ParamError as failure:
+        error(str(failure))
+        return 1
+    return 0
+
+
 def main() -> int:
+    if checking():
+        return check()
     with Node.from_env() as node:
         try:
             config = params.parse(node.params)

@@ -4,6 +4,7 @@ Paths (`file:`, `xdf:`, `lsl_config`) stay as written: they are relative to the 
 directory, which `hitl-flow up` sets to the dataflow file's directory."""
 
 import math
+import os
 from dataclasses import dataclass
 from typing import Optional
 
@@ -64,6 +65,19 @@ def parse(params: dict) -> Config:
     if not _is_number(wait) or not 0 <= wait < 86400:
         raise ParamError(f"param 'wait_for_subscribers_s': seconds in [0, 86400), not {wait!r}")
     return Config(scheme, target, lsl_config, units, w, h, window, pace, float(wait))
+
+
+def check_files(config: Config) -> None:
+    """The files the params name are there (`--check`; the sources open them at start)."""
+    paths = [("lsl_config", config.lsl_config)] if config.scheme == "lsl" else []
+    if config.scheme in ("file", "xdf"):
+        paths.append(("source", config.target))
+    for param, path in paths:
+        if path and not os.path.isfile(path):
+            raise ParamError(
+                f"param '{param}': {path}: no such file (relative paths are relative to the "
+                "dataflow file's directory)"
+            )
 
 
 def _source(source: object) -> tuple:

@@ -87,6 +87,23 @@ def error(message: str) -> None:
     _line("ERROR", message)
 
 
+def wiring_from_env() -> dict:
+    """The wiring ``hitl-flow up`` gave this operator (its params under ``"params"``), without
+    opening a session."""
+    text = os.environ.get(ENV_VAR)
+    if text is None:
+        raise WiringError(f"{ENV_VAR} is not set: operators are started by `hitl-flow up FILE`")
+    return json.loads(text)
+
+
+def checking() -> bool:
+    """Whether this run is the operator's own check of its params (``check: true`` in the flow:
+    ``hitl-flow check`` and ``up`` run the program once with ``--check``). Then it checks
+    ``wiring_from_env()["params"]`` — and the files they name — prints ``error(...)`` lines and
+    exits non-zero if any is wrong, exits 0 if not; it opens no session and starts nothing."""
+    return "--check" in sys.argv[1:]
+
+
 class Backoff:
     """Retry waits for a source that is not answering: 0.25 s, doubling up to 5 s, back to 0.25
     once it answers (as the Rust operators' links). ``wait`` sleeps in 50 ms slices and returns
@@ -430,10 +447,7 @@ class Node:
 
     @classmethod
     def from_env(cls) -> "Node":
-        text = os.environ.get(ENV_VAR)
-        if text is None:
-            raise WiringError(f"{ENV_VAR} is not set: operators are started by `hitl-flow up FILE`")
-        return cls(json.loads(text))
+        return cls(wiring_from_env())
 
     @property
     def running(self) -> bool:

@@ -34,6 +34,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for file in &args.files {
         match super::load(file, &args.overrides) {
             Some(dataflow) => {
+                // The `run:` operators that check their own params (`check: true`).
+                if !super::self_checked(&dataflow)? {
+                    failed += 1;
+                    continue;
+                }
                 // "ok" is the verdict on the whole flow, so it waits for the agents' answers.
                 if args.local || agents::ask(file, &dataflow, &args.remote)? {
                     println!(

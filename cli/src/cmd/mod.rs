@@ -49,6 +49,26 @@ pub fn load(path: &Path, overrides: &overrides::OverrideArgs) -> Option<Dataflow
     }
 }
 
+/// Asks the `run:` operators with `check: true` whether their params are fine (on this machine;
+/// see `hitl_launch::self_check`); false, after printing their refusals, when one is not.
+pub fn self_checked(dataflow: &Dataflow) -> anyhow::Result<bool> {
+    let exe = std::env::current_exe()?;
+    // The wiring they would get; they must not connect when checking, so no router is named.
+    let planned = spec::plan(
+        dataflow,
+        &crate::builtins::all(),
+        &exe,
+        &serde_json::json!({}),
+    );
+    match hitl_launch::self_check::run(dataflow, &planned) {
+        Ok(()) => Ok(true),
+        Err(diagnostics) => {
+            eprintln!("{diagnostics}");
+            Ok(false)
+        }
+    }
+}
+
 /// How a tool reaches a running flow: the router `up` hosts on 127.0.0.1:--port, or, with
 /// `--connect`, any Zenoh endpoint — a flow on another machine.
 #[derive(Debug, clap::Args, Clone)]

@@ -183,6 +183,7 @@ fn replace(
         restart: Default::default(),
         critical: false,
         control_path: None,
+        self_check: false,
         env: Default::default(),
         ..op.clone()
     };

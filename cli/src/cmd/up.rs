@@ -101,6 +101,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let Some(dataflow) = super::load(&args.file, &args.overrides) else {
         return Ok(ExitCode::from(super::EXIT_INVALID));
     };
+    if !super::self_checked(&dataflow)? {
+        return Ok(ExitCode::from(super::EXIT_INVALID));
+    }
     if let Some(until) = &args.until {
         anyhow::ensure!(
             dataflow.operator(until).is_some(),

@@ -64,6 +64,11 @@ struct OperatorFile {
     /// teleop, expert and sim are); a `run:` program is not unless it says so. Only for light
     /// programs that never spin: every thread they start inherits the priority.
     control_path: Option<bool>,
+    /// `true`: the `run:` program checks its own params — run with `--check` appended (and the
+    /// wiring it would get), it exits 0 when they are fine, else non-zero with its errors on
+    /// stderr. `hitl-flow check` and `up` ask it before anything starts. Not on another
+    /// machine's operator (its program is there).
+    check: Option<bool>,
     /// A name from `machines:`.
     machine: Option<String>,
     /// Extra environment variables.

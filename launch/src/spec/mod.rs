@@ -29,7 +29,7 @@ pub use model::{
 pub use overrides::{yaml_value, Origin, Overrides};
 pub use parse::{OPERATOR_KEYS, TOP_KEYS};
 pub use plan::{plan, PlannedOperator};
-pub(crate) use validate::resolve_program;
+pub(crate) use validate::{param_diagnostic, resolve_program};
 
 use hitl_sdk::BuiltinKind;
 

@@ -70,6 +70,9 @@ pub struct OperatorSpec {
     pub critical: bool,
     /// `control_path:` as written; unset, the kind's own ([`hitl_sdk::Operator::CONTROL_PATH`]).
     pub control_path: Option<bool>,
+    /// `check: true`: the `run:` program checks its own params when run with `--check`
+    /// (`hitl-flow check` and `up` ask it before anything starts).
+    pub self_check: bool,
     pub machine: Option<(String, Loc)>,
     pub env: BTreeMap<String, String>,
 }

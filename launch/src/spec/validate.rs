@@ -268,7 +268,7 @@ fn check_declared_outputs(
 
 /// A DF007 about param `path`: at the override that set it (or one of its fields or parents), or
 /// where the file writes it.
-fn param_diagnostic(op: &OperatorSpec, path: &str, message: String) -> Diagnostic {
+pub(crate) fn param_diagnostic(op: &OperatorSpec, path: &str, message: String) -> Diagnostic {
     let covers = |set: &str| {
         set == path
             || path

@@ -31,6 +31,7 @@ pub const OPERATOR_KEYS: &[&str] = &[
     "restart",
     "critical",
     "control_path",
+    "check",
     "machine",
     "env",
 ];
@@ -280,6 +281,23 @@ impl Parser {
         let control_path = map
             .get_node("control_path")
             .map(|n| self.boolean(n, "`control_path:`"));
+        let self_check = match map.get_node("check") {
+            Some(node) if matches!(exec, Exec::Builtin(_)) => {
+                self.error(
+                    Diagnostic::new(
+                        Code::InvalidValue,
+                        node_loc(node),
+                        format!("{what}: `check:` is for `run:` operators"),
+                    )
+                    .hint(
+                        "a built-in kind's params are checked by hitl-flow itself; remove `check:`",
+                    ),
+                );
+                false
+            }
+            Some(node) => self.boolean(node, "`check:`"),
+            None => false,
+        };
         let machine = map
             .get_node("machine")
             .and_then(|n| Some((self.string(n, "`machine:`")?, node_loc(n))));
@@ -298,6 +316,7 @@ impl Parser {
             restart,
             critical,
             control_path,
+            self_check,
             machine,
             env,
         })
