@@ -253,6 +253,52 @@ fn largest_episode_file(run: &Path) -> PathBuf {
         .unwrap()
 }
 
+/// The episode file the recorder is writing: the newest, grown for 3 s (two chunks or more) and
+/// its episode not ended by the task — a short episode can end while its file is watched, and
+/// its closed file would be whole, nothing to recover.
+fn open_episode(up: &mut UpEvents, run: &Path, timeout: Duration) -> String {
+    let deadline = Instant::now() + timeout;
+    let mut watched: Option<(String, Instant, u64)> = None;
+    loop {
+        assert!(
+            Instant::now() < deadline,
+            "no episode file grew for 3 s in {run:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50)); // polling a file, not timing the flow
+        let newest = std::fs::read_dir(run)
+            .unwrap()
+            .filter_map(|e| e.ok()?.file_name().into_string().ok())
+            .filter(|n| n.starts_with("episode-"))
+            .max();
+        let Some(newest) = newest else { continue };
+        let size = std::fs::metadata(run.join(&newest)).map_or(0, |m| m.len());
+        match &mut watched {
+            Some((name, _, seen)) if *name == newest => *seen = (*seen).max(size),
+            _ => watched = Some((newest.clone(), Instant::now(), size)),
+        }
+        let Some((name, since, _)) = &watched else {
+            continue;
+        };
+        let id: Option<u64> = name
+            .trim_start_matches("episode-")
+            .get(..6)
+            .and_then(|digits| digits.parse().ok());
+        up.lines(); // the events so far
+        let ended = up
+            .seen
+            .iter()
+            .any(|e| matches!(e, FlowEvent::EpisodeEnded { episode, .. } if Some(*episode) == id));
+        if ended {
+            // Wait for the next episode's file.
+            watched = None;
+            continue;
+        }
+        if since.elapsed() > Duration::from_secs(3) {
+            return name.clone();
+        }
+    }
+}
+
 /// The arbiter's ticks as a test-side subscriber receives them: (when received, stamp).
 fn watch_ticks(session: &zenoh::Session, flow: &str) -> mpsc::Receiver<(Instant, u64)> {
     #[allow(
@@ -288,7 +334,7 @@ fn a_recorder_killed_mid_episode_is_recovered_to_its_last_chunk_and_the_control_
     // The recorder's own line: its run directory exists (no event says so).
     up.wait_line("recording ", Duration::from_secs(30));
     let first_run = runs_in(&dir).into_iter().next().unwrap();
-    let episode = wait_for_growth(&first_run, Duration::from_secs(90));
+    let episode = open_episode(&mut up, &first_run, Duration::from_secs(90));
 
     send_signal(recorder, libc::SIGKILL);
     let killed = Instant::now();
