@@ -481,6 +481,16 @@ fn replayed_commands_neither_move_the_vehicle_nor_feed_its_watchdog() {
     watch.until("flown by the driver", WAIT, &anything, &|s| {
         s.state.mode == FlightMode::Velocity && s.state.velocity_body_m_s[0] > 0.2
     });
+    // Enough of the driver's commands to replay: on a loaded machine the vehicle can be at speed
+    // after fewer than ten.
+    let deadline = Instant::now() + WAIT;
+    while captured.lock().unwrap().len() < 10 {
+        assert!(
+            Instant::now() < deadline,
+            "the driver's commands were not seen"
+        );
+        std::thread::sleep(Duration::from_millis(20)); // polling a count, not timing the flow
+    }
     drop(driver);
     let held = watch.until("held by the watchdog", WAIT, &anything, &|s| {
         s.state.watchdog_active && s.state.mode == FlightMode::Hover
