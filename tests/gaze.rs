@@ -35,6 +35,16 @@ fn check(run_dir: &Path, raw: &str, filtered: &str, truth: (&str, &str)) -> Valu
     serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", output_text(&out)))
 }
 
+/// Ctrl-C to `up` once the source is done; the flow must stop cleanly.
+fn stop_cleanly(up: &mut UpEvents) {
+    up.signal(libc::SIGINT);
+    assert!(
+        up.wait_exit(Duration::from_secs(60)).success(),
+        "{}",
+        up.output()
+    );
+}
+
 fn count(summary: &Value, truth: &str, got: &str) -> u64 {
     summary["confusion"][truth][got].as_u64().unwrap_or(0)
 }
@@ -89,12 +99,7 @@ operators:
         "outlet",
     );
     outlet.wait_for("pushed 960 samples", Duration::from_secs(60));
-    up.signal(libc::SIGINT);
-    assert!(
-        up.wait_exit(Duration::from_secs(60)).success(),
-        "{}",
-        up.output()
-    );
+    stop_cleanly(&mut up);
 
     let summary = check(
         &dir.join("runs"),
@@ -331,12 +336,7 @@ fn pupil_gaze_arrives_whole_and_upright() {
     );
     let mut up = UpEvents::start(&["up", flow.to_str().unwrap(), "--timeout", "120"]);
     pupil.wait_for("sent 480 datums", Duration::from_secs(60));
-    up.signal(libc::SIGINT);
-    assert!(
-        up.wait_exit(Duration::from_secs(60)).success(),
-        "{}",
-        up.output()
-    );
+    stop_cleanly(&mut up);
     let summary = check(
         &dir.join("runs"),
         "gaze/raw",
@@ -431,12 +431,7 @@ operators:
         publisher.put(encode(&message).unwrap()).wait().unwrap();
         sent += 1;
     }
-    up.signal(libc::SIGINT);
-    assert!(
-        up.wait_exit(Duration::from_secs(60)).success(),
-        "{}",
-        up.output()
-    );
+    stop_cleanly(&mut up);
     let output = up.output();
     assert!(
         !up.seen.iter().any(
