@@ -32,6 +32,8 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_sdk::builtin::<hitl_op_gaze_filter::GazeFilter>(),
         #[cfg(feature = "mavlink")]
         hitl_sdk::builtin::<hitl_op_mavlink::Mavlink>(),
+        #[cfg(feature = "camera")]
+        hitl_sdk::builtin::<hitl_op_camera::Camera>(),
     ]
     .into()
 }

@@ -114,6 +114,14 @@ pub trait Operator {
 
     fn run(node: Node, config: Self::Config) -> Result<(), NodeError>;
 
+    /// Environment variables the kind's libraries read only from the environment when they
+    /// open a device (OpenCV's FFmpeg options for RTSP), from its params. `hitl-flow op` sets
+    /// them before the process starts any thread, which is the only time setting one is
+    /// sound; one the operator's environment already has (a flow's `env:`) is left as it is.
+    fn process_env(_params: &Self::Params) -> Vec<(&'static str, String)> {
+        Vec::new()
+    }
+
     /// For an [`Operator::ANY_OUTPUTS`] kind: whether operator `operator` (its id in the flow)
     /// can publish the outputs the YAML declares (name, type), given what
     /// [`Operator::configure`] made. Called by `hitl-flow check` and again when the operator
@@ -204,24 +212,36 @@ fn declared_outputs(node: &Node) -> Vec<(String, String)> {
 }
 
 fn run_main<O: Operator>() -> ExitCode {
-    let result = Node::from_env().and_then(|node| {
-        let params = node.params::<O::Params>()?;
-        // The very call `hitl-flow check` made, so the two cannot disagree, and what it made is
-        // what runs; `up` starts every operator in the dataflow's directory, against which
-        // relative paths resolve.
-        let config = O::configure(params, Path::new("."))?;
-        if O::ANY_OUTPUTS {
-            O::check_outputs(&config, node.name(), &declared_outputs(&node))
-                .map_err(NodeError::operator)?;
-        }
-        tracing::debug!("{} starting", O::KIND);
-        O::run(node, config)
-    });
-    match result {
+    crate::init_logging();
+    match start::<O>() {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             tracing::error!("{error}");
             ExitCode::from(error.exit_code())
         }
     }
+}
+
+/// Joins the flow and runs the operator; everything that can fail before and during it.
+fn start<O: Operator>() -> Result<(), NodeError> {
+    let wiring = crate::wiring::Wiring::from_env()?;
+    let params = parse_params::<O::Params>(&wiring.params)?;
+    // Still one thread: the node (signals, Zenoh) starts below.
+    for (name, value) in O::process_env(&params) {
+        match std::env::var(name) {
+            Ok(set) => tracing::info!("{name} is set ({set:?}); the params do not change it"),
+            Err(_) => std::env::set_var(name, value),
+        }
+    }
+    let node = Node::from_wiring(wiring)?;
+    // The very call `hitl-flow check` made, so the two cannot disagree, and what it made is
+    // what runs; `up` starts every operator in the dataflow's directory, against which
+    // relative paths resolve.
+    let config = O::configure(params, Path::new("."))?;
+    if O::ANY_OUTPUTS {
+        O::check_outputs(&config, node.name(), &declared_outputs(&node))
+            .map_err(NodeError::operator)?;
+    }
+    tracing::debug!("{} starting", O::KIND);
+    O::run(node, config)
 }

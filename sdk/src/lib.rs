@@ -22,6 +22,7 @@
 //! }
 //! ```
 
+mod backoff;
 mod clock;
 pub mod control;
 mod error;
@@ -52,6 +53,7 @@ mod stream_id;
 pub mod wiring;
 pub mod zenoh_config;
 
+pub use backoff::{Backoff, Failed, BACKOFF_FIRST, BACKOFF_MAX};
 pub use clock::{now_ns, Rate};
 pub use error::NodeError;
 pub use events::{Event, EventSender, Events, CHANNEL_CAPACITY, CONTROL_QUEUE};

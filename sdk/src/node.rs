@@ -253,6 +253,12 @@ impl RunningFlag {
     pub fn stop(&self) {
         self.0.trigger();
     }
+
+    /// Sleeps for `duration`, or less if the operator is asked to stop meanwhile (a retry's
+    /// wait must not hold up a Ctrl-C). True when the operator is still running.
+    pub fn sleep(&self, duration: std::time::Duration) -> bool {
+        self.0.sleep(duration)
+    }
 }
 
 fn list<'a>(names: impl Iterator<Item = &'a String>) -> String {

@@ -1,9 +1,12 @@
 //! The operator's shutdown request: a flag that SIGINT, SIGTERM and [`Shutdown::trigger`] set,
 //! and that wakes every waiting event loop at once — no waiter polls it on an interval.
 
-use std::sync::{
-    atomic::{AtomicBool, Ordering},
-    Arc, Mutex, Weak,
+use std::{
+    sync::{
+        atomic::{AtomicBool, Ordering},
+        Arc, Condvar, Mutex, Weak,
+    },
+    time::{Duration, Instant},
 };
 
 use crate::NodeError;
@@ -58,10 +61,70 @@ impl Shutdown {
         }
     }
 
+    /// Sleeps for `duration` or until shutdown is requested, whichever comes first. True when
+    /// the whole time passed and the operator is still running.
+    pub(crate) fn sleep(&self, duration: Duration) -> bool {
+        let sleeper = Arc::new(Sleeper::default());
+        let weak: Weak<Sleeper> = Arc::downgrade(&sleeper);
+        self.register(weak);
+        let deadline = Instant::now() + duration;
+        let mut woken = sleeper.woken.lock().unwrap_or_else(|e| e.into_inner());
+        // Checked after registering, so a request between the two is not missed.
+        while !*woken && !self.is_requested() {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            woken = sleeper
+                .ready
+                .wait_timeout(woken, left)
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
+        }
+        !self.is_requested()
+    }
+
     /// Registers a waiter to wake on [`Self::trigger`]; dropped waiters are forgotten.
     pub(crate) fn register(&self, waiter: Weak<dyn Wake>) {
         let mut waiters = self.waiters.lock().unwrap_or_else(|e| e.into_inner());
         waiters.retain(|w| w.strong_count() > 0);
         waiters.push(waiter);
+    }
+}
+
+/// One [`Shutdown::sleep`]: woken by the request.
+#[derive(Default)]
+struct Sleeper {
+    woken: Mutex<bool>,
+    ready: Condvar,
+}
+
+impl Wake for Sleeper {
+    fn wake(&self) {
+        *self.woken.lock().unwrap_or_else(|e| e.into_inner()) = true;
+        self.ready.notify_all();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sleep_ends_at_its_time_or_at_the_request() {
+        let shutdown = Arc::new(Shutdown::default());
+        assert!(shutdown.sleep(Duration::from_millis(1)), "still running");
+        let trip = Arc::clone(&shutdown);
+        let stopper = std::thread::Builder::new()
+            .name("stopper".into())
+            .spawn(move || trip.trigger())
+            .unwrap();
+        // An hour's sleep ends when the request comes, not in an hour.
+        assert!(!shutdown.sleep(Duration::from_secs(3600)));
+        stopper.join().unwrap();
+        assert!(
+            !shutdown.sleep(Duration::from_secs(3600)),
+            "requested before"
+        );
     }
 }

@@ -9,10 +9,9 @@ use std::{
         atomic::{AtomicBool, AtomicU64, Ordering},
         Arc, Mutex, PoisonError,
     },
-    time::Duration,
 };
 
-use hitl_sdk::EventSender;
+use hitl_sdk::{Backoff, EventSender};
 use mavlink::{
     dialects::ardupilotmega::MavMessage, error::MessageReadError, Connection, MavConnection,
     MavHeader, MavlinkVersion,
@@ -27,8 +26,6 @@ const OURS: MavHeader = MavHeader {
     component_id: 191,
     sequence: 0,
 };
-const BACKOFF_FIRST: Duration = Duration::from_millis(250);
-const BACKOFF_MAX: Duration = Duration::from_secs(5);
 
 /// What the link thread tells the loop.
 #[derive(Debug)]
@@ -134,8 +131,7 @@ struct Reader<E> {
 
 impl<E> Reader<E> {
     fn run(self) {
-        let mut backoff = BACKOFF_FIRST;
-        let mut down: Option<String> = None;
+        let mut backoff = Backoff::default();
         while !self.stop.load(Ordering::Acquire) {
             let current = self
                 .connection
@@ -150,20 +146,18 @@ impl<E> Reader<E> {
                             .connection
                             .lock()
                             .unwrap_or_else(PoisonError::into_inner) = Some(Arc::clone(&c));
-                        if down.take().is_some() {
+                        if backoff.recovered() {
                             self.tell(LinkEvent::Up);
                         }
-                        backoff = BACKOFF_FIRST;
                         c
                     }
                     Err(e) => {
                         let reason = e.to_string();
-                        if down.as_ref() != Some(&reason) {
-                            self.tell(LinkEvent::Down(reason.clone()));
-                            down = Some(reason);
+                        let failed = backoff.failed(&reason);
+                        if failed.changed {
+                            self.tell(LinkEvent::Down(reason));
                         }
-                        std::thread::sleep(backoff);
-                        backoff = (backoff * 2).min(BACKOFF_MAX);
+                        std::thread::sleep(failed.wait);
                         continue;
                     }
                 },
@@ -174,8 +168,8 @@ impl<E> Reader<E> {
                         .connection
                         .lock()
                         .unwrap_or_else(PoisonError::into_inner) = None;
-                    self.tell(LinkEvent::Down(reason.clone()));
-                    down = Some(reason);
+                    backoff.lost(&reason);
+                    self.tell(LinkEvent::Down(reason));
                 }
                 None => return,
             }

@@ -1,0 +1,147 @@
+//! `camera`: frames from a local camera (`v4l2:`), a network stream (`rtsp://`, the Anafi's
+//! `rtsp://192.168.42.1/live`), a video file (`file:`) or a directory of images (`dir:`),
+//! through OpenCV, published as [`Image`]s in `mono8`, `rgb8` or `jpeg`. Files are paced by
+//! their own timestamps (OpenCV reads them as fast as it can); a stream that goes away is
+//! retried and publishes nothing meanwhile, so the arbiter's staleness checks see the silence.
+//! Wiring, params and failure lines: docs/devices/camera.md.
+
+mod capture;
+mod convert;
+mod error;
+mod frames;
+mod pace;
+mod run;
+mod source;
+mod validate;
+
+use std::path::Path;
+
+use hitl_schemas::Image;
+use hitl_sdk::{Node, NodeError, Operator, Out, ParamsError, PortSpec, DEFAULT_CONSUMER_WAIT_S};
+use schemars::JsonSchema;
+use serde::Deserialize;
+
+pub use error::CameraError;
+pub use source::Source;
+pub use validate::Config;
+
+/// What the frames are published as.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum Encoding {
+    /// One byte per pixel, grey (what the AprilTag detector reads).
+    #[default]
+    Mono8,
+    /// Three bytes per pixel, red first.
+    Rgb8,
+    /// A JPEG file per frame (`jpeg_quality`).
+    Jpeg,
+}
+
+/// How RTSP carries the video.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum RtspTransport {
+    /// Interleaved in the RTSP connection: no loss, passes NAT and firewalls.
+    #[default]
+    Tcp,
+    /// RTP over UDP: lower latency on a clean link, frames lost on a lossy one.
+    Udp,
+}
+
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// `v4l2:/dev/video0`, `rtsp://HOST[:PORT]/PATH`, `file:VIDEO` or `dir:IMAGES` (paths
+    /// relative to the dataflow file).
+    pub source: String,
+    /// Frames per second. A file: its own timestamps when absent, else this rate. A directory:
+    /// 30 when absent. A device: asked of the device. A stream: the stream's own.
+    #[serde(default)]
+    pub rate_hz: Option<f64>,
+    /// Width of the published frames (a device is asked for it; any other frame is scaled).
+    #[serde(default)]
+    pub width: Option<u32>,
+    /// Height of the published frames, as `width`.
+    #[serde(default)]
+    pub height: Option<u32>,
+    /// `mono8`, `rgb8` or `jpeg`.
+    #[serde(default)]
+    pub encoding: Encoding,
+    /// JPEG quality, 1–100, for `encoding: jpeg`.
+    #[serde(default = "default_jpeg_quality")]
+    pub jpeg_quality: u8,
+    /// A file or directory starts over at its end instead of ending the operator.
+    #[serde(default, rename = "loop")]
+    pub looped: bool,
+    /// `tcp` or `udp`, for `rtsp://` sources.
+    #[serde(default)]
+    pub rtsp_transport: RtspTransport,
+    /// How long opening a stream may take before it counts as failed (RTSP, files).
+    #[serde(default = "default_open_timeout")]
+    pub open_timeout_s: f64,
+    /// How long a stream may send no frame before it counts as lost (RTSP).
+    #[serde(default = "default_read_timeout")]
+    pub read_timeout_s: f64,
+    /// A file or directory waits at most this long for a subscriber before its first frame,
+    /// so none is lost.
+    #[serde(default = "default_wait")]
+    pub wait_for_subscribers_s: f64,
+}
+
+fn default_jpeg_quality() -> u8 {
+    90
+}
+fn default_open_timeout() -> f64 {
+    10.0
+}
+fn default_read_timeout() -> f64 {
+    5.0
+}
+fn default_wait() -> f64 {
+    DEFAULT_CONSUMER_WAIT_S
+}
+
+pub struct Camera;
+
+const IMAGE: Out<Image> = Out::new("image");
+
+/// FFmpeg reads its RTSP options from this variable only (OpenCV 4.6 has no property for it).
+const FFMPEG_OPTIONS: &str = "OPENCV_FFMPEG_CAPTURE_OPTIONS";
+
+impl Operator for Camera {
+    const KIND: &'static str = "camera";
+    const SUMMARY: &'static str =
+        "frames from a V4L2 camera, RTSP stream, video file or image directory (OpenCV)";
+    type Params = Params;
+    type Config = Config;
+
+    fn inputs() -> Vec<PortSpec> {
+        Vec::new()
+    }
+
+    fn outputs() -> Vec<PortSpec> {
+        vec![IMAGE.spec()]
+    }
+
+    /// Every rule of the params; a file or directory must exist (a device is looked for when
+    /// the operator starts, on the machine it runs on).
+    fn configure(params: Params, base: &Path) -> Result<Config, ParamsError> {
+        validate::configure(params, base)
+    }
+
+    /// UDP is asked of FFmpeg through its options variable; TCP is OpenCV's own default
+    /// (`rtsp_flags=prefer_tcp`), so nothing is set for it.
+    fn process_env(params: &Params) -> Vec<(&'static str, String)> {
+        let rtsp = params.source.trim_start().starts_with("rtsp");
+        if rtsp && params.rtsp_transport == RtspTransport::Udp {
+            vec![(FFMPEG_OPTIONS, "rtsp_transport;udp".into())]
+        } else {
+            Vec::new()
+        }
+    }
+
+    fn run(node: Node, config: Config) -> Result<(), NodeError> {
+        run::run(node, config)
+    }
+}
