@@ -82,7 +82,7 @@ def serve(port, fps, width, height, start):
     server.set_service(str(port))
     factory = GstRtspServer.RTSPMediaFactory()
     factory.set_launch(
-        "( appsrc name=src is-live=true do-timestamp=false ! videoconvert ! "
+        "( appsrc name=src is-live=true do-timestamp=false ! videoconvert ! video/x-raw,format=I420 ! "
         "jpegenc quality=90 ! rtpjpegpay name=pay0 pt=26 )")
     factory.set_shared(True)
     state = {"number": start}

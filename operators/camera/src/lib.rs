@@ -108,6 +108,11 @@ const IMAGE: Out<Image> = Out::new("image");
 
 /// FFmpeg reads its RTSP options from this variable only (OpenCV 4.6 has no property for it).
 const FFMPEG_OPTIONS: &str = "OPENCV_FFMPEG_CAPTURE_OPTIONS";
+/// FFmpeg's own log level through OpenCV. FFmpeg prints a line per failed attempt ("Connection
+/// refused" every retry); the operator says once what happens, so FFmpeg keeps only fatal ones.
+const FFMPEG_LOGLEVEL: &str = "OPENCV_FFMPEG_LOGLEVEL";
+/// `AV_LOG_FATAL`.
+const AV_LOG_FATAL: &str = "8";
 
 impl Operator for Camera {
     const KIND: &'static str = "camera";
@@ -131,14 +136,15 @@ impl Operator for Camera {
     }
 
     /// UDP is asked of FFmpeg through its options variable; TCP is OpenCV's own default
-    /// (`rtsp_flags=prefer_tcp`), so nothing is set for it.
+    /// (`rtsp_flags=prefer_tcp`), so nothing is set for it. FFmpeg's own lines are kept to
+    /// fatal ones.
     fn process_env(params: &Params) -> Vec<(&'static str, String)> {
+        let mut env = vec![(FFMPEG_LOGLEVEL, AV_LOG_FATAL.to_owned())];
         let rtsp = params.source.trim_start().starts_with("rtsp");
         if rtsp && params.rtsp_transport == RtspTransport::Udp {
-            vec![(FFMPEG_OPTIONS, "rtsp_transport;udp".into())]
-        } else {
-            Vec::new()
+            env.push((FFMPEG_OPTIONS, "rtsp_transport;udp".into()));
         }
+        env
     }
 
     fn run(node: Node, config: Config) -> Result<(), NodeError> {

@@ -1,7 +1,7 @@
 //! The camera's loop: open, read, pace, convert, publish; a file ends (or loops), a local
 //! device that fails ends the operator, a stream that fails is retried with backoff.
 
-use hitl_schemas::{Header, Image};
+use hitl_schemas::{Header, Image, ImageEncoding};
 use hitl_sdk::{Backoff, Barrier, Node, NodeError, Output, RunningFlag};
 
 use crate::{
@@ -34,15 +34,17 @@ enum Ended {
 
 pub(crate) fn run(node: Node, config: Config) -> Result<(), NodeError> {
     let mut output = node.output_for(IMAGE)?;
-    if output.wait_for_consumer(config.wait)? == Barrier::TimedOut {
-        tracing::warn!("no subscriber after {:?}; publishing anyway", config.wait);
-    }
     let running = node.running_flag();
     let mut counts = Counts::default();
     let result = if config.source.is_network() {
+        wait_for_consumer(&output, &config)?;
         stream(&config, &mut output, &running, &mut counts)
     } else {
-        local(&config, &mut output, &running, &mut counts)
+        // Opened first: a camera that is not there is the first and only line.
+        let capture = Capture::open(&config).map_err(NodeError::operator)?;
+        tracing::info!("{}: open", config.source);
+        wait_for_consumer(&output, &config)?;
+        local(capture, &config, &mut output, &running, &mut counts)
     };
     tracing::info!(
         "{}: {} frames published, {} unusable, {} thinned by rate_hz, {} periods late",
@@ -55,16 +57,24 @@ pub(crate) fn run(node: Node, config: Config) -> Result<(), NodeError> {
     result
 }
 
+/// A file or directory waits for its first subscriber so that no frame is lost; a device or
+/// stream is live and waits only as long.
+fn wait_for_consumer(output: &Output<Image>, config: &Config) -> Result<(), NodeError> {
+    if output.wait_for_consumer(config.wait)? == Barrier::TimedOut {
+        tracing::warn!("no subscriber after {:?}; publishing anyway", config.wait);
+    }
+    Ok(())
+}
+
 /// A device, file or directory: a failure to open or read is the operator's end (exit 1, and
 /// `restart:` decides); a file's end is a clean one.
 fn local(
+    mut capture: Capture,
     config: &Config,
     output: &mut Output<Image>,
     running: &RunningFlag,
     counts: &mut Counts,
 ) -> Result<(), NodeError> {
-    let mut capture = Capture::open(config).map_err(NodeError::operator)?;
-    tracing::info!("{}: open", config.source);
     let mut pace = Pace::new(config.source.is_finite(), config.period);
     loop {
         match frames(config, &mut capture, &mut pace, output, running, counts)? {
@@ -103,7 +113,7 @@ fn stream(
             Err(e) => {
                 let failed = backoff.failed(&e.to_string());
                 if failed.changed {
-                    tracing::warn!("{e}; retrying (every ≤ 5 s, this line once)");
+                    tracing::warn!("{e}; retrying every ≤ 5 s");
                 }
                 running.sleep(failed.wait);
                 continue;
@@ -145,7 +155,11 @@ fn frames(
         let grabbed = match capture.next() {
             Ok(Next::Frame(grabbed)) => grabbed,
             Ok(Next::End) if config.source.is_finite() => return Ok(Ended::End),
-            Ok(Next::End) => return Ok(Ended::Lost("no frame within read_timeout_s".into())),
+            Ok(Next::End) => {
+                return Ok(Ended::Lost(
+                    "no frame (the stream ended, or sent none within read_timeout_s)".into(),
+                ))
+            }
             Ok(Next::Skip(reason)) => {
                 counts.unusable += 1;
                 tracing::warn!("{}: skipped {reason}", config.source);
@@ -182,11 +196,11 @@ fn frames(
         };
         if first {
             tracing::info!(
-                "{}: {}×{} {:?} frames",
+                "{}: {}×{} {} frames",
                 config.source,
                 pixels.width,
                 pixels.height,
-                pixels.encoding
+                encoding_name(&pixels.encoding)
             );
             first = false;
         }
@@ -204,4 +218,12 @@ fn frames(
         counts.published += 1;
     }
     Ok(Ended::Stopped)
+}
+
+fn encoding_name(encoding: &ImageEncoding) -> &'static str {
+    match encoding {
+        ImageEncoding::Mono8 => "mono8",
+        ImageEncoding::Rgb8 => "rgb8",
+        ImageEncoding::Jpeg => "jpeg",
+    }
 }
