@@ -121,6 +121,12 @@ impl Frames {
 }
 
 fn camera_flow(dir: &Path, name: &str, params: &str) -> PathBuf {
+    // Long enough for the test's subscriber to join, unless the test says otherwise.
+    let wait = if params.contains("wait_for_subscribers_s") {
+        ""
+    } else {
+        "wait_for_subscribers_s: 60, "
+    };
     write(
         dir,
         "camera.yaml",
@@ -131,7 +137,7 @@ operators:
   camera:
     op: camera
     restart: {{ policy: never }}
-    params: {{ wait_for_subscribers_s: 60, {params} }}
+    params: {{ {wait}{params} }}
 "
         ),
     )
@@ -188,12 +194,7 @@ fn a_video_file_plays_whole_and_in_order_then_the_camera_ends_cleanly() {
     assert!(frames.rest().is_empty(), "nothing after the end");
     let first = &got[0];
     assert_eq!(
-        (
-            first.width,
-            first.height,
-            first.encoding,
-            first.bytes
-        ),
+        (first.width, first.height, first.encoding, first.bytes),
         (640, 480, ImageEncoding::Mono8, 640 * 480)
     );
     let ends: Vec<&str> = output
@@ -202,7 +203,7 @@ fn a_video_file_plays_whole_and_in_order_then_the_camera_ends_cleanly() {
         .collect();
     assert_eq!(ends.len(), 1, "one line at the end: {output}");
     assert!(
-        output.contains("60 frames published, 0 unusable"),
+        output.contains("60 frames published, 0 unreadable, 0 not converted"),
         "{output}"
     );
 }
@@ -229,10 +230,8 @@ fn a_looped_image_directory_plays_again_in_name_order_scaled_and_in_colour() {
         [0, 1, 2, 3, 4, 0, 1, 2, 3, 4, 0, 1],
         "{output}"
     );
-    assert!(got
-        .iter()
-        .all(|f| (f.width, f.height, f.encoding, f.bytes)
-            == (320, 240, ImageEncoding::Rgb8, 320 * 240 * 3)));
+    assert!(got.iter().all(|f| (f.width, f.height, f.encoding, f.bytes)
+        == (320, 240, ImageEncoding::Rgb8, 320 * 240 * 3)));
     assert!(output.contains("0002b.png does not decode"), "{output}");
 }
 
@@ -354,4 +353,157 @@ fn an_rtsp_stream_is_waited_for_and_resumes_after_its_server_restarts() {
         "one line per change, not per attempt: {output}"
     );
     assert!(output.contains("streaming again"), "{output}");
+}
+
+/// The shipped camera flow, with a file for its camera: checked as shipped, then flown from
+/// the command line's overrides, its detector reading every frame and its recorder keeping them.
+#[test]
+fn the_shipped_camera_flow_checks_and_runs_on_a_file() {
+    let shipped = repo().join("dataflows/camera-tags.yaml");
+    let out = Command::new(bin())
+        .args(["check", shipped.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", output_text(&out));
+
+    let dir = temp_dir("camera-shipped");
+    let video = dir.join("counter.avi");
+    fixture(&[
+        "avi",
+        video.to_str().unwrap(),
+        "--frames",
+        "45",
+        "--fps",
+        "30",
+    ]);
+    let source = format!("camera.source=file:{}", video.display());
+    let recordings = format!("recorder.dir={}", dir.join("runs").display());
+    let mut up = UpEvents::start(&[
+        "up",
+        shipped.to_str().unwrap(),
+        "--set",
+        &source,
+        "--set",
+        &recordings,
+        "--timeout",
+        "120",
+    ]);
+    up.wait("the flow started", WAIT, |e| {
+        matches!(e, FlowEvent::FlowStarted { .. })
+    });
+    let session = client(up.port);
+    let (tx, rx) = mpsc::sync_channel(4096);
+    session
+        .declare_subscriber("hitl/camera-tags/apriltag/detections")
+        .callback(move |_| {
+            let _ = tx.try_send(());
+        })
+        .background()
+        .wait()
+        .unwrap();
+    assert_eq!(camera_exit(&mut up), Some(0), "{}", up.output());
+    let output = stop(&mut up);
+    let detections = rx.try_iter().count();
+    assert!(detections > 0, "the detector read the frames: {output}");
+    assert!(output.contains("45 frames published"), "{output}");
+    let recorded: Vec<PathBuf> = walk(&dir.join("runs"))
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    assert!(!recorded.is_empty(), "the recorder kept them: {output}");
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    entries
+        .filter_map(Result::ok)
+        .flat_map(|e| {
+            let path = e.path();
+            if path.is_dir() {
+                walk(&path)
+            } else {
+                vec![path]
+            }
+        })
+        .collect()
+}
+
+/// A server that accepts the connection and never answers holds OpenCV's open for its whole
+/// timeout: a Ctrl-C meanwhile still stops the camera at once, cleanly, within `up`'s grace.
+#[test]
+fn a_stop_during_a_hanging_open_is_a_clean_exit() {
+    let dir = temp_dir("camera-hang");
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let flow = camera_flow(
+        &dir,
+        "camera-hang",
+        &format!(
+            "source: \"rtsp://127.0.0.1:{port}/live\", open_timeout_s: 120, \
+             wait_for_subscribers_s: 0"
+        ),
+    );
+    let mut up = start(&flow);
+    // The camera's open is under way once its connection is accepted; it is held open here.
+    let (_held, _) = listener.accept().unwrap();
+    up.signal(libc::SIGINT);
+    let exit = up.wait(
+        "the camera's exit",
+        WAIT,
+        |e| matches!(e, FlowEvent::OperatorExited { operator, .. } if operator == "camera"),
+    );
+    assert!(
+        matches!(
+            exit,
+            FlowEvent::OperatorExited {
+                code: Some(0),
+                signal: None,
+                ..
+            }
+        ),
+        "stopped, not killed: {exit:?}\n{}",
+        up.output()
+    );
+    up.wait_exit(WAIT);
+}
+
+/// A one-frame video looped is that frame again and again (FFmpeg cannot seek in it, so the
+/// camera opens it again); a directory none of whose images decode ends with one line instead
+/// of spinning.
+#[test]
+fn looping_a_single_frame_repeats_it_and_a_pass_without_frames_is_an_error() {
+    let dir = temp_dir("camera-loop-one");
+    let video = dir.join("one.avi");
+    fixture(&[
+        "avi",
+        video.to_str().unwrap(),
+        "--frames",
+        "1",
+        "--fps",
+        "30",
+    ]);
+    let flow = camera_flow(&dir, "camera-loop-one", "source: file:one.avi, loop: true");
+    let mut up = start(&flow);
+    let frames = Frames::watch(&up, "camera-loop-one");
+    let got = frames.take(5, WAIT);
+    let output = stop(&mut up);
+    assert_eq!(numbers(&got), [0; 5], "{output}");
+
+    let broken = dir.join("broken");
+    std::fs::create_dir_all(&broken).unwrap();
+    std::fs::write(broken.join("0001.png"), b"not a png").unwrap();
+    std::fs::write(broken.join("0002.png"), b"nor this").unwrap();
+    let flow = camera_flow(
+        &dir,
+        "camera-loop-broken",
+        "source: dir:broken, loop: true, wait_for_subscribers_s: 0",
+    );
+    let mut up = start(&flow);
+    assert_eq!(camera_exit(&mut up), Some(1));
+    let output = stop(&mut up);
+    assert!(output.contains("no frame in a whole pass"), "{output}");
+    let skipped = output.lines().filter(|l| l.contains("skipped")).count();
+    assert!(skipped <= 2, "warnings are throttled: {output}");
 }

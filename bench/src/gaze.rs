@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::{
+    cpu::{cpu_ticks, share},
     flows::{self, Scratch, Up},
     stats::{mark, us, Summary},
 };
@@ -257,27 +258,6 @@ fn read_anchor(child: Child) -> anyhow::Result<Anchor> {
     serde_json::from_slice(&out.stdout).context("the anchor's summary")
 }
 
-/// The unit of /proc's CPU times: USER_HZ, 100 on every Linux (the kernel keeps it fixed for
-/// its user-space ABI, whatever its own tick rate).
-const USER_HZ: f64 = 100.0;
-
-/// A process's user + system CPU time so far, in clock ticks; `None` once it is gone.
-fn cpu_ticks(pid: u32) -> Option<u64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // Fields after the command name (which may hold spaces, so after its closing parenthesis).
-    let rest = stat.rsplit_once(')')?.1;
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let utime: u64 = fields.get(11)?.parse().ok()?;
-    let stime: u64 = fields.get(12)?.parse().ok()?;
-    Some(utime + stime)
-}
-
-/// The share of one core a process used between two readings.
-fn share(before: Option<u64>, after: Option<u64>, elapsed: Duration) -> Option<f64> {
-    let ticks = after?.checked_sub(before?)?;
-    (!elapsed.is_zero()).then(|| ticks as f64 / USER_HZ / elapsed.as_secs_f64())
-}
-
 fn print_table(count: u64, report: &ProbeReport, anchor: &Anchor, cpu: [Option<f64>; 2]) {
     let ms = |v: &[f64]| Summary::of(&v.iter().map(|us| us / 1e3).collect::<Vec<_>>());
     let (raw, filtered) = (ms(&report.raw_us), ms(&report.filtered_us));
@@ -365,19 +345,4 @@ pub fn probe(args: ProbeArgs) -> anyhow::Result<ExitCode> {
     }
     flows::write_report(&args.report, &report)?;
     Ok(ExitCode::SUCCESS)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn this_process_uses_some_cpu_and_a_gone_one_none() {
-        let me = std::process::id();
-        assert!(cpu_ticks(me).is_some());
-        assert!(cpu_ticks(u32::MAX).is_none());
-        assert_eq!(share(Some(10), None, Duration::from_secs(1)), None);
-        let half = share(Some(0), Some(50), Duration::from_secs(1)).unwrap();
-        assert!((half - 0.5).abs() < 0.02, "{half}");
-    }
 }

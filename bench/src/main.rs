@@ -1,7 +1,9 @@
 #![doc = include_str!("../README.md")]
 
 mod builtins;
+mod camera;
 mod chain;
+mod cpu;
 mod exe;
 mod flows;
 mod gaze;
@@ -21,8 +23,8 @@ use clap::{Parser, Subcommand};
 
 /// Measure the SDK's hop against raw Zenoh pub/sub (latency p50/p99, throughput); with a
 /// subcommand, the arbiter's override latency, the camera → command chain, the event loop's
-/// wake-up, the recorder's soak and headroom, the command's latency between two hosts, or an
-/// eye tracker's gaze through the flow.
+/// wake-up, the recorder's soak and headroom, the command's latency between two hosts, an
+/// eye tracker's gaze or a camera's frames through the flow.
 /// Each prints a Markdown table (docs/benchmarks.md).
 ///
 /// Build with `--release` first, with the hitl-flow the flows run:
@@ -50,6 +52,7 @@ enum What {
     Link(link::Args),
     Record(record::Args),
     Gaze(gaze::Args),
+    Camera(camera::Args),
     // What the benchmarks start: this executable again, as a peer or a flow's operator.
     #[command(hide = true)]
     Peer(peer::Args),
@@ -65,6 +68,8 @@ enum What {
     RecordLoad(record::LoadArgs),
     #[command(hide = true)]
     GazeProbe(gaze::ProbeArgs),
+    #[command(hide = true)]
+    CameraProbe(camera::ProbeArgs),
 }
 
 fn main() -> ExitCode {
@@ -87,6 +92,8 @@ fn main() -> ExitCode {
         Some(What::RecordLoad(args)) => record::load::run(args),
         Some(What::Gaze(args)) => gaze::run(args),
         Some(What::GazeProbe(args)) => gaze::probe(args),
+        Some(What::Camera(args)) => camera::run(args),
+        Some(What::CameraProbe(args)) => camera::probe(args),
     };
     match result {
         Ok(code) => code,

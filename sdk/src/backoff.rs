@@ -34,8 +34,10 @@ impl Default for Backoff {
 }
 
 impl Backoff {
-    /// Waits from `first`, doubling up to `max` (a `max` below `first` is raised to it).
+    /// Waits from `first` (at least a millisecond), doubling up to `max` (a `max` below
+    /// `first` is raised to it).
     pub fn new(first: Duration, max: Duration) -> Backoff {
+        let first = first.max(Duration::from_millis(1));
         Backoff {
             first,
             max: max.max(first),

@@ -67,19 +67,25 @@ impl Shutdown {
         let sleeper = Arc::new(Sleeper::default());
         let weak: Weak<Sleeper> = Arc::downgrade(&sleeper);
         self.register(weak);
-        let deadline = Instant::now() + duration;
+        // A duration too long to represent is no deadline: only the request ends it.
+        let deadline = Instant::now().checked_add(duration);
         let mut woken = sleeper.woken.lock().unwrap_or_else(|e| e.into_inner());
         // Checked after registering, so a request between the two is not missed.
         while !*woken && !self.is_requested() {
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                break;
-            }
-            woken = sleeper
-                .ready
-                .wait_timeout(woken, left)
-                .unwrap_or_else(|e| e.into_inner())
-                .0;
+            woken = match deadline {
+                Some(deadline) => {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        break;
+                    }
+                    sleeper
+                        .ready
+                        .wait_timeout(woken, left)
+                        .unwrap_or_else(|e| e.into_inner())
+                        .0
+                }
+                None => sleeper.ready.wait(woken).unwrap_or_else(|e| e.into_inner()),
+            };
         }
         !self.is_requested()
     }
@@ -119,8 +125,8 @@ mod tests {
             .name("stopper".into())
             .spawn(move || trip.trigger())
             .unwrap();
-        // An hour's sleep ends when the request comes, not in an hour.
-        assert!(!shutdown.sleep(Duration::from_secs(3600)));
+        // A sleep without end ends when the request comes.
+        assert!(!shutdown.sleep(Duration::MAX));
         stopper.join().unwrap();
         assert!(
             !shutdown.sleep(Duration::from_secs(3600)),

@@ -130,11 +130,21 @@ impl Capture {
                     return Ok(Next::End);
                 };
                 *next += 1;
-                let mat = imgcodecs::imread(path, *flags)?;
+                // OpenCV refuses some files with an exception (a header claiming more pixels
+                // than OPENCV_IO_MAX_IMAGE_PIXELS) and others with an empty image: both are one
+                // bad file, not the end of the directory.
+                let mat = match imgcodecs::imread(path, *flags) {
+                    Ok(mat) if !mat.empty() => mat,
+                    Ok(_) => return Ok(Next::Skip(format!("{} does not decode", path.display()))),
+                    Err(e) => {
+                        return Ok(Next::Skip(format!(
+                            "{} does not decode ({})",
+                            path.display(),
+                            e.message
+                        )))
+                    }
+                };
                 let grab_ns = now_ns();
-                if mat.empty() {
-                    return Ok(Next::Skip(format!("{} does not decode", path.display())));
-                }
                 Ok(Next::Frame(Grabbed {
                     mat,
                     grab_ns,
@@ -143,20 +153,9 @@ impl Capture {
             }
         }
     }
-
-    /// Starts a file or directory over (`loop: true`).
-    pub fn rewind(&mut self) -> Result<(), CameraError> {
-        match self {
-            Capture::Video { capture, .. } => {
-                capture.set(videoio::CAP_PROP_POS_FRAMES, 0.0)?;
-            }
-            Capture::Dir { next, .. } => *next = 0,
-        }
-        Ok(())
-    }
 }
 
-/// The open and read timeouts, which only OpenCV's FFmpeg backend honours.
+/// The open and read timeouts, which OpenCV's FFmpeg backend takes as open params.
 fn timeouts(config: &Config) -> Vector<i32> {
     let ms = |d: std::time::Duration| i32::try_from(d.as_millis()).unwrap_or(i32::MAX);
     Vector::from_slice(&[
@@ -185,8 +184,8 @@ fn opened(
     })
 }
 
-/// Asks a device for the params' size and rate; what it grants is logged by the caller from
-/// the frames themselves (a frame of another size is scaled).
+/// Asks a device for the params' size and rate, and logs what it grants (a frame of another
+/// size is scaled; frames faster than `rate_hz` are thinned).
 fn ask_device(capture: Capture, config: &Config) -> Result<Capture, CameraError> {
     let Capture::Video { mut capture, file } = capture else {
         return Ok(capture);
@@ -196,7 +195,21 @@ fn ask_device(capture: Capture, config: &Config) -> Result<Capture, CameraError>
         capture.set(videoio::CAP_PROP_FRAME_HEIGHT, f64::from(height))?;
     }
     if let Some(hz) = config.params.rate_hz {
-        capture.set(videoio::CAP_PROP_FPS, hz)?;
+        // V4L2 takes whole frames per second (OpenCV rounds): ask for the nearest above.
+        capture.set(videoio::CAP_PROP_FPS, hz.ceil().max(1.0))?;
     }
+    let fourcc = capture.get(videoio::CAP_PROP_FOURCC)? as u32;
+    let fourcc: String = fourcc
+        .to_le_bytes()
+        .iter()
+        .map(|&b| if b.is_ascii_graphic() { b as char } else { '?' })
+        .collect();
+    tracing::info!(
+        "{}: the device gives {}×{} {fourcc} at {} fps",
+        config.source,
+        capture.get(videoio::CAP_PROP_FRAME_WIDTH)?,
+        capture.get(videoio::CAP_PROP_FRAME_HEIGHT)?,
+        capture.get(videoio::CAP_PROP_FPS)?
+    );
     Ok(Capture::Video { capture, file })
 }

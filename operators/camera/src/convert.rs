@@ -1,7 +1,7 @@
 //! A grabbed frame (OpenCV's BGR, BGRA or grey, 8 bits) into what the flow reads: scaled to
 //! the params' size, then `mono8`, `rgb8` or a JPEG file.
 
-use hitl_schemas::ImageEncoding;
+use hitl_schemas::{Image, ImageEncoding, Message};
 use opencv::{
     core::{self, Mat, Size, Vector},
     imgcodecs, imgproc,
@@ -26,6 +26,8 @@ pub(crate) enum ConvertError {
     Channels { channels: i32 },
     #[error("frames of OpenCV depth {depth} are not read (8 bits per channel only)")]
     Depth { depth: i32 },
+    #[error("a {width}×{height} frame is larger than an image message may be (256 MiB); set width and height")]
+    TooLarge { width: u32, height: u32 },
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),
 }
@@ -69,6 +71,13 @@ pub(crate) fn convert(
         _ => frame,
     };
     let (width, height) = (frame.cols() as u32, frame.rows() as u32);
+    // What the flow can carry: a frame too large for one `Image` is refused here, once,
+    // rather than by the send.
+    let out_channels = if encoding == Encoding::Rgb8 { 3 } else { 1 };
+    let bytes = u64::from(width) * u64::from(height) * out_channels;
+    if bytes > <Image as Message>::MAX_BYTES as u64 {
+        return Err(ConvertError::TooLarge { width, height });
+    }
     let (encoding, data) = match encoding {
         Encoding::Mono8 => {
             let code = match channels {

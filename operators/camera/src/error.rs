@@ -13,6 +13,10 @@ pub enum CameraError {
     },
     #[error("{camera} stopped giving frames: {reason}")]
     Read { camera: String, reason: String },
+    #[error("no frame in a whole pass of {camera}: every one failed to decode; loop: true would only spin")]
+    NoFrames { camera: String },
+    #[error("the camera's reader thread ended unexpectedly")]
+    ReaderGone,
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),
 }

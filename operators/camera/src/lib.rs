@@ -10,6 +10,7 @@ mod convert;
 mod error;
 mod frames;
 mod pace;
+mod reader;
 mod run;
 mod source;
 mod validate;
@@ -68,36 +69,33 @@ pub struct Params {
     /// `mono8`, `rgb8` or `jpeg`.
     #[serde(default)]
     pub encoding: Encoding,
-    /// JPEG quality, 1–100, for `encoding: jpeg`.
-    #[serde(default = "default_jpeg_quality")]
-    pub jpeg_quality: u8,
+    /// JPEG quality, 1–100 (default 90), for `encoding: jpeg` only.
+    #[serde(default)]
+    pub jpeg_quality: Option<u8>,
     /// A file or directory starts over at its end instead of ending the operator.
     #[serde(default, rename = "loop")]
     pub looped: bool,
-    /// `tcp` or `udp`, for `rtsp://` sources.
+    /// `tcp` (default) or `udp`, for `rtsp://` sources only.
     #[serde(default)]
-    pub rtsp_transport: RtspTransport,
-    /// How long opening a stream may take before it counts as failed (RTSP, files).
-    #[serde(default = "default_open_timeout")]
-    pub open_timeout_s: f64,
-    /// How long a stream may send no frame before it counts as lost (RTSP).
-    #[serde(default = "default_read_timeout")]
-    pub read_timeout_s: f64,
-    /// A file or directory waits at most this long for a subscriber before its first frame,
-    /// so none is lost.
+    pub rtsp_transport: Option<RtspTransport>,
+    /// How long opening may take before it counts as failed (default 10; `rtsp://` and
+    /// `file:` only: FFmpeg honours it, V4L2 and image files do not).
+    #[serde(default)]
+    pub open_timeout_s: Option<f64>,
+    /// How long a stream may send no frame before it counts as lost (default 5; `rtsp://` and
+    /// `file:` only, as `open_timeout_s`).
+    #[serde(default)]
+    pub read_timeout_s: Option<f64>,
+    /// Wait at most this long for a subscriber before the first frame (0: do not wait), so a
+    /// file loses none and a live source starts with someone watching.
     #[serde(default = "default_wait")]
     pub wait_for_subscribers_s: f64,
 }
 
-fn default_jpeg_quality() -> u8 {
-    90
-}
-fn default_open_timeout() -> f64 {
-    10.0
-}
-fn default_read_timeout() -> f64 {
-    5.0
-}
+/// The defaults of the optional params, where they apply.
+const DEFAULT_JPEG_QUALITY: u8 = 90;
+const DEFAULT_OPEN_TIMEOUT_S: f64 = 10.0;
+const DEFAULT_READ_TIMEOUT_S: f64 = 5.0;
 fn default_wait() -> f64 {
     DEFAULT_CONSUMER_WAIT_S
 }
@@ -135,14 +133,17 @@ impl Operator for Camera {
         validate::configure(params, base)
     }
 
-    /// UDP is asked of FFmpeg through its options variable; TCP is OpenCV's own default
-    /// (`rtsp_flags=prefer_tcp`), so nothing is set for it. FFmpeg's own lines are kept to
-    /// fatal ones.
+    /// The RTSP transport is asked of FFmpeg through its options variable, always (OpenCV's
+    /// own default, `prefer_tcp`, falls back to UDP where a server refuses TCP). FFmpeg's own
+    /// lines are kept to fatal ones.
     fn process_env(params: &Params) -> Vec<(&'static str, String)> {
         let mut env = vec![(FFMPEG_LOGLEVEL, AV_LOG_FATAL.to_owned())];
-        let rtsp = params.source.trim_start().starts_with("rtsp");
-        if rtsp && params.rtsp_transport == RtspTransport::Udp {
-            env.push((FFMPEG_OPTIONS, "rtsp_transport;udp".into()));
+        if params.source.trim_start().starts_with("rtsp") {
+            let transport = match params.rtsp_transport.unwrap_or_default() {
+                RtspTransport::Tcp => "tcp",
+                RtspTransport::Udp => "udp",
+            };
+            env.push((FFMPEG_OPTIONS, format!("rtsp_transport;{transport}")));
         }
         env
     }

@@ -1,6 +1,6 @@
 //! When a frame goes out. OpenCV reads a file as fast as it can, so a file is paced by its own
 //! timestamps (or `rate_hz`); a directory by `rate_hz`; a device or stream delivers at its own
-//! rate, and `rate_hz` only drops what comes faster.
+//! rate, and `rate_hz` only thins what comes faster.
 
 use std::time::{Duration, Instant};
 
@@ -9,22 +9,29 @@ use hitl_sdk::RunningFlag;
 /// A file's timestamps that jump further than this are not waited for: pacing starts over
 /// from that frame (a broken or concatenated file must not hang the camera).
 const MAX_MEDIA_GAP: Duration = Duration::from_secs(10);
+/// A file's frame step until two frames say otherwise.
+const DEFAULT_STEP: Duration = Duration::from_nanos(1_000_000_000 / 30);
 
 #[derive(Debug)]
 pub(crate) enum Pace {
-    /// A file, by its own timestamps: the anchor is (wall time, media time) of a frame.
+    /// A file, by its own timestamps: `anchor` is (when, media ms) of a frame the others are
+    /// timed from; `last` the latest frame's; `step` the latest step between two frames.
     Media {
         anchor: Option<(Instant, f64)>,
-        last_ms: f64,
+        last: Option<(Instant, f64)>,
+        step: Duration,
+        /// When the first frame of the next pass is due (after a loop).
+        resume: Option<Instant>,
     },
     /// A file or directory at a fixed rate.
     Fixed {
         next: Option<Instant>,
         period: Duration,
     },
-    /// A device or stream, thinned to at most one frame per period.
+    /// A device or stream, thinned to `rate_hz` on average: a schedule, not the time since the
+    /// last frame, so jitter in the source does not lower the rate.
     AtMost {
-        last: Option<Instant>,
+        next: Option<Instant>,
         period: Duration,
     },
     /// A device or stream, every frame.
@@ -46,35 +53,27 @@ impl Pace {
         match (finite, period) {
             (true, None) => Pace::Media {
                 anchor: None,
-                last_ms: 0.0,
+                last: None,
+                step: DEFAULT_STEP,
+                resume: None,
             },
             (true, Some(period)) => Pace::Fixed { next: None, period },
-            (false, Some(period)) => Pace::AtMost { last: None, period },
+            (false, Some(period)) => Pace::AtMost { next: None, period },
             (false, None) => Pace::Free,
         }
     }
 
-    /// Waits for the frame's time; `media_ms` is a file's position at the frame. Returns the
-    /// number of frames the loop fell behind by in `late` (fixed rates only).
+    /// Waits for the frame's time; `media_ms` is a file's position at the frame. Counts in
+    /// `late` the periods a fixed rate fell behind by.
     pub fn admit(&mut self, media_ms: Option<f64>, running: &RunningFlag, late: &mut u64) -> Admit {
         let now = Instant::now();
         let due = match self {
-            Pace::Media { anchor, last_ms } => {
-                let ms = media_ms.filter(|ms| ms.is_finite()).unwrap_or(*last_ms);
-                let jump = ms - *last_ms;
-                *last_ms = ms;
-                match anchor {
-                    Some((wall, media0))
-                        if (0.0..=MAX_MEDIA_GAP.as_millis() as f64).contains(&jump) =>
-                    {
-                        *wall + Duration::from_micros(((ms - *media0) * 1000.0).max(0.0) as u64)
-                    }
-                    _ => {
-                        *anchor = Some((now, ms));
-                        now
-                    }
-                }
-            }
+            Pace::Media {
+                anchor,
+                last,
+                step,
+                resume,
+            } => media_due(anchor, last, step, resume, media_ms, now),
             Pace::Fixed { next, period } => {
                 let due = next.unwrap_or(now);
                 let mut following = due + *period;
@@ -86,13 +85,14 @@ impl Pace {
                 *next = Some(following);
                 due
             }
-            Pace::AtMost { last, period } => {
-                // A tenth of a period's slack: a 30 fps device thinned to 15 keeps every second
-                // frame even when its frames come a little early.
-                if last.is_some_and(|l| now.duration_since(l) + *period / 10 < *period) {
+            Pace::AtMost { next, period } => {
+                let due = next.unwrap_or(now);
+                // A tenth of a period's slack for frames that come a little early.
+                if now + *period / 10 < due {
                     return Admit::Drop;
                 }
-                *last = Some(now);
+                // After a pause, at most one period of catching up.
+                *next = Some((due + *period).max(now.checked_sub(*period).unwrap_or(now)));
                 now
             }
             Pace::Free => now,
@@ -108,12 +108,59 @@ impl Pace {
         }
     }
 
-    /// A looped file or directory starts over: its first frame goes out at once.
+    /// A looped file or directory starts over: its first frame comes one step after the last.
     pub fn restart(&mut self) {
-        match self {
-            Pace::Media { anchor, .. } => *anchor = None,
-            Pace::Fixed { next, .. } => *next = None,
-            Pace::AtMost { .. } | Pace::Free => {}
+        if let Pace::Media {
+            anchor,
+            last,
+            step,
+            resume,
+        } = self
+        {
+            *resume = last.map(|(due, _)| due + *step);
+            *anchor = None;
+            *last = None;
+        }
+        // A fixed rate keeps its schedule across the loop; devices and streams never loop.
+    }
+}
+
+/// When a file's frame at `media_ms` is due: its distance from the anchor frame in the file's
+/// own time, started over where the timestamps go back or jump far ahead.
+fn media_due(
+    anchor: &mut Option<(Instant, f64)>,
+    last: &mut Option<(Instant, f64)>,
+    step: &mut Duration,
+    resume: &mut Option<Instant>,
+    media_ms: Option<f64>,
+    now: Instant,
+) -> Instant {
+    let previous = *last;
+    let ms = media_ms
+        .filter(|ms| ms.is_finite())
+        .or(previous.map(|(_, ms)| ms))
+        .unwrap_or(0.0);
+    let in_step = |from: f64| (0.0..=MAX_MEDIA_GAP.as_millis() as f64).contains(&(ms - from));
+    let due = match (*anchor, previous) {
+        (Some((when, from)), Some((_, last_ms))) if in_step(last_ms) => {
+            when + Duration::from_micros(((ms - from) * 1000.0).max(0.0) as u64)
+        }
+        _ => {
+            // The first frame, or timestamps that broke: one step after the last frame.
+            let due = resume
+                .take()
+                .or(previous.map(|(due, _)| due + *step))
+                .unwrap_or(now);
+            *anchor = Some((due, ms));
+            due
+        }
+    };
+    if let Some((previous_due, _)) = previous {
+        let gap = due.saturating_duration_since(previous_due);
+        if !gap.is_zero() {
+            *step = gap;
         }
     }
+    *last = Some((due, ms));
+    due
 }

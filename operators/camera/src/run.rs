@@ -1,29 +1,40 @@
 //! The camera's loop: open, read, pace, convert, publish; a file ends (or loops), a local
 //! device that fails ends the operator, a stream that fails is retried with backoff.
 
+use std::sync::Arc;
+
 use hitl_schemas::{Header, Image, ImageEncoding};
-use hitl_sdk::{Backoff, Barrier, Node, NodeError, Output, RunningFlag};
+use hitl_sdk::{now_ns, Backoff, Barrier, Node, NodeError, Output, RunningFlag, Throttle};
 
 use crate::{
-    capture::{Capture, Next},
     convert::convert,
     pace::{Admit, Pace},
+    reader::{Event, Reader},
     CameraError, Config, IMAGE,
 };
 
-/// What happened to the frames, for the last line.
+/// What happened to the frames, for the last line, and the throttles of their warnings.
 #[derive(Debug, Default)]
 struct Counts {
     published: u64,
-    /// Frames that could not be read or converted.
-    unusable: u64,
+    /// Frames that could not be read (an image file that does not decode).
+    skipped: Throttle,
+    /// Frames read that could not be converted.
+    unconverted: Throttle,
     /// Frames thinned out by `rate_hz` (devices, streams).
     dropped: u64,
     /// Periods a fixed rate fell behind by.
     late: u64,
+    /// The first frame's shape was logged.
+    announced: bool,
 }
 
-/// How one open source ended.
+/// How one opening of the source ended, and how many frames it published.
+struct Pass {
+    ended: Ended,
+    published: u64,
+}
+
 enum Ended {
     /// A file or directory reached its end.
     End,
@@ -32,7 +43,17 @@ enum Ended {
     Stopped,
 }
 
+/// Where a frame's stamp comes from.
+#[derive(Clone, Copy)]
+enum Stamp {
+    /// A device or stream: when OpenCV handed the frame over.
+    Grab,
+    /// A file or directory: when its paced time came (reading it was only a read-ahead).
+    Publish,
+}
+
 pub(crate) fn run(node: Node, config: Config) -> Result<(), NodeError> {
+    let config = Arc::new(config);
     let mut output = node.output_for(IMAGE)?;
     let running = node.running_flag();
     let mut counts = Counts::default();
@@ -40,47 +61,80 @@ pub(crate) fn run(node: Node, config: Config) -> Result<(), NodeError> {
         wait_for_consumer(&output, &config)?;
         stream(&config, &mut output, &running, &mut counts)
     } else {
-        // Opened first: a camera that is not there is the first and only line.
-        let capture = Capture::open(&config).map_err(NodeError::operator)?;
-        tracing::info!("{}: open", config.source);
-        wait_for_consumer(&output, &config)?;
-        local(capture, &config, &mut output, &running, &mut counts)
+        local(&config, &mut output, &running, &mut counts)
     };
-    tracing::info!(
-        "{}: {} frames published, {} unusable, {} thinned by rate_hz, {} periods late",
-        config.source,
-        counts.published,
-        counts.unusable,
-        counts.dropped,
-        counts.late
-    );
+    if result.is_ok() || counts.published > 0 {
+        tracing::info!(
+            "{}: {} frames published, {} unreadable, {} not converted, {} thinned by rate_hz, \
+             {} periods late",
+            config.source,
+            counts.published,
+            counts.skipped.count(),
+            counts.unconverted.count(),
+            counts.dropped,
+            counts.late
+        );
+    }
     result
 }
 
 /// A file or directory waits for its first subscriber so that no frame is lost; a device or
 /// stream is live and waits only as long.
 fn wait_for_consumer(output: &Output<Image>, config: &Config) -> Result<(), NodeError> {
-    if output.wait_for_consumer(config.wait)? == Barrier::TimedOut {
+    if !config.wait.is_zero() && output.wait_for_consumer(config.wait)? == Barrier::TimedOut {
         tracing::warn!("no subscriber after {:?}; publishing anyway", config.wait);
     }
     Ok(())
 }
 
+/// Opens the source on a reader thread: `Ok(None)` when the operator is stopped meanwhile.
+fn open(config: &Arc<Config>, running: &RunningFlag) -> Result<Option<Reader>, NodeError> {
+    let reader = Reader::start(Arc::clone(config))?;
+    match reader.next(running) {
+        None => Ok(None),
+        Some(Event::Opened) => Ok(Some(reader)),
+        Some(Event::Failed(e)) => Err(NodeError::operator(e)),
+        // The reader says `Opened` or `Failed` first.
+        Some(_) => Err(NodeError::operator(CameraError::ReaderGone)),
+    }
+}
+
 /// A device, file or directory: a failure to open or read is the operator's end (exit 1, and
 /// `restart:` decides); a file's end is a clean one.
 fn local(
-    mut capture: Capture,
-    config: &Config,
+    config: &Arc<Config>,
     output: &mut Output<Image>,
     running: &RunningFlag,
     counts: &mut Counts,
 ) -> Result<(), NodeError> {
+    // Opened first: a camera that is not there is the first and only line.
+    let Some(mut reader) = open(config, running)? else {
+        return Ok(());
+    };
+    tracing::info!("{}: open", config.source);
+    wait_for_consumer(output, config)?;
     let mut pace = Pace::new(config.source.is_finite(), config.period);
+    let stamp = if config.source.is_finite() {
+        Stamp::Publish
+    } else {
+        Stamp::Grab
+    };
     loop {
-        match frames(config, &mut capture, &mut pace, output, running, counts)? {
+        let pass = frames(config, &reader, &mut pace, stamp, output, running, counts)?;
+        match pass.ended {
             Ended::Stopped => return Ok(()),
             Ended::End if config.params.looped => {
-                capture.rewind().map_err(NodeError::operator)?;
+                if pass.published == 0 {
+                    return Err(NodeError::operator(CameraError::NoFrames {
+                        camera: config.source.to_string(),
+                    }));
+                }
+                // Opened again rather than sought: FFmpeg cannot seek every file (one of a
+                // single frame, say), and a directory is listed once anyway.
+                let Some(again) = open(config, running)? else {
+                    return Ok(());
+                };
+                reader = again;
                 pace.restart();
             }
             Ended::End => {
@@ -97,44 +151,54 @@ fn local(
     }
 }
 
-/// A network stream: never an exit. Opened and reopened with backoff, one line per change;
-/// nothing is published while it is away.
+/// A network stream: never an exit. Opened and reopened with backoff, one line per change of
+/// state; nothing is published while it is away. It counts as back at its first frame, not at
+/// its opening (a server that accepts and sends nothing is still down).
 fn stream(
-    config: &Config,
+    config: &Arc<Config>,
     output: &mut Output<Image>,
     running: &RunningFlag,
     counts: &mut Counts,
 ) -> Result<(), NodeError> {
     let mut backoff = Backoff::default();
     while running.is_running() {
-        let mut capture = match Capture::open(config) {
-            Ok(capture) => capture,
-            Err(CameraError::OpenCv(e)) => return Err(NodeError::operator(e)),
-            Err(e) => {
-                let failed = backoff.failed(&e.to_string());
-                if failed.changed {
-                    tracing::warn!("{e}; retrying every ≤ 5 s");
-                }
-                running.sleep(failed.wait);
-                continue;
+        let reader = Reader::start(Arc::clone(config))?;
+        let (reason, was_up) = match reader.next(running) {
+            None => return Ok(()),
+            Some(Event::Opened) => {
+                let mut pace = Pace::new(false, config.period);
+                let pass = frames(
+                    config,
+                    &reader,
+                    &mut pace,
+                    Stamp::Grab,
+                    output,
+                    running,
+                    counts,
+                )?;
+                let reason = match pass.ended {
+                    Ended::Stopped => return Ok(()),
+                    Ended::End => "the stream ended".to_owned(),
+                    Ended::Lost(reason) => reason,
+                };
+                (reason, pass.published > 0)
             }
+            Some(Event::Failed(e)) => (e.to_string(), false),
+            Some(_) => (CameraError::ReaderGone.to_string(), false),
         };
-        if backoff.recovered() {
-            tracing::info!("{}: streaming again", config.source);
-        } else {
-            tracing::info!("{}: streaming", config.source);
+        if was_up {
+            // It was up: say it is lost, and try again at once.
+            backoff.recovered();
+            backoff.lost(&reason);
+            tracing::warn!("{}: {reason}; reconnecting", config.source);
+            continue;
         }
-        let mut pace = Pace::new(false, config.period);
-        match frames(config, &mut capture, &mut pace, output, running, counts)? {
-            Ended::Stopped => return Ok(()),
-            Ended::End => {
-                backoff.lost("the stream ended");
-                tracing::warn!("{}: the stream ended; reconnecting", config.source);
-            }
-            Ended::Lost(reason) => {
-                tracing::warn!("{}: {reason}; reconnecting", config.source);
-                backoff.lost(&reason);
-            }
+        let failed = backoff.failed(&reason);
+        if failed.changed {
+            tracing::warn!("{}: {reason}; retrying every ≤ 5 s", config.source);
+        }
+        if !running.sleep(failed.wait) {
+            return Ok(());
         }
     }
     Ok(())
@@ -143,29 +207,33 @@ fn stream(
 /// Reads, paces and publishes frames until the source ends, fails or the operator stops.
 fn frames(
     config: &Config,
-    capture: &mut Capture,
+    reader: &Reader,
     pace: &mut Pace,
+    stamp: Stamp,
     output: &mut Output<Image>,
     running: &RunningFlag,
     counts: &mut Counts,
-) -> Result<Ended, NodeError> {
+) -> Result<Pass, NodeError> {
     let params = &config.params;
-    let mut first = true;
-    while running.is_running() {
-        let grabbed = match capture.next() {
-            Ok(Next::Frame(grabbed)) => grabbed,
-            Ok(Next::End) if config.source.is_finite() => return Ok(Ended::End),
-            Ok(Next::End) => {
-                return Ok(Ended::Lost(
+    let mut published = 0;
+    let ended = loop {
+        let grabbed = match reader.next(running) {
+            None => break Ended::Stopped,
+            Some(Event::Frame(grabbed)) => grabbed,
+            Some(Event::End) if config.source.is_finite() => break Ended::End,
+            Some(Event::End) => {
+                break Ended::Lost(
                     "no frame (the stream ended, or sent none within read_timeout_s)".into(),
-                ))
+                )
             }
-            Ok(Next::Skip(reason)) => {
-                counts.unusable += 1;
-                tracing::warn!("{}: skipped {reason}", config.source);
+            Some(Event::Skip(reason)) => {
+                if let Some(n) = counts.skipped.hit() {
+                    tracing::warn!("{}: skipped {reason} ({n} so far)", config.source);
+                }
                 continue;
             }
-            Err(e) => return Ok(Ended::Lost(e.to_string())),
+            Some(Event::Failed(e)) => break Ended::Lost(e.to_string()),
+            Some(Event::Opened) => continue,
         };
         match pace.admit(grabbed.media_ms, running, &mut counts.late) {
             Admit::Publish => {}
@@ -173,40 +241,32 @@ fn frames(
                 counts.dropped += 1;
                 continue;
             }
-            Admit::Stopped => return Ok(Ended::Stopped),
+            Admit::Stopped => break Ended::Stopped,
         }
         let pixels = match convert(
             &grabbed.mat,
             config.size,
             params.encoding,
-            params.jpeg_quality,
+            config.jpeg_quality,
         ) {
             Ok(pixels) => pixels,
             Err(e) => {
-                counts.unusable += 1;
-                if counts.unusable == 1 || counts.unusable.is_power_of_two() {
-                    tracing::warn!(
-                        "{}: frame not published: {e} ({} so far)",
-                        config.source,
-                        counts.unusable
-                    );
+                if let Some(n) = counts.unconverted.hit() {
+                    tracing::warn!("{}: frame not published: {e} ({n} so far)", config.source);
                 }
                 continue;
             }
         };
-        if first {
-            tracing::info!(
-                "{}: {}×{} {} frames",
-                config.source,
-                pixels.width,
-                pixels.height,
-                encoding_name(&pixels.encoding)
-            );
-            first = false;
+        if published == 0 {
+            first_frame(config, &pixels, counts);
         }
+        let stamp_ns = match stamp {
+            Stamp::Grab => grabbed.grab_ns,
+            Stamp::Publish => now_ns(),
+        };
         output.send(Image {
             header: Header {
-                stamp_ns: grabbed.grab_ns,
+                stamp_ns,
                 ..Header::default()
             },
             width: pixels.width,
@@ -215,12 +275,35 @@ fn frames(
             data: pixels.data.into(),
             ..Image::default()
         })?;
+        published += 1;
         counts.published += 1;
-    }
-    Ok(Ended::Stopped)
+    };
+    Ok(Pass { ended, published })
 }
 
-fn encoding_name(encoding: &ImageEncoding) -> &'static str {
+/// The first frame of an opening: the shape once per run; for a stream, that it is up (again).
+fn first_frame(config: &Config, pixels: &crate::convert::Pixels, counts: &mut Counts) {
+    let again = counts.published > 0;
+    if config.source.is_network() {
+        let state = if again {
+            "streaming again"
+        } else {
+            "streaming"
+        };
+        tracing::info!("{}: {state}", config.source);
+    }
+    if !std::mem::replace(&mut counts.announced, true) {
+        tracing::info!(
+            "{}: {}×{} {} frames",
+            config.source,
+            pixels.width,
+            pixels.height,
+            encoding_name(pixels.encoding)
+        );
+    }
+}
+
+fn encoding_name(encoding: ImageEncoding) -> &'static str {
     match encoding {
         ImageEncoding::Mono8 => "mono8",
         ImageEncoding::Rgb8 => "rgb8",

@@ -68,19 +68,42 @@ impl std::fmt::Display for Source {
     }
 }
 
-/// An RTSP URL without its password, for log lines.
+/// An RTSP URL without its password, for log lines: the one in `user:password@` and any
+/// query value whose name says it is one (`?user=admin&password=…`, as cheap IP cameras take it).
 fn redacted(url: &str) -> String {
     let Some((scheme, rest)) = url.split_once("://") else {
         return url.to_owned();
     };
     let host_end = rest.find('/').unwrap_or(rest.len());
-    match rest[..host_end].rsplit_once('@') {
+    let (authority, path) = rest.split_at(host_end);
+    let authority = match authority.rsplit_once('@') {
         Some((user, host)) => {
             let user = user.split(':').next().unwrap_or_default();
-            format!("{scheme}://{user}:***@{host}{}", &rest[host_end..])
+            format!("{user}:***@{host}")
         }
-        None => url.to_owned(),
-    }
+        None => authority.to_owned(),
+    };
+    let path = match path.split_once('?') {
+        Some((path, query)) => {
+            let query: Vec<String> = query
+                .split('&')
+                .map(|pair| match pair.split_once('=') {
+                    Some((name, _)) if is_secret(name) => format!("{name}=***"),
+                    _ => pair.to_owned(),
+                })
+                .collect();
+            format!("{path}?{}", query.join("&"))
+        }
+        None => path.to_owned(),
+    };
+    format!("{scheme}://{authority}{path}")
+}
+
+fn is_secret(name: &str) -> bool {
+    let name = name.to_ascii_lowercase();
+    ["pass", "pwd", "secret", "token", "key"]
+        .iter()
+        .any(|word| name.contains(word))
 }
 
 fn non_empty<'a>(path: &'a str, prefix: &str) -> Result<&'a str, String> {
@@ -131,6 +154,11 @@ mod tests {
     fn logs_never_show_a_password() {
         let source = Source::Rtsp("rtsp://admin:hunter2@10.0.0.5:554/stream".into());
         assert_eq!(source.to_string(), "rtsp://admin:***@10.0.0.5:554/stream");
+        let query = Source::Rtsp("rtsp://10.0.0.5/cam?user=admin&password=hunter2&ch=1".into());
+        assert_eq!(
+            query.to_string(),
+            "rtsp://10.0.0.5/cam?user=admin&password=***&ch=1"
+        );
         let plain = Source::Rtsp("rtsp://10.0.0.5/live".into());
         assert_eq!(plain.to_string(), "rtsp://10.0.0.5/live");
     }

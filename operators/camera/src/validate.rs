@@ -9,7 +9,7 @@ use std::{
 
 use hitl_sdk::{consumer_wait_param, rate_param, seconds_param, ParamsError};
 
-use crate::{frames, source::Source, Encoding, Params, RtspTransport};
+use crate::{frames, source::Source, Encoding, Params};
 
 /// No camera or file this operator is for delivers frames faster.
 const MAX_RATE_HZ: f64 = 1_000.0;
@@ -28,6 +28,7 @@ pub struct Config {
     pub(crate) period: Option<Duration>,
     /// The size frames are published at, when the params name one.
     pub(crate) size: Option<(u32, u32)>,
+    pub(crate) jpeg_quality: u8,
     pub(crate) open_timeout: Duration,
     pub(crate) read_timeout: Duration,
     pub(crate) wait: Duration,
@@ -52,32 +53,54 @@ pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsErr
         (Some(_), None) => return Err(invalid("height", "give it with width".into())),
         (None, Some(_)) => return Err(invalid("width", "give it with height".into())),
     };
-    if !(1..=100).contains(&params.jpeg_quality) {
-        return Err(invalid(
-            "jpeg_quality",
-            format!("must be in [1, 100], got {}", params.jpeg_quality),
-        ));
-    }
-    if params.jpeg_quality != crate::default_jpeg_quality() && params.encoding != Encoding::Jpeg {
-        return Err(invalid(
-            "jpeg_quality",
-            "applies to encoding: jpeg only".into(),
-        ));
-    }
+    let jpeg_quality = match params.jpeg_quality {
+        Some(_) if params.encoding != Encoding::Jpeg => {
+            return Err(invalid(
+                "jpeg_quality",
+                "applies to encoding: jpeg only".into(),
+            ))
+        }
+        Some(q) if !(1..=100).contains(&q) => {
+            return Err(invalid(
+                "jpeg_quality",
+                format!("must be in [1, 100], got {q}"),
+            ))
+        }
+        Some(q) => q,
+        None => crate::DEFAULT_JPEG_QUALITY,
+    };
     if params.looped && !source.is_finite() {
         return Err(invalid(
             "loop",
             "applies to file: and dir: sources only (a device or stream never ends)".into(),
         ));
     }
-    if params.rtsp_transport != RtspTransport::Tcp && !source.is_network() {
+    if params.rtsp_transport.is_some() && !source.is_network() {
         return Err(invalid(
             "rtsp_transport",
             "applies to rtsp:// sources only".into(),
         ));
     }
-    let open_timeout = seconds("open_timeout_s", params.open_timeout_s)?;
-    let read_timeout = seconds("read_timeout_s", params.read_timeout_s)?;
+    // FFmpeg honours both timeouts; V4L2 and image files have none to give.
+    let ffmpeg = matches!(source, Source::Rtsp(_) | Source::File(_));
+    let timeout = |field: &str, value: Option<f64>, default: f64| match value {
+        Some(_) if !ffmpeg => Err(invalid(
+            field,
+            "applies to rtsp:// and file: sources only (V4L2 and image files have no timeout)"
+                .into(),
+        )),
+        value => seconds(field, value.unwrap_or(default)),
+    };
+    let open_timeout = timeout(
+        "open_timeout_s",
+        params.open_timeout_s,
+        crate::DEFAULT_OPEN_TIMEOUT_S,
+    )?;
+    let read_timeout = timeout(
+        "read_timeout_s",
+        params.read_timeout_s,
+        crate::DEFAULT_READ_TIMEOUT_S,
+    )?;
     let wait = consumer_wait_param("wait_for_subscribers_s", params.wait_for_subscribers_s)?;
     let images = match &source {
         Source::File(path) if !path.is_file() => {
@@ -94,6 +117,7 @@ pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsErr
         source,
         period,
         size,
+        jpeg_quality,
         open_timeout,
         read_timeout,
         wait,
@@ -207,6 +231,22 @@ mod tests {
             (
                 json!({ "source": "rtsp://h/x", "wait_for_subscribers_s": -1 }),
                 "wait_for_subscribers_s",
+            ),
+            (
+                json!({ "source": "v4l2:/dev/video0", "open_timeout_s": 3 }),
+                "open_timeout_s",
+            ),
+            (
+                json!({ "source": "dir:.", "read_timeout_s": 3 }),
+                "read_timeout_s",
+            ),
+            (
+                json!({ "source": "file:clip.avi", "rtsp_transport": "tcp" }),
+                "rtsp_transport",
+            ),
+            (
+                json!({ "source": "v4l2:/dev/video0", "jpeg_quality": 90 }),
+                "jpeg_quality",
             ),
         ] {
             let error = check(params.clone()).unwrap_err();
