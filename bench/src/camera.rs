@@ -43,19 +43,24 @@ const BUDGET_CPU: f64 = 0.25;
 pub struct Args {
     /// Seconds of video at 30 fps (the table: 300).
     #[arg(long, default_value_t = 60.0)]
-    seconds: f64,
+    pub(crate) seconds: f64,
     /// Debian's python3 with GStreamer's bindings, for the fixture (scripts/setup installs them).
     #[arg(long, default_value = "/usr/bin/python3")]
-    gst_python: PathBuf,
+    pub(crate) gst_python: PathBuf,
     /// The Python with OpenCV (the project's .venv), for the anchor.
     #[arg(long, default_value = ".venv/bin/python")]
-    python: PathBuf,
+    pub(crate) python: PathBuf,
     /// Router port for the flow.
     #[arg(long, default_value_t = 7467)]
-    port: u16,
+    pub(crate) port: u16,
     /// Keep the generated video, flow, report and logs.
     #[arg(long)]
-    keep: bool,
+    pub(crate) keep: bool,
+    /// An RTSP stream from gst-rtsp-server on 127.0.0.1 instead of a file, its server restarted
+    /// half way: rate, server → topic latency (the frame's making time is in its pixels), frames
+    /// lost, and how long the camera takes to be back.
+    #[arg(long)]
+    pub(crate) rtsp: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -64,21 +69,26 @@ pub struct ProbeArgs {
     report: PathBuf,
     /// Frames to expect: the probe ends once it has them, or 5 s after the last.
     #[arg(long)]
-    frames: u64,
+    frames: Option<u64>,
+    /// Or: seconds from the first frame (a stream), ending only 15 s after the last.
+    #[arg(long)]
+    seconds: Option<f64>,
 }
 
 /// One frame as the probe saw it.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-struct Seen {
-    number: u32,
-    stamp_ns: u64,
-    sent_ns: u64,
-    arrived_ns: u64,
+pub(crate) struct Seen {
+    pub number: u32,
+    /// When the server made it (ms since the epoch, from its pixels; 0 for a file).
+    pub made_ms: u64,
+    pub stamp_ns: u64,
+    pub sent_ns: u64,
+    pub arrived_ns: u64,
 }
 
 #[derive(Debug, Default, Serialize, Deserialize)]
-struct ProbeReport {
-    frames: Vec<Seen>,
+pub(crate) struct ProbeReport {
+    pub frames: Vec<Seen>,
 }
 
 /// OpenCV's Python binding decoding the same file to grey, unpaced.
@@ -120,6 +130,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         );
     }
     require_camera_kind()?;
+    if args.rtsp {
+        return crate::camera_rtsp::run(&args, &fixture);
+    }
     let frames = (args.seconds * FPS).round() as u64;
     let mut scratch = Scratch::new("camera")?;
     if args.keep {
@@ -184,7 +197,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 }
 
 /// The flows run `hitl-flow`'s built-in kinds: this one must have the camera.
-fn require_camera_kind() -> anyhow::Result<()> {
+pub(crate) fn require_camera_kind() -> anyhow::Result<()> {
     let out = Command::new(crate::exe::hitl_flow()?)
         .args(["op", "--list"])
         .output()
@@ -274,7 +287,7 @@ fn print_table(expected: u64, report: &ProbeReport, cpu: Option<f64>, anchor: &A
         anchor.cpu_ms_per_frame
     );
     println!(
-        "| grab → publish (the camera's read, convert, send) | {} | {fps:.2} | {:.2} | {:.2} | {:.2} | {cpu_text} |",
+        "| grab → publish (convert, send; a file's grab is its paced time) | {} | {fps:.2} | {:.2} | {:.2} | {:.2} | {cpu_text} |",
         publish.count, publish.p50, publish.p99, publish.max
     );
     println!(
@@ -302,16 +315,30 @@ fn print_table(expected: u64, report: &ProbeReport, cpu: Option<f64>, anchor: &A
     );
 }
 
-/// The number the fixture drew in a frame's top row (see tests/python/camera_fixture.py).
-fn frame_number(image: &Image) -> u32 {
-    if image.encoding != ImageEncoding::Mono8 || image.width < 640 || image.height < 40 {
-        return u32::MAX;
+/// The 16-bit word the fixture drew in row `row` of 40-pixel blocks (tests/python/camera_fixture.py).
+fn word(image: &Image, row: usize) -> Option<u64> {
+    if image.encoding != ImageEncoding::Mono8 || image.width < 640 || image.height < 160 {
+        return None;
     }
     let w = image.width as usize;
-    (0..16).fold(0, |number, bit| {
-        let value = image.data.get(20 * w + 20 + 40 * bit).copied().unwrap_or(0);
-        (number << 1) | u32::from(value > 127)
-    })
+    let y = 40 * row + 20;
+    Some((0..16).fold(0, |word, bit| {
+        let value = image.data.get(y * w + 20 + 40 * bit).copied().unwrap_or(0);
+        (word << 1) | u64::from(value > 127)
+    }))
+}
+
+/// The frame's number (its top row).
+fn frame_number(image: &Image) -> u32 {
+    word(image, 0).map_or(u32::MAX, |w| w as u32)
+}
+
+/// When the server made the frame, ms since the epoch (`--stamp`: the next three rows).
+fn made_ms(image: &Image) -> u64 {
+    match (word(image, 1), word(image, 2), word(image, 3)) {
+        (Some(a), Some(b), Some(c)) => (a << 32) | (b << 16) | c,
+        _ => 0,
+    }
 }
 
 /// The probe: every frame's number and times, until all came or none for 5 s.
@@ -320,22 +347,32 @@ pub fn probe(args: ProbeArgs) -> anyhow::Result<ExitCode> {
     let mut input = node.input::<Image>("image")?;
     let mut report = ProbeReport::default();
     let mut last = Instant::now();
+    let mut first: Option<Instant> = None;
     let first_deadline = Instant::now() + Duration::from_secs(180);
-    while node.is_running() && (report.frames.len() as u64) < args.frames {
+    let quiet_after = Duration::from_secs(if args.seconds.is_some() { 15 } else { 5 });
+    let span = args
+        .seconds
+        .and_then(|s| Duration::try_from_secs_f64(s).ok());
+    while node.is_running() && args.frames.is_none_or(|n| (report.frames.len() as u64) < n) {
         let quiet = if report.frames.is_empty() {
             Instant::now() >= first_deadline
         } else {
-            last.elapsed() >= Duration::from_secs(5)
+            last.elapsed() >= quiet_after
         };
-        if quiet {
+        let done = first
+            .zip(span)
+            .is_some_and(|(first, span)| first.elapsed() >= span);
+        if quiet || done {
             break;
         }
         let Some(image) = input.recv_timeout(Duration::from_millis(100))? else {
             continue;
         };
         last = Instant::now();
+        first.get_or_insert(last);
         report.frames.push(Seen {
             number: frame_number(&image),
+            made_ms: made_ms(&image),
             stamp_ns: image.header.stamp_ns,
             sent_ns: image.chain.hops.last().map_or(0, |h| h.sent_ns),
             arrived_ns: now_ns(),

@@ -2,6 +2,7 @@
 
 mod builtins;
 mod camera;
+mod camera_rtsp;
 mod chain;
 mod cpu;
 mod exe;

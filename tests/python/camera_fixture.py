@@ -5,6 +5,8 @@ the writer is another implementation): an MJPG AVI, a directory of PNGs and an R
 
 Each frame is 640x480 (or --width/--height) mono; its number is 16 bits in the top row, one
 40x40 block per bit, most significant first, white for 1 (see `frame_number` in tests/camera.rs).
+With --stamp (rtsp), the next three rows hold the wall-clock time the frame was made, in ms
+since the Unix epoch, 48 bits (hitl-bench camera --rtsp reads it: server -> topic latency).
 
 Runs with Debian's python3 (python3-gi, gir1.2-gst-rtsp-server-1.0, gstreamer1.0-plugins-good;
 scripts/setup installs them).
@@ -17,6 +19,7 @@ scripts/setup installs them).
 import argparse
 import json
 import sys
+import time
 
 import gi
 
@@ -28,17 +31,22 @@ BLOCK = 40
 BITS = 16
 
 
-def frame(number, width, height):
-    """A grey frame with `number` in its top row and a gradient that changes per frame."""
+def frame(number, width, height, made_ms=None):
+    """A grey frame with `number` in its top row (and `made_ms` in the next three) and a shade
+    that changes per frame."""
     shade = (number * 7) % 64 + 96
     rows = bytearray(bytes([shade]) * (width * height))
-    for bit in range(BITS):
-        on = (number >> (BITS - 1 - bit)) & 1
-        value = 255 if on else 0
-        x0 = bit * BLOCK
-        for y in range(BLOCK):
-            start = y * width + x0
-            rows[start:start + BLOCK] = bytes([value]) * BLOCK
+    words = [number & 0xFFFF]
+    if made_ms is not None:
+        words += [(made_ms >> 32) & 0xFFFF, (made_ms >> 16) & 0xFFFF, made_ms & 0xFFFF]
+    for row, word in enumerate(words):
+        for bit in range(BITS):
+            on = (word >> (BITS - 1 - bit)) & 1
+            value = 255 if on else 0
+            x0 = bit * BLOCK
+            for y in range(row * BLOCK, (row + 1) * BLOCK):
+                start = y * width + x0
+                rows[start:start + BLOCK] = bytes([value]) * BLOCK
     return bytes(rows)
 
 
@@ -46,8 +54,8 @@ def caps(width, height, fps):
     return f"video/x-raw,format=GRAY8,width={width},height={height},framerate={fps}/1"
 
 
-def buffer(number, width, height, fps, first=0):
-    data = frame(number, width, height)
+def buffer(number, width, height, fps, first=0, stamp=False):
+    data = frame(number, width, height, int(time.time() * 1000) if stamp else None)
     buf = Gst.Buffer.new_wrapped(data)
     duration = Gst.SECOND // fps
     buf.pts = (number - first) * duration
@@ -74,7 +82,7 @@ def write(pipeline_text, frames, width, height, fps):
         sys.exit(f"camera_fixture: writing failed: {detail}")
 
 
-def serve(port, fps, width, height, start):
+def serve(port, fps, width, height, start, stamp):
     """An RTSP server at rtsp://127.0.0.1:PORT/live, MJPEG over RTP, frames numbered from
     `start` at `fps` (a live source: a frame per period of the server's clock)."""
     server = GstRtspServer.RTSPServer()
@@ -90,7 +98,7 @@ def serve(port, fps, width, height, start):
     def need_data(src, _length):
         number = state["number"]
         state["number"] += 1
-        src.emit("push-buffer", buffer(number, width, height, fps, first=start))
+        src.emit("push-buffer", buffer(number, width, height, fps, first=start, stamp=stamp))
 
     def configure(_factory, media):
         src = media.get_element().get_child_by_name("src")
@@ -117,12 +125,14 @@ def main():
     parser.add_argument("--height", type=int, default=480)
     parser.add_argument("--port", type=int, default=8554)
     parser.add_argument("--start", type=int, default=0, help="the first frame's number (rtsp)")
+    parser.add_argument("--stamp", action="store_true",
+                        help="draw the time each frame is made into it (rtsp)")
     args = parser.parse_args()
-    if args.width < BLOCK * BITS or args.height < BLOCK:
-        sys.exit(f"camera_fixture: frames must be at least {BLOCK * BITS}x{BLOCK}")
+    if args.width < BLOCK * BITS or args.height < 4 * BLOCK:
+        sys.exit(f"camera_fixture: frames must be at least {BLOCK * BITS}x{4 * BLOCK}")
     Gst.init(None)
     if args.what == "rtsp":
-        serve(args.port, args.fps, args.width, args.height, args.start)
+        serve(args.port, args.fps, args.width, args.height, args.start, args.stamp)
         return
     if not args.out:
         sys.exit("camera_fixture: name the output")

@@ -39,14 +39,14 @@ pub(crate) fn validate(dataflow: &Dataflow, kinds: &[BuiltinKind]) -> Vec<Diagno
                         op.exec_loc,
                         format!("operator '{}' has unknown kind '{kind}'", op.id),
                     )
-                    .hint(
+                    .hint(optional_kind_hint(kind).unwrap_or_else(|| {
                         did_you_mean(kind, kinds.iter().map(|k| k.kind)).unwrap_or_else(|| {
                             format!(
                                 "built-in kinds: {} (or use `run:` for your own program)",
                                 kinds.iter().map(|k| k.kind).collect::<Vec<_>>().join(", ")
                             )
-                        }),
-                    ),
+                        })
+                    })),
                 ),
             },
             Exec::Run(command) => check_program(dataflow, op, command, &mut errors),
@@ -538,6 +538,21 @@ pub(crate) fn resolve_program(base: &Path, program: &str) -> Option<PathBuf> {
     })
 }
 
+/// Kinds `hitl-flow` has only when built with a cargo feature of the same name (device
+/// drivers that link system libraries), with the page that says how.
+const OPTIONAL_KINDS: &[(&str, &str)] = &[
+    ("camera", "docs/devices/camera.md"),
+    ("mavlink", "docs/devices/mavlink.md"),
+];
+
+/// For a kind this build left out: how to build it in.
+fn optional_kind_hint(kind: &str) -> Option<String> {
+    let (name, doc) = OPTIONAL_KINDS.iter().find(|(name, _)| *name == kind)?;
+    Some(format!(
+        "this hitl-flow was built without the `{name}` kind: `cargo build --release -p hitl-flow --features {name}` ({doc})"
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]
@@ -875,5 +890,13 @@ operators:
   vehicle: { op: vehicle, inputs: { command: pilot/action } }
 ";
         assert_eq!(errors(wrong_type), [(Code::TypeMismatch, 4), (BYPASS, 4)]);
+    }
+
+    #[test]
+    fn a_kind_left_out_of_the_build_says_how_to_build_it() {
+        let hint = optional_kind_hint("camera").unwrap();
+        assert!(hint.contains("--features camera"), "{hint}");
+        assert!(hint.contains("docs/devices/camera.md"), "{hint}");
+        assert!(optional_kind_hint("camrea").is_none());
     }
 }

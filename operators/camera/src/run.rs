@@ -181,7 +181,7 @@ fn stream(
                     Ended::End => "the stream ended".to_owned(),
                     Ended::Lost(reason) => reason,
                 };
-                (reason, pass.published > 0)
+                (format!("{}: {reason}", config.source), pass.published > 0)
             }
             Some(Event::Failed(e)) => (e.to_string(), false),
             Some(_) => (CameraError::ReaderGone.to_string(), false),
@@ -190,12 +190,12 @@ fn stream(
             // It was up: say it is lost, and try again at once.
             backoff.recovered();
             backoff.lost(&reason);
-            tracing::warn!("{}: {reason}; reconnecting", config.source);
+            tracing::warn!("{reason}; reconnecting");
             continue;
         }
         let failed = backoff.failed(&reason);
         if failed.changed {
-            tracing::warn!("{}: {reason}; retrying every ≤ 5 s", config.source);
+            tracing::warn!("{reason}; retrying every ≤ 5 s");
         }
         if !running.sleep(failed.wait) {
             return Ok(());
@@ -243,6 +243,12 @@ fn frames(
             }
             Admit::Stopped => break Ended::Stopped,
         }
+        // Taken before converting: grab → publish is then what the camera adds, for every
+        // source.
+        let stamp_ns = match stamp {
+            Stamp::Grab => grabbed.grab_ns,
+            Stamp::Publish => now_ns(),
+        };
         let pixels = match convert(
             &grabbed.mat,
             config.size,
@@ -260,10 +266,6 @@ fn frames(
         if published == 0 {
             first_frame(config, &pixels, counts);
         }
-        let stamp_ns = match stamp {
-            Stamp::Grab => grabbed.grab_ns,
-            Stamp::Publish => now_ns(),
-        };
         output.send(Image {
             header: Header {
                 stamp_ns,
