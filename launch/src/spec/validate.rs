@@ -894,9 +894,9 @@ operators:
 
     #[test]
     fn a_kind_left_out_of_the_build_says_how_to_build_it() {
-        let hint = optional_kind_hint("camera").unwrap();
+        let hint = super::optional_kind_hint("camera").unwrap();
         assert!(hint.contains("--features camera"), "{hint}");
         assert!(hint.contains("docs/devices/camera.md"), "{hint}");
-        assert!(optional_kind_hint("camrea").is_none());
+        assert!(super::optional_kind_hint("camrea").is_none());
     }
 }
