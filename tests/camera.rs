@@ -359,7 +359,7 @@ fn an_rtsp_stream_is_waited_for_and_resumes_after_its_server_restarts() {
 /// the command line's overrides, its detector reading every frame and its recorder keeping them.
 #[test]
 fn the_shipped_camera_flow_checks_and_runs_on_a_file() {
-    let shipped = repo().join("dataflows/camera-tags.yaml");
+    let shipped = repo().join("dataflows/devices/camera-tags.yaml");
     let out = Command::new(bin())
         .args(["check", shipped.to_str().unwrap()])
         .output()

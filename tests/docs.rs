@@ -123,6 +123,8 @@ fn every_subcommand_has_help_and_is_documented() {
 
 #[test]
 fn every_shipped_dataflow_checks() {
+    // dataflows/devices/ holds flows of kinds built in only with a cargo feature (a camera);
+    // each device's own test checks them with that build (tests/camera.rs).
     for entry in std::fs::read_dir(repo().join("dataflows")).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "yaml") {

@@ -2,11 +2,11 @@
 # loop on hardware, with no vehicle. Needs `hitl-flow` built with the camera feature
 # (docs/devices/camera.md):
 #   cargo build --release -p hitl-flow --features camera
-#   hitl-flow up dataflows/camera-tags.yaml --view          # see the frames and detections live
+#   hitl-flow up dataflows/devices/camera-tags.yaml --view          # see the frames and detections live
 #   hitl-flow topic echo camera-tags/apriltag/detections    # or read them in a terminal
 # Another source is one override away:
-#   hitl-flow up dataflows/camera-tags.yaml --set camera.source=rtsp://192.168.42.1/live   # an Anafi
-#   hitl-flow up dataflows/camera-tags.yaml --set camera.source=file:clip.mp4             # a video
+#   hitl-flow up dataflows/devices/camera-tags.yaml --set camera.source=rtsp://192.168.42.1/live   # an Anafi
+#   hitl-flow up dataflows/devices/camera-tags.yaml --set camera.source=file:clip.mp4             # a video
 name: camera-tags
 operators:
   camera:
@@ -24,4 +24,4 @@ operators:
   recorder:
     op: recorder
     inputs: { image: camera/image, detections: apriltag/detections }
-    params: { dir: recordings }
+    params: { dir: ../recordings }
