@@ -378,6 +378,7 @@ fn the_shipped_camera_flow_checks_and_runs_on_a_file() {
     ]);
     let source = format!("camera.source=file:{}", video.display());
     let recordings = format!("recorder.dir={}", dir.join("runs").display());
+    // `--until camera`: the flow ends with its source, as a flight over a recorded video does.
     let mut up = UpEvents::start(&[
         "up",
         shipped.to_str().unwrap(),
@@ -385,6 +386,8 @@ fn the_shipped_camera_flow_checks_and_runs_on_a_file() {
         &source,
         "--set",
         &recordings,
+        "--until",
+        "camera",
         "--timeout",
         "120",
     ]);
@@ -401,8 +404,8 @@ fn the_shipped_camera_flow_checks_and_runs_on_a_file() {
         .background()
         .wait()
         .unwrap();
-    assert_eq!(camera_exit(&mut up), Some(0), "{}", up.output());
-    let output = stop(&mut up);
+    assert!(up.wait_exit(WAIT).success(), "{}", up.output());
+    let output = up.output();
     let detections = rx.try_iter().count();
     assert!(detections > 0, "the detector read the frames: {output}");
     assert!(output.contains("45 frames published"), "{output}");

@@ -183,7 +183,9 @@ fn stream(
                 };
                 (format!("{}: {reason}", config.source), pass.published > 0)
             }
-            Some(Event::Failed(e)) => (e.to_string(), false),
+            // An open that failed names the source; an error OpenCV raised does not.
+            Some(Event::Failed(e @ CameraError::Open { .. })) => (e.to_string(), false),
+            Some(Event::Failed(e)) => (format!("{}: {e}", config.source), false),
             Some(_) => (CameraError::ReaderGone.to_string(), false),
         };
         if was_up {
