@@ -18,6 +18,7 @@ use hitl_pinhole::Camera;
 use crate::{
     flight::stamped,
     frames,
+    pyflyt::CameraWorker,
     render::{Lighting, Scene},
     Params, SimError, World,
 };
@@ -59,18 +60,26 @@ impl Shutter {
 
 pub(crate) type CameraThread = std::thread::JoinHandle<Result<(), NodeError>>;
 
+/// What draws the frames.
+pub(crate) enum Painter {
+    /// The sim's own ray caster.
+    Scene(Scene),
+    /// pybullet, in the PyFlyt engine's camera process.
+    Pyflyt(CameraWorker),
+}
+
 /// Starts the camera thread, which renders what the returned [`Shutter`] exposes.
 pub(crate) fn spawn(
     params: &Params,
     world: &World,
+    painter: Painter,
     image_out: hitl_sdk::Output<Image>,
 ) -> Result<(Shutter, CameraThread), NodeError> {
     // A rendezvous: a view is handed over only to a camera waiting for one.
     let (views, exposed) = std::sync::mpsc::sync_channel(0);
-    let scene = Scene::new(world);
     let corners = world.tag_corners();
     let camera_params = params.camera.clone();
-    let image_params = params.image.clone();
+    let image_params = params.image.clone().unwrap_or_default();
     let frames_dir = params.write_frames.clone();
     let write_every = u64::from(params.write_every.max(1));
     let rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
@@ -82,7 +91,7 @@ pub(crate) fn spawn(
             tracing::warn!("the camera thread keeps the sim's real-time priority: {e}");
         }
         let render = Render {
-            scene,
+            painter,
             corners,
             camera_params,
             image_params,
@@ -104,7 +113,7 @@ pub(crate) fn spawn(
 }
 
 struct Render {
-    scene: Scene,
+    painter: Painter,
     corners: [Vector3<f64>; 4],
     camera_params: crate::CameraParams,
     image_params: crate::ImageParams,
@@ -124,13 +133,18 @@ impl Render {
         let mut pixels = Vec::new();
         while let Ok(v) = exposed.recv() {
             let camera = Camera::posed(&self.camera_params, v.position, v.yaw);
-            self.scene.render(
-                &camera,
-                v.lighting,
-                &self.image_params,
-                &mut self.rng,
-                &mut pixels,
-            );
+            match &mut self.painter {
+                Painter::Scene(scene) => scene.render(
+                    &camera,
+                    v.lighting,
+                    &self.image_params,
+                    &mut self.rng,
+                    &mut pixels,
+                ),
+                Painter::Pyflyt(worker) => worker
+                    .render(v.position.into(), v.yaw, &mut pixels)
+                    .map_err(|e| NodeError::operator(SimError::Pyflyt(e)))?,
+            }
             self.write_sample(image_out.next_seq(), &camera, &pixels, &v);
             image_out.send(Image {
                 header: stamped(v.stamp_ns),

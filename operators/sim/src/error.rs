@@ -30,6 +30,8 @@ pub enum SimError {
     CameraThread(#[source] std::io::Error),
     #[error("the camera thread panicked")]
     CameraPanicked,
+    #[error(transparent)]
+    Pyflyt(#[from] crate::pyflyt::PyflytError),
     #[error("the IMU's noise model: {0}")]
     ImuNoise(#[source] rand_distr::NormalError),
 }

@@ -19,6 +19,7 @@ use crate::{
     collision::collision,
     gate::{Accepted, CommandGate, Control},
     gusts::Wind,
+    pyflyt::{Physics, PyflytError},
     render::Lighting,
     spawn::{self, SpawnSet},
     vehicle::{Setpoint, Vehicle},
@@ -54,6 +55,25 @@ pub(crate) struct Flight {
     gate: CommandGate,
     imu_noise: Normal<f64>,
     last_step: Instant,
+    dynamics: Dynamics,
+}
+
+/// What moves the vehicle between steps.
+pub(crate) enum Dynamics {
+    /// The sim's own first-order quadrotor ([`Vehicle::step`]).
+    Kinematic,
+    /// PyFlyt's, in its own process ([`crate::pyflyt`]).
+    Pyflyt(Box<Physics>),
+}
+
+impl Dynamics {
+    /// The vehicle at a new start: the engine's too.
+    fn reset(&mut self, vehicle: &mut Vehicle) -> Result<(), PyflytError> {
+        match self {
+            Dynamics::Kinematic => Ok(()),
+            Dynamics::Pyflyt(physics) => physics.reset(vehicle),
+        }
+    }
 }
 
 /// One episode's vehicle and conditions.
@@ -70,10 +90,17 @@ struct Episode {
 
 impl Flight {
     /// Episode 0 begun at `now`, the vehicle hovering at its start.
-    pub fn new(world: World, settings: Settings, now: Instant) -> Result<Flight, SimError> {
+    pub fn new(
+        world: World,
+        settings: Settings,
+        now: Instant,
+        mut dynamics: Dynamics,
+    ) -> Result<Flight, SimError> {
         let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
-        let episode = Episode::begin(&world, &settings, 0, &mut rng);
+        let mut episode = Episode::begin(&world, &settings, 0, &mut rng);
+        dynamics.reset(&mut episode.vehicle)?;
         Ok(Flight {
+            dynamics,
             gate: CommandGate::new(settings.watchdog, &world.vehicle, now),
             imu_noise: Normal::new(0.0, IMU_NOISE).map_err(SimError::ImuNoise)?,
             world,
@@ -115,8 +142,8 @@ impl Flight {
     }
 
     /// An episode event received at `now`; true when it began a new episode.
-    pub fn episode(&mut self, event: &EpisodeEvent, now: Instant) -> bool {
-        match event.kind {
+    pub fn episode(&mut self, event: &EpisodeEvent, now: Instant) -> Result<bool, SimError> {
+        Ok(match event.kind {
             // A repeated start of the running episode changes nothing.
             EpisodeEventKind::Started
                 if event.episode_id == self.episode.id && !self.episode.over =>
@@ -126,6 +153,7 @@ impl Flight {
             EpisodeEventKind::Started => {
                 self.episode =
                     Episode::begin(&self.world, &self.settings, event.episode_id, &mut self.rng);
+                self.dynamics.reset(&mut self.episode.vehicle)?;
                 self.gate.episode_started(now);
                 true
             }
@@ -141,7 +169,7 @@ impl Flight {
             EpisodeEventKind::InterventionStarted
             | EpisodeEventKind::InterventionEnded
             | EpisodeEventKind::Saved => false,
-        }
+        })
     }
 
     /// Ended by the task, and not yet restarted.
@@ -155,14 +183,14 @@ impl Flight {
     }
 
     /// One physics step at `now`, towards what the commands, the watchdog and the e-stop ask.
-    pub fn step(&mut self, now: Instant) {
+    pub fn step(&mut self, now: Instant) -> Result<(), SimError> {
         let setpoint = self.setpoint(now);
-        self.advance(&setpoint, now);
+        self.advance(&setpoint, now)
     }
 
     /// One physics step at `now`, landing whatever was commanded (the operator is stopping).
-    pub fn land_step(&mut self, now: Instant) {
-        self.advance(&Control::Land.setpoint(), now);
+    pub fn land_step(&mut self, now: Instant) -> Result<(), SimError> {
+        self.advance(&Control::Land.setpoint(), now)
     }
 
     /// In the air and able to land (a killed vehicle falls, it does not land).
@@ -190,7 +218,7 @@ impl Flight {
         }
     }
 
-    fn advance(&mut self, setpoint: &Setpoint, now: Instant) {
+    fn advance(&mut self, setpoint: &Setpoint, now: Instant) -> Result<(), SimError> {
         // A clock read before the last step's is no time at all.
         let dt = now
             .saturating_duration_since(self.last_step)
@@ -198,13 +226,18 @@ impl Flight {
             .min(MAX_STEP_S);
         self.last_step = now;
         let episode = &mut self.episode;
-        episode.vehicle.step(
-            setpoint,
-            &self.world.vehicle,
-            dt,
-            self.settings.process_noise_m_s,
-            &mut self.rng,
-        );
+        match &mut self.dynamics {
+            Dynamics::Kinematic => episode.vehicle.step(
+                setpoint,
+                &self.world.vehicle,
+                dt,
+                self.settings.process_noise_m_s,
+                &mut self.rng,
+            ),
+            Dynamics::Pyflyt(physics) => {
+                physics.step(&mut episode.vehicle, setpoint, &self.world.vehicle, dt)?
+            }
+        }
         if let Some(wind) = &mut episode.wind {
             let blowing = wind.advance(dt);
             // Wind moves a vehicle in the air that is still flying its episode: not one on the
@@ -228,6 +261,7 @@ impl Flight {
                 tracing::warn!("episode {}: collided with {what}", episode.id);
             }
         }
+        Ok(())
     }
 
     /// What the camera renders from, as of the last step (stamped `stamp_ns`).

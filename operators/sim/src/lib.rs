@@ -14,6 +14,7 @@ mod flight;
 mod frames;
 pub mod gate;
 pub mod gusts;
+mod pyflyt;
 pub mod render;
 pub mod spawn;
 mod tag_pattern;
@@ -34,6 +35,7 @@ use validate::Config;
 
 pub use error::SimError;
 pub use hitl_pinhole::{Camera, CameraParams};
+pub use pyflyt::{Engine, PyflytError, PyflytParams, Renderer};
 pub use render::{ImageParams, Lighting, Scene};
 pub use spawn::SpawnSet;
 pub use tag_pattern::TagPattern;
@@ -44,6 +46,12 @@ pub use world::World;
 pub struct Params {
     /// The world file (relative paths are relative to the dataflow file).
     pub world: PathBuf,
+    /// What moves the vehicle and draws its camera: `builtin` (the sim's own), or
+    /// `{ pyflyt: { python: ../.venv-pyflyt/bin/python } }` (PyFlyt on pybullet,
+    /// docs/devices/pyflyt.md). Commands, the watchdog, the e-stop and episodes are the sim's
+    /// own with either.
+    #[serde(default)]
+    pub engine: Engine,
     /// Which start poses episodes use: `train` or `eval` (never overlapping).
     #[serde(default = "default_spawn_set")]
     pub spawn_set: SpawnSet,
@@ -53,9 +61,10 @@ pub struct Params {
     /// Pinhole intrinsics, resolution, frame rate and tilt (default 640×480, fx = fy = 500, 30 Hz).
     #[serde(default)]
     pub camera: CameraParams,
-    /// Image degradations: blur_px, noise (grey levels), light_variation between episodes.
+    /// Image degradations: blur_px, noise (grey levels), light_variation between episodes
+    /// (default 0.7, 3 and 0.25; the builtin engine only).
     #[serde(default)]
-    pub image: ImageParams,
+    pub image: Option<ImageParams>,
     /// Physics steps per second.
     #[serde(default = "default_physics_hz")]
     pub physics_hz: f64,
@@ -81,9 +90,10 @@ pub struct Params {
     /// (keep it under `hitl-flow up --grace`, 5 s by default, or the launcher kills it mid-air).
     #[serde(default = "default_stop_land_timeout")]
     pub stop_land_timeout_s: f64,
-    /// Velocity random walk (m/s per √s), like gusts.
-    #[serde(default = "default_process_noise")]
-    pub process_noise_m_s: f64,
+    /// Velocity random walk (m/s per √s), like gusts (default 0.05; the builtin engine only:
+    /// PyFlyt has its own motor noise).
+    #[serde(default)]
+    pub process_noise_m_s: Option<f64>,
     /// Write every `write_every`-th frame here as PGM, with its pose and the tag's projected
     /// corners as JSON beside it (for offline checks).
     #[serde(default)]
@@ -117,9 +127,8 @@ fn default_land_timeout() -> f64 {
 fn default_stop_land_timeout() -> f64 {
     4.5
 }
-fn default_process_noise() -> f64 {
-    0.05
-}
+/// The builtin engine's velocity random walk when the params do not say (m/s per √s).
+pub(crate) const DEFAULT_PROCESS_NOISE_M_S: f64 = 0.05;
 fn default_write_every() -> u32 {
     30
 }

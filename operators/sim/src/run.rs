@@ -13,12 +13,13 @@ use hitl_sdk::{
 };
 
 use crate::{
-    camera_loop::{self, Shutter},
-    flight::{Flight, Settings},
+    camera_loop::{self, Painter, Shutter},
+    flight::{Dynamics, Flight, Settings},
     gate::Accepted,
+    pyflyt,
     validate::{self, Config, Timing},
     watchdog::Hold,
-    Params, SimError, COMMAND, EPISODE, IMAGE, IMU, OBSTACLE, POSE, STATE, TARGET,
+    Engine, Params, Scene, SimError, COMMAND, EPISODE, IMAGE, IMU, OBSTACLE, POSE, STATE, TARGET,
 };
 
 /// Everything the operator's loop waits for, in priority order.
@@ -55,13 +56,24 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         watchdog: timing.watchdog,
         spawn_set: params.spawn_set,
         seed: params.seed,
-        light_variation: params.image.light_variation,
-        process_noise_m_s: params.process_noise_m_s,
+        light_variation: params.image.clone().unwrap_or_default().light_variation,
+        process_noise_m_s: params
+            .process_noise_m_s
+            .unwrap_or(crate::DEFAULT_PROCESS_NOISE_M_S),
+    };
+    let (dynamics, painter) = match &params.engine {
+        Engine::Builtin => (Dynamics::Kinematic, Painter::Scene(Scene::new(&world))),
+        Engine::Pyflyt(engine) => {
+            let (physics, camera) = pyflyt::start(engine, &world, &params.camera, params.seed)
+                .map_err(|e| NodeError::operator(SimError::Pyflyt(e)))?;
+            (Dynamics::Pyflyt(Box::new(physics)), Painter::Pyflyt(camera))
+        }
     };
     let now = Instant::now();
-    let flight = Flight::new(world.clone(), settings, now).map_err(NodeError::operator)?;
+    let flight =
+        Flight::new(world.clone(), settings, now, dynamics).map_err(NodeError::operator)?;
     let stepped_ns = now_ns();
-    let (shutter, camera) = camera_loop::spawn(&params, &world, node.output_for(IMAGE)?)?;
+    let (shutter, camera) = camera_loop::spawn(&params, &world, painter, node.output_for(IMAGE)?)?;
     let fresh = if node.has_input(COMMAND.name()) {
         Some(FreshInput::new(
             &node,
@@ -156,12 +168,12 @@ impl Sim {
                 }
                 Event::Estop(request) => self.estop(request),
                 Event::Reset(request) => self.reset(request),
-                Event::Episode(e) => self.episode(&e, event.received),
-                Event::Physics => self.step(),
+                Event::Episode(e) => self.episode(&e, event.received)?,
+                Event::Physics => self.step()?,
                 Event::Frame => {
                     // The frame's instant is a physics step of its own: the camera renders
                     // the vehicle as it is now, not as of the last 200 Hz step.
-                    self.step();
+                    self.step()?;
                     self.shutter.expose(self.flight.view(self.stepped_ns));
                 }
                 Event::Imu => {
@@ -206,9 +218,13 @@ impl Sim {
         Ok(())
     }
 
-    fn episode(&mut self, event: &EpisodeEvent, received: Instant) {
-        if !self.flight.episode(event, received) {
-            return;
+    fn episode(&mut self, event: &EpisodeEvent, received: Instant) -> Result<(), NodeError> {
+        if !self
+            .flight
+            .episode(event, received)
+            .map_err(NodeError::operator)?
+        {
+            return Ok(());
         }
         // The reset is a step of its own: a fresh stamp. Else the first state of the new episode
         // went out with the last step's stamp, the stamp of the old episode's last frame too,
@@ -221,6 +237,7 @@ impl Sim {
                 event.episode_id
             );
         }
+        Ok(())
     }
 
     /// Answers `estop`: every request lands in place and ignores every command until a reset
@@ -301,11 +318,12 @@ impl Sim {
         self.last_hold = hold;
     }
 
-    fn step(&mut self) {
+    fn step(&mut self) -> Result<(), NodeError> {
         let now = Instant::now();
         self.log_watchdog(now);
-        self.flight.step(now);
+        self.flight.step(now).map_err(NodeError::operator)?;
         self.stepped();
+        Ok(())
     }
 
     /// After a physics step: its stamp.
@@ -350,7 +368,7 @@ impl Sim {
         loop {
             rate.sleep();
             let now = Instant::now();
-            self.flight.land_step(now);
+            self.flight.land_step(now).map_err(NodeError::operator)?;
             self.stepped();
             let down = !self.flight.airborne();
             if down || now >= next_state {

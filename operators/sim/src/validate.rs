@@ -8,7 +8,7 @@ use std::{ops::RangeInclusive, path::Path, time::Duration};
 
 use hitl_sdk::{rate_param, seconds_param, ParamsError, Rate};
 
-use crate::{watchdog::Watchdog, Params, World};
+use crate::{watchdog::Watchdog, Engine, ImageParams, Params, World};
 
 /// The sensor and loop rates have no use beyond this (a physics step takes microseconds).
 const MAX_RATE_HZ: f64 = 10_000.0;
@@ -40,12 +40,16 @@ pub struct Config {
 }
 
 /// Every rule of the params, and the world file (relative to `base`) must be a valid world.
-pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsError> {
+pub(crate) fn configure(mut params: Params, base: &Path) -> Result<Config, ParamsError> {
     let timing = check(&params)?;
     let world = World::load(&base.join(&params.world)).map_err(|e| ParamsError::Invalid {
         path: "world".into(),
         message: e.to_string(),
     })?;
+    if let Engine::Pyflyt(engine) = &mut params.engine {
+        engine.python = base.join(&engine.python);
+        check_pyflyt(&params, &world)?;
+    }
     Ok(Config {
         params,
         timing,
@@ -73,17 +77,60 @@ fn check(params: &Params) -> Result<Timing, ParamsError> {
             "must be longer than command_timeout_s (hover first, then land)".into(),
         ));
     }
-    within("process_noise_m_s", params.process_noise_m_s, 0.0..=10.0)?;
+    if let Some(noise) = params.process_noise_m_s {
+        within("process_noise_m_s", noise, 0.0..=10.0)?;
+    }
     if params.write_every == 0 {
         return Err(invalid("write_every", "must be at least 1".into()));
     }
     check_camera(params)?;
-    let i = &params.image;
+    let default_image = ImageParams::default();
+    let i = params.image.as_ref().unwrap_or(&default_image);
     // A blur kernel is 5σ wide, the noise is in grey levels, the light level is 1 ± variation.
     within("image.blur_px", i.blur_px, 0.0..=20.0)?;
     within("image.noise", i.noise, 0.0..=255.0)?;
     within("image.light_variation", i.light_variation, 0.0..=1.0)?;
     Ok(timing)
+}
+
+/// What the PyFlyt engine cannot do is an error, not a param quietly ignored; and its
+/// interpreter must be there.
+fn check_pyflyt(params: &Params, world: &World) -> Result<(), ParamsError> {
+    let Engine::Pyflyt(engine) = &params.engine else {
+        return Ok(());
+    };
+    if !engine.python.is_file() {
+        return Err(invalid(
+            "engine.pyflyt.python",
+            format!(
+                "no interpreter at {}: make the environment with `scripts/setup --with pyflyt`",
+                engine.python.display()
+            ),
+        ));
+    }
+    if params.process_noise_m_s.is_some() {
+        return Err(invalid(
+            "process_noise_m_s",
+            "applies to the builtin engine only: PyFlyt's motors have their own noise".into(),
+        ));
+    }
+    if params.image.is_some() {
+        return Err(invalid(
+            "image",
+            "applies to the builtin engine only: pybullet draws without blur, noise or light \
+             variation"
+                .into(),
+        ));
+    }
+    if world.gusts.is_some() {
+        return Err(invalid(
+            "world",
+            "the world has gusts, which the pyflyt engine does not simulate: fly it with the \
+             builtin engine, or use a world without `gusts`"
+                .into(),
+        ));
+    }
+    Ok(())
 }
 
 fn check_camera(params: &Params) -> Result<(), ParamsError> {
@@ -201,10 +248,23 @@ mod tests {
         type Spoil = fn(&mut Params);
         let spoilt: [(&str, Spoil); 4] = [
             ("camera.cx", |p| p.camera.cx = Some(f64::INFINITY)),
-            ("image.blur_px", |p| p.image.blur_px = 1e300),
-            ("image.noise", |p| p.image.noise = -1.0),
+            ("image.blur_px", |p| {
+                p.image = Some(ImageParams {
+                    blur_px: 1e300,
+                    ..Default::default()
+                })
+            }),
+            ("image.noise", |p| {
+                p.image = Some(ImageParams {
+                    noise: -1.0,
+                    ..Default::default()
+                })
+            }),
             ("image.light_variation", |p| {
-                p.image.light_variation = f64::NAN
+                p.image = Some(ImageParams {
+                    light_variation: f64::NAN,
+                    ..Default::default()
+                })
             }),
         ];
         for (field, spoil) in spoilt {

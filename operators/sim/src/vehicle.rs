@@ -70,24 +70,17 @@ impl Vehicle {
     ) {
         // The caller's dt comes from a clock; a NaN or negative one is no time at all.
         let dt = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
-        let (target_velocity, target_yaw_rate, mode) = self.target(setpoint);
-        self.mode = mode;
-        if mode == FlightMode::Landed || mode == FlightMode::Kill {
-            self.velocity_body = Vector3::zeros();
-            self.yaw_rate = 0.0;
-            self.accel_body = Vector3::zeros();
+        let Some(aim) = self.aim(setpoint, limits) else {
             return;
-        }
+        };
         let max_velocity = Vector3::from(limits.max_velocity_m_s).map(finite_limit);
-        let max_yaw_rate = finite_limit(limits.max_yaw_rate_deg_s.to_radians());
         // The vehicle's limits bound everything it does: the landing speed, and a gust too.
         let within = |v: Vector3<f64>| Vector3::from_fn(|k, _| clamp(v[k], max_velocity[k]));
-        let target_velocity = within(target_velocity);
         // First-order lag, exact for a constant setpoint over the step.
         let alpha = 1.0 - (-dt / limits.response_time_s).exp();
         let before = self.velocity_body;
-        self.velocity_body += (target_velocity - self.velocity_body) * alpha;
-        self.yaw_rate += (clamp(target_yaw_rate, max_yaw_rate) - self.yaw_rate) * alpha;
+        self.velocity_body += (aim.velocity_body - self.velocity_body) * alpha;
+        self.yaw_rate += (aim.yaw_rate - self.yaw_rate) * alpha;
         if noise_m_s > 0.0 {
             if let Ok(normal) = Normal::new(0.0, noise_m_s * dt.sqrt()) {
                 let gust = Vector3::new(normal.sample(rng), normal.sample(rng), 0.0);
@@ -97,8 +90,33 @@ impl Vehicle {
         self.accel_body = (self.velocity_body - before) / dt.max(1e-9);
         self.position += self.rotation() * self.velocity_body * dt;
         self.yaw = wrap_angle(self.yaw + self.yaw_rate * dt);
-        if self.position.z <= 0.0 {
-            self.position.z = 0.0;
+        self.touch_down(0.0);
+    }
+
+    /// What the vehicle flies towards for `setpoint`, within its limits, and its new mode (set
+    /// on `self`); `None` when it is landed or killed, which stops it where it is.
+    pub(crate) fn aim(&mut self, setpoint: &Setpoint, limits: &VehicleLimits) -> Option<Setpoint> {
+        let (target_velocity, target_yaw_rate, mode) = self.target(setpoint);
+        self.mode = mode;
+        if mode == FlightMode::Landed || mode == FlightMode::Kill {
+            self.velocity_body = Vector3::zeros();
+            self.yaw_rate = 0.0;
+            self.accel_body = Vector3::zeros();
+            return None;
+        }
+        let max_velocity = Vector3::from(limits.max_velocity_m_s).map(finite_limit);
+        let max_yaw_rate = finite_limit(limits.max_yaw_rate_deg_s.to_radians());
+        Some(Setpoint {
+            velocity_body: Vector3::from_fn(|k, _| clamp(target_velocity[k], max_velocity[k])),
+            yaw_rate: clamp(target_yaw_rate, max_yaw_rate),
+            mode,
+        })
+    }
+
+    /// At or below `ground_z` the vehicle is on the ground: a landing ends there.
+    pub(crate) fn touch_down(&mut self, ground_z: f64) {
+        if self.position.z <= ground_z {
+            self.position.z = self.position.z.max(0.0);
             if self.mode == FlightMode::Landing {
                 self.mode = FlightMode::Landed;
                 self.velocity_body = Vector3::zeros();

@@ -218,7 +218,7 @@ proptest! {
         let base = Instant::now();
         let mut now = base;
         let world = if hard { HARD.clone() } else { WORLD.clone() };
-        let mut flight = Flight::new(world, settings(noise), now).unwrap();
+        let mut flight = Flight::new(world, settings(noise), now, Dynamics::Kinematic).unwrap();
         for (input, ms, stamp_ns) in inputs {
             now = at(now, ms);
             match &input {
@@ -236,9 +236,9 @@ proptest! {
                     prop_assert!(v.x == 0.0 && v.y == 0.0, "still moving: {v:?}");
                 }
                 Input::Reset => { flight.reset(); }
-                Input::Episode(e) => { flight.episode(e, now); }
-                Input::Step => flight.step(now),
-                Input::LandStep => flight.land_step(now),
+                Input::Episode(e) => { flight.episode(e, now).unwrap(); }
+                Input::Step => flight.step(now).unwrap(),
+                Input::LandStep => flight.land_step(now).unwrap(),
                 Input::Imu => {
                     let imu = flight.imu(stamp_ns);
                     prop_assert_eq!(first_non_finite(&imu), None, "{:?}", imu);
@@ -265,7 +265,7 @@ proptest! {
 #[test]
 fn a_million_non_finite_commands_are_no_command() {
     let t0 = Instant::now();
-    let mut flight = Flight::new(WORLD.clone(), settings(0.0), t0).unwrap();
+    let mut flight = Flight::new(WORLD.clone(), settings(0.0), t0, Dynamics::Kinematic).unwrap();
     let start = flight.pose(1).position_m;
     let nan = VehicleCommand {
         mode: FlightMode::Velocity,
@@ -282,7 +282,7 @@ fn a_million_non_finite_commands_are_no_command() {
             Accepted::NonFinite { .. }
         ));
         if i % 5_000 == 0 {
-            flight.step(now);
+            flight.step(now).unwrap();
         }
     }
     assert_eq!(flight.state(1, t0).velocity_body_m_s, [0.0; 3]);
@@ -295,7 +295,8 @@ fn a_million_non_finite_commands_are_no_command() {
 fn gusts_push_a_hovering_vehicle_the_same_way_every_run() {
     let drift = |world: &World| {
         let t0 = Instant::now();
-        let mut flight = Flight::new(world.clone(), settings(0.0), t0).unwrap();
+        let mut flight =
+            Flight::new(world.clone(), settings(0.0), t0, Dynamics::Kinematic).unwrap();
         let hover = VehicleCommand {
             mode: FlightMode::Hover,
             ..VehicleCommand::default()
@@ -306,7 +307,7 @@ fn gusts_push_a_hovering_vehicle_the_same_way_every_run() {
         for i in 1..=6_000u64 {
             let now = t0 + Duration::from_millis(5 * i);
             flight.command(&hover, now);
-            flight.step(now);
+            flight.step(now).unwrap();
             furthest = furthest.max((Vector3::from(flight.pose(1).position_m) - start).norm());
         }
         (flight.pose(1).position_m, furthest)
@@ -322,21 +323,29 @@ fn gusts_push_a_hovering_vehicle_the_same_way_every_run() {
 #[test]
 fn only_the_running_episodes_end_ends_it() {
     let t0 = Instant::now();
-    let mut flight = Flight::new(WORLD.clone(), settings(0.0), t0).unwrap();
+    let mut flight = Flight::new(WORLD.clone(), settings(0.0), t0, Dynamics::Kinematic).unwrap();
     let event = |episode_id, kind| EpisodeEvent {
         episode_id,
         kind,
         ..EpisodeEvent::default()
     };
-    assert!(flight.episode(&event(4, EpisodeEventKind::Started), t0));
+    assert!(flight
+        .episode(&event(4, EpisodeEventKind::Started), t0)
+        .unwrap());
     for other in [0, 3, 5, u64::MAX] {
-        flight.episode(&event(other, EpisodeEventKind::Ended), t0);
-        flight.episode(&event(other, EpisodeEventKind::Discarded), t0);
+        flight
+            .episode(&event(other, EpisodeEventKind::Ended), t0)
+            .unwrap();
+        flight
+            .episode(&event(other, EpisodeEventKind::Discarded), t0)
+            .unwrap();
         assert!(
             !flight.episode_over(),
             "an end of episode {other} ended episode 4"
         );
     }
-    flight.episode(&event(4, EpisodeEventKind::Ended), t0);
+    flight
+        .episode(&event(4, EpisodeEventKind::Ended), t0)
+        .unwrap();
     assert!(flight.episode_over());
 }

@@ -1,0 +1,68 @@
+"""The world the sim's file describes, built in a pybullet client: floor, the arena's walls and
+ceiling, the obstacle boxes and the tag, the same for physics and camera."""
+
+import os
+import struct
+import tempfile
+
+import numpy as np
+
+WALL_GREY = [0.62, 0.62, 0.62, 1.0]
+BOX_GREY = [0.35, 0.35, 0.38, 1.0]
+FLOOR_GREY = [0.5, 0.5, 0.5, 1.0]
+# The walls stand this thick outside the arena, so nothing inside is drawn twice.
+WALL_M = 0.05
+
+
+def box(client, low, high, rgba, collide=True):
+    low, high = np.asarray(low, float), np.asarray(high, float)
+    half = (high - low) / 2.0
+    visual = client.createVisualShape(client.GEOM_BOX, halfExtents=half.tolist(), rgbaColor=rgba)
+    shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half.tolist()) if collide else -1
+    return client.createMultiBody(0, shape, visual, ((low + high) / 2.0).tolist())
+
+
+def arena(client, world, collide):
+    """The floor, four walls and the ceiling around the arena, and the obstacles."""
+    (x0, x1), (y0, y1), (z0, z1) = world["arena"]["x_m"], world["arena"]["y_m"], world["arena"]["z_m"]
+    w = WALL_M
+    box(client, [x0 - 1, y0 - 1, z0 - w], [x1 + 1, y1 + 1, z0], FLOOR_GREY, collide)
+    box(client, [x0 - 1, y0 - 1, z1], [x1 + 1, y1 + 1, z1 + w], WALL_GREY, collide)
+    box(client, [x1, y0, z0], [x1 + w, y1, z1], WALL_GREY, collide)
+    box(client, [x0 - w, y0, z0], [x0, y1, z1], WALL_GREY, collide)
+    box(client, [x0, y1, z0], [x1, y1 + w, z1], WALL_GREY, collide)
+    box(client, [x0, y0 - w, z0], [x1, y0, z1], WALL_GREY, collide)
+    for obstacle in world.get("obstacles", []):
+        box(client, obstacle["min_m"], obstacle["max_m"], BOX_GREY, collide)
+
+
+def tag(client, tag_spec):
+    """The tag as a textured quad a millimetre in front of its wall: `corners` are the outer
+    corners of its white border (bottom-left, bottom-right, top-right, top-left as seen from the
+    front) and `cells` its rows from the top, 1 for white."""
+    cells = np.asarray(tag_spec["cells"], dtype=np.uint8)
+    scale = 16  # texels per cell: sharp edges under pybullet's bilinear lookup
+    texels = np.kron(cells * 255, np.ones((scale, scale), dtype=np.uint8))
+    # Uncompressed 24-bit TGA, rows from the top: a format pybullet's texture loader reads.
+    height, width = texels.shape
+    header = bytes([0, 0, 2, 0, 0, 0, 0, 0, 0, 0, 0, 0]) + struct.pack("<HHBB", width, height, 24, 0x20)
+    fd, path = tempfile.mkstemp(prefix="hitl-tag-", suffix=".tga")
+    with os.fdopen(fd, "wb") as out:
+        out.write(header + np.repeat(texels[:, :, None], 3, axis=2).tobytes())
+    texture = client.loadTexture(path)
+    os.unlink(path)
+    corners = np.asarray(tag_spec["corners"], float)
+    normal = np.asarray(tag_spec["normal"], float)
+    corners = corners + normal * 0.001
+    visual = client.createVisualShape(
+        client.GEOM_MESH,
+        vertices=corners.tolist(),
+        indices=[0, 1, 2, 0, 2, 3],
+        # OpenGL's texture rows go up: v = 0 is the texture's last (bottom) row.
+        uvs=[[0, 0], [1, 0], [1, 1], [0, 1]],
+        normals=[normal.tolist()] * 4,
+        rgbaColor=[1, 1, 1, 1],
+    )
+    body = client.createMultiBody(0, -1, visual, [0, 0, 0])
+    client.changeVisualShape(body, -1, textureUniqueId=texture, rgbaColor=[1, 1, 1, 1])
+    return body

@@ -1,0 +1,177 @@
+//! The vehicle's dynamics in PyFlyt: the sim's setpoint (already through its gate, watchdog and
+//! limits) goes to PyFlyt's QuadX as flight mode 5 (body u, v, yaw rate, vertical velocity), in
+//! whole control periods of PyFlyt's own, and the pose and velocities come back. The time asked
+//! for is the time that passed: what a period does not cover waits for the next step.
+
+use std::path::{Path, PathBuf};
+
+use hitl_schemas::FlightMode;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use super::{worker::Worker, PyflytError, Scripts};
+use crate::{
+    vehicle::{Setpoint, Vehicle},
+    world::{VehicleLimits, World},
+};
+
+/// Below this the vehicle is on the ground: PyFlyt's body rests a little above z = 0.
+pub(crate) const GROUND_M: f64 = 0.05;
+
+pub(crate) struct Physics {
+    worker: Worker,
+    python: PathBuf,
+    step_s: f64,
+    /// Time passed that no whole PyFlyt period has covered yet.
+    owed_s: f64,
+}
+
+#[derive(Debug, Deserialize)]
+struct State {
+    position_m: [f64; 3],
+    yaw_rad: f64,
+    velocity_body_m_s: [f64; 3],
+    accel_body_m_s2: [f64; 3],
+    gyro_rad_s: [f64; 3],
+}
+
+#[derive(Serialize)]
+struct Step {
+    op: &'static str,
+    n: u64,
+    setpoint: [f64; 4],
+    armed: bool,
+}
+
+impl Physics {
+    /// Starts the physics process with the world's boxes; [`Physics::ready`] waits for it.
+    pub(crate) fn start(
+        python: &Path,
+        scripts: &Scripts,
+        world: &World,
+        seed: u64,
+    ) -> Result<Physics, PyflytError> {
+        let init = json!({
+            "op": "init",
+            "world": world_json(world),
+            // PyFlyt draws motor noise from it; 0 would mean "unseeded" there.
+            "seed": seed.wrapping_add(1) % (1 << 31),
+            "start": { "position_m": [0.0, 0.0, 1.0], "yaw_rad": 0.0 },
+        });
+        Ok(Physics {
+            worker: Worker::start(python, scripts, "physics", &init)?,
+            python: python.to_owned(),
+            step_s: 0.0,
+            owed_s: 0.0,
+        })
+    }
+
+    /// Its answer to `init`: the PyFlyt version and its control period, logged.
+    pub(crate) fn ready(&mut self) -> Result<(), PyflytError> {
+        let reply = self.worker.ready(&self.python)?;
+        let step_s = reply.get("step_s").and_then(serde_json::Value::as_f64);
+        match step_s.filter(|s| s.is_finite() && *s > 0.0) {
+            Some(s) => self.step_s = s,
+            None => {
+                return Err(PyflytError::Protocol {
+                    role: "physics",
+                    message: format!("no positive step_s in {reply}"),
+                })
+            }
+        }
+        tracing::info!(
+            "engine: PyFlyt {} QuadX, control period {:.1} ms (flight mode 5: body u, v, yaw \
+             rate, vz)",
+            reply
+                .get("pyflyt")
+                .and_then(serde_json::Value::as_str)
+                .unwrap_or("?"),
+            self.step_s * 1e3
+        );
+        Ok(())
+    }
+
+    /// The vehicle hovering at its start again: PyFlyt's too.
+    pub(crate) fn reset(&mut self, vehicle: &mut Vehicle) -> Result<(), PyflytError> {
+        let position: [f64; 3] = vehicle.position.into();
+        let state: State = self.worker.ask(&json!({
+            "op": "reset", "position_m": position, "yaw_rad": vehicle.yaw,
+        }))?;
+        self.owed_s = 0.0;
+        take(vehicle, &state);
+        Ok(())
+    }
+
+    /// `dt` seconds towards `setpoint`, in whole PyFlyt periods.
+    pub(crate) fn step(
+        &mut self,
+        vehicle: &mut Vehicle,
+        setpoint: &Setpoint,
+        limits: &VehicleLimits,
+        dt: f64,
+    ) -> Result<(), PyflytError> {
+        let dt = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
+        let aim = vehicle.aim(setpoint, limits);
+        self.owed_s += dt;
+        let n = (self.owed_s / self.step_s).floor();
+        if n < 1.0 {
+            return Ok(());
+        }
+        self.owed_s -= n * self.step_s;
+        // Landed or killed: the motors stop (a killed vehicle falls, a landed one rests).
+        let (armed, setpoint) = match aim {
+            Some(aim) => (
+                true,
+                [
+                    aim.velocity_body.x,
+                    aim.velocity_body.y,
+                    aim.yaw_rate,
+                    aim.velocity_body.z,
+                ],
+            ),
+            None => (false, [0.0; 4]),
+        };
+        let state: State = self.worker.ask(&Step {
+            op: "step",
+            // The sim never steps more than 50 ms at once; the engine caps a request at 1 s.
+            n: n.min(120.0) as u64,
+            setpoint,
+            armed,
+        })?;
+        take(vehicle, &state);
+        if !armed && vehicle.mode == FlightMode::Landed {
+            vehicle.velocity_body = Vector3::zeros();
+            vehicle.yaw_rate = 0.0;
+        }
+        vehicle.touch_down(GROUND_M);
+        Ok(())
+    }
+}
+
+/// PyFlyt's state into the sim's vehicle (a value that is not finite leaves the field as it was:
+/// nothing non-finite leaves the sim).
+fn take(vehicle: &mut Vehicle, state: &State) {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if finite(&state.position_m) && state.yaw_rad.is_finite() {
+        vehicle.position = Vector3::from(state.position_m);
+        vehicle.yaw = crate::vehicle::wrap_angle(state.yaw_rad);
+    }
+    if finite(&state.velocity_body_m_s) && finite(&state.gyro_rad_s) {
+        vehicle.velocity_body = Vector3::from(state.velocity_body_m_s);
+        vehicle.yaw_rate = state.gyro_rad_s[2];
+    }
+    if finite(&state.accel_body_m_s2) {
+        vehicle.accel_body = Vector3::from(state.accel_body_m_s2);
+    }
+}
+
+/// The world as the engine's scene builds it: the arena and the obstacle boxes.
+pub(crate) fn world_json(world: &World) -> serde_json::Value {
+    json!({
+        "arena": { "x_m": world.arena.x_m, "y_m": world.arena.y_m, "z_m": world.arena.z_m },
+        "obstacles": world.obstacles.iter()
+            .map(|o| json!({ "min_m": o.min_m, "max_m": o.max_m }))
+            .collect::<Vec<_>>(),
+    })
+}
