@@ -16,46 +16,14 @@ use std::{
     time::{Duration, Instant},
 };
 
-use hitl_flow_e2e::{events::UpEvents, *};
+use hitl_flow_e2e::{events::UpEvents, watch::Watch, *};
 use hitl_schemas::{
     ControlSource, ControlTick, EpisodeEvent, EpisodeEventKind, FlightMode, InterventionCause,
-    Message, VehicleState,
+    VehicleState,
 };
-use zenoh::{handlers::FifoChannelHandler, pubsub::Subscriber, sample::Sample, Session, Wait};
+use zenoh::Session;
 
 const HOVER_BUDGET: Duration = Duration::from_millis(200);
-
-/// A typed subscription with a "wait until" that fails with the last message seen.
-struct Watch<M> {
-    subscriber: Subscriber<FifoChannelHandler<Sample>>,
-    _type: std::marker::PhantomData<M>,
-}
-
-impl<M: Message + std::fmt::Debug> Watch<M> {
-    fn new(session: &Session, key: String) -> Self {
-        Watch {
-            subscriber: session.declare_subscriber(key).wait().unwrap(),
-            _type: std::marker::PhantomData,
-        }
-    }
-
-    fn until(&self, what: &str, timeout: Duration, want: impl Fn(&M) -> bool) -> (M, Instant) {
-        let deadline = Instant::now() + timeout;
-        let mut last = None;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            let Ok(Some(sample)) = self.subscriber.recv_timeout(left) else {
-                panic!("never {what} within {timeout:?}; last: {last:?}");
-            };
-            let at = Instant::now();
-            let message: M = hitl_schemas::decode(&sample.payload().to_bytes()).unwrap();
-            if want(&message) {
-                return (message, at);
-            }
-            last = Some(message);
-        }
-    }
-}
 
 struct Flight {
     up: UpEvents,

@@ -11,6 +11,7 @@ pub mod events;
 pub mod logfile;
 pub mod netns;
 pub mod process;
+pub mod watch;
 
 use std::{
     path::{Path, PathBuf},
