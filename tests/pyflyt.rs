@@ -18,6 +18,7 @@ use std::{
 
 use hitl_flow_e2e::{
     events::{FlowEvent, UpEvents},
+    process,
     watch::Watch,
     *,
 };
@@ -45,14 +46,17 @@ fn engine_params() -> String {
 
 #[test]
 fn the_engine_steps_turns_and_draws_as_commanded_in_lockstep() {
-    let output = Command::new(pyflyt_python())
-        .arg(repo().join("tests/python/pyflyt_check.py"))
-        .arg(repo())
-        .output()
-        .unwrap();
-    let text = output_text(&output);
+    let mut check = process::Collected::spawn(
+        Command::new(pyflyt_python())
+            .arg(repo().join("tests/python/pyflyt_check.py"))
+            .arg(repo()),
+        "pyflyt_check",
+    );
+    // Four engine starts (each compiles PyFlyt's controllers) and about 40 s of flight.
+    let status = check.wait_exit(Duration::from_secs(240));
+    let text = check.output();
     eprintln!("{text}");
-    assert!(output.status.success(), "{text}");
+    assert!(status.success(), "{text}");
     assert!(text.contains("all checks hold"), "{text}");
 }
 
@@ -91,9 +95,8 @@ fn the_shipped_flow_flies_pyflyt_to_the_tag_with_the_same_operators() {
     assert!(!output.contains("pybullet build time"), "{output}");
 }
 
-#[test]
-fn killing_the_arbiter_the_sim_hovers_then_lands_the_pyflyt_vehicle() {
-    let name = "pyflyt-kill-arbiter";
+/// A rollout flow on PyFlyt in which the expert never takes over, flown by the policy.
+fn flown_by_the_policy(name: &str) -> (UpEvents, zenoh::Session, Watch<VehicleState>) {
     let dir = temp_dir(name);
     let flow = write(
         &dir,
@@ -112,6 +115,57 @@ fn killing_the_arbiter_the_sim_hovers_then_lands_the_pyflyt_vehicle() {
     states.until("flown by the policy", Duration::from_secs(90), |s| {
         s.mode == FlightMode::Velocity && s.last_command_source == ControlSource::Policy
     });
+    (up, session, states)
+}
+
+#[test]
+fn estop_halts_and_lands_the_pyflyt_vehicle_and_a_stop_in_the_air_lands_it_first() {
+    let name = "pyflyt-estop";
+    let (mut up, _session, states) = flown_by_the_policy(name);
+    // Fast enough that PyFlyt's own braking (a time constant of about 0.6 s) would still show
+    // by the time `estop` has its answer; the policy flies at up to 1 m/s.
+    let (flying, _) = states.until("moving at 0.4 m/s", Duration::from_secs(20), |s| {
+        s.velocity_body_m_s[0].hypot(s.velocity_body_m_s[1]) > 0.4
+    });
+    let estop = Command::new(bin())
+        .args(["estop", name, "--port", &up.port.to_string()])
+        .output()
+        .unwrap();
+    assert!(estop.status.success(), "{}", output_text(&estop));
+    // `estop` returns once the sim has answered, so it has halted: the halt is at once, the
+    // first state after it has stopped moving sideways (the builtin engine's behaviour), not
+    // after PyFlyt's controllers have braked.
+    let answered_ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
+    let (landing, _) = states.until("landing in e-stop", Duration::from_secs(2), |s| {
+        s.header.stamp_ns > answered_ns && s.last_command_source == ControlSource::Estop
+    });
+    let sideways = landing.velocity_body_m_s[0].hypot(landing.velocity_body_m_s[1]);
+    eprintln!(
+        "e-stop at {:.2} m/s: {sideways:.3} m/s in its first state ({:?}, {:.2} m)",
+        flying.velocity_body_m_s[0].hypot(flying.velocity_body_m_s[1]),
+        landing.mode,
+        landing.altitude_m
+    );
+    assert!(sideways < 0.1, "{landing:?}");
+    assert!(landing.altitude_m > 0.3, "{landing:?}");
+    // Stopped while still in the air: the sim lands it on PyFlyt's physics before it exits.
+    up.signal(libc::SIGINT);
+    let status = up.wait_exit(Duration::from_secs(30));
+    let output = up.output();
+    assert!(status.success(), "{output}");
+    assert!(
+        output.contains("landing first") && output.contains("landed after"),
+        "{output}"
+    );
+    assert!(!output.contains("PyFlyt physics process ended"), "{output}");
+}
+
+#[test]
+fn killing_the_arbiter_the_sim_hovers_then_lands_the_pyflyt_vehicle() {
+    let (mut up, _session, states) = flown_by_the_policy("pyflyt-kill-arbiter");
     send_signal(up.started("arbiter", Duration::from_secs(5)), libc::SIGKILL);
     let killed = Instant::now();
     // The sim's watchdog (command_timeout_s 0.1, land_timeout_s 1.5), on PyFlyt's physics.
@@ -131,15 +185,12 @@ fn killing_the_arbiter_the_sim_hovers_then_lands_the_pyflyt_vehicle() {
         landed.altitude_m,
         killed.elapsed().as_secs_f64()
     );
-    // On PyFlyt's floor (its body rests a little above z = 0), not in the air.
-    assert!(landed.altitude_m < 0.06, "{landed:?}");
+    // Landed means touching something and no longer descending: here the floor (the body
+    // rests a centimetre or two above it).
+    assert!(landed.altitude_m < 0.05, "{landed:?}");
     up.signal(libc::SIGINT);
     let status = up.wait_exit(Duration::from_secs(30));
-    assert!(
-        !up.output().contains("PyFlyt physics process ended"),
-        "a stop ends the engine after the sim, not before: {status:?}\n{}",
-        up.output()
-    );
+    assert!(status.success(), "{}", up.output());
 }
 
 #[test]

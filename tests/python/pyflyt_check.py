@@ -15,6 +15,7 @@ from pathlib import Path
 WORLD = {
     "arena": {"x_m": [-1.0, 40.0], "y_m": [-10.0, 10.0], "z_m": [0.0, 3.0]},
     "obstacles": [{"min_m": [30.0, -1.0, 0.0], "max_m": [31.0, 1.0, 2.0]}],
+    "tag_wall": {"point_m": [40.0, 0.0, 1.2], "normal": [-1.0, 0.0, 0.0]},
 }
 STEPS_PER_S = 120  # PyFlyt's control rate (the engine reports step_s = 1/120)
 failures = []
@@ -68,6 +69,7 @@ def flights(worker: Path) -> None:
     after = engine.fly([1.0, 0, 0, 0], 2.0)
     travelled = after["position_m"][0] - before["position_m"][0]
     check(abs(travelled - 2.0) <= 0.1, f"u = 1 m/s for 2 s: {travelled:.3f} m along x (2 m ± 5 %)")
+    check(abs(after["velocity_m_s"][0] - 1.0) < 0.05, f"... at {after['velocity_m_s'][0]:.3f} m/s")
     sideways = abs(after["position_m"][1] - before["position_m"][1])
     check(sideways < 0.05, f"... and {sideways:.3f} m sideways")
     check(abs(after["position_m"][2] - 1.2) < 0.15, f"... at height {after['position_m'][2]:.3f} m (held near 1.2 m)")
@@ -100,8 +102,24 @@ def flights(worker: Path) -> None:
         max(abs(a - b) for a, b in zip(reset["position_m"], [2.0, -1.0, 1.0])) < 1e-6 and abs(reset["yaw_rad"] - 1.0) < 1e-6,
         f"a reset puts the vehicle at its new start: {reset['position_m']}, yaw {reset['yaw_rad']:.3f}",
     )
-    landed = engine.ask({"op": "step", "n": 240, "setpoint": [0, 0, 0, 0], "armed": False})
-    check(landed["position_m"][2] < 0.1, f"disarmed, it falls to the floor: z = {landed['position_m'][2]:.3f} m")
+    # Disarmed, it falls as anything does: 0.2 s from 1 m is 0.196 m, and it keeps time.
+    falling = engine.ask({"op": "step", "n": 24, "setpoint": [0, 0, 0, 0], "armed": False})
+    fell = 1.0 - falling["position_m"][2]
+    check(abs(fell - 0.196) < 0.03, f"disarmed, it falls: {fell:.3f} m in 0.2 s (g t²/2 = 0.196 m)")
+    check(abs(falling["time_s"] - reset["time_s"] - 0.2) < 1e-6, f"... and 0.2 s passed: {falling['time_s'] - reset['time_s']:.4f} s")
+    landed = engine.ask({"op": "step", "n": 120, "setpoint": [0, 0, 0, 0], "armed": False})
+    check(landed["position_m"][2] < 0.1 and landed["contact"], f"... to the floor, touching it: z = {landed['position_m'][2]:.3f} m")
+
+    # The e-stop's halt: horizontal motion and turning stop at once, the fall goes on.
+    engine.ask({"op": "reset", "position_m": [2.0, 0.0, 1.5], "yaw_rad": 0.0})
+    engine.fly([0, 0, 0, 0], 2.0)
+    moving = engine.fly([1.5, 0.0, 0.5, -0.3], 2.0)
+    halted = engine.ask({"op": "halt"})
+    check(
+        abs(moving["velocity_m_s"][0]) > 1.0 and abs(halted["velocity_m_s"][0]) < 1e-6 and abs(halted["velocity_m_s"][1]) < 1e-6 and abs(halted["yaw_rate_rad_s"]) < 1e-6,
+        f"a halt stops it moving and turning: {moving['velocity_m_s'][0]:.2f} → {halted['velocity_m_s'][0]:.2f} m/s, yaw rate {halted['yaw_rate_rad_s']:.2f}",
+    )
+    check(abs(halted["velocity_m_s"][2] - moving["velocity_m_s"][2]) < 1e-6, "... its vertical speed stays, for the landing")
     check(engine.close() == 0, "closing its stdin ends the process cleanly")
 
 
@@ -124,11 +142,17 @@ def camera(worker: Path) -> None:
         "normal": [-1.0, 0.0, 0.0],
         "cells": cells,
     }
-    world = {"arena": {"x_m": [-1.0, 6.0], "y_m": [-3.0, 3.0], "z_m": [0.0, 3.0]}, "obstacles": []}
+    # The tag floats at x = 5.5, a metre before the far wall: its own wall stands behind it.
+    tag["corners"] = [[c[0] - 0.5, c[1], c[2]] for c in tag["corners"]]
+    world = {
+        "arena": {"x_m": [-1.0, 6.0], "y_m": [-3.0, 3.0], "z_m": [0.0, 3.0]},
+        "obstacles": [],
+        "tag_wall": {"point_m": [5.5, 0.0, 1.2], "normal": [-1.0, 0.0, 0.0]},
+    }
     cam = {"width": 320, "height": 240, "fx": 250.0, "fy": 250.0, "cx": None, "cy": None, "pitch_down_deg": 0.0}
     engine = Engine(worker, "camera", {"world": world, "tag": tag, "camera": cam, "renderer": "tiny"})
     check(engine.init.get("renderer") == "tiny", f"the tiny renderer: {engine.init}")
-    reply, pixels = engine.ask({"op": "render", "position_m": [4.0, 0.0, 1.2], "yaw_rad": 0.0}, raw=True)
+    reply, pixels = engine.ask({"op": "render", "position_m": [3.5, 0.0, 1.2], "yaw_rad": 0.0}, raw=True)
     check(len(pixels) == 320 * 240 == reply.get("bytes"), f"a 320x240 mono8 frame: {reply}")
     # 2 m from the tag: the black square spans 250 * 0.5 / 2 = 62.5 px around the centre.
     def mean(x0, x1, y0, y1):

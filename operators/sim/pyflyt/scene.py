@@ -1,6 +1,7 @@
 """The world the sim's file describes, built in a pybullet client: floor, the arena's walls and
 ceiling, the obstacle boxes and the tag, the same for physics and camera."""
 
+import math
 import os
 import struct
 import tempfile
@@ -34,6 +35,24 @@ def arena(client, world, collide):
     box(client, [x0, y0 - w, z0], [x1, y0, z1], WALL_GREY, collide)
     for obstacle in world.get("obstacles", []):
         box(client, obstacle["min_m"], obstacle["max_m"], BOX_GREY, collide)
+    wall = world.get("tag_wall")
+    if wall is not None:
+        tag_wall(client, wall, (x0, x1, y0, y1, z0, z1), collide)
+
+
+def tag_wall(client, wall, bounds, collide):
+    """The wall the tag hangs on, as the sim has it: the whole plane through the tag, floor to
+    ceiling, behind it (it coincides with an arena wall when the tag is on one)."""
+    x0, x1, y0, y1, z0, z1 = bounds
+    normal = np.asarray(wall["normal"], float)
+    span = math.hypot(x1 - x0, y1 - y0)
+    half = [WALL_M / 2.0, span, (z1 - z0) / 2.0]
+    centre = np.asarray(wall["point_m"], float) - normal * WALL_M / 2.0
+    centre[2] = (z0 + z1) / 2.0
+    orientation = client.getQuaternionFromEuler([0.0, 0.0, math.atan2(normal[1], normal[0])])
+    visual = client.createVisualShape(client.GEOM_BOX, halfExtents=half, rgbaColor=WALL_GREY)
+    shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half) if collide else -1
+    client.createMultiBody(0, shape, visual, centre.tolist(), orientation)
 
 
 def tag(client, tag_spec):

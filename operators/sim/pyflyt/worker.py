@@ -27,7 +27,22 @@ def line(level: str, message: str) -> None:
 
 
 def reply(obj: dict, payload: bytes = b"") -> None:
-    PROTOCOL.write(json.dumps(obj, separators=(",", ":")).encode() + b"\n" + payload)
+    # A NaN is no JSON: refused here (ValueError), said as an error, never sent as `NaN`.
+    PROTOCOL.write(json.dumps(obj, separators=(",", ":"), allow_nan=False).encode() + b"\n" + payload)
+
+
+def die_with_the_sim() -> None:
+    """SIGKILL when the sim's thread that started this process dies, however it dies: an engine
+    stuck in C code would otherwise never read the end of its stdin."""
+    try:
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:  # the sim was gone before the line above
+        os._exit(1)
 
 
 def serve(role: str) -> int:
@@ -35,6 +50,7 @@ def serve(role: str) -> int:
     # `up`'s stop, which reach the sim's whole process group, must not end physics mid-landing.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    die_with_the_sim()
     if role == "camera":
         # The sim runs at real-time priority for its commands; drawing is long compute.
         try:

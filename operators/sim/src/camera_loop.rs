@@ -38,23 +38,18 @@ pub(crate) struct Shutter {
     views: SyncSender<View>,
     pub taken: u64,
     pub skipped: u64,
-    gone: bool,
 }
 
 impl Shutter {
-    /// Hands `view` to the camera if it is waiting for one; else the frame is skipped.
-    pub(crate) fn expose(&mut self, view: View) {
+    /// Hands `view` to the camera if it is waiting for one; else the frame is skipped. False
+    /// once the camera thread has ended (it failed: its error is reported when it is joined).
+    pub(crate) fn expose(&mut self, view: View) -> bool {
         match self.views.try_send(view) {
             Ok(()) => self.taken += 1,
             Err(TrySendError::Full(_)) => self.skipped += 1,
-            Err(TrySendError::Disconnected(_)) => {
-                // The thread ended (its error is reported when it is joined).
-                if !self.gone {
-                    tracing::warn!("the camera thread has stopped: no more frames");
-                    self.gone = true;
-                }
-            }
+            Err(TrySendError::Disconnected(_)) => return false,
         }
+        true
     }
 }
 
@@ -79,7 +74,7 @@ pub(crate) fn spawn(
     let (views, exposed) = std::sync::mpsc::sync_channel(0);
     let corners = world.tag_corners();
     let camera_params = params.camera.clone();
-    let image_params = params.image.clone().unwrap_or_default();
+    let image_params = params.image_params();
     let frames_dir = params.write_frames.clone();
     let write_every = u64::from(params.write_every.max(1));
     let rng = ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(1));
@@ -107,7 +102,6 @@ pub(crate) fn spawn(
         views,
         taken: 0,
         skipped: 0,
-        gone: false,
     };
     Ok((shutter, camera))
 }

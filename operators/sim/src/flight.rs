@@ -118,13 +118,16 @@ impl Flight {
 
     /// Enters the e-stop, false if already in it. Either way the vehicle stops moving
     /// horizontally and turning now, not after the response lag, and lands in place.
-    pub fn estop(&mut self) -> bool {
+    pub fn estop(&mut self) -> Result<bool, SimError> {
         let entered = self.gate.estop();
         let v = &mut self.episode.vehicle;
         v.velocity_body.x = 0.0;
         v.velocity_body.y = 0.0;
         v.yaw_rate = 0.0;
-        entered
+        if let Dynamics::Pyflyt(physics) = &mut self.dynamics {
+            physics.halt(v)?;
+        }
+        Ok(entered)
     }
 
     /// Leaves the e-stop; false if it was not in one.

@@ -127,6 +127,13 @@ fn default_land_timeout() -> f64 {
 fn default_stop_land_timeout() -> f64 {
     4.5
 }
+impl Params {
+    /// The image degradations, the defaults when the params do not say.
+    pub(crate) fn image_params(&self) -> ImageParams {
+        self.image.clone().unwrap_or_default()
+    }
+}
+
 /// The builtin engine's velocity random walk when the params do not say (m/s per √s).
 pub(crate) const DEFAULT_PROCESS_NOISE_M_S: f64 = 0.05;
 fn default_write_every() -> u32 {

@@ -56,7 +56,7 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         watchdog: timing.watchdog,
         spawn_set: params.spawn_set,
         seed: params.seed,
-        light_variation: params.image.clone().unwrap_or_default().light_variation,
+        light_variation: params.image_params().light_variation,
         process_noise_m_s: params
             .process_noise_m_s
             .unwrap_or(crate::DEFAULT_PROCESS_NOISE_M_S),
@@ -166,7 +166,7 @@ impl Sim {
                         self.command(&command, event.received)?;
                     }
                 }
-                Event::Estop(request) => self.estop(request),
+                Event::Estop(request) => self.estop(request)?,
                 Event::Reset(request) => self.reset(request),
                 Event::Episode(e) => self.episode(&e, event.received)?,
                 Event::Physics => self.step()?,
@@ -174,7 +174,11 @@ impl Sim {
                     // The frame's instant is a physics step of its own: the camera renders
                     // the vehicle as it is now, not as of the last 200 Hz step.
                     self.step()?;
-                    self.shutter.expose(self.flight.view(self.stepped_ns));
+                    if !self.shutter.expose(self.flight.view(self.stepped_ns)) {
+                        // Its error comes when it is joined; the vehicle lands first.
+                        tracing::warn!("the camera has stopped: landing, then stopping the sim");
+                        return Ok(());
+                    }
                 }
                 Event::Imu => {
                     self.imu_out.send(self.flight.imu(self.stepped_ns))?;
@@ -242,9 +246,18 @@ impl Sim {
 
     /// Answers `estop`: every request lands in place and ignores every command until a reset
     /// ([`keys::ESTOP_RESET`]), whatever it carries.
-    fn estop(&mut self, request: Request) {
+    fn estop(&mut self, request: Request) -> Result<(), NodeError> {
         let altitude_m = self.flight.altitude_m();
-        let entered = self.flight.estop();
+        let entered = match self.flight.estop() {
+            Ok(entered) => entered,
+            Err(e) => {
+                // In e-stop all the same (the gate obeys no command); but the engine is gone,
+                // and the sim with it: the requester hears it.
+                let message = format!("in e-stop, but the vehicle's engine failed: {e}");
+                self.reply_estop(request, false, message);
+                return Err(NodeError::operator(e));
+            }
+        };
         let mut message = if entered {
             let message = format!(
                 "landing in place from {altitude_m:.2} m; every command is ignored until reset"
@@ -258,6 +271,7 @@ impl Sim {
             message = format!("{RESET_IS_ITS_OWN_VERB}; {message}");
         }
         self.reply_estop(request, true, message);
+        Ok(())
     }
 
     /// Answers `estop/reset`: leaves the e-stop only once the vehicle has landed; it then stays

@@ -231,7 +231,7 @@ proptest! {
                     prop_assert_eq!(finite, !matches!(accepted, Accepted::NonFinite { .. }));
                 }
                 Input::Estop => {
-                    flight.estop();
+                    flight.estop().unwrap();
                     let v = &flight.episode.vehicle.velocity_body;
                     prop_assert!(v.x == 0.0 && v.y == 0.0, "still moving: {v:?}");
                 }

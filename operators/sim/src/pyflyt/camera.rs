@@ -1,13 +1,19 @@
 //! The camera in pybullet: the world (and the tag, drawn from the C library's own tag36h11
 //! cells) seen through the sim's pinhole from the pose the sim's loop hands over, as mono8.
 
-use std::path::{Path, PathBuf};
+use std::{
+    path::{Path, PathBuf},
+    time::Duration,
+};
 
 use serde::Deserialize;
 use serde_json::json;
 
 use super::{physics::world_json, worker::Worker, PyflytError, Renderer, Scripts};
 use crate::{CameraParams, TagPattern, World};
+
+/// A frame takes tens of milliseconds to draw: a camera silent this long is stuck.
+const RENDER_DEADLINE: Duration = Duration::from_secs(5);
 
 pub(crate) struct CameraWorker {
     worker: Worker,
@@ -41,7 +47,13 @@ impl CameraWorker {
             "renderer": renderer.name(),
         });
         Ok(CameraWorker {
-            worker: Worker::start(python, scripts, "camera", &init)?,
+            worker: Worker::start(
+                python,
+                scripts,
+                "camera",
+                &init,
+                u64::from(camera.width) * u64::from(camera.height),
+            )?,
             python: python.to_owned(),
             width: camera.width,
             height: camera.height,
@@ -72,6 +84,7 @@ impl CameraWorker {
     ) -> Result<(), PyflytError> {
         let frame: Frame = self.worker.ask_bytes(
             &json!({ "op": "render", "position_m": position, "yaw_rad": yaw }),
+            RENDER_DEADLINE,
             pixels,
         )?;
         let expected = u64::from(self.width) * u64::from(self.height);

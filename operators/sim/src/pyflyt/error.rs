@@ -24,8 +24,16 @@ pub enum PyflytError {
     },
     #[error("cannot write the PyFlyt engine's scripts to a temporary directory: {0}")]
     Scripts(#[source] std::io::Error),
-    #[error("the PyFlyt {role} process ended ({status}); its last lines are in the log above")]
+    #[error("the PyFlyt {role} process ended ({status}); anything it said is in the log above")]
     Ended { role: &'static str, status: String },
+    #[error(
+        "the PyFlyt {role} process did not answer within {after:?}, so it was killed: an engine \
+         that hangs would stop the sim's watchdog and e-stop"
+    )]
+    Hung {
+        role: &'static str,
+        after: std::time::Duration,
+    },
     #[error("the PyFlyt {role} process refused a request: {message}")]
     Refused { role: &'static str, message: String },
     #[error("the PyFlyt {role} process answered what is not its protocol: {message}")]

@@ -3,7 +3,10 @@
 //! whole control periods of PyFlyt's own, and the pose and velocities come back. The time asked
 //! for is the time that passed: what a period does not cover waits for the next step.
 
-use std::path::{Path, PathBuf};
+use std::{
+    path::{Path, PathBuf},
+    time::Duration,
+};
 
 use hitl_schemas::FlightMode;
 use nalgebra::Vector3;
@@ -16,8 +19,14 @@ use crate::{
     world::{VehicleLimits, World},
 };
 
-/// Below this the vehicle is on the ground: PyFlyt's body rests a little above z = 0.
-pub(crate) const GROUND_M: f64 = 0.05;
+/// The most control periods one request steps; the engine refuses more (physics.py, MAX_STEPS).
+/// The sim steps at most 50 ms at once, six periods.
+const MAX_STEPS: f64 = 120.0;
+/// A step of a few periods takes a millisecond or two: an engine silent this long is stuck.
+const STEP_DEADLINE: Duration = Duration::from_secs(2);
+/// A landing ends when the vehicle touches something and no longer descends faster than this
+/// (m/s): on the floor, or on top of a box.
+const LANDED_BELOW_M_S: f64 = 0.05;
 
 pub(crate) struct Physics {
     worker: Worker,
@@ -31,9 +40,12 @@ pub(crate) struct Physics {
 struct State {
     position_m: [f64; 3],
     yaw_rad: f64,
-    velocity_body_m_s: [f64; 3],
-    accel_body_m_s2: [f64; 3],
-    gyro_rad_s: [f64; 3],
+    /// In the sim's body frame: turning with the yaw only.
+    velocity_m_s: [f64; 3],
+    accel_m_s2: [f64; 3],
+    yaw_rate_rad_s: f64,
+    /// Touching anything (the floor, a wall, a box).
+    contact: bool,
 }
 
 #[derive(Serialize)]
@@ -55,12 +67,13 @@ impl Physics {
         let init = json!({
             "op": "init",
             "world": world_json(world),
-            // PyFlyt draws motor noise from it; 0 would mean "unseeded" there.
-            "seed": seed.wrapping_add(1) % (1 << 31),
+            // PyFlyt's motor noise is drawn from it; in [1, 2³¹ − 1), as numpy takes it.
+            "seed": seed % ((1 << 31) - 1) + 1,
+            "max_vz_m_s": world.vehicle.max_velocity_m_s[2],
             "start": { "position_m": [0.0, 0.0, 1.0], "yaw_rad": 0.0 },
         });
         Ok(Physics {
-            worker: Worker::start(python, scripts, "physics", &init)?,
+            worker: Worker::start(python, scripts, "physics", &init, 0)?,
             python: python.to_owned(),
             step_s: 0.0,
             owed_s: 0.0,
@@ -95,10 +108,18 @@ impl Physics {
     /// The vehicle hovering at its start again: PyFlyt's too.
     pub(crate) fn reset(&mut self, vehicle: &mut Vehicle) -> Result<(), PyflytError> {
         let position: [f64; 3] = vehicle.position.into();
-        let state: State = self.worker.ask(&json!({
-            "op": "reset", "position_m": position, "yaw_rad": vehicle.yaw,
-        }))?;
+        let state: State = self.worker.ask(
+            &json!({ "op": "reset", "position_m": position, "yaw_rad": vehicle.yaw }),
+            STEP_DEADLINE,
+        )?;
         self.owed_s = 0.0;
+        take(vehicle, &state);
+        Ok(())
+    }
+
+    /// The e-stop: PyFlyt's vehicle stops moving horizontally and turning now, as the builtin's.
+    pub(crate) fn halt(&mut self, vehicle: &mut Vehicle) -> Result<(), PyflytError> {
+        let state: State = self.worker.ask(&json!({ "op": "halt" }), STEP_DEADLINE)?;
         take(vehicle, &state);
         Ok(())
     }
@@ -114,11 +135,11 @@ impl Physics {
         let dt = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
         let aim = vehicle.aim(setpoint, limits);
         self.owed_s += dt;
-        let n = (self.owed_s / self.step_s).floor();
+        let n = (self.owed_s / self.step_s).floor().min(MAX_STEPS);
         if n < 1.0 {
             return Ok(());
         }
-        self.owed_s -= n * self.step_s;
+        self.owed_s = (self.owed_s - n * self.step_s).max(0.0);
         // Landed or killed: the motors stop (a killed vehicle falls, a landed one rests).
         let (armed, setpoint) = match aim {
             Some(aim) => (
@@ -132,46 +153,52 @@ impl Physics {
             ),
             None => (false, [0.0; 4]),
         };
-        let state: State = self.worker.ask(&Step {
-            op: "step",
-            // The sim never steps more than 50 ms at once; the engine caps a request at 1 s.
-            n: n.min(120.0) as u64,
-            setpoint,
-            armed,
-        })?;
+        let state: State = self.worker.ask(
+            &Step {
+                op: "step",
+                n: n as u64,
+                setpoint,
+                armed,
+            },
+            STEP_DEADLINE,
+        )?;
         take(vehicle, &state);
-        if !armed && vehicle.mode == FlightMode::Landed {
-            vehicle.velocity_body = Vector3::zeros();
-            vehicle.yaw_rate = 0.0;
+        match vehicle.mode {
+            FlightMode::Landed => {
+                vehicle.velocity_body = Vector3::zeros();
+                vehicle.yaw_rate = 0.0;
+            }
+            FlightMode::Landing if state.contact && state.velocity_m_s[2] > -LANDED_BELOW_M_S => {
+                vehicle.mode = FlightMode::Landed;
+                vehicle.velocity_body = Vector3::zeros();
+                vehicle.yaw_rate = 0.0;
+            }
+            _ => {}
         }
-        vehicle.touch_down(GROUND_M);
         Ok(())
     }
 }
 
-/// PyFlyt's state into the sim's vehicle (a value that is not finite leaves the field as it was:
-/// nothing non-finite leaves the sim).
+/// PyFlyt's state into the sim's vehicle. The engine sends finite numbers only (a NaN is an
+/// error there, never a value), and serde refuses anything else.
 fn take(vehicle: &mut Vehicle, state: &State) {
-    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-    if finite(&state.position_m) && state.yaw_rad.is_finite() {
-        vehicle.position = Vector3::from(state.position_m);
-        vehicle.yaw = crate::vehicle::wrap_angle(state.yaw_rad);
-    }
-    if finite(&state.velocity_body_m_s) && finite(&state.gyro_rad_s) {
-        vehicle.velocity_body = Vector3::from(state.velocity_body_m_s);
-        vehicle.yaw_rate = state.gyro_rad_s[2];
-    }
-    if finite(&state.accel_body_m_s2) {
-        vehicle.accel_body = Vector3::from(state.accel_body_m_s2);
-    }
+    vehicle.position = Vector3::from(state.position_m);
+    vehicle.yaw = crate::vehicle::wrap_angle(state.yaw_rad);
+    vehicle.velocity_body = Vector3::from(state.velocity_m_s);
+    vehicle.yaw_rate = state.yaw_rate_rad_s;
+    vehicle.accel_body = Vector3::from(state.accel_m_s2);
 }
 
-/// The world as the engine's scene builds it: the arena and the obstacle boxes.
+/// The world as the engine's scene builds it: the arena, the obstacle boxes, and the wall the
+/// tag hangs on.
 pub(crate) fn world_json(world: &World) -> serde_json::Value {
+    let centre: [f64; 3] = world.tag_center().into();
+    let normal: [f64; 3] = world.tag_normal().into();
     json!({
         "arena": { "x_m": world.arena.x_m, "y_m": world.arena.y_m, "z_m": world.arena.z_m },
         "obstacles": world.obstacles.iter()
             .map(|o| json!({ "min_m": o.min_m, "max_m": o.max_m }))
             .collect::<Vec<_>>(),
+        "tag_wall": { "point_m": centre, "normal": normal },
     })
 }

@@ -1,12 +1,18 @@
 //! One engine process and its protocol: a JSON request per line on its stdin, a JSON reply per
 //! line on its stdout, raw bytes after a reply that announces them (`"bytes": n`). Its stderr is
-//! the sim's, so what PyFlyt says reaches the flow's log under the sim's name. Dropping a worker
-//! closes its stdin, which ends it, and reaps it.
+//! the sim's, so what PyFlyt says reaches the flow's log under the sim's name.
+//!
+//! Replies are read on a thread of their own and waited for with a deadline: an engine that
+//! hangs must not hang the sim, whose loop runs the watchdog and answers the e-stop. A process
+//! past its deadline is killed and the request fails. Dropping a worker closes its stdin, which
+//! ends it, and reaps it.
 
 use std::{
     io::{BufRead, BufReader, Read, Write},
     path::Path,
     process::{Child, ChildStdin, ChildStdout, Command, Stdio},
+    sync::mpsc::{Receiver, RecvTimeoutError},
+    time::Duration,
 };
 
 use serde::{de::DeserializeOwned, Serialize};
@@ -14,24 +20,32 @@ use serde_json::Value;
 
 use super::{PyflytError, Scripts};
 
-/// A reply announcing more than this many bytes is not a frame (8192² grey pixels).
-const MAX_FRAME_BYTES: u64 = 8192 * 8192;
+/// A reply line longer than this is not the protocol.
+const MAX_LINE_BYTES: u64 = 1 << 20;
+/// How long an engine may take to start: PyFlyt compiles its controllers on its first step.
+pub(crate) const START_DEADLINE: Duration = Duration::from_secs(120);
+/// After its stdin closes, how long an engine has to end before it is killed.
+const END_GRACE: Duration = Duration::from_secs(1);
+
+/// A reply, or what ended the reading.
+type Reply = Result<(Value, Vec<u8>), String>;
 
 pub(crate) struct Worker {
     role: &'static str,
     child: Child,
     stdin: Option<ChildStdin>,
-    stdout: BufReader<ChildStdout>,
-    line: String,
+    replies: Receiver<Reply>,
 }
 
 impl Worker {
     /// Starts `python worker.py role` and sends it `init` (its answer is read by [`Worker::ready`]).
+    /// A reply announcing more than `max_payload` bytes breaks the protocol.
     pub(crate) fn start(
         python: &Path,
         scripts: &Scripts,
         role: &'static str,
         init: &impl Serialize,
+        max_payload: u64,
     ) -> Result<Worker, PyflytError> {
         let mut child = Command::new(python)
             // No user site, no PYTHON* variables: the venv's packages and these scripts only.
@@ -54,12 +68,29 @@ impl Worker {
                 message: "its pipes were not opened".into(),
             });
         };
+        // One reply in hand at most: the protocol is one request, one reply.
+        let (sender, replies) = std::sync::mpsc::sync_channel(1);
+        std::thread::Builder::new()
+            .name(format!("pyflyt-{role}"))
+            .spawn(move || {
+                let mut stdout = BufReader::new(stdout);
+                loop {
+                    let reply = read_reply(&mut stdout, max_payload);
+                    let end = reply.is_err();
+                    if sender.send(reply).is_err() || end {
+                        return;
+                    }
+                }
+            })
+            .map_err(|e| PyflytError::Protocol {
+                role,
+                message: format!("cannot start its reader thread: {e}"),
+            })?;
         let mut worker = Worker {
             role,
             child,
             stdin: Some(stdin),
-            stdout: BufReader::new(stdout),
-            line: String::new(),
+            replies,
         };
         worker.send(init)?;
         Ok(worker)
@@ -68,7 +99,7 @@ impl Worker {
     /// The answer to `init`: what the process reports about itself, or why it cannot run
     /// (a missing package says which, with `python` to name the environment).
     pub(crate) fn ready(&mut self, python: &Path) -> Result<Value, PyflytError> {
-        let reply = self.reply()?;
+        let (reply, _) = self.reply(START_DEADLINE)?;
         if reply.get("missing").and_then(Value::as_bool) == Some(true) {
             return Err(PyflytError::Missing {
                 role: self.role,
@@ -79,38 +110,26 @@ impl Worker {
         self.ok(reply)
     }
 
-    /// One request, one typed reply.
+    /// One request, one typed reply within `deadline`.
     pub(crate) fn ask<R: DeserializeOwned>(
         &mut self,
         request: &impl Serialize,
+        deadline: Duration,
     ) -> Result<R, PyflytError> {
-        self.send(request)?;
-        let reply = self.reply()?;
-        let reply = self.ok(reply)?;
-        serde_json::from_value(reply).map_err(|e| self.protocol(e.to_string()))
+        self.ask_bytes(request, deadline, &mut Vec::new())
     }
 
-    /// One request whose reply announces `bytes` that follow it, read into `into`.
+    /// One request whose reply may announce bytes that follow it, read into `into`.
     pub(crate) fn ask_bytes<R: DeserializeOwned>(
         &mut self,
         request: &impl Serialize,
+        deadline: Duration,
         into: &mut Vec<u8>,
     ) -> Result<R, PyflytError> {
         self.send(request)?;
-        let reply = self.reply()?;
+        let (reply, payload) = self.reply(deadline)?;
         let reply = self.ok(reply)?;
-        let bytes = reply.get("bytes").and_then(Value::as_u64).unwrap_or(0);
-        if bytes > MAX_FRAME_BYTES {
-            return Err(self.protocol(format!("a frame of {bytes} bytes")));
-        }
-        into.clear();
-        let read = (&mut self.stdout)
-            .take(bytes)
-            .read_to_end(into)
-            .map_err(|e| self.ended(Some(e)))?;
-        if read as u64 != bytes {
-            return Err(self.ended(None));
-        }
+        *into = payload;
         serde_json::from_value(reply).map_err(|e| self.protocol(e.to_string()))
     }
 
@@ -122,19 +141,22 @@ impl Worker {
         };
         match stdin.write_all(&text).and_then(|()| stdin.flush()) {
             Ok(()) => Ok(()),
-            Err(e) => Err(self.ended(Some(e))),
+            Err(e) => Err(self.ended(Some(e.to_string()))),
         }
     }
 
-    fn reply(&mut self) -> Result<Value, PyflytError> {
-        self.line.clear();
-        match self.stdout.read_line(&mut self.line) {
-            Ok(0) => Err(self.ended(None)),
-            Ok(_) => serde_json::from_str(&self.line).map_err(|e| {
-                let line = self.line.trim_end().to_owned();
-                self.protocol(format!("{e} in {line:?}"))
-            }),
-            Err(e) => Err(self.ended(Some(e))),
+    fn reply(&mut self, deadline: Duration) -> Result<(Value, Vec<u8>), PyflytError> {
+        match self.replies.recv_timeout(deadline) {
+            Ok(Ok(reply)) => Ok(reply),
+            Ok(Err(why)) => Err(self.ended(Some(why))),
+            Err(RecvTimeoutError::Disconnected) => Err(self.ended(None)),
+            Err(RecvTimeoutError::Timeout) => {
+                let _ = self.child.kill();
+                Err(PyflytError::Hung {
+                    role: self.role,
+                    after: deadline,
+                })
+            }
         }
     }
 
@@ -155,15 +177,22 @@ impl Worker {
         }
     }
 
-    /// The process is gone (or its pipe broke): how it ended, once it has.
-    fn ended(&mut self, io: Option<std::io::Error>) -> PyflytError {
+    /// The process is gone (or its pipe broke): how it ended. It is killed first, so that the
+    /// wait is never long (a broken pipe can come from a process that is still alive).
+    fn ended(&mut self, why: Option<String>) -> PyflytError {
         self.stdin = None;
-        let status = match self.child.wait() {
-            Ok(status) => status.to_string(),
-            Err(e) => format!("cannot tell how: {e}"),
+        let status = match self.child.try_wait() {
+            Ok(Some(status)) => status.to_string(),
+            _ => {
+                let _ = self.child.kill();
+                match self.child.wait() {
+                    Ok(status) => status.to_string(),
+                    Err(e) => format!("cannot tell how: {e}"),
+                }
+            }
         };
-        let status = match io {
-            Some(e) => format!("{status}; {e}"),
+        let status = match why {
+            Some(why) => format!("{status}; {why}"),
             None => status,
         };
         PyflytError::Ended {
@@ -171,6 +200,42 @@ impl Worker {
             status,
         }
     }
+}
+
+/// One reply line and the bytes it announces; `Err` once the stream ends or breaks the protocol.
+fn read_reply(stdout: &mut BufReader<ChildStdout>, max_payload: u64) -> Reply {
+    let mut line = Vec::new();
+    let read = (&mut *stdout)
+        .take(MAX_LINE_BYTES)
+        .read_until(b'\n', &mut line)
+        .map_err(|e| e.to_string())?;
+    if read == 0 {
+        return Err("its output ended".into());
+    }
+    if line.last() != Some(&b'\n') {
+        return Err(format!("a reply line longer than {MAX_LINE_BYTES} bytes"));
+    }
+    let reply: Value = serde_json::from_slice(&line).map_err(|e| {
+        format!(
+            "{e} in the reply {:?}",
+            String::from_utf8_lossy(&line).trim_end()
+        )
+    })?;
+    let bytes = reply.get("bytes").and_then(Value::as_u64).unwrap_or(0);
+    if bytes > max_payload {
+        return Err(format!(
+            "a reply announcing {bytes} bytes (at most {max_payload} expected)"
+        ));
+    }
+    let mut payload = Vec::new();
+    let got = stdout
+        .take(bytes)
+        .read_to_end(&mut payload)
+        .map_err(|e| e.to_string())?;
+    if got as u64 != bytes {
+        return Err(format!("{got} of the {bytes} bytes it announced"));
+    }
+    Ok((reply, payload))
 }
 
 fn error_text(reply: &Value) -> String {
@@ -183,11 +248,16 @@ fn error_text(reply: &Value) -> String {
 
 impl Drop for Worker {
     fn drop(&mut self) {
-        // End of input ends its loop; it has nothing to save.
+        // End of input ends its loop: a moment to go by itself, then it is killed.
         self.stdin = None;
-        if !matches!(self.child.try_wait(), Ok(Some(_))) {
-            let _ = self.child.kill();
+        let deadline = std::time::Instant::now() + END_GRACE;
+        while std::time::Instant::now() < deadline {
+            if matches!(self.child.try_wait(), Ok(Some(_))) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
         }
+        let _ = self.child.kill();
         let _ = self.child.wait();
     }
 }
