@@ -150,8 +150,15 @@ def camera(worker: Path) -> None:
         "tag_wall": {"point_m": [5.5, 0.0, 1.2], "normal": [-1.0, 0.0, 0.0]},
     }
     cam = {"width": 320, "height": 240, "fx": 250.0, "fy": 250.0, "cx": None, "cy": None, "pitch_down_deg": 0.0}
-    engine = Engine(worker, "camera", {"world": world, "tag": tag, "camera": cam, "renderer": "tiny"})
-    check(engine.init.get("renderer") == "tiny", f"the tiny renderer: {engine.init}")
+    for renderer in ("tiny", "egl"):
+        draws_the_tag(worker, {"world": world, "tag": tag, "camera": cam, "renderer": renderer})
+
+
+def draws_the_tag(worker: Path, init: dict) -> None:
+    renderer = init["renderer"]
+    engine = Engine(worker, "camera", init)
+    # EGL falls back to tiny, with one line, where it cannot load; this machine has Mesa's.
+    check(engine.init.get("renderer") == renderer, f"the {renderer} renderer: {engine.init}")
     reply, pixels = engine.ask({"op": "render", "position_m": [3.5, 0.0, 1.2], "yaw_rad": 0.0}, raw=True)
     check(len(pixels) == 320 * 240 == reply.get("bytes"), f"a 320x240 mono8 frame: {reply}")
     # 2 m from the tag: the black square spans 250 * 0.5 / 2 = 62.5 px around the centre.
@@ -162,9 +169,9 @@ def camera(worker: Path) -> None:
     black = mean(140, 180, 100, 140)  # inside the black square (all cells black here)
     white = mean(160 - 36, 160 + 36, 120 - 38, 120 - 35)  # the white border's top band
     wall = mean(10, 60, 10, 60)
-    check(black < 0.5 * white, f"the tag is drawn where the pinhole puts it: black {black:.0f}, white border {white:.0f}")
-    check(abs(wall - black) > 30, f"... on a wall of another grey ({wall:.0f})")
-    check(engine.close() == 0, "the camera process ends cleanly")
+    check(black < 0.5 * white, f"{renderer}: the tag is drawn where the pinhole puts it: black {black:.0f}, white border {white:.0f}")
+    check(abs(wall - black) > 30, f"{renderer}: ... on a wall of another grey ({wall:.0f})")
+    check(engine.close() == 0, f"{renderer}: the camera process ends cleanly")
 
 
 def main() -> int:

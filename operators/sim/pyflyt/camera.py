@@ -9,21 +9,24 @@ import pybullet
 from pybullet_utils import bullet_client
 
 import scene
+from quiet import stderr_away
 
 
 class Camera:
     def __init__(self, request: dict, log):
         self.client = bullet_client.BulletClient(pybullet.DIRECT)
+        self.renderer = self.client.ER_TINY_RENDERER
+        self.renderer_name = "tiny"
+        # The plugin first: EGL draws only the bodies made after it is loaded (an EGL camera on
+        # a scene made before it sees an empty world).
+        if request.get("renderer") == "egl":
+            self.renderer_name = self.load_egl(log)
         scene.arena(self.client, request["world"], collide=False)
         scene.tag(self.client, request["tag"])
         cam = request["camera"]
         self.width, self.height = int(cam["width"]), int(cam["height"])
         self.pitch_down = math.radians(float(cam.get("pitch_down_deg", 0.0)))
         self.projection = projection(cam, near=0.05, far=50.0)
-        self.renderer = self.client.ER_TINY_RENDERER
-        self.renderer_name = "tiny"
-        if request.get("renderer") == "egl":
-            self.renderer_name = self.load_egl(log)
         # The first frame sets the renderer up: before the flow flies, not on its first frame.
         self.render([0.0, 0.0, 1.0], 0.0)
 
@@ -34,7 +37,11 @@ class Camera:
             import pkgutil
 
             egl = pkgutil.get_loader("eglRenderer")
-            if egl is None or self.client.loadPlugin(egl.get_filename(), "_eglRendererPlugin") < 0:
+            if egl is None:
+                raise RuntimeError("pybullet has no eglRenderer plugin")
+            with stderr_away():
+                loaded = self.client.loadPlugin(egl.get_filename(), "_eglRendererPlugin")
+            if loaded < 0:
                 raise RuntimeError("pybullet's eglRenderer plugin did not load")
         except Exception as failure:
             log("WARN", f"EGL unavailable ({failure}); rendering with pybullet's tiny renderer")

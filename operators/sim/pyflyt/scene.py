@@ -56,32 +56,35 @@ def tag_wall(client, wall, bounds, collide):
 
 
 def tag(client, tag_spec):
-    """The tag as a textured quad a millimetre in front of its wall: `corners` are the outer
+    """The tag as a textured quad a few millimetres in front of its wall: `corners` are the outer
     corners of its white border (bottom-left, bottom-right, top-right, top-left as seen from the
     front) and `cells` its rows from the top, 1 for white."""
     cells = np.asarray(tag_spec["cells"], dtype=np.uint8)
     scale = 16  # texels per cell: sharp edges under pybullet's bilinear lookup
     texels = np.kron(cells * 255, np.ones((scale, scale), dtype=np.uint8))
-    # Uncompressed 24-bit TGA, rows from the top: a format pybullet's texture loader reads.
-    height, width = texels.shape
-    header = bytes([0, 0, 2, 0, 0, 0, 0, 0, 0, 0, 0, 0]) + struct.pack("<HHBB", width, height, 24, 0x20)
-    fd, path = tempfile.mkstemp(prefix="hitl-tag-", suffix=".tga")
-    with os.fdopen(fd, "wb") as out:
-        out.write(header + np.repeat(texels[:, :, None], 3, axis=2).tobytes())
-    texture = client.loadTexture(path)
-    os.unlink(path)
     corners = np.asarray(tag_spec["corners"], float)
     normal = np.asarray(tag_spec["normal"], float)
-    corners = corners + normal * 0.001
-    visual = client.createVisualShape(
-        client.GEOM_MESH,
-        vertices=corners.tolist(),
-        indices=[0, 1, 2, 0, 2, 3],
-        # OpenGL's texture rows go up: v = 0 is the texture's last (bottom) row.
-        uvs=[[0, 0], [1, 0], [1, 1], [0, 1]],
-        normals=[normal.tolist()] * 4,
-        rgbaColor=[1, 1, 1, 1],
-    )
+    # 5 mm: nearer, OpenGL's depth test mixes the tag with its wall at a few metres (EGL).
+    corners = corners + normal * 0.005
+    with tempfile.TemporaryDirectory(prefix="hitl-tag-") as scratch:
+        # Uncompressed 24-bit TGA, rows from the top: a format pybullet's texture loader reads.
+        height, width = texels.shape
+        header = bytes([0, 0, 2, 0, 0, 0, 0, 0, 0, 0, 0, 0]) + struct.pack("<HHBB", width, height, 24, 0x20)
+        texture_path = os.path.join(scratch, "tag.tga")
+        with open(texture_path, "wb") as out:
+            out.write(header + np.repeat(texels[:, :, None], 3, axis=2).tobytes())
+        texture = client.loadTexture(texture_path)
+        # A mesh file, not vertices in the call: pybullet's EGL renderer draws only meshes it
+        # loads from files. OpenGL's texture rows go up: v = 0 is the texture's bottom row.
+        mesh_path = os.path.join(scratch, "tag.obj")
+        with open(mesh_path, "w") as out:
+            for corner in corners:
+                out.write("v {:.6f} {:.6f} {:.6f}\n".format(*corner))
+            for u, v in [(0, 0), (1, 0), (1, 1), (0, 1)]:
+                out.write(f"vt {u} {v}\n")
+            out.write("vn {:.6f} {:.6f} {:.6f}\n".format(*normal))
+            out.write("f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n")
+        visual = client.createVisualShape(client.GEOM_MESH, fileName=mesh_path, meshScale=[1, 1, 1], rgbaColor=[1, 1, 1, 1])
     body = client.createMultiBody(0, -1, visual, [0, 0, 0])
     client.changeVisualShape(body, -1, textureUniqueId=texture, rgbaColor=[1, 1, 1, 1])
     return body

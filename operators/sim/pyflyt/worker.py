@@ -13,6 +13,8 @@ import signal
 import sys
 import traceback
 
+from quiet import stderr_away
+
 # pybullet and PyFlyt print banners and cursor codes to stdout, from C and Python alike: the
 # protocol owns the real stdout, and the rest goes nowhere. What matters is logged on stderr,
 # which the sim passes on to the flow's log.
@@ -60,22 +62,16 @@ def serve(role: str) -> int:
     if role not in ("physics", "camera"):
         line("ERROR", f"unknown role {role!r}: expected physics or camera")
         return 2
-    # pybullet prints its build time on stderr as it loads: a line in every flow's log that
-    # says nothing, so stderr is away while it loads.
-    saved_stderr = os.dup(2)
-    os.dup2(os.open(os.devnull, os.O_WRONLY), 2)
     try:
-        if role == "physics":
-            from physics import Physics as Engine
-        else:
-            from camera import Camera as Engine
+        with stderr_away():
+            if role == "physics":
+                from physics import Physics as Engine
+            else:
+                from camera import Camera as Engine
     except ImportError as failure:
         # Said once, here, in words the sim repeats: the venv is missing or incomplete.
         reply({"error": f"cannot import {failure.name or failure}: {failure}", "missing": True})
         return 1
-    finally:
-        os.dup2(saved_stderr, 2)
-        os.close(saved_stderr)
     engine = None
     for raw in sys.stdin.buffer:
         try:

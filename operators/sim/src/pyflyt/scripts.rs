@@ -5,11 +5,12 @@ use std::path::{Path, PathBuf};
 
 use super::PyflytError;
 
-const FILES: [(&str, &str); 4] = [
+const FILES: [(&str, &str); 5] = [
     ("worker.py", include_str!("../../pyflyt/worker.py")),
     ("physics.py", include_str!("../../pyflyt/physics.py")),
     ("camera.py", include_str!("../../pyflyt/camera.py")),
     ("scene.py", include_str!("../../pyflyt/scene.py")),
+    ("quiet.py", include_str!("../../pyflyt/quiet.py")),
 ];
 
 /// The scripts on disk for as long as this lives.
