@@ -135,13 +135,15 @@ pub fn operator(op: &OperatorSpec, base: &Path, keep: impl Fn(&InputSpec) -> boo
 }
 
 /// Every string in `value` that names an existing file or directory relative to `base`, made
-/// absolute (the generated flow lives elsewhere).
+/// absolute (the generated flow lives elsewhere). Symbolic links stay: a venv's `bin/python` is
+/// one, and resolved it is the system's interpreter without the venv's packages.
 fn absolute(value: &Value, base: &Path) -> Value {
     match value {
         Value::String(s) if !s.is_empty() && Path::new(s).is_relative() => {
-            match std::fs::canonicalize(base.join(s)) {
-                Ok(path) => Value::String(path.display().to_string()),
-                Err(_) => value.clone(),
+            let path = base.join(s);
+            match std::path::absolute(&path) {
+                Ok(path) if path.exists() => Value::String(path.display().to_string()),
+                _ => value.clone(),
             }
         }
         Value::Array(items) => Value::Array(items.iter().map(|v| absolute(v, base)).collect()),
@@ -182,20 +184,33 @@ impl Up {
         timeout: Duration,
         grace_s: u32,
     ) -> anyhow::Result<Up> {
+        Up::spawn(
+            file,
+            port,
+            &["--until", until, "--grace", &grace_s.to_string()],
+            timeout,
+        )
+    }
+
+    /// `hitl-flow up FILE --episodes N`: the flow ends after its N-th episode.
+    pub fn start_for_episodes(
+        file: &Path,
+        port: u16,
+        episodes: u64,
+        timeout: Duration,
+    ) -> anyhow::Result<Up> {
+        Up::spawn(file, port, &["--episodes", &episodes.to_string()], timeout)
+    }
+
+    fn spawn(file: &Path, port: u16, args: &[&str], timeout: Duration) -> anyhow::Result<Up> {
         let log = file.with_extension("log");
         let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
         let err = out.try_clone()?;
         let child = Command::new(crate::exe::hitl_flow()?)
             .arg("up")
             .arg(file)
-            .args([
-                "--until",
-                until,
-                "--grace",
-                &grace_s.to_string(),
-                "--port",
-                &port.to_string(),
-            ])
+            .args(args)
+            .args(["--port", &port.to_string()])
             .args(["--timeout", &format!("{:.0}", timeout.as_secs_f64())])
             .stdin(Stdio::null())
             .stdout(out)
@@ -254,6 +269,11 @@ impl Up {
             );
             std::thread::sleep(Duration::from_millis(20));
         }
+    }
+
+    /// The flow's whole log so far.
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
     }
 
     /// The last lines of the flow's log.

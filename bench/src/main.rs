@@ -13,6 +13,7 @@ mod link;
 mod link_peer;
 mod netns;
 mod peer;
+mod pyflyt;
 mod record;
 mod stats;
 mod takeover;
@@ -25,7 +26,8 @@ use clap::{Parser, Subcommand};
 /// Measure the SDK's hop against raw Zenoh pub/sub (latency p50/p99, throughput); with a
 /// subcommand, the arbiter's override latency, the camera → command chain, the event loop's
 /// wake-up, the recorder's soak and headroom, the command's latency between two hosts, an
-/// eye tracker's gaze or a camera's frames through the flow.
+/// eye tracker's gaze, a camera's frames through the flow, or the goto-tag flow on the sim's
+/// PyFlyt engine.
 /// Each prints a Markdown table (docs/benchmarks.md).
 ///
 /// Build with `--release` first, with the hitl-flow the flows run:
@@ -54,6 +56,7 @@ enum What {
     Record(record::Args),
     Gaze(gaze::Args),
     Camera(camera::Args),
+    Pyflyt(pyflyt::Args),
     // What the benchmarks start: this executable again, as a peer or a flow's operator.
     #[command(hide = true)]
     Peer(peer::Args),
@@ -71,6 +74,8 @@ enum What {
     GazeProbe(gaze::ProbeArgs),
     #[command(hide = true)]
     CameraProbe(camera::ProbeArgs),
+    #[command(hide = true)]
+    PyflytProbe(pyflyt::ProbeArgs),
 }
 
 fn main() -> ExitCode {
@@ -95,6 +100,8 @@ fn main() -> ExitCode {
         Some(What::GazeProbe(args)) => gaze::probe(args),
         Some(What::Camera(args)) => camera::run(args),
         Some(What::CameraProbe(args)) => camera::probe(args),
+        Some(What::Pyflyt(args)) => pyflyt::run(args),
+        Some(What::PyflytProbe(args)) => pyflyt::probe(args),
     };
     match result {
         Ok(code) => code,
