@@ -21,7 +21,7 @@ class Camera:
         # a scene made before it sees an empty world).
         if request.get("renderer") == "egl":
             self.renderer_name = self.load_egl(log)
-        scene.arena(self.client, request["world"], collide=False)
+        scene.seen_arena(self.client, request["world"])
         scene.tag(self.client, request["tag"])
         cam = request["camera"]
         self.width, self.height = int(cam["width"]), int(cam["height"])

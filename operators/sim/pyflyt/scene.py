@@ -40,6 +40,63 @@ def arena(client, world, collide):
         tag_wall(client, wall, (x0, x1, y0, y1, z0, z1), collide)
 
 
+def seen_arena(client, world):
+    """The arena as the camera sees it: the inside faces of the floor, walls and ceiling and the
+    front of the tag's wall as single quads, and the obstacle boxes. Drawing thin boxes instead
+    costs pybullet's tiny renderer about twice the time a frame: it tests every pixel of each
+    triangle's screen rectangle, and a box has twelve triangles where a face seen needs two."""
+    (x0, x1), (y0, y1), (z0, z1) = world["arena"]["x_m"], world["arena"]["y_m"], world["arena"]["z_m"]
+    floor = [([x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0]), (0, 0, 1)]
+    walls = [
+        ([x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]), (0, 0, -1),
+        ([x1, y0, z0], [x1, y1, z0], [x1, y1, z1], [x1, y0, z1]), (-1, 0, 0),
+        ([x0, y0, z0], [x0, y1, z0], [x0, y1, z1], [x0, y0, z1]), (1, 0, 0),
+        ([x0, y1, z0], [x1, y1, z0], [x1, y1, z1], [x0, y1, z1]), (0, -1, 0),
+        ([x0, y0, z0], [x1, y0, z0], [x1, y0, z1], [x0, y0, z1]), (0, 1, 0),
+    ]
+    wall = world.get("tag_wall")
+    if wall is not None and not on_a_face(wall, walls):
+        normal = np.asarray(wall["normal"], float)
+        along = np.array([-normal[1], normal[0], 0.0]) * math.hypot(x1 - x0, y1 - y0)
+        point = np.asarray(wall["point_m"], float)
+        low, high = np.array([0, 0, z0 - point[2]]), np.array([0, 0, z1 - point[2]])
+        walls += [
+            tuple((point + a + z).tolist() for a, z in ((-along, low), (along, low), (along, high), (-along, high))),
+            tuple(normal.tolist()),
+        ]
+    with tempfile.TemporaryDirectory(prefix="hitl-arena-") as scratch:
+        quads(client, floor[0::2], floor[1::2], FLOOR_GREY, os.path.join(scratch, "floor.obj"))
+        quads(client, walls[0::2], walls[1::2], WALL_GREY, os.path.join(scratch, "walls.obj"))
+    for obstacle in world.get("obstacles", []):
+        box(client, obstacle["min_m"], obstacle["max_m"], BOX_GREY, collide=False)
+
+
+def on_a_face(wall, faces) -> bool:
+    """Whether the tag's wall is one of the arena's (the usual case: drawn once, not twice)."""
+    normal, point = np.asarray(wall["normal"], float), np.asarray(wall["point_m"], float)
+    return any(
+        np.dot(normal, face_normal) > 0.9999 and abs(np.dot(point - np.asarray(face[0], float), normal)) < 1e-6
+        for face, face_normal in zip(faces[0::2], faces[1::2])
+    )
+
+
+def quads(client, faces, normals, rgba, path):
+    """Flat four-cornered faces, one mesh file (pybullet's EGL renderer draws only meshes it
+    loads from files), each wound counter-clockwise as seen from where its normal points."""
+    with open(path, "w") as out:
+        for k, (face, normal) in enumerate(zip(faces, normals)):
+            corners = [np.asarray(c, float) for c in face]
+            if np.dot(np.cross(corners[1] - corners[0], corners[2] - corners[0]), normal) < 0:
+                corners.reverse()
+            for corner in corners:
+                out.write("v {:.6f} {:.6f} {:.6f}\n".format(*corner))
+            out.write("vn {:.6f} {:.6f} {:.6f}\n".format(*normal))
+            a, n = 4 * k + 1, k + 1
+            out.write(f"f {a}//{n} {a + 1}//{n} {a + 2}//{n}\nf {a}//{n} {a + 2}//{n} {a + 3}//{n}\n")
+    visual = client.createVisualShape(client.GEOM_MESH, fileName=path, meshScale=[1, 1, 1], rgbaColor=rgba)
+    return client.createMultiBody(0, -1, visual, [0, 0, 0])
+
+
 def tag_wall(client, wall, bounds, collide):
     """The wall the tag hangs on, as the sim has it: the whole plane through the tag, floor to
     ceiling, behind it (it coincides with an arena wall when the tag is on one)."""
