@@ -46,13 +46,14 @@ def seen_arena(client, world):
     costs pybullet's tiny renderer about twice the time a frame: it tests every pixel of each
     triangle's screen rectangle, and a box has twelve triangles where a face seen needs two."""
     (x0, x1), (y0, y1), (z0, z1) = world["arena"]["x_m"], world["arena"]["y_m"], world["arena"]["z_m"]
-    floor = [([x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0]), (0, 0, 1)]
+    # (corners, normal into the room) per face.
+    floor = [(([x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0]), (0, 0, 1))]
     walls = [
-        ([x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]), (0, 0, -1),
-        ([x1, y0, z0], [x1, y1, z0], [x1, y1, z1], [x1, y0, z1]), (-1, 0, 0),
-        ([x0, y0, z0], [x0, y1, z0], [x0, y1, z1], [x0, y0, z1]), (1, 0, 0),
-        ([x0, y1, z0], [x1, y1, z0], [x1, y1, z1], [x0, y1, z1]), (0, -1, 0),
-        ([x0, y0, z0], [x1, y0, z0], [x1, y0, z1], [x0, y0, z1]), (0, 1, 0),
+        (([x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]), (0, 0, -1)),
+        (([x1, y0, z0], [x1, y1, z0], [x1, y1, z1], [x1, y0, z1]), (-1, 0, 0)),
+        (([x0, y0, z0], [x0, y1, z0], [x0, y1, z1], [x0, y0, z1]), (1, 0, 0)),
+        (([x0, y1, z0], [x1, y1, z0], [x1, y1, z1], [x0, y1, z1]), (0, -1, 0)),
+        (([x0, y0, z0], [x1, y0, z0], [x1, y0, z1], [x0, y0, z1]), (0, 1, 0)),
     ]
     wall = world.get("tag_wall")
     if wall is not None and not on_a_face(wall, walls):
@@ -60,13 +61,11 @@ def seen_arena(client, world):
         along = np.array([-normal[1], normal[0], 0.0]) * math.hypot(x1 - x0, y1 - y0)
         point = np.asarray(wall["point_m"], float)
         low, high = np.array([0, 0, z0 - point[2]]), np.array([0, 0, z1 - point[2]])
-        walls += [
-            tuple((point + a + z).tolist() for a, z in ((-along, low), (along, low), (along, high), (-along, high))),
-            tuple(normal.tolist()),
-        ]
+        corners = [point + a + z for a, z in ((-along, low), (along, low), (along, high), (-along, high))]
+        walls.append((corners, normal))
     with tempfile.TemporaryDirectory(prefix="hitl-arena-") as scratch:
-        quads(client, floor[0::2], floor[1::2], FLOOR_GREY, os.path.join(scratch, "floor.obj"))
-        quads(client, walls[0::2], walls[1::2], WALL_GREY, os.path.join(scratch, "walls.obj"))
+        quads(client, floor, FLOOR_GREY, os.path.join(scratch, "floor.obj"))
+        quads(client, walls, WALL_GREY, os.path.join(scratch, "walls.obj"))
     for obstacle in world.get("obstacles", []):
         box(client, obstacle["min_m"], obstacle["max_m"], BOX_GREY, collide=False)
 
@@ -76,23 +75,28 @@ def on_a_face(wall, faces) -> bool:
     normal, point = np.asarray(wall["normal"], float), np.asarray(wall["point_m"], float)
     return any(
         np.dot(normal, face_normal) > 0.9999 and abs(np.dot(point - np.asarray(face[0], float), normal)) < 1e-6
-        for face, face_normal in zip(faces[0::2], faces[1::2])
+        for face, face_normal in faces
     )
 
 
-def quads(client, faces, normals, rgba, path):
-    """Flat four-cornered faces, one mesh file (pybullet's EGL renderer draws only meshes it
-    loads from files), each wound counter-clockwise as seen from where its normal points."""
+def quads(client, faces, rgba, path):
+    """Flat four-cornered faces, `(corners, normal)` each, as one mesh file (pybullet's EGL
+    renderer draws only meshes it loads from files), each wound counter-clockwise as seen from
+    where its normal points. The corners take a texture's corners in their order (bottom-left,
+    bottom-right, top-right, top-left; OpenGL's texture rows go up, so v = 0 is its bottom row)."""
     with open(path, "w") as out:
-        for k, (face, normal) in enumerate(zip(faces, normals)):
+        out.write("vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n")
+        for k, (face, normal) in enumerate(faces):
             corners = [np.asarray(c, float) for c in face]
+            uvs = [1, 2, 3, 4]
             if np.dot(np.cross(corners[1] - corners[0], corners[2] - corners[0]), normal) < 0:
                 corners.reverse()
+                uvs.reverse()
             for corner in corners:
                 out.write("v {:.6f} {:.6f} {:.6f}\n".format(*corner))
             out.write("vn {:.6f} {:.6f} {:.6f}\n".format(*normal))
-            a, n = 4 * k + 1, k + 1
-            out.write(f"f {a}//{n} {a + 1}//{n} {a + 2}//{n}\nf {a}//{n} {a + 2}//{n} {a + 3}//{n}\n")
+            v = [f"{4 * k + i + 1}/{uvs[i]}/{k + 1}" for i in range(4)]
+            out.write(f"f {v[0]} {v[1]} {v[2]}\nf {v[0]} {v[2]} {v[3]}\n")
     visual = client.createVisualShape(client.GEOM_MESH, fileName=path, meshScale=[1, 1, 1], rgbaColor=rgba)
     return client.createMultiBody(0, -1, visual, [0, 0, 0])
 
@@ -131,17 +135,6 @@ def tag(client, tag_spec):
         with open(texture_path, "wb") as out:
             out.write(header + np.repeat(texels[:, :, None], 3, axis=2).tobytes())
         texture = client.loadTexture(texture_path)
-        # A mesh file, not vertices in the call: pybullet's EGL renderer draws only meshes it
-        # loads from files. OpenGL's texture rows go up: v = 0 is the texture's bottom row.
-        mesh_path = os.path.join(scratch, "tag.obj")
-        with open(mesh_path, "w") as out:
-            for corner in corners:
-                out.write("v {:.6f} {:.6f} {:.6f}\n".format(*corner))
-            for u, v in [(0, 0), (1, 0), (1, 1), (0, 1)]:
-                out.write(f"vt {u} {v}\n")
-            out.write("vn {:.6f} {:.6f} {:.6f}\n".format(*normal))
-            out.write("f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n")
-        visual = client.createVisualShape(client.GEOM_MESH, fileName=mesh_path, meshScale=[1, 1, 1], rgbaColor=[1, 1, 1, 1])
-    body = client.createMultiBody(0, -1, visual, [0, 0, 0])
+        body = quads(client, [(corners, normal)], [1, 1, 1, 1], os.path.join(scratch, "tag.obj"))
     client.changeVisualShape(body, -1, textureUniqueId=texture, rgbaColor=[1, 1, 1, 1])
     return body
