@@ -39,10 +39,12 @@ fn fixture(args: &[&str]) {
     assert!(out.status.success(), "{}", output_text(&out));
 }
 
-/// A frame as the test reads it back: its number (from its pixels) and shape.
+/// A frame as the test reads it back: its number (from its pixels), the camera's count of
+/// what it published before it (`header.seq`) and its shape.
 #[derive(Debug, Clone, PartialEq)]
 struct Frame {
     number: u32,
+    seq: u64,
     width: u32,
     height: u32,
     encoding: ImageEncoding,
@@ -82,6 +84,7 @@ impl Frames {
                 let image: Image = hitl_schemas::decode(&sample.payload().to_bytes()).unwrap();
                 let _ = tx.try_send(Frame {
                     number: frame_number(&image),
+                    seq: image.header.seq,
                     width: image.width,
                     height: image.height,
                     encoding: image.encoding,
@@ -109,6 +112,23 @@ impl Frames {
                     "{} of {n} frames within {timeout:?}: {frames:?}",
                     frames.len()
                 ),
+            }
+        }
+        frames
+    }
+
+    /// The frames up to the one the camera published as its `last_seq`-th. Images are
+    /// `Delivery::Droppable`: a link that is congested for a millisecond (a loaded CI machine)
+    /// loses a frame, which shows as a gap in `seq`; so this stops at the first frame at or past
+    /// `last_seq`, or after `timeout` with what came when that very frame was the one lost.
+    fn take_through(&self, last_seq: u64, timeout: Duration) -> Vec<Frame> {
+        let deadline = Instant::now() + timeout;
+        let mut frames: Vec<Frame> = Vec::new();
+        while frames.last().is_none_or(|f| f.seq < last_seq) {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.rx.recv_timeout(left) {
+                Ok(frame) => frames.push(frame),
+                Err(_) => break,
             }
         }
         frames
@@ -172,6 +192,37 @@ fn numbers(frames: &[Frame]) -> Vec<u32> {
     frames.iter().map(|f| f.number).collect()
 }
 
+/// What the camera sent, read through what arrived: every frame carries the number its place
+/// in the source says (`expected(seq)`), in the order published, and the transport lost at most
+/// `max_lost` of the `last_seq + 1` (each a gap in `seq`, never a wrong or repeated frame).
+/// Returns the frames lost.
+fn assert_published_in_order(
+    got: &[Frame],
+    last_seq: u64,
+    max_lost: u64,
+    expected: impl Fn(u64) -> u32,
+    output: &str,
+) -> u64 {
+    let seqs: Vec<u64> = got.iter().map(|f| f.seq).collect();
+    assert!(
+        seqs.windows(2).all(|w| w[0] < w[1]),
+        "published once each, in order: {seqs:?}\n{output}"
+    );
+    assert!(seqs.iter().all(|&seq| seq <= last_seq), "{seqs:?}");
+    let wrong: Vec<&Frame> = got.iter().filter(|f| f.number != expected(f.seq)).collect();
+    assert!(
+        wrong.is_empty(),
+        "each frame where the source has it: {wrong:?}\n{output}"
+    );
+    let lost = last_seq + 1 - got.len() as u64;
+    assert!(
+        lost <= max_lost,
+        "{lost} of {} frames lost on the way ({seqs:?}): more than a congested link drops\n{output}",
+        last_seq + 1
+    );
+    lost
+}
+
 #[test]
 fn a_video_file_plays_whole_and_in_order_then_the_camera_ends_cleanly() {
     let dir = temp_dir("camera-file");
@@ -187,10 +238,10 @@ fn a_video_file_plays_whole_and_in_order_then_the_camera_ends_cleanly() {
     let flow = camera_flow(&dir, "camera-file", "source: file:counter.avi");
     let mut up = start(&flow);
     let frames = Frames::watch(&up, "camera-file");
-    let got = frames.take(60, WAIT);
     assert_eq!(camera_exit(&mut up), Some(0), "{}", up.output());
+    let got = frames.take_through(59, WAIT);
     let output = stop(&mut up);
-    assert_eq!(numbers(&got), (0..60).collect::<Vec<_>>(), "{output}");
+    assert_published_in_order(&got, 59, 3, |seq| seq as u32, &output);
     assert!(frames.rest().is_empty(), "nothing after the end");
     let first = &got[0];
     assert_eq!(
@@ -223,13 +274,10 @@ fn a_looped_image_directory_plays_again_in_name_order_scaled_and_in_colour() {
     );
     let mut up = start(&flow);
     let frames = Frames::watch(&up, "camera-dir");
-    let got = frames.take(12, WAIT);
+    let got = frames.take_through(11, WAIT);
     let output = stop(&mut up);
-    assert_eq!(
-        numbers(&got),
-        [0, 1, 2, 3, 4, 0, 1, 2, 3, 4, 0, 1],
-        "{output}"
-    );
+    // Five images, the sixth file no image: 0 1 2 3 4 0 1 2 3 4 0 1 …
+    assert_published_in_order(&got, 11, 3, |seq| (seq % 5) as u32, &output);
     assert!(got.iter().all(|f| (f.width, f.height, f.encoding, f.bytes)
         == (320, 240, ImageEncoding::Rgb8, 320 * 240 * 3)));
     assert!(output.contains("0002b.png does not decode"), "{output}");
