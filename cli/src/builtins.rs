@@ -34,6 +34,8 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_sdk::builtin::<hitl_op_mavlink::Mavlink>(),
         #[cfg(feature = "camera")]
         hitl_sdk::builtin::<hitl_op_camera::Camera>(),
+        #[cfg(feature = "anafi")]
+        hitl_sdk::builtin::<hitl_op_anafi::Anafi>(),
     ]
     .into()
 }

@@ -33,3 +33,15 @@ pub struct EstopReply {
     pub state: String,
     pub message: String,
 }
+
+impl EstopReply {
+    /// A vehicle driver's reply: its state is `e_stop` while its latch holds, else `normal`.
+    pub fn vehicle(ok: bool, operator: &str, estopped: bool, message: String) -> EstopReply {
+        EstopReply {
+            ok,
+            operator: operator.to_owned(),
+            state: if estopped { "e_stop" } else { "normal" }.into(),
+            message,
+        }
+    }
+}

@@ -51,6 +51,7 @@ mod settle;
 mod shutdown;
 mod stream_id;
 pub mod wiring;
+pub mod worker;
 pub mod zenoh_config;
 
 pub use backoff::{Backoff, Failed, BACKOFF_FIRST, BACKOFF_MAX};
@@ -66,7 +67,7 @@ pub use logging::{init_logging, Throttle};
 pub use node::{Node, RunningFlag};
 pub use output::{Barrier, Cause, Output, Sent};
 pub use params::{
-    consumer_wait_param, parse_params, rate_param, seconds_param, ParamsError,
+    consumer_wait_param, parse_params, range_param, rate_param, seconds_param, ParamsError,
     DEFAULT_CONSUMER_WAIT, DEFAULT_CONSUMER_WAIT_S,
 };
 pub use port::{In, Optional, Out, Required};

@@ -10,6 +10,14 @@ pub enum ParamsError {
 }
 
 impl ParamsError {
+    /// The param at `path` (dotted: `limits.vertical_m_s`) is wrong: `message` says how.
+    pub fn invalid(path: &str, message: String) -> ParamsError {
+        ParamsError::Invalid {
+            path: path.into(),
+            message,
+        }
+    }
+
     /// Dotted path of the offending param (`""` for the params map itself).
     pub fn path(&self) -> &str {
         match self {
@@ -80,6 +88,25 @@ pub fn seconds_param(
                 range.end.as_secs_f64()
             ),
         })
+}
+
+/// A number param within `range` (NaN never is), returned as given.
+pub fn range_param(
+    field: &str,
+    value: f64,
+    range: std::ops::RangeInclusive<f64>,
+) -> Result<f64, ParamsError> {
+    if range.contains(&value) {
+        return Ok(value);
+    }
+    Err(ParamsError::invalid(
+        field,
+        format!(
+            "must be in [{}, {}], got {value}",
+            range.start(),
+            range.end()
+        ),
+    ))
 }
 
 /// How long a source's start barrier ([`crate::Output::wait_for_consumer`]) waits for a first

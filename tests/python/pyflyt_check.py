@@ -7,6 +7,7 @@ checked here does not depend on this machine's speed. Run with .venv-pyflyt's py
 Exits 0 when every check holds, else prints what failed and exits 1."""
 
 import json
+import os
 import math
 import subprocess
 import sys
@@ -29,8 +30,11 @@ def check(ok: bool, what: str) -> None:
 
 class Engine:
     def __init__(self, worker: Path, role: str, init: dict):
+        # The SDK's half of the protocol (hitl_worker.py), which the sim writes beside the scripts.
+        sdk_python = worker.parents[3] / "sdk/python"
+        env = {**os.environ, "PYTHONPATH": str(sdk_python)}
         self.process = subprocess.Popen(
-            [sys.executable, str(worker), role], stdin=subprocess.PIPE, stdout=subprocess.PIPE
+            [sys.executable, str(worker), role], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env
         )
         self.init = self.ask({"op": "init", **init})
 

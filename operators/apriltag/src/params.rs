@@ -97,7 +97,7 @@ impl Params {
         let family = self.family;
         if let Some(id) = self.target_id {
             if id >= family.codes() {
-                return Err(invalid(
+                return Err(ParamsError::invalid(
                     "target_id",
                     format!("{id} is not a {family} id (0 to {})", family.codes() - 1),
                 ));
@@ -111,13 +111,13 @@ impl Params {
         let bits = self.bits_corrected;
         let family = self.family;
         if bits > 3 {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "bits_corrected",
                 format!("must be 0 to 3 (the C library corrects at most 3), got {bits}"),
             ));
         }
         if bits > family.max_bits_corrected() {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "bits_corrected",
                 format!(
                     "{family} (minimum Hamming distance {}) can tell codes apart with at most {} \
@@ -129,7 +129,7 @@ impl Params {
         }
         let table = family.decode_table_bytes(bits);
         if table > MAX_DECODE_TABLE_BYTES {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "bits_corrected",
                 format!(
                     "{bits} bits on {family} need a {} MiB decode table, more than the {} MiB \
@@ -147,7 +147,7 @@ impl Params {
         let decimate = self.quad_decimate;
         let whole = decimate.fract() == 0.0 && (1.0..=16.0).contains(&decimate);
         if !(whole || decimate == 1.5) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "quad_decimate",
                 format!(
                     "must be 1.5 or a whole number from 1 to 16 (the C library decimates by the \
@@ -157,14 +157,14 @@ impl Params {
         }
         within("quad_sigma", f64::from(self.quad_sigma), -10.0, 10.0)?;
         if !(1..=64).contains(&self.nthreads) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "nthreads",
                 format!("must be 1 to 64, got {}", self.nthreads),
             ));
         }
         within("decode_sharpening", self.decode_sharpening, 0.0, 10.0)?;
         if i32::try_from(self.min_cluster_pixels).is_err() {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "min_cluster_pixels",
                 format!(
                     "must be at most {}, got {}",
@@ -174,7 +174,7 @@ impl Params {
             ));
         }
         if !(4..=100).contains(&self.max_nmaxima) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "max_nmaxima",
                 format!(
                     "must be 4 (a quad's corners) to 100, got {}",
@@ -184,14 +184,14 @@ impl Params {
         }
         let angle = self.critical_angle_deg;
         if !(angle.is_finite() && (0.0..90.0).contains(&angle)) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "critical_angle_deg",
                 format!("must be degrees in [0, 90), got {angle}"),
             ));
         }
         let mse = self.max_line_fit_mse;
         if !(mse.is_finite() && mse > 0.0) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "max_line_fit_mse",
                 format!("must be a positive number of square pixels, got {mse}"),
             ));
@@ -205,16 +205,9 @@ fn within(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), ParamsError> 
     if value.is_finite() && (lo..=hi).contains(&value) {
         Ok(())
     } else {
-        Err(invalid(
+        Err(ParamsError::invalid(
             field,
             format!("must be in [{lo}, {hi}], got {value}"),
         ))
-    }
-}
-
-fn invalid(path: &str, message: String) -> ParamsError {
-    ParamsError::Invalid {
-        path: path.into(),
-        message,
     }
 }

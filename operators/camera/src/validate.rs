@@ -37,7 +37,8 @@ pub struct Config {
 }
 
 pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsError> {
-    let source = Source::parse(&params.source, base).map_err(|m| invalid("source", m))?;
+    let source =
+        Source::parse(&params.source, base).map_err(|m| ParamsError::invalid("source", m))?;
     let period = match params.rate_hz {
         Some(hz) => Some(rate_param("rate_hz", hz, MAX_RATE_HZ)?),
         None if matches!(source, Source::Dir(_)) => Some(DIR_PERIOD),
@@ -50,18 +51,18 @@ pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsErr
             side("height", h)?;
             Some((w, h))
         }
-        (Some(_), None) => return Err(invalid("height", "give it with width".into())),
-        (None, Some(_)) => return Err(invalid("width", "give it with height".into())),
+        (Some(_), None) => return Err(ParamsError::invalid("height", "give it with width".into())),
+        (None, Some(_)) => return Err(ParamsError::invalid("width", "give it with height".into())),
     };
     let jpeg_quality = match params.jpeg_quality {
         Some(_) if params.encoding != Encoding::Jpeg => {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "jpeg_quality",
                 "applies to encoding: jpeg only".into(),
             ))
         }
         Some(q) if !(1..=100).contains(&q) => {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "jpeg_quality",
                 format!("must be in [1, 100], got {q}"),
             ))
@@ -70,13 +71,13 @@ pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsErr
         None => crate::DEFAULT_JPEG_QUALITY,
     };
     if params.looped && !source.is_finite() {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "loop",
             "applies to file: and dir: sources only (a device or stream never ends)".into(),
         ));
     }
     if params.rtsp_transport.is_some() && !source.is_network() {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "rtsp_transport",
             "applies to rtsp:// sources only".into(),
         ));
@@ -84,7 +85,7 @@ pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsErr
     // FFmpeg honours both timeouts; V4L2 and image files have none to give.
     let ffmpeg = matches!(source, Source::Rtsp(_) | Source::File(_));
     let timeout = |field: &str, value: Option<f64>, default: f64| match value {
-        Some(_) if !ffmpeg => Err(invalid(
+        Some(_) if !ffmpeg => Err(ParamsError::invalid(
             field,
             "applies to rtsp:// and file: sources only (V4L2 and image files have no timeout)"
                 .into(),
@@ -104,12 +105,12 @@ pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsErr
     let wait = consumer_wait_param("wait_for_subscribers_s", params.wait_for_subscribers_s)?;
     let images = match &source {
         Source::File(path) if !path.is_file() => {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 "source",
                 format!("video file {} does not exist", path.display()),
             ))
         }
-        Source::Dir(path) => frames::list(path).map_err(|m| invalid("source", m))?,
+        Source::Dir(path) => frames::list(path).map_err(|m| ParamsError::invalid("source", m))?,
         _ => Vec::new(),
     };
     Ok(Config {
@@ -129,7 +130,7 @@ fn side(field: &str, value: u32) -> Result<(), ParamsError> {
     if (1..=MAX_SIDE).contains(&value) {
         return Ok(());
     }
-    Err(invalid(
+    Err(ParamsError::invalid(
         field,
         format!("must be in [1, {MAX_SIDE}] pixels, got {value}"),
     ))
@@ -142,13 +143,6 @@ fn seconds(field: &str, secs: f64) -> Result<Duration, ParamsError> {
         secs,
         Duration::from_millis(1)..Duration::from_secs(86_400),
     )
-}
-
-fn invalid(field: &str, message: String) -> ParamsError {
-    ParamsError::Invalid {
-        path: field.into(),
-        message,
-    }
 }
 
 #[cfg(test)]

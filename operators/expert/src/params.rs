@@ -60,7 +60,7 @@ fn gaze(params: &Params) -> Result<Option<(Duration, GazeConfig)>, ParamsError> 
     }
     let period = rate_param("gaze_hz", params.gaze_hz, MAX_GAZE_HZ)?;
     if !(0.0..=0.5).contains(&params.gaze_noise) {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "gaze_noise",
             format!(
                 "must be in [0, 0.5] (image widths), got {}",
@@ -69,7 +69,7 @@ fn gaze(params: &Params) -> Result<Option<(Duration, GazeConfig)>, ParamsError> 
         ));
     }
     if !(0.0..=10.0).contains(&params.blink_rate_hz) {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "blink_rate_hz",
             format!(
                 "must be blinks per second in [0, 10], got {}",
@@ -83,7 +83,7 @@ fn gaze(params: &Params) -> Result<Option<(Duration, GazeConfig)>, ParamsError> 
         ("camera.height", camera.height),
     ] {
         if !(1..=100_000).contains(&pixels) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 field,
                 format!("must be pixels in [1, 100000], got {pixels}"),
             ));
@@ -96,14 +96,14 @@ fn gaze(params: &Params) -> Result<Option<(Duration, GazeConfig)>, ParamsError> 
         ("camera.cy", camera.cy),
     ] {
         if value.is_some_and(|v| !(v.is_finite() && v > 0.0 && v < 1e6)) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 field,
                 format!("must be pixels in (0, 1e6), got {value:?}"),
             ));
         }
     }
     if !(-90.0..=90.0).contains(&camera.pitch_down_deg) {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "camera.pitch_down_deg",
             format!(
                 "must be degrees in [-90, 90], got {}",
@@ -129,7 +129,7 @@ pub(crate) fn config(params: &Params) -> Result<(Config, Duration), ParamsError>
     let handback_after_ns = nanos("handback_s", params.handback_s)?;
     // Written so that NaN fails too.
     if !(params.gain > 0.0 && params.gain <= 1.0) {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "gain",
             format!("must be in (0, 1], got {}", params.gain),
         ));
@@ -142,7 +142,7 @@ pub(crate) fn config(params: &Params) -> Result<(Config, Duration), ParamsError>
         ("handback_bearing_deg", params.handback_bearing_deg),
     ] {
         if !(0.0..=180.0).contains(&degrees) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 field,
                 format!("must be degrees in [0, 180], got {degrees}"),
             ));
@@ -155,14 +155,14 @@ pub(crate) fn config(params: &Params) -> Result<(Config, Duration), ParamsError>
         ("clearance_m", params.clearance_m),
     ] {
         if !(0.0..=MAX_DISTANCE_M).contains(&metres) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 field,
                 format!("must be metres in [0, {MAX_DISTANCE_M}], got {metres}"),
             ));
         }
     }
     if params.handback_bearing_deg >= params.takeover_bearing_deg {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "handback_bearing_deg",
             format!(
                 "must be smaller than takeover_bearing_deg ({}), or the pilot would hand back \
@@ -200,13 +200,6 @@ fn nanos(field: &str, seconds: f64) -> Result<u64, ParamsError> {
     let duration = seconds_param(field, seconds, hour)?;
     // Under an hour always fits; saturate rather than wrap should the range ever grow.
     Ok(u64::try_from(duration.as_nanos()).unwrap_or(u64::MAX))
-}
-
-fn invalid(field: &str, message: String) -> ParamsError {
-    ParamsError::Invalid {
-        path: field.into(),
-        message,
-    }
 }
 
 #[cfg(test)]

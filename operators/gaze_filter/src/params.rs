@@ -64,19 +64,12 @@ pub struct Config {
     pub viewing: Viewing,
 }
 
-fn invalid(path: &str, message: String) -> ParamsError {
-    ParamsError::Invalid {
-        path: path.into(),
-        message,
-    }
-}
-
 /// A finite value in `[min, max]`, or an error naming `path`.
 fn within(path: &str, value: f64, min: f64, max: f64, unit: &str) -> Result<f64, ParamsError> {
     if value.is_finite() && (min..=max).contains(&value) {
         Ok(value)
     } else {
-        Err(invalid(
+        Err(ParamsError::invalid(
             path,
             format!("must be {unit} in [{min}, {max}], got {value}"),
         ))
@@ -89,7 +82,7 @@ fn millis(path: &str, value: f64, min: f64, max: f64) -> Result<u64, ParamsError
     Duration::try_from_secs_f64(ms / 1000.0)
         .ok()
         .and_then(|d| u64::try_from(d.as_nanos()).ok())
-        .ok_or_else(|| invalid(path, format!("{ms} ms is no duration")))
+        .ok_or_else(|| ParamsError::invalid(path, format!("{ms} ms is no duration")))
 }
 
 pub fn configure(params: &Params) -> Result<Config, ParamsError> {

@@ -361,20 +361,11 @@ impl Pilot {
 /// A velocity within the limits: the horizontal speed scaled down to its limit (the direction
 /// kept), the vertical speed and the yaw rate clamped.
 pub fn clamp(v: Velocity, limits: &Limits) -> Velocity {
-    let horizontal = v.vx_m_s.hypot(v.vy_m_s);
-    let scale = if horizontal > limits.horizontal_m_s && horizontal > 0.0 {
-        limits.horizontal_m_s / horizontal
-    } else {
-        1.0
-    };
-    Velocity {
-        vx_m_s: v.vx_m_s * scale,
-        vy_m_s: v.vy_m_s * scale,
-        vz_m_s: v.vz_m_s.clamp(-limits.vertical_m_s, limits.vertical_m_s),
-        yaw_rate_rad_s: v
-            .yaw_rate_rad_s
-            .clamp(-limits.yaw_rate_rad_s, limits.yaw_rate_rad_s),
-    }
+    v.limited(
+        limits.horizontal_m_s,
+        limits.vertical_m_s,
+        limits.yaw_rate_rad_s,
+    )
 }
 
 #[cfg(test)]

@@ -2,9 +2,9 @@
 //! `hitl-flow check` (which reports the field with its file and line) and again before `run`,
 //! which gets the [`Config`] it made, so what passes the check is exactly what runs.
 
-use std::{ops::RangeInclusive, path::Path, time::Duration};
+use std::{path::Path, time::Duration};
 
-use hitl_sdk::{rate_param, seconds_param, ParamsError};
+use hitl_sdk::{range_param, rate_param, seconds_param, ParamsError};
 
 use crate::{url::Url, Params};
 
@@ -34,11 +34,11 @@ pub struct Config {
 
 pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsError> {
     let timing = check(&params)?;
-    let url = match Url::parse(&params.url).map_err(|m| invalid("url", m))? {
+    let url = match Url::parse(&params.url).map_err(|m| ParamsError::invalid("url", m))? {
         Url::File(path) => {
             let path = base.join(path);
             if !path.is_file() {
-                return Err(invalid(
+                return Err(ParamsError::invalid(
                     "url",
                     format!("telemetry log {} does not exist", path.display()),
                 ));
@@ -66,7 +66,7 @@ fn check(p: &Params) -> Result<Timing, ParamsError> {
     // The rate asked of the autopilot: checked here, sent as an interval in `run`.
     rate_param("imu_hz", p.imu_hz, MAX_IMU_HZ)?;
     if timing.land_timeout <= timing.command_timeout {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "land_timeout_s",
             "must be longer than command_timeout_s (hover first, then land)".into(),
         ));
@@ -74,7 +74,7 @@ fn check(p: &Params) -> Result<Timing, ParamsError> {
     // The hover must come before the autopilot's own failsafe would: a setpoint period at most
     // a third of the command timeout keeps the stream steady.
     if timing.setpoint_period * 2 > timing.command_timeout {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "setpoint_hz",
             format!(
                 "must give at least two setpoints within command_timeout_s ({} s)",
@@ -82,10 +82,10 @@ fn check(p: &Params) -> Result<Timing, ParamsError> {
             ),
         ));
     }
-    within("takeoff_alt_m", p.takeoff_alt_m, 0.5..=100.0)?;
-    within("limits.horizontal_m_s", p.limits.horizontal_m_s, 0.0..=20.0)?;
-    within("limits.vertical_m_s", p.limits.vertical_m_s, 0.0..=10.0)?;
-    within("limits.yaw_rate_rad_s", p.limits.yaw_rate_rad_s, 0.0..=6.0)?;
+    range_param("takeoff_alt_m", p.takeoff_alt_m, 0.5..=100.0)?;
+    range_param("limits.horizontal_m_s", p.limits.horizontal_m_s, 0.0..=20.0)?;
+    range_param("limits.vertical_m_s", p.limits.vertical_m_s, 0.0..=10.0)?;
+    range_param("limits.yaw_rate_rad_s", p.limits.yaw_rate_rad_s, 0.0..=6.0)?;
     Ok(timing)
 }
 
@@ -96,28 +96,6 @@ fn seconds(field: &str, secs: f64) -> Result<Duration, ParamsError> {
         secs,
         Duration::from_millis(1)..Duration::from_secs(86_400),
     )
-}
-
-fn within(field: &str, value: f64, range: RangeInclusive<f64>) -> Result<(), ParamsError> {
-    // `contains` is false for NaN.
-    if range.contains(&value) {
-        return Ok(());
-    }
-    Err(invalid(
-        field,
-        format!(
-            "must be in [{}, {}], got {value}",
-            range.start(),
-            range.end()
-        ),
-    ))
-}
-
-fn invalid(field: &str, message: String) -> ParamsError {
-    ParamsError::Invalid {
-        path: field.into(),
-        message,
-    }
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ import pybullet
 from pybullet_utils import bullet_client
 
 import scene
-from quiet import stderr_away
+from hitl_worker import stderr_away
 
 
 class Camera:

@@ -299,17 +299,12 @@ impl Sim {
     }
 
     fn reply_estop(&self, request: Request, ok: bool, message: String) {
-        request.reply(&EstopReply {
+        request.reply(&EstopReply::vehicle(
             ok,
-            operator: self.name.clone(),
-            state: if self.flight.is_estopped() {
-                "e_stop"
-            } else {
-                "normal"
-            }
-            .into(),
+            &self.name,
+            self.flight.is_estopped(),
             message,
-        });
+        ));
     }
 
     /// Logs each change of the watchdog's stage (not while the episode is over or e-stopped,

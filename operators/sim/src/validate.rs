@@ -4,9 +4,9 @@
 //! what passes the check is exactly what runs. Every duration is made fallibly: a bad value is
 //! an error naming the field, never a panic.
 
-use std::{ops::RangeInclusive, path::Path, time::Duration};
+use std::{path::Path, time::Duration};
 
-use hitl_sdk::{rate_param, seconds_param, ParamsError, Rate};
+use hitl_sdk::{range_param, rate_param, seconds_param, ParamsError, Rate};
 
 use crate::{watchdog::Watchdog, Engine, ImageParams, Params, World};
 
@@ -72,24 +72,27 @@ fn check(params: &Params) -> Result<Timing, ParamsError> {
         camera_period: rate_param("camera.rate_hz", params.camera.rate_hz, MAX_CAMERA_HZ)?,
     };
     if timing.watchdog.land_timeout <= timing.watchdog.command_timeout {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "land_timeout_s",
             "must be longer than command_timeout_s (hover first, then land)".into(),
         ));
     }
     if let Some(noise) = params.process_noise_m_s {
-        within("process_noise_m_s", noise, 0.0..=10.0)?;
+        range_param("process_noise_m_s", noise, 0.0..=10.0)?;
     }
     if params.write_every == 0 {
-        return Err(invalid("write_every", "must be at least 1".into()));
+        return Err(ParamsError::invalid(
+            "write_every",
+            "must be at least 1".into(),
+        ));
     }
     check_camera(params)?;
     let default_image = ImageParams::default();
     let i = params.image.as_ref().unwrap_or(&default_image);
     // A blur kernel is 5σ wide, the noise is in grey levels, the light level is 1 ± variation.
-    within("image.blur_px", i.blur_px, 0.0..=20.0)?;
-    within("image.noise", i.noise, 0.0..=255.0)?;
-    within("image.light_variation", i.light_variation, 0.0..=1.0)?;
+    range_param("image.blur_px", i.blur_px, 0.0..=20.0)?;
+    range_param("image.noise", i.noise, 0.0..=255.0)?;
+    range_param("image.light_variation", i.light_variation, 0.0..=1.0)?;
     Ok(timing)
 }
 
@@ -100,7 +103,7 @@ fn check_pyflyt(params: &Params, world: &World) -> Result<(), ParamsError> {
         return Ok(());
     };
     if !engine.python.is_file() {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "engine.pyflyt.python",
             format!(
                 "no interpreter at {}: make the environment with `scripts/setup --with pyflyt`",
@@ -109,13 +112,13 @@ fn check_pyflyt(params: &Params, world: &World) -> Result<(), ParamsError> {
         ));
     }
     if params.process_noise_m_s.is_some() {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "process_noise_m_s",
             "applies to the builtin engine only: PyFlyt's motors have their own noise".into(),
         ));
     }
     if params.image.is_some() {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "image",
             "applies to the builtin engine only: pybullet draws without blur, noise or light \
              variation"
@@ -123,7 +126,7 @@ fn check_pyflyt(params: &Params, world: &World) -> Result<(), ParamsError> {
         ));
     }
     if world.gusts.is_some() {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "world",
             "the world has gusts, which the pyflyt engine does not simulate: fly it with the \
              builtin engine, or use a world without `gusts`"
@@ -137,7 +140,7 @@ fn check_camera(params: &Params) -> Result<(), ParamsError> {
     let c = &params.camera;
     for (field, side) in [("camera.width", c.width), ("camera.height", c.height)] {
         if !(1..=MAX_IMAGE_SIDE).contains(&side) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 field,
                 format!("must be pixels in [1, {MAX_IMAGE_SIDE}], got {side}"),
             ));
@@ -145,7 +148,7 @@ fn check_camera(params: &Params) -> Result<(), ParamsError> {
     }
     for (field, focal) in [("camera.fx", c.fx), ("camera.fy", c.fy)] {
         if !(focal > 0.0 && focal.is_finite()) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 field,
                 format!("must be a positive number of pixels, got {focal}"),
             ));
@@ -153,15 +156,20 @@ fn check_camera(params: &Params) -> Result<(), ParamsError> {
     }
     for (field, centre) in [("camera.cx", c.cx), ("camera.cy", c.cy)] {
         if let Some(centre) = centre.filter(|v| !v.is_finite()) {
-            return Err(invalid(field, format!("must be finite, got {centre}")));
+            return Err(ParamsError::invalid(
+                field,
+                format!("must be finite, got {centre}"),
+            ));
         }
     }
-    within("camera.pitch_down_deg", c.pitch_down_deg, -90.0..=90.0)
+    range_param("camera.pitch_down_deg", c.pitch_down_deg, -90.0..=90.0)?;
+    Ok(())
 }
 
 /// A loop timer at a rate [`check`] accepted (an error naming the field, should it not have).
 pub(crate) fn rate(field: &str, hz: f64) -> Result<Rate, ParamsError> {
-    Rate::new(hz).ok_or_else(|| invalid(field, format!("must be a positive rate, got {hz}")))
+    Rate::new(hz)
+        .ok_or_else(|| ParamsError::invalid(field, format!("must be a positive rate, got {hz}")))
 }
 
 /// A params duration in seconds: positive, under a day.
@@ -171,28 +179,6 @@ fn seconds(field: &str, secs: f64) -> Result<Duration, ParamsError> {
         secs,
         Duration::from_nanos(1)..Duration::from_secs(86_400),
     )
-}
-
-fn within(field: &str, value: f64, range: RangeInclusive<f64>) -> Result<(), ParamsError> {
-    // `contains` is false for NaN.
-    if range.contains(&value) {
-        return Ok(());
-    }
-    Err(invalid(
-        field,
-        format!(
-            "must be in [{}, {}], got {value}",
-            range.start(),
-            range.end()
-        ),
-    ))
-}
-
-fn invalid(field: &str, message: String) -> ParamsError {
-    ParamsError::Invalid {
-        path: field.into(),
-        message,
-    }
 }
 
 #[cfg(test)]

@@ -148,13 +148,6 @@ impl Operator for Task {
     }
 }
 
-fn invalid(field: &str, message: String) -> ParamsError {
-    ParamsError::Invalid {
-        path: field.into(),
-        message,
-    }
-}
-
 fn status_period(params: &Params) -> Result<Duration, ParamsError> {
     rate_param("status_hz", params.status_hz, 1000.0)
 }
@@ -166,7 +159,7 @@ fn rules(params: &Params) -> Result<Rules, ParamsError> {
         Ok(u64::try_from(ns).unwrap_or(u64::MAX))
     };
     if !(params.success_area > 0.0 && params.success_area <= 1.0) {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "success_area",
             format!(
                 "must be a fraction of the image in (0, 1], got {}",

@@ -37,6 +37,31 @@ pub struct Velocity {
     pub yaw_rate_rad_s: f64,
 }
 
+impl Velocity {
+    /// Within a driver's limits: the horizontal speed scaled down to `horizontal_m_s` (its
+    /// direction kept), the vertical speed and the yaw rate clamped. A limit below 0 or NaN
+    /// counts as 0 (`f64::clamp` would panic on it).
+    pub fn limited(self, horizontal_m_s: f64, vertical_m_s: f64, yaw_rate_rad_s: f64) -> Velocity {
+        let (horizontal_m_s, vertical_m_s, yaw_rate_rad_s) = (
+            horizontal_m_s.max(0.0),
+            vertical_m_s.max(0.0),
+            yaw_rate_rad_s.max(0.0),
+        );
+        let horizontal = self.vx_m_s.hypot(self.vy_m_s);
+        let scale = if horizontal > horizontal_m_s && horizontal > 0.0 {
+            horizontal_m_s / horizontal
+        } else {
+            1.0
+        };
+        Velocity {
+            vx_m_s: self.vx_m_s * scale,
+            vy_m_s: self.vy_m_s * scale,
+            vz_m_s: self.vz_m_s.clamp(-vertical_m_s, vertical_m_s),
+            yaw_rate_rad_s: self.yaw_rate_rad_s.clamp(-yaw_rate_rad_s, yaw_rate_rad_s),
+        }
+    }
+}
+
 /// What the vehicle driver executes.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct VehicleCommand {

@@ -78,13 +78,6 @@ impl Default for Params {
     }
 }
 
-fn invalid(path: &str, message: String) -> ParamsError {
-    ParamsError::Invalid {
-        path: path.into(),
-        message,
-    }
-}
-
 /// Which of the arbiter's optional inputs the flow wires: the part of the machine's config
 /// that the params alone cannot say.
 #[derive(Debug, Clone, Copy, Default)]
@@ -140,14 +133,14 @@ fn ns(field: &str, seconds: f64) -> Result<u64, ParamsError> {
 /// Every rule on the params; the settings they give when all hold.
 pub(super) fn settings(params: &Params) -> Result<Settings, ParamsError> {
     if !(params.override_threshold > 0.0 && params.override_threshold < 1.0) {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "override_threshold",
             format!("must be in (0, 1), got {}", params.override_threshold),
         ));
     }
     for (i, v) in params.max_velocity_m_s.iter().enumerate() {
         if !(v.is_finite() && *v >= 0.0 && *v <= 100.0) {
-            return Err(invalid(
+            return Err(ParamsError::invalid(
                 &format!("max_velocity_m_s[{i}]"),
                 format!("must be m/s in [0, 100], got {v}"),
             ));
@@ -156,7 +149,7 @@ pub(super) fn settings(params: &Params) -> Result<Settings, ParamsError> {
     if !(params.max_yaw_rate_deg_s.is_finite()
         && (0.0..=3600.0).contains(&params.max_yaw_rate_deg_s))
     {
-        return Err(invalid(
+        return Err(ParamsError::invalid(
             "max_yaw_rate_deg_s",
             format!(
                 "must be °/s in [0, 3600], got {}",
@@ -166,7 +159,10 @@ pub(super) fn settings(params: &Params) -> Result<Settings, ParamsError> {
     }
     let human_timeout_ns = ns("human_timeout_s", params.human_timeout_s)?;
     if human_timeout_ns == 0 {
-        return Err(invalid("human_timeout_s", "must be positive".into()));
+        return Err(ParamsError::invalid(
+            "human_timeout_s",
+            "must be positive".into(),
+        ));
     }
     // Both checked whichever applies, so a bad one is reported before it would matter.
     let save_delay_ns = ns("save_delay_s", params.save_delay_s)?;

@@ -87,16 +87,11 @@ impl Driver {
     }
 
     fn reply(&self, request: Request, ok: bool, message: String) {
-        request.reply(&EstopReply {
+        request.reply(&EstopReply::vehicle(
             ok,
-            operator: self.name.clone(),
-            state: if self.pilot.estopped {
-                "e_stop"
-            } else {
-                "normal"
-            }
-            .into(),
+            &self.name,
+            self.pilot.estopped,
             message,
-        });
+        ));
     }
 }

@@ -1,15 +1,18 @@
 //! The camera in pybullet: the world (and the tag, drawn from the C library's own tag36h11
 //! cells) seen through the sim's pinhole from the pose the sim's loop hands over, as mono8.
 
-use std::{
-    path::{Path, PathBuf},
-    time::Duration,
-};
+use std::{path::Path, time::Duration};
 
 use serde::Deserialize;
 use serde_json::json;
 
-use super::{physics::world_json, worker::Worker, PyflytError, Renderer, Scripts};
+use hitl_sdk::worker::{Scripts, Worker};
+
+use super::{
+    physics::world_json,
+    process::{spec, START_DEADLINE},
+    PyflytError, Renderer,
+};
 use crate::{CameraParams, TagPattern, World};
 
 /// A frame takes tens of milliseconds to draw: a camera silent this long is stuck.
@@ -17,7 +20,6 @@ const RENDER_DEADLINE: Duration = Duration::from_secs(5);
 
 pub(crate) struct CameraWorker {
     worker: Worker,
-    python: PathBuf,
     width: u32,
     height: u32,
 }
@@ -48,13 +50,10 @@ impl CameraWorker {
         });
         Ok(CameraWorker {
             worker: Worker::start(
-                python,
-                scripts,
-                "camera",
+                spec(python, scripts, "camera"),
                 &init,
                 u64::from(camera.width) * u64::from(camera.height),
             )?,
-            python: python.to_owned(),
             width: camera.width,
             height: camera.height,
         })
@@ -62,7 +61,7 @@ impl CameraWorker {
 
     /// Its answer to `init`, with the renderer it ended up with, logged.
     pub(crate) fn ready(&mut self) -> Result<(), PyflytError> {
-        let reply = self.worker.ready(&self.python)?;
+        let reply = self.worker.ready(START_DEADLINE)?;
         tracing::info!(
             "engine: pybullet draws the camera ({} renderer, {}×{})",
             reply
@@ -91,17 +90,14 @@ impl CameraWorker {
         if (frame.width, frame.height) != (self.width, self.height)
             || pixels.len() as u64 != expected
         {
-            return Err(PyflytError::Protocol {
-                role: "camera",
-                message: format!(
-                    "a {}×{} frame of {} bytes, asked for {}×{}",
-                    frame.width,
-                    frame.height,
-                    pixels.len(),
-                    self.width,
-                    self.height
-                ),
-            });
+            return Err(self.worker.protocol(format!(
+                "a {}×{} frame of {} bytes, asked for {}×{}",
+                frame.width,
+                frame.height,
+                pixels.len(),
+                self.width,
+                self.height
+            )));
         }
         Ok(())
     }

@@ -6,10 +6,9 @@
 //! draws the world with pybullet (`camera`), so drawing never holds up a step.
 
 mod camera;
-mod error;
 mod physics;
+mod process;
 mod scripts;
-mod worker;
 
 use std::path::{Path, PathBuf};
 
@@ -17,9 +16,8 @@ use schemars::JsonSchema;
 use serde::Deserialize;
 
 pub(crate) use camera::CameraWorker;
-pub use error::PyflytError;
 pub(crate) use physics::Physics;
-pub(crate) use scripts::Scripts;
+pub use process::PyflytError;
 
 /// What simulates the vehicle and draws its camera.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize, JsonSchema)]
@@ -69,7 +67,7 @@ pub(crate) fn start(
     seed: u64,
 ) -> Result<(Physics, CameraWorker), PyflytError> {
     let python: &Path = &params.python;
-    let scripts = Scripts::write()?;
+    let scripts = scripts::write()?;
     let mut physics = Physics::start(python, &scripts, world, seed)?;
     let mut camera = CameraWorker::start(python, &scripts, world, camera, params.renderer)?;
     physics.ready()?;

@@ -3,17 +3,19 @@
 //! whole control periods of PyFlyt's own, and the pose and velocities come back. The time asked
 //! for is the time that passed: what a period does not cover waits for the next step.
 
-use std::{
-    path::{Path, PathBuf},
-    time::Duration,
-};
+use std::{path::Path, time::Duration};
 
 use hitl_schemas::FlightMode;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use super::{worker::Worker, PyflytError, Scripts};
+use hitl_sdk::worker::{Scripts, Worker};
+
+use super::{
+    process::{spec, START_DEADLINE},
+    PyflytError,
+};
 use crate::{
     vehicle::{Setpoint, Vehicle},
     world::{VehicleLimits, World},
@@ -30,7 +32,6 @@ const LANDED_BELOW_M_S: f64 = 0.05;
 
 pub(crate) struct Physics {
     worker: Worker,
-    python: PathBuf,
     step_s: f64,
     /// Time passed that no whole PyFlyt period has covered yet.
     owed_s: f64,
@@ -73,8 +74,7 @@ impl Physics {
             "start": { "position_m": [0.0, 0.0, 1.0], "yaw_rad": 0.0 },
         });
         Ok(Physics {
-            worker: Worker::start(python, scripts, "physics", &init, 0)?,
-            python: python.to_owned(),
+            worker: Worker::start(spec(python, scripts, "physics"), &init, 0)?,
             step_s: 0.0,
             owed_s: 0.0,
         })
@@ -82,15 +82,14 @@ impl Physics {
 
     /// Its answer to `init`: the PyFlyt version and its control period, logged.
     pub(crate) fn ready(&mut self) -> Result<(), PyflytError> {
-        let reply = self.worker.ready(&self.python)?;
+        let reply = self.worker.ready(START_DEADLINE)?;
         let step_s = reply.get("step_s").and_then(serde_json::Value::as_f64);
         match step_s.filter(|s| s.is_finite() && *s > 0.0) {
             Some(s) => self.step_s = s,
             None => {
-                return Err(PyflytError::Protocol {
-                    role: "physics",
-                    message: format!("no positive step_s in {reply}"),
-                })
+                return Err(self
+                    .worker
+                    .protocol(format!("no positive step_s in {reply}")))
             }
         }
         tracing::info!(

@@ -1,15 +1,21 @@
-//! One engine process and its protocol: a JSON request per line on its stdin, a JSON reply per
-//! line on its stdout, raw bytes after a reply that announces them (`"bytes": n`). Its stderr is
-//! the sim's, so what PyFlyt says reaches the flow's log under the sim's name.
+//! A helper process that an operator drives over pipes: a JSON request per line on its stdin, a
+//! JSON reply per line on its stdout, raw bytes after a reply that announces them (`"bytes": n`).
+//! Its stderr is the operator's, so what it says reaches the flow's log under the operator's
+//! name. For a library that only has Python bindings (PyFlyt, Olympe): the operator keeps its
+//! loop, its safety logic and its messages in Rust, and asks the process for one thing at a time.
+//! The Python half of the protocol is [`Scripts`]' `hitl_worker.py`.
 //!
-//! Replies are read on a thread of their own and waited for with a deadline: an engine that
-//! hangs must not hang the sim, whose loop runs the watchdog and answers the e-stop. A process
-//! past its deadline is killed and the request fails. Dropping a worker closes its stdin, which
-//! ends it, and reaps it.
+//! Replies are read on a thread of their own and waited for with a deadline: a process that
+//! hangs must not hang the operator, whose loop runs the watchdog and answers the e-stop. A
+//! process past its deadline is killed and the request fails. Dropping a worker closes its stdin,
+//! which ends it, and reaps it.
+
+mod error;
+mod scripts;
 
 use std::{
     io::{BufRead, BufReader, Read, Write},
-    path::Path,
+    path::PathBuf,
     process::{Child, ChildStdin, ChildStdout, Command, Stdio},
     sync::mpsc::{Receiver, RecvTimeoutError},
     time::Duration,
@@ -18,60 +24,91 @@ use std::{
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value;
 
-use super::{PyflytError, Scripts};
+pub use error::WorkerError;
+pub use scripts::Scripts;
+
+/// Which process to start, and the words its errors use.
+#[derive(Debug, Clone)]
+pub struct WorkerSpec {
+    /// What the process is, as errors name it: "the PyFlyt physics process".
+    pub what: String,
+    /// The interpreter of the environment with the library.
+    pub python: PathBuf,
+    /// The script, and its arguments.
+    pub script: PathBuf,
+    pub args: Vec<String>,
+    /// How to make or repair that environment: "make it with `scripts/setup --with pyflyt`".
+    pub setup: String,
+    /// Why a process that hangs is killed rather than waited for (said when it is).
+    pub hang: String,
+}
 
 /// A reply line longer than this is not the protocol.
 const MAX_LINE_BYTES: u64 = 1 << 20;
-/// How long an engine may take to start: PyFlyt compiles its controllers on its first step.
-pub(crate) const START_DEADLINE: Duration = Duration::from_secs(120);
-/// After its stdin closes, how long an engine has to end before it is killed.
+/// After its stdin closes, how long a process has to end before it is killed.
 const END_GRACE: Duration = Duration::from_secs(1);
 
 /// A reply, or what ended the reading.
 type Reply = Result<(Value, Vec<u8>), String>;
 
-pub(crate) struct Worker {
-    role: &'static str,
+pub struct Worker {
+    what: String,
+    python: PathBuf,
+    setup: String,
+    hang: String,
     child: Child,
     stdin: Option<ChildStdin>,
     replies: Receiver<Reply>,
 }
 
 impl Worker {
-    /// Starts `python worker.py role` and sends it `init` (its answer is read by [`Worker::ready`]).
-    /// A reply announcing more than `max_payload` bytes breaks the protocol.
-    pub(crate) fn start(
-        python: &Path,
-        scripts: &Scripts,
-        role: &'static str,
+    /// Starts `python -E -s script args…` and sends it `init` (its answer is read by
+    /// [`Worker::ready`]). A reply announcing more than `max_payload` bytes breaks the protocol.
+    pub fn start(
+        spec: WorkerSpec,
         init: &impl Serialize,
         max_payload: u64,
-    ) -> Result<Worker, PyflytError> {
-        let mut child = Command::new(python)
+    ) -> Result<Worker, WorkerError> {
+        let WorkerSpec {
+            what,
+            python,
+            script,
+            args,
+            setup,
+            hang,
+        } = spec;
+        let spawned = Command::new(&python)
             // No user site, no PYTHON* variables: the venv's packages and these scripts only.
             .arg("-E")
             .arg("-s")
-            .arg(scripts.worker())
-            .arg(role)
+            .arg(&script)
+            .args(&args)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
-            .spawn()
-            .map_err(|source| PyflytError::Spawn {
-                role,
-                python: python.to_owned(),
-                source,
-            })?;
+            .spawn();
+        let mut child = match spawned {
+            Ok(child) => child,
+            Err(source) => {
+                return Err(WorkerError::Spawn {
+                    what,
+                    python,
+                    setup,
+                    source,
+                })
+            }
+        };
         let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
-            return Err(PyflytError::Protocol {
-                role,
+            return Err(WorkerError::Protocol {
+                what,
                 message: "its pipes were not opened".into(),
             });
         };
+        let thread_name: String = what.trim_start_matches("the ").chars().take(15).collect();
         // One reply in hand at most: the protocol is one request, one reply.
         let (sender, replies) = std::sync::mpsc::sync_channel(1);
         std::thread::Builder::new()
-            .name(format!("pyflyt-{role}"))
+            .name(thread_name)
             .spawn(move || {
                 let mut stdout = BufReader::new(stdout);
                 loop {
@@ -82,12 +119,15 @@ impl Worker {
                     }
                 }
             })
-            .map_err(|e| PyflytError::Protocol {
-                role,
+            .map_err(|e| WorkerError::Protocol {
+                what: what.clone(),
                 message: format!("cannot start its reader thread: {e}"),
             })?;
         let mut worker = Worker {
-            role,
+            what,
+            python,
+            setup,
+            hang,
             child,
             stdin: Some(stdin),
             replies,
@@ -96,36 +136,42 @@ impl Worker {
         Ok(worker)
     }
 
-    /// The answer to `init`: what the process reports about itself, or why it cannot run
-    /// (a missing package says which, with `python` to name the environment).
-    pub(crate) fn ready(&mut self, python: &Path) -> Result<Value, PyflytError> {
-        let (reply, _) = self.reply(START_DEADLINE)?;
+    /// The answer to `init` within `deadline`: what the process reports about itself, or why it
+    /// cannot run (a missing package says which, and the environment it is missing from).
+    pub fn ready(&mut self, deadline: Duration) -> Result<Value, WorkerError> {
+        let (reply, _) = self.reply(deadline)?;
         if reply.get("missing").and_then(Value::as_bool) == Some(true) {
-            return Err(PyflytError::Missing {
-                role: self.role,
-                python: python.to_owned(),
+            return Err(WorkerError::Missing {
+                what: self.what.clone(),
+                python: self.python.clone(),
                 message: error_text(&reply),
+                setup: self.setup.clone(),
             });
         }
         self.ok(reply)
     }
 
+    /// What the process is, as its errors name it.
+    pub fn what(&self) -> &str {
+        &self.what
+    }
+
     /// One request, one typed reply within `deadline`.
-    pub(crate) fn ask<R: DeserializeOwned>(
+    pub fn ask<R: DeserializeOwned>(
         &mut self,
         request: &impl Serialize,
         deadline: Duration,
-    ) -> Result<R, PyflytError> {
+    ) -> Result<R, WorkerError> {
         self.ask_bytes(request, deadline, &mut Vec::new())
     }
 
     /// One request whose reply may announce bytes that follow it, read into `into`.
-    pub(crate) fn ask_bytes<R: DeserializeOwned>(
+    pub fn ask_bytes<R: DeserializeOwned>(
         &mut self,
         request: &impl Serialize,
         deadline: Duration,
         into: &mut Vec<u8>,
-    ) -> Result<R, PyflytError> {
+    ) -> Result<R, WorkerError> {
         self.send(request)?;
         let (reply, payload) = self.reply(deadline)?;
         let reply = self.ok(reply)?;
@@ -133,7 +179,7 @@ impl Worker {
         serde_json::from_value(reply).map_err(|e| self.protocol(e.to_string()))
     }
 
-    fn send(&mut self, request: &impl Serialize) -> Result<(), PyflytError> {
+    fn send(&mut self, request: &impl Serialize) -> Result<(), WorkerError> {
         let mut text = serde_json::to_vec(request).map_err(|e| self.protocol(e.to_string()))?;
         text.push(b'\n');
         let Some(stdin) = self.stdin.as_mut() else {
@@ -145,41 +191,43 @@ impl Worker {
         }
     }
 
-    fn reply(&mut self, deadline: Duration) -> Result<(Value, Vec<u8>), PyflytError> {
+    fn reply(&mut self, deadline: Duration) -> Result<(Value, Vec<u8>), WorkerError> {
         match self.replies.recv_timeout(deadline) {
             Ok(Ok(reply)) => Ok(reply),
             Ok(Err(why)) => Err(self.ended(Some(why))),
             Err(RecvTimeoutError::Disconnected) => Err(self.ended(None)),
             Err(RecvTimeoutError::Timeout) => {
                 let _ = self.child.kill();
-                Err(PyflytError::Hung {
-                    role: self.role,
+                Err(WorkerError::Hung {
+                    what: self.what.clone(),
                     after: deadline,
+                    hang: self.hang.clone(),
                 })
             }
         }
     }
 
-    fn ok(&self, reply: Value) -> Result<Value, PyflytError> {
+    fn ok(&self, reply: Value) -> Result<Value, WorkerError> {
         if reply.get("error").is_some() {
-            return Err(PyflytError::Refused {
-                role: self.role,
+            return Err(WorkerError::Refused {
+                what: self.what.clone(),
                 message: error_text(&reply),
             });
         }
         Ok(reply)
     }
 
-    fn protocol(&self, message: String) -> PyflytError {
-        PyflytError::Protocol {
-            role: self.role,
+    /// An answer that is not what the protocol says, in the caller's words.
+    pub fn protocol(&self, message: String) -> WorkerError {
+        WorkerError::Protocol {
+            what: self.what.clone(),
             message,
         }
     }
 
     /// The process is gone (or its pipe broke): how it ended. It is killed first, so that the
     /// wait is never long (a broken pipe can come from a process that is still alive).
-    fn ended(&mut self, why: Option<String>) -> PyflytError {
+    fn ended(&mut self, why: Option<String>) -> WorkerError {
         self.stdin = None;
         let status = match self.child.try_wait() {
             Ok(Some(status)) => status.to_string(),
@@ -195,8 +243,8 @@ impl Worker {
             Some(why) => format!("{status}; {why}"),
             None => status,
         };
-        PyflytError::Ended {
-            role: self.role,
+        WorkerError::Ended {
+            what: self.what.clone(),
             status,
         }
     }
