@@ -28,6 +28,7 @@ import argparse
 import json
 import math
 import os
+import select
 import sys
 import time
 
@@ -155,6 +156,7 @@ class Mock:
         self.due = {i: 0.0 for i in self.period}
         self.heartbeats = True
         self.velocity_setpoints = 0
+        self.imu_sent = 0
 
     def boot_ms(self):
         return int((time.monotonic() - self.start) * 1000) & 0xFFFFFFFF
@@ -212,7 +214,7 @@ class Mock:
             fields.pop("mavpackettype", None)
             if name == "COMMAND_LONG":
                 fields["command"] = mav.enums["MAV_CMD"][m.command].name
-            say(rx=name, t_ns=time.monotonic_ns(), src_system=m.get_srcSystem(),
+            say(rx=name, t_ns=time.monotonic_ns(), wall_ns=time.time_ns(), src_system=m.get_srcSystem(),
                 mavlink2=m.get_msgbuf()[0] == 0xFD, **fields)
             if m.get_srcSystem() == self.args.sysid:
                 continue
@@ -253,8 +255,16 @@ class Mock:
                 self.conn.mav.local_position_ned_send(self.boot_ms(), *v.pos, *v.vel)
             elif msg_id == 105:
                 a = v.accel_frd
-                self.conn.mav.highres_imu_send(int((now - self.start) * 1e6), a[0], a[1], a[2], 0.0, 0.0, v.yaw_rate,
+                # With --imu-counter the sample's number rides in its x gyro (µrad/s, negligible
+                # for the vehicle), so a benchmark can tell each sample on the flow's `imu`.
+                gyro_x = 0.0
+                if self.args.imu_counter:
+                    self.imu_sent += 1
+                    gyro_x = self.imu_sent * 1e-6
+                self.conn.mav.highres_imu_send(int((now - self.start) * 1e6), a[0], a[1], a[2], gyro_x, 0.0, v.yaw_rate,
                                                0.2, 0.0, 0.4, 1013.0, 0.0, -v.pos[2], 25.0, 0x1FFF)
+                if self.args.imu_counter:
+                    say(tx="HIGHRES_IMU", n=self.imu_sent, wall_ns=time.time_ns())
             elif msg_id == 245:
                 self.conn.mav.extended_sys_state_send(mav.MAV_VTOL_STATE_UNDEFINED, v.landed_state)
 
@@ -271,7 +281,11 @@ class Mock:
             self.v.step(now)
             self.send_streams(now)
             next_step += STEP_S
-            time.sleep(max(0.0, next_step - time.monotonic()))
+            # Until the next step, what arrives is read at once: an rx line's stamps are its
+            # arrival, not the next step's.
+            while (left := next_step - time.monotonic()) > 0:
+                if select.select([self.conn.port], [], [], left)[0]:
+                    self.receive(time.monotonic())
 
 
 def main():
@@ -285,6 +299,8 @@ def main():
                    help="stop sending HEARTBEAT after this many seconds (0: never)")
     p.add_argument("--takeover-after", type=int, default=0,
                    help="after this many velocity setpoints, an RC pilot switches to LOITER (0: never)")
+    p.add_argument("--imu-counter", action="store_true",
+                   help="number each HIGHRES_IMU in its x gyro (1e-6 rad/s per sample) and print a tx line")
     p.add_argument("--keep-heartbeat-rate", action="store_true",
                    help="refuse SET_MESSAGE_INTERVAL for HEARTBEAT: keep 1 Hz, as some boards do")
     args = p.parse_args()

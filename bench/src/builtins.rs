@@ -20,6 +20,7 @@ pub fn all() -> Vec<BuiltinKind> {
         hitl_sdk::builtin::<hitl_op_recorder::Recorder>(),
         hitl_sdk::builtin::<hitl_op_player::Player>(),
         hitl_sdk::builtin::<hitl_op_gaze_filter::GazeFilter>(),
+        hitl_sdk::builtin::<hitl_op_anafi::Anafi>(),
         // Not a default kind of `hitl-flow`, but `hitl-bench camera` measures it (with a
         // hitl-flow built with `--features camera`).
         hitl_sdk::builtin::<hitl_op_camera::Camera>(),

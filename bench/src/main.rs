@@ -11,6 +11,7 @@ mod gaze;
 mod hop;
 mod link;
 mod link_peer;
+mod mavlink;
 mod netns;
 mod peer;
 mod pyflyt;
@@ -26,8 +27,8 @@ use clap::{Parser, Subcommand};
 /// Measure the SDK's hop against raw Zenoh pub/sub (latency p50/p99, throughput); with a
 /// subcommand, the arbiter's override latency, the camera → command chain, the event loop's
 /// wake-up, the recorder's soak and headroom, the command's latency between two hosts, an
-/// eye tracker's gaze, a camera's frames through the flow, or the goto-tag flow on the sim's
-/// PyFlyt engine.
+/// eye tracker's gaze, a camera's frames through the flow, the goto-tag flow on the sim's
+/// PyFlyt engine, or the mavlink operator against a pymavlink autopilot.
 /// Each prints a Markdown table (docs/benchmarks.md).
 ///
 /// Build with `--release` first, with the hitl-flow the flows run:
@@ -57,6 +58,7 @@ enum What {
     Gaze(gaze::Args),
     Camera(camera::Args),
     Pyflyt(pyflyt::Args),
+    Mavlink(mavlink::Args),
     // What the benchmarks start: this executable again, as a peer or a flow's operator.
     #[command(hide = true)]
     Peer(peer::Args),
@@ -76,6 +78,8 @@ enum What {
     CameraProbe(camera::ProbeArgs),
     #[command(hide = true)]
     PyflytProbe(pyflyt::ProbeArgs),
+    #[command(hide = true)]
+    MavlinkDriver(mavlink::DriverArgs),
 }
 
 fn main() -> ExitCode {
@@ -102,6 +106,8 @@ fn main() -> ExitCode {
         Some(What::CameraProbe(args)) => camera::probe(args),
         Some(What::Pyflyt(args)) => pyflyt::run(args),
         Some(What::PyflytProbe(args)) => pyflyt::probe(args),
+        Some(What::Mavlink(args)) => mavlink::run(args),
+        Some(What::MavlinkDriver(args)) => mavlink::driver(args),
     };
     match result {
         Ok(code) => code,

@@ -12,6 +12,7 @@ Usage: anafi.py"""
 import hitl_worker
 
 import collections
+import math
 import os
 import sys
 import threading
@@ -158,19 +159,23 @@ class Anafi:
             except Exception:  # not received yet
                 return None
 
+        def number(state, field):
+            # A drone's NaN (a sensor not ready) is no JSON: said as "not known", never as a
+            # reply that fails and would end the operator mid-flight.
+            if state is None:
+                return None
+            value = float(state[field])
+            return value if math.isfinite(value) else None
+
         speed = last(SpeedChanged)
-        attitude = last(AttitudeChanged)
-        altitude = last(AltitudeChanged)
-        battery = last(BatteryStateChanged)
+        speed_ned = [number(speed, f) for f in ("speedX", "speedY", "speedZ")]
         flying = last(FlyingStateChanged)
         return {
             "connected": bool(self.drone.connected),
-            "speed_ned_m_s": None
-            if speed is None
-            else [speed["speedX"], speed["speedY"], speed["speedZ"]],
-            "yaw_rad": None if attitude is None else attitude["yaw"],
-            "altitude_m": None if altitude is None else altitude["altitude"],
-            "battery_percent": None if battery is None else battery["percent"],
+            "speed_ned_m_s": None if None in speed_ned else speed_ned,
+            "yaw_rad": number(last(AttitudeChanged), "yaw"),
+            "altitude_m": number(last(AltitudeChanged), "altitude"),
+            "battery_percent": number(last(BatteryStateChanged), "percent"),
             "flying": None if flying is None else flying["state"].name,
         }
 

@@ -64,16 +64,19 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     let (dynamics, painter) = match &params.engine {
         Engine::Builtin => (Dynamics::Kinematic, Painter::Scene(Scene::new(&world))),
         Engine::Pyflyt(engine) => {
-            let (physics, camera) = pyflyt::start(engine, &world, &params.camera, params.seed)
+            let (physics, cameras) = pyflyt::start(engine, &world, &params.camera, params.seed)
                 .map_err(|e| NodeError::operator(SimError::Pyflyt(e)))?;
-            (Dynamics::Pyflyt(Box::new(physics)), Painter::Pyflyt(camera))
+            (
+                Dynamics::Pyflyt(Box::new(physics)),
+                Painter::Pyflyt(cameras),
+            )
         }
     };
     let now = Instant::now();
     let flight =
         Flight::new(world.clone(), settings, now, dynamics).map_err(NodeError::operator)?;
     let stepped_ns = now_ns();
-    let (shutter, camera) = camera_loop::spawn(&params, &world, painter, node.output_for(IMAGE)?)?;
+    let (shutter, cameras) = camera_loop::spawn(&params, &world, painter, node.output_for(IMAGE)?)?;
     let fresh = if node.has_input(COMMAND.name()) {
         Some(FreshInput::new(
             &node,
@@ -121,10 +124,15 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     // The shutter goes with the loop's state, and with it the camera thread.
     drop(sim);
     node.stop();
-    let camera = camera
-        .join()
-        .map_err(|_| NodeError::operator(SimError::CameraPanicked))
-        .and_then(|ended| ended);
+    // Every thread joined, the first error kept.
+    let mut camera = Ok(());
+    for thread in cameras {
+        let ended = thread
+            .join()
+            .map_err(|_| NodeError::operator(SimError::CameraPanicked))
+            .and_then(|ended| ended);
+        camera = camera.and(ended);
+    }
     landed.and(camera)
 }
 
