@@ -230,14 +230,6 @@ fn an_engine_that_cannot_start_is_one_line_and_exit_1() {
             "scripts/setup --with pyflyt",
         ),
         (
-            format!(
-                "engine: {{ pyflyt: {{ python: {}, cameras: 9 }} }}",
-                pyflyt_python().display()
-            ),
-            "engine.pyflyt.cameras",
-            "1 to 4",
-        ),
-        (
             format!("{}, process_noise_m_s: 0.1", engine_params()),
             "process_noise_m_s",
             "builtin engine only",

@@ -64,19 +64,16 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     let (dynamics, painter) = match &params.engine {
         Engine::Builtin => (Dynamics::Kinematic, Painter::Scene(Scene::new(&world))),
         Engine::Pyflyt(engine) => {
-            let (physics, cameras) = pyflyt::start(engine, &world, &params.camera, params.seed)
+            let (physics, camera) = pyflyt::start(engine, &world, &params.camera, params.seed)
                 .map_err(|e| NodeError::operator(SimError::Pyflyt(e)))?;
-            (
-                Dynamics::Pyflyt(Box::new(physics)),
-                Painter::Pyflyt(cameras),
-            )
+            (Dynamics::Pyflyt(Box::new(physics)), Painter::Pyflyt(camera))
         }
     };
     let now = Instant::now();
     let flight =
         Flight::new(world.clone(), settings, now, dynamics).map_err(NodeError::operator)?;
     let stepped_ns = now_ns();
-    let (shutter, cameras) = camera_loop::spawn(&params, &world, painter, node.output_for(IMAGE)?)?;
+    let (shutter, camera) = camera_loop::spawn(&params, &world, painter, node.output_for(IMAGE)?)?;
     let fresh = if node.has_input(COMMAND.name()) {
         Some(FreshInput::new(
             &node,
@@ -124,15 +121,10 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     // The shutter goes with the loop's state, and with it the camera thread.
     drop(sim);
     node.stop();
-    // Every thread joined, the first error kept.
-    let mut camera = Ok(());
-    for thread in cameras {
-        let ended = thread
-            .join()
-            .map_err(|_| NodeError::operator(SimError::CameraPanicked))
-            .and_then(|ended| ended);
-        camera = camera.and(ended);
-    }
+    let camera = camera
+        .join()
+        .map_err(|_| NodeError::operator(SimError::CameraPanicked))
+        .and_then(|ended| ended);
     landed.and(camera)
 }
 

@@ -111,12 +111,6 @@ fn check_pyflyt(params: &Params, world: &World) -> Result<(), ParamsError> {
             ),
         ));
     }
-    if !(1..=4).contains(&engine.cameras) {
-        return Err(ParamsError::invalid(
-            "engine.pyflyt.cameras",
-            format!("must be 1 to 4 camera processes, got {}", engine.cameras),
-        ));
-    }
     if params.process_noise_m_s.is_some() {
         return Err(ParamsError::invalid(
             "process_noise_m_s",

@@ -40,14 +40,6 @@ pub struct PyflytParams {
     /// without a display; where EGL cannot load, one line and `tiny`).
     #[serde(default)]
     pub renderer: Renderer,
-    /// Camera processes, drawing frames in turn (1 to 4): pybullet draws a frame on one core,
-    /// so with two a frame is drawn while the last one still is, on a machine with the cores.
-    #[serde(default = "one_camera")]
-    pub cameras: u8,
-}
-
-fn one_camera() -> u8 {
-    1
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, JsonSchema)]
@@ -67,25 +59,20 @@ impl Renderer {
     }
 }
 
-/// The physics process and `params.cameras` camera processes, started and ready (each loads
-/// its scene meanwhile, in parallel).
+/// Both processes started and ready (each loads its scene meanwhile, in parallel).
 pub(crate) fn start(
     params: &PyflytParams,
     world: &crate::World,
     camera: &crate::CameraParams,
     seed: u64,
-) -> Result<(Physics, Vec<CameraWorker>), PyflytError> {
+) -> Result<(Physics, CameraWorker), PyflytError> {
     let python: &Path = &params.python;
     let scripts = scripts::write()?;
     let mut physics = Physics::start(python, &scripts, world, seed)?;
-    let mut cameras = (0..params.cameras.max(1))
-        .map(|_| CameraWorker::start(python, &scripts, world, camera, params.renderer))
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut camera = CameraWorker::start(python, &scripts, world, camera, params.renderer)?;
     physics.ready()?;
-    for camera in &mut cameras {
-        camera.ready()?;
-    }
-    // All have imported their modules: the scripts are no longer needed on disk.
+    camera.ready()?;
+    // Both have imported their modules: the scripts are no longer needed on disk.
     drop(scripts);
-    Ok((physics, cameras))
+    Ok((physics, camera))
 }
