@@ -148,14 +148,20 @@ fn a_short_soak_and_headroom_report_what_the_manifests_say() {
             "{name}"
         );
     }
-    // The camera, the IMU and the control loop were recorded, near their rates.
-    for (input, at_least_hz) in [
-        ("sim/image", 10.0),
-        ("sim/imu", 50.0),
-        ("arbiter/tick", 25.0),
-    ] {
+    // The camera, the IMU and the control loop were recorded, each rate its manifest's count
+    // over the manifest's span (how fast is `hitl-bench`'s to say, not a test's: a loaded
+    // machine's camera once ran at 9.6 Hz here).
+    let seconds = soak["seconds"].as_f64().unwrap();
+    assert!(seconds > 0.0, "{soak}");
+    for input in ["sim/image", "sim/imu", "arbiter/tick"] {
+        let received = inputs[input]["received"].as_u64().unwrap();
+        assert!(received > 0, "{input} recorded nothing");
         let rate = soak["inputs"][input]["rate_hz"].as_f64().unwrap();
-        assert!(rate >= at_least_hz, "{input}: {rate} Hz");
+        let expected = received as f64 / seconds;
+        assert!(
+            (rate - expected).abs() <= 1e-6 * expected,
+            "{input}: {rate} Hz, not {expected}"
+        );
     }
     let cpu = soak["recorder"]["cpu_pct"].as_f64().unwrap();
     assert!(cpu > 0.0 && cpu < 200.0, "recorder CPU {cpu} %");

@@ -174,6 +174,9 @@ proptest! {
         let mut model = flying_rollout(config)?;
         run(&mut model, calm)?;
         prop_assume!(model.arbiter.state() == State::Autonomous);
+        // A vehicle link that runs out at the takeover's moment is a failsafe first (the model
+        // checks that row); the calm stream may leave it quiet that long.
+        prop_assume!(model.vehicle_fresh_after(MS), "the vehicle heard at the takeover");
         let step = model.step(Clock::Forward(MS), Event::Human(sample, Received::Now))?;
         let command = step.command.clone().ok_or_else(|| TestCaseError::fail("no command"))?;
         prop_assert_eq!(command.source, ControlSource::Human);
@@ -237,11 +240,15 @@ proptest! {
         run(&mut model, before)?;
         prop_assume!(model.now_ns < u64::MAX / 2, "a clock that can still move");
         let config = config.sanitised();
+        // The human's last sample was heard at the machine's time, which may lead `now_ns` by
+        // up to `CLOCK_SLACK_NS` after a small step back: the timeout runs from there.
+        let lead = model.clock_lead_ns();
         let silence = config.human_timeout_ns.div_ceil(others.len() as u64).max(1);
         for event in others.into_iter().filter(|e| !matches!(e, Event::Human(..))) {
             model.step(Clock::Forward(silence), event)?;
         }
-        model.step(Clock::Forward(config.human_timeout_ns), Event::Other(Input::Tick))?;
+        let wait = config.human_timeout_ns.saturating_add(lead);
+        model.step(Clock::Forward(wait), Event::Other(Input::Tick))?;
         prop_assert!(matches!(
             model.arbiter.state(),
             State::Landed | State::EStop | State::Failsafe

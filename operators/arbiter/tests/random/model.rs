@@ -110,8 +110,25 @@ impl Model {
                 .is_some_and(|at| self.now_ns.saturating_sub(at) < timeout)
     }
 
+    /// Whether the vehicle will still count as heard `dt` from now, with nothing heard from it
+    /// meanwhile.
+    pub fn vehicle_fresh_after(&self, dt: u64) -> bool {
+        let timeout = self.config.vehicle_timeout_ns;
+        let then = self.now_ns.saturating_add(dt);
+        !self.lost.contains(&Peer::Vehicle)
+            && self
+                .vehicle_received_ns
+                .is_some_and(|at| then.saturating_sub(at) < timeout)
+    }
+
     fn links_fresh(&self) -> bool {
         self.human_fresh() && self.vehicle_fresh()
+    }
+
+    /// How far the machine's clock is ahead of `now_ns`: a clock that stepped back by less than
+    /// `CLOCK_SLACK_NS` leaves the machine at its latest time, so silence counts from there.
+    pub fn clock_lead_ns(&self) -> u64 {
+        self.clock_ns.saturating_sub(self.now_ns)
     }
 
     /// How long the human and the vehicle have been fresh without a break (never less than the
