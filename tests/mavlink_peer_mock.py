@@ -284,7 +284,9 @@ class Mock:
             # Until the next step, what arrives is read at once: an rx line's stamps are its
             # arrival, not the next step's.
             while (left := next_step - time.monotonic()) > 0:
-                if select.select([self.conn.port], [], [], left)[0]:
+                # `fd`, not `port`: a tcpin link has no port until it accepts, and its
+                # listening socket is what turns readable when the driver connects.
+                if select.select([self.conn.fd], [], [], left)[0]:
                     self.receive(time.monotonic())
 
 
