@@ -4,11 +4,13 @@
 //! the tag, finds corners that match the corners projected from ground truth. Here rather than
 //! in the sim's crate: it needs the apriltag operator, and operators may not depend on each other.
 
+#[path = "rendered/mod.rs"]
+mod rendered;
+
 use std::path::Path;
 
 use hitl_op_apriltag::{Extractor, Params as DetectorParams};
 use hitl_op_sim::{spawn, Camera, CameraParams, ImageParams, Lighting, Scene, SpawnSet, World};
-use hitl_schemas::{Header, Image, ImageEncoding};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 
@@ -26,7 +28,7 @@ fn poses(world: &World) -> Vec<(Vector3<f64>, f64)> {
     let mut poses = Vec::new();
     for set in [SpawnSet::Train, SpawnSet::Eval] {
         for episode in 0..20 {
-            let start = spawn::start(world, set, 3, episode);
+            let start = spawn::start(world, &CameraParams::default(), set, 3, episode);
             for fraction in [0.0, 0.4, 0.7] {
                 let mut p = start.position + (world.tag_center() - start.position) * fraction;
                 p.z = start.position.z;
@@ -45,29 +47,9 @@ fn detected_corners_match_the_projected_ground_truth() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let (mut errors, mut missed, mut frames) = (Vec::new(), 0, 0);
     for (position, yaw) in poses(&world) {
-        let camera = Camera::posed(&CameraParams::default(), position, yaw);
-        let mut pixels = Vec::new();
-        scene.render(
-            &camera,
-            Lighting::NEUTRAL,
-            &ImageParams::default(),
-            &mut rng,
-            &mut pixels,
-        );
-        let image = Image {
-            header: Header {
-                seq: frames,
-                stamp_ns: 1,
-                ..Default::default()
-            },
-            width: camera.width,
-            height: camera.height,
-            encoding: ImageEncoding::Mono8,
-            data: pixels.into(),
-            chain: Default::default(),
-        };
+        let (camera, detections) =
+            rendered::detect(&mut extractor, &scene, position, yaw, &mut rng, frames);
         frames += 1;
-        let (detections, _) = extractor.extract(&image).unwrap();
         let Some(tag) = detections.detections.first() else {
             missed += 1;
             continue;
@@ -95,7 +77,7 @@ fn lighting_blur_and_noise_do_not_hide_the_tag() {
     let scene = Scene::new(&world);
     let mut extractor = Extractor::new(&DetectorParams::default()).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-    let start = spawn::start(&world, SpawnSet::Eval, 0, 0);
+    let start = spawn::start(&world, &CameraParams::default(), SpawnSet::Eval, 0, 0);
     let camera = Camera::posed(&CameraParams::default(), start.position, start.yaw);
     let rough = ImageParams {
         blur_px: 1.2,
@@ -112,16 +94,7 @@ fn lighting_blur_and_noise_do_not_hide_the_tag() {
             gradient: -0.12,
         },
     ] {
-        let mut pixels = Vec::new();
-        scene.render(&camera, lighting, &rough, &mut rng, &mut pixels);
-        let image = Image {
-            header: Header::default(),
-            width: camera.width,
-            height: camera.height,
-            encoding: ImageEncoding::Mono8,
-            data: pixels.into(),
-            chain: Default::default(),
-        };
+        let image = rendered::frame(&scene, &camera, lighting, &rough, &mut rng, 0);
         let (detections, features) = extractor.extract(&image).unwrap();
         assert_eq!(detections.detections.len(), 1, "{lighting:?}");
         assert!(features.valid);

@@ -67,3 +67,56 @@ fn the_shipped_policy_reaches_the_tag_from_evaluation_starts() {
         .count();
     assert_eq!(printed as u64, EPISODES, "{output}");
 }
+
+/// The run directory under `dir` (the one with a manifest).
+fn run_dir(dir: &std::path::Path) -> std::path::PathBuf {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.join("manifest.json").is_file())
+        .unwrap_or_else(|| panic!("no run with a manifest under {}", dir.display()))
+}
+
+/// Without pixels: the same policy flies by the sim's camera model (`render: false`, the
+/// policy and the task on `sim/features`); no image is drawn or recorded, and the policy
+/// reaches the tag as it does through the detector.
+#[test]
+fn the_camera_model_flow_flies_the_same_policy_without_pixels() {
+    const EPISODES: u64 = 5;
+    let dir = temp_dir("features-flow");
+    let flow = repo().join("dataflows/sim-goto-tag-features.yaml");
+    let recordings = format!("recorder.dir={}", dir.display());
+    let mut up = UpEvents::start(&[
+        "up",
+        &flow.to_string_lossy(),
+        "--set",
+        &recordings,
+        "--episodes",
+        &EPISODES.to_string(),
+        "--timeout",
+        "200",
+    ]);
+    let status = up.wait_exit(Duration::from_secs(230));
+    let output = up.output();
+    assert!(status.success(), "{output}");
+    let (summary, total, successes) = episode_summary(&output);
+    assert_eq!(total, EPISODES, "{summary}");
+    let aborted = up
+        .seen
+        .iter()
+        .filter(|e| matches!(e, FlowEvent::EpisodeEnded { outcome, .. } if outcome == "aborted"))
+        .count() as u64;
+    let judged = total.saturating_sub(aborted).max(1);
+    assert!(aborted <= 1, "{aborted} aborted: {summary}");
+    assert!(
+        successes as f64 / judged as f64 >= SUCCESS_FLOOR,
+        "{summary}"
+    );
+    let text = std::fs::read_to_string(run_dir(&dir).join("manifest.json")).unwrap();
+    let manifest: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let inputs = &manifest["inputs"];
+    let received = |input: &str| inputs[input]["received"].as_u64().unwrap_or(0);
+    assert!(received("sim/features") > 0, "{inputs}");
+    assert_eq!(received("sim/image"), 0, "no frame drawn: {inputs}");
+    assert!(inputs.get("apriltag/features").is_none(), "{inputs}");
+}

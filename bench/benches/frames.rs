@@ -32,7 +32,7 @@ fn main() {
     // Evaluation starts and points on the way in: the frames an episode sees.
     let mut cameras = Vec::new();
     for episode in 0..8 {
-        let start = spawn::start(&world, SpawnSet::Eval, 1, episode);
+        let start = spawn::start(&world, &camera_params, SpawnSet::Eval, 1, episode);
         for fraction in [0.0, 0.35, 0.6] {
             let mut p = start.position + (world.tag_center() - start.position) * fraction;
             p.z = start.position.z;

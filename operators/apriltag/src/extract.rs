@@ -10,15 +10,6 @@ use crate::{
     Params, TagFamily,
 };
 
-/// Names of the feature vector's elements, in order.
-pub fn feature_names() -> Vec<String> {
-    let mut names: Vec<String> = (0..4)
-        .flat_map(|i| [format!("corner{i}_x"), format!("corner{i}_y")])
-        .collect();
-    names.push("area_fraction".into());
-    names
-}
-
 /// A configured detector and the choice of target tag.
 pub struct Extractor {
     detector: Detector,
@@ -84,33 +75,14 @@ impl Extractor {
             .iter()
             .filter(|d| self.target_id.is_none_or(|id| id == d.id))
             .max_by(|a, b| a.decision_margin.total_cmp(&b.decision_margin));
-        let (w, h) = (
-            f64::from(image.width.max(1)),
-            f64::from(image.height.max(1)),
-        );
-        let values = target.map(|tag| {
-            let mut values: Vec<f32> = tag
-                .corners_px
-                .iter()
-                .flat_map(|[x, y]| [(x / w) as f32, (y / h) as f32])
-                .collect();
-            values.push((polygon_area(&tag.corners_px) / (w * h)) as f32);
-            values
-        });
-        // A corner far outside the image overflows f32: such a tag is not one to steer by.
-        let (values, valid) = match values {
-            Some(values) if values.iter().all(|v| v.is_finite()) => (values, true),
-            _ => (vec![0.0; 9], false),
-        };
-        Features {
+        // The SDK's send_from carries the image's chain on.
+        Features::of_tag(
+            target.map(|tag| &tag.corners_px),
+            image.width,
+            image.height,
             header,
-            source_seq: image.header.seq,
-            values,
-            names: feature_names(),
-            valid,
-            // The SDK's send_from carries the image's chain on.
-            chain: Default::default(),
-        }
+            image.header.seq,
+        )
     }
 }
 
@@ -144,28 +116,4 @@ fn buffer_for(
         }
     };
     Ok(slot.insert(buffer))
-}
-
-/// Area of a quadrilateral (shoelace formula), in square pixels.
-fn polygon_area(corners: &[[f64; 2]; 4]) -> f64 {
-    let twice: f64 = (0..4)
-        .map(|i| {
-            let ([x0, y0], [x1, y1]) = (corners[i], corners[(i + 1) % 4]);
-            x0 * y1 - x1 * y0
-        })
-        .sum();
-    twice.abs() / 2.0
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn area_of_an_axis_aligned_square() {
-        assert_eq!(
-            polygon_area(&[[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]),
-            100.0
-        );
-    }
 }

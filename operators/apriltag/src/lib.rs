@@ -16,7 +16,7 @@ mod shell;
 
 pub use admit::{MAX_PIXELS, MAX_SIDE, MIN_SIDE};
 pub use error::{AprilTagError, RefusedImage};
-pub use extract::{feature_names, Extractor};
+pub use extract::Extractor;
 pub use family::TagFamily;
 pub use params::{Params, MAX_DECODE_TABLE_BYTES};
 pub use shell::AprilTag;

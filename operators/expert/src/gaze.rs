@@ -134,7 +134,7 @@ impl Gazer {
     /// `None` when the noise is no standard deviation (the params check it first).
     pub fn new(config: &GazeConfig) -> Option<Self> {
         Some(Gazer {
-            camera: config.camera.clone(),
+            camera: config.camera,
             noise: Normal::new(0.0, config.noise).ok()?,
             blink_rate_hz: config.blink_rate_hz,
             rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6761_7a65),

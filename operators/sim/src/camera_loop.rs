@@ -73,7 +73,7 @@ pub(crate) fn spawn(
     // A rendezvous: a view is handed over only to a camera waiting for one.
     let (views, exposed) = std::sync::mpsc::sync_channel(0);
     let corners = world.tag_corners();
-    let camera_params = params.camera.clone();
+    let camera_params = params.camera;
     let image_params = params.image_params();
     let frames_dir = params.write_frames.clone();
     let write_every = u64::from(params.write_every.max(1));

@@ -69,7 +69,7 @@ mod tests {
         for w in [world(), crate::world::hard_world()] {
             for episode in 0..500 {
                 for set in [SpawnSet::Train, SpawnSet::Eval] {
-                    let s = start(&w, set, 1, episode);
+                    let s = start(&w, &hitl_pinhole::CameraParams::default(), set, 1, episode);
                     assert_eq!(collision(&w, &s.position, false), None, "{s:?}");
                 }
             }

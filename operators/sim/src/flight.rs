@@ -44,6 +44,8 @@ pub(crate) struct Settings {
     pub seed: u64,
     pub light_variation: f64,
     pub process_noise_m_s: f64,
+    /// The camera a world with `spawn.tag_in_view` starts with the tag in view of.
+    pub camera: hitl_pinhole::CameraParams,
 }
 
 pub(crate) struct Flight {
@@ -349,7 +351,13 @@ impl Flight {
 
 impl Episode {
     fn begin(world: &World, settings: &Settings, id: u64, rng: &mut ChaCha8Rng) -> Episode {
-        let start = spawn::start(world, settings.spawn_set, settings.seed, id);
+        let start = spawn::start(
+            world,
+            &settings.camera,
+            settings.spawn_set,
+            settings.seed,
+            id,
+        );
         tracing::info!(
             "episode {id}: start at ({:.2}, {:.2}) m, yaw {:.0}° ({} set)",
             start.position.x,

@@ -18,6 +18,7 @@ mod pyflyt;
 pub mod render;
 pub mod spawn;
 mod tag_pattern;
+pub mod tag_view;
 pub mod vehicle;
 pub mod watchdog;
 pub mod world;
@@ -27,7 +28,7 @@ mod validate;
 
 use std::path::{Path, PathBuf};
 
-use hitl_schemas::{EpisodeEvent, Image, Imu, Pose, VehicleCommand, VehicleState};
+use hitl_schemas::{EpisodeEvent, Features, Image, Imu, Pose, VehicleCommand, VehicleState};
 use hitl_sdk::{In, Node, NodeError, Operator, Optional, Out, ParamsError, PortSpec};
 use schemars::JsonSchema;
 use serde::Deserialize;
@@ -39,6 +40,7 @@ pub use pyflyt::{Engine, PyflytError, PyflytParams, Renderer};
 pub use render::{ImageParams, Lighting, Scene};
 pub use spawn::SpawnSet;
 pub use tag_pattern::TagPattern;
+pub use tag_view::{TagView, TagViewParams};
 pub use world::World;
 
 #[derive(Debug, Deserialize, JsonSchema)]
@@ -65,6 +67,18 @@ pub struct Params {
     /// (default 0.7, 3 and 0.25; the builtin engine only).
     #[serde(default)]
     pub image: Option<ImageParams>,
+    /// Publish the tag as the camera model sees it as `features`, at every camera frame, in the
+    /// AprilTag operator's layout: margin_px (corners this far inside the frame), noise_px
+    /// (each coordinate's error) and dropout (share of frames in view not reported); `{}` for
+    /// the defaults 4, 0.11 and 0, the detector's own on the builtin engine's frames. Absent:
+    /// `features` is not published (a flow's recording then has one Features topic, the
+    /// detector's).
+    #[serde(default)]
+    pub features: Option<TagViewParams>,
+    /// Draw the camera's frames (`image`). `false` draws none, and the camera's instants only
+    /// time `features`: for flows that steer by the camera model (the builtin engine only).
+    #[serde(default = "default_render")]
+    pub render: bool,
     /// Physics steps per second.
     #[serde(default = "default_physics_hz")]
     pub physics_hz: f64,
@@ -105,6 +119,9 @@ pub struct Params {
 
 fn default_spawn_set() -> SpawnSet {
     SpawnSet::Eval
+}
+fn default_render() -> bool {
+    true
 }
 fn default_physics_hz() -> f64 {
     200.0
@@ -151,6 +168,8 @@ const POSE: Out<Pose> = Out::new("pose");
 const TARGET: Out<Pose> = Out::new("target");
 /// The nearest point of the nearest obstacle, with `pose` (ground truth).
 const OBSTACLE: Out<Pose> = Out::new("obstacle");
+/// The tag's features from the camera model, without pixels (see [`tag_view`]).
+const FEATURES: Out<Features> = Out::new("features");
 
 impl Operator for Sim {
     const KIND: &'static str = "sim";
@@ -174,6 +193,7 @@ impl Operator for Sim {
             POSE.spec(),
             TARGET.spec(),
             OBSTACLE.spec(),
+            FEATURES.spec(),
         ]
     }
 

@@ -238,7 +238,7 @@ impl Scene {
 
 /// Distance along a ray (given by its component-wise inverse) to an axis-aligned box, if the
 /// ray enters it ahead of `origin`. Infinite inverses (axis-parallel rays) work as IEEE intends.
-fn slab_hit(
+pub(crate) fn slab_hit(
     origin: &Vector3<f64>,
     inverse: &Vector3<f64>,
     lo: &Vector3<f64>,
@@ -313,7 +313,7 @@ fn convolve(padded: &[f32], kernel: &[f32], out: &mut [f32]) {
 
 /// A standard normal sample from two uniforms (Box–Muller, one of the pair).
 #[inline]
-fn standard_normal(rng: &mut impl Rng) -> f32 {
+pub(crate) fn standard_normal(rng: &mut impl Rng) -> f32 {
     let u1: f32 = rng.random::<f32>().max(1e-7);
     let u2: f32 = rng.random::<f32>();
     (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()

@@ -6,20 +6,24 @@
 
 use std::time::Instant;
 
-use hitl_schemas::{EpisodeEvent, Imu, Pose, VehicleCommand, VehicleState};
+use hitl_pinhole::Camera;
+use hitl_schemas::{EpisodeEvent, Features, Imu, Pose, VehicleCommand, VehicleState};
 use hitl_sdk::{
     control::{EstopReply, EstopRequest, RESET_IS_ITS_OWN_VERB},
     keys, now_ns, Events, FreshInput, Node, NodeError, Output, Rejects, Request,
 };
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 use crate::{
     camera_loop::{self, Painter, Shutter},
-    flight::{Dynamics, Flight, Settings},
+    flight::{stamped, Dynamics, Flight, Settings},
     gate::Accepted,
     pyflyt,
     validate::{self, Config, Timing},
     watchdog::Hold,
-    Engine, Params, Scene, SimError, COMMAND, EPISODE, IMAGE, IMU, OBSTACLE, POSE, STATE, TARGET,
+    Engine, Params, Scene, SimError, TagView, COMMAND, EPISODE, FEATURES, IMAGE, IMU, OBSTACLE,
+    POSE, STATE, TARGET,
 };
 
 /// Everything the operator's loop waits for, in priority order.
@@ -60,6 +64,7 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         process_noise_m_s: params
             .process_noise_m_s
             .unwrap_or(crate::DEFAULT_PROCESS_NOISE_M_S),
+        camera: params.camera,
     };
     let (dynamics, painter) = match &params.engine {
         Engine::Builtin => (Dynamics::Kinematic, Painter::Scene(Scene::new(&world))),
@@ -73,7 +78,14 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     let flight =
         Flight::new(world.clone(), settings, now, dynamics).map_err(NodeError::operator)?;
     let stepped_ns = now_ns();
-    let (shutter, camera) = camera_loop::spawn(&params, &world, painter, node.output_for(IMAGE)?)?;
+    // `render: false`: frames are instants for `features` only, and no image is drawn.
+    let (shutter, camera) = if params.render {
+        let (shutter, camera) =
+            camera_loop::spawn(&params, &world, painter, node.output_for(IMAGE)?)?;
+        (Some(shutter), Some(camera))
+    } else {
+        (None, None)
+    };
     let fresh = if node.has_input(COMMAND.name()) {
         Some(FreshInput::new(
             &node,
@@ -91,6 +103,11 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         pose_out: node.output_for(POSE)?,
         target_out: node.output_for(TARGET)?,
         obstacle_out: node.output_for(OBSTACLE)?,
+        features_out: node.output_for(FEATURES)?,
+        tag_view: params.features.map(|f| TagView::new(&world, f)),
+        // Its own stream: the camera's noise and the physics draw theirs apart.
+        tag_rng: ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(2)),
+        frames: 0,
         params,
         timing,
         shutter,
@@ -111,7 +128,10 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     if let Some(summary) = sim.fresh.as_ref().and_then(FreshInput::summary) {
         tracing::warn!("{summary}");
     }
-    let (taken, skipped) = (sim.shutter.taken, sim.shutter.skipped);
+    let (taken, skipped) = sim
+        .shutter
+        .as_ref()
+        .map_or((0, 0), |s| (s.taken, s.skipped));
     if skipped > 0 {
         tracing::info!(
             "camera: {skipped} of {} frames skipped, rendering took longer than a frame period",
@@ -121,10 +141,12 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     // The shutter goes with the loop's state, and with it the camera thread.
     drop(sim);
     node.stop();
-    let camera = camera
-        .join()
-        .map_err(|_| NodeError::operator(SimError::CameraPanicked))
-        .and_then(|ended| ended);
+    let camera = camera.map_or(Ok(()), |camera| {
+        camera
+            .join()
+            .map_err(|_| NodeError::operator(SimError::CameraPanicked))
+            .and_then(|ended| ended)
+    });
     landed.and(camera)
 }
 
@@ -134,13 +156,19 @@ struct Sim {
     flight: Flight,
     params: Params,
     timing: Timing,
-    /// Hands the camera thread the view of each frame.
-    shutter: Shutter,
+    /// Hands the camera thread the view of each frame (`None`: `render: false`).
+    shutter: Option<Shutter>,
     imu_out: Output<Imu>,
     state_out: Output<VehicleState>,
     pose_out: Output<Pose>,
     target_out: Output<Pose>,
     obstacle_out: Output<Pose>,
+    features_out: Output<Features>,
+    /// The tag as the camera model sees it, for `features` (`None`: not asked for).
+    tag_view: Option<TagView>,
+    tag_rng: ChaCha8Rng,
+    /// Camera frames so far, rendered or skipped (the `source_seq` of `features`).
+    frames: u64,
     /// When the last physics step ran (the stamp of what is published about it).
     stepped_ns: u64,
     last_hold: Hold,
@@ -174,7 +202,9 @@ impl Sim {
                     // The frame's instant is a physics step of its own: the camera renders
                     // the vehicle as it is now, not as of the last 200 Hz step.
                     self.step()?;
-                    if !self.shutter.expose(self.flight.view(self.stepped_ns)) {
+                    let view = self.flight.view(self.stepped_ns);
+                    self.publish_features(&view)?;
+                    if self.shutter.as_mut().is_some_and(|s| !s.expose(view)) {
                         // Its error comes when it is joined; the vehicle lands first.
                         tracing::warn!("the camera has stopped: landing, then stopping the sim");
                         return Ok(());
@@ -186,6 +216,19 @@ impl Sim {
                 Event::State => self.publish_state(Instant::now())?,
             }
         }
+        Ok(())
+    }
+
+    /// The tag's features at this frame's instant, whether or not the camera renders it.
+    fn publish_features(&mut self, view: &camera_loop::View) -> Result<(), NodeError> {
+        let Some(tag_view) = &self.tag_view else {
+            return Ok(());
+        };
+        let camera = Camera::posed(&self.params.camera, view.position, view.yaw);
+        let header = stamped(view.stamp_ns);
+        let features = tag_view.features(&camera, &mut self.tag_rng, header, self.frames);
+        self.frames += 1;
+        self.features_out.send(features)?;
         Ok(())
     }
 

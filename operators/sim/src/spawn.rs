@@ -5,7 +5,7 @@
 //! lie in the "even" cells, evaluation starts in the "odd" ones. Yaw faces the tag, give or take
 //! the world's jitter, so the tag starts in view — unless the world turns starts away from it by
 //! `yaw_offset_deg`, drawn after everything else so a world without it starts where it always
-//! did.
+//! did. A world with `tag_in_view` keeps only starts from which the camera sees the tag.
 
 use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
@@ -13,7 +13,9 @@ use rand_chacha::ChaCha8Rng;
 use schemars::JsonSchema;
 use serde::Deserialize;
 
-use crate::{vehicle::wrap_angle, world::World};
+use hitl_pinhole::{Camera, CameraParams};
+
+use crate::{vehicle::wrap_angle, world::World, TagView, TagViewParams};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -77,8 +79,21 @@ pub fn cells(world: &World, set: SpawnSet) -> Vec<(usize, usize)> {
         .collect()
 }
 
-/// The start of episode `episode` in `set`, for `seed`.
-pub fn start(world: &World, set: SpawnSet, seed: u64, episode: u64) -> Start {
+/// Draws a world with `spawn.tag_in_view` makes before giving up on a start that shows the tag
+/// (the sim's check refuses a world whose first starts need that many).
+pub const MAX_DRAWS: usize = 1_000;
+
+/// The start of episode `episode` in `set`, for `seed`. With `spawn.tag_in_view`, starts are
+/// drawn again from the same stream until the tag is in view of `camera` by the camera model's
+/// rule (every corner 4 px inside the frame, no part hidden: [`TagView`]); after
+/// [`MAX_DRAWS`] the last draw is the start.
+pub fn start(
+    world: &World,
+    camera: &CameraParams,
+    set: SpawnSet,
+    seed: u64,
+    episode: u64,
+) -> Start {
     let stream = match set {
         SpawnSet::Train => 0x7261_696e,
         SpawnSet::Eval => 0x6576_616c,
@@ -86,6 +101,28 @@ pub fn start(world: &World, set: SpawnSet, seed: u64, episode: u64) -> Start {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ stream);
     rng.set_stream(episode);
     let options = cells(world, set);
+    let first = draw(world, &options, &mut rng);
+    if !world.spawn.tag_in_view {
+        return first;
+    }
+    let view = TagView::new(world, TagViewParams::default());
+    let seen = |s: &Start| {
+        let posed = Camera::posed(camera, s.position, s.yaw);
+        view.visible_corners(&posed).is_some()
+    };
+    let mut start = first;
+    for _ in 1..MAX_DRAWS {
+        if seen(&start) {
+            break;
+        }
+        start = draw(world, &options, &mut rng);
+    }
+    start
+}
+
+/// One draw: a cell of the set, a point inside it, the heading to the tag with jitter and the
+/// world's offset.
+fn draw(world: &World, options: &[(usize, usize)], rng: &mut ChaCha8Rng) -> Start {
     let s = &world.spawn;
     let (i, j) = options
         .get(rng.random_range(0..options.len().max(1)))
@@ -130,6 +167,10 @@ mod tests {
         crate::world::shipped_world()
     }
 
+    fn cam() -> CameraParams {
+        CameraParams::default()
+    }
+
     #[test]
     fn both_sets_have_cells_and_share_none() {
         let w = world();
@@ -143,13 +184,13 @@ mod tests {
         let w = world();
         for episode in 0..20 {
             assert_eq!(
-                start(&w, SpawnSet::Eval, 7, episode),
-                start(&w, SpawnSet::Eval, 7, episode)
+                start(&w, &cam(), SpawnSet::Eval, 7, episode),
+                start(&w, &cam(), SpawnSet::Eval, 7, episode)
             );
         }
         assert_ne!(
-            start(&w, SpawnSet::Eval, 7, 1),
-            start(&w, SpawnSet::Eval, 8, 1)
+            start(&w, &cam(), SpawnSet::Eval, 7, 1),
+            start(&w, &cam(), SpawnSet::Eval, 8, 1)
         );
     }
 
@@ -158,7 +199,7 @@ mod tests {
         fn starts_stay_in_their_set_and_face_the_tag(seed in any::<u64>(), episode in 0u64..10_000) {
             let w = world();
             for set in [SpawnSet::Train, SpawnSet::Eval] {
-                let s = start(&w, set, seed, episode);
+                let s = start(&w, &cam(), set, seed, episode);
                 let cell = cell_of(&w, s.position.xy());
                 prop_assert!(cell.is_some_and(|c| set_of_cell(c) == set), "{set:?} start {s:?} in {cell:?}");
                 let off = wrap_angle(s.yaw - w.bearing_to_tag(s.position.xy()));
@@ -175,10 +216,49 @@ mod tests {
             let mut w = world();
             w.spawn.yaw_offset_deg = Some([lo, lo + width]);
             let jitter = w.spawn.yaw_jitter_deg;
-            let s = start(&w, SpawnSet::Eval, seed, episode);
+            let s = start(&w, &cam(), SpawnSet::Eval, seed, episode);
             let off = wrap_angle(s.yaw - w.bearing_to_tag(s.position.xy())).to_degrees().abs();
             prop_assert!(off >= lo - jitter - 1e-6 && off <= lo + width + jitter + 1e-6, "{off}");
         }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(10_000))]
+
+        /// The pillar world: every start of both sets shows the whole tag to the sim's camera,
+        /// stays in its set and clear of the obstacles.
+        #[test]
+        fn every_pillar_world_start_shows_the_tag(seed in any::<u64>(), episode in 0u64..100_000) {
+            let w = crate::world::pillar_world();
+            let view = TagView::new(&w, TagViewParams::default());
+            for set in [SpawnSet::Train, SpawnSet::Eval] {
+                let s = start(&w, &cam(), set, seed, episode);
+                let camera = Camera::posed(&cam(), s.position, s.yaw);
+                prop_assert!(view.visible_corners(&camera).is_some(), "{set:?} start {s:?}");
+                let cell = cell_of(&w, s.position.xy());
+                prop_assert!(cell.is_some_and(|c| set_of_cell(c) == set), "{s:?} in {cell:?}");
+                prop_assert_eq!(crate::collision::collision(&w, &s.position, false), None);
+            }
+        }
+    }
+
+    #[test]
+    fn the_pillar_world_turns_starts_both_ways_up_to_its_offset() {
+        let w = crate::world::pillar_world();
+        let (mut left, mut right, mut widest) = (0, 0, 0.0f64);
+        for episode in 0..400 {
+            let s = start(&w, &cam(), SpawnSet::Eval, 5, episode);
+            let off = wrap_angle(s.yaw - w.bearing_to_tag(s.position.xy())).to_degrees();
+            assert!(off.abs() <= 22.0 + w.spawn.yaw_jitter_deg + 1e-6, "{off}");
+            widest = widest.max(off.abs());
+            if off > 0.0 {
+                left += 1;
+            } else {
+                right += 1;
+            }
+        }
+        assert!(left > 100 && right > 100, "{left} left, {right} right");
+        assert!(widest > 15.0, "the widest turn was {widest:.1}°");
     }
 
     #[test]
@@ -189,8 +269,8 @@ mod tests {
         let (mut left, mut right) = (0, 0);
         for episode in 0..200 {
             let (a, b) = (
-                start(&plain, SpawnSet::Train, 3, episode),
-                start(&turned, SpawnSet::Train, 3, episode),
+                start(&plain, &cam(), SpawnSet::Train, 3, episode),
+                start(&turned, &cam(), SpawnSet::Train, 3, episode),
             );
             assert_eq!(a.position, b.position);
             if wrap_angle(b.yaw - a.yaw) > 0.0 {

@@ -8,7 +8,13 @@ use std::{path::Path, time::Duration};
 
 use hitl_sdk::{range_param, rate_param, seconds_param, ParamsError, Rate};
 
-use crate::{watchdog::Watchdog, Engine, ImageParams, Params, World};
+use hitl_pinhole::Camera;
+
+use crate::{
+    spawn::{self, SpawnSet},
+    watchdog::Watchdog,
+    Engine, ImageParams, Params, TagView, TagViewParams, World,
+};
 
 /// The sensor and loop rates have no use beyond this (a physics step takes microseconds).
 const MAX_RATE_HZ: f64 = 10_000.0;
@@ -50,6 +56,7 @@ pub(crate) fn configure(mut params: Params, base: &Path) -> Result<Config, Param
         engine.python = base.join(&engine.python);
         check_pyflyt(&params, &world)?;
     }
+    check_starts_in_view(&params, &world)?;
     Ok(Config {
         params,
         timing,
@@ -93,8 +100,45 @@ fn check(params: &Params) -> Result<Timing, ParamsError> {
     range_param("image.blur_px", i.blur_px, 0.0..=20.0)?;
     range_param("image.noise", i.noise, 0.0..=255.0)?;
     range_param("image.light_variation", i.light_variation, 0.0..=1.0)?;
+    if let Some(f) = &params.features {
+        let side = f64::from(params.camera.width.min(params.camera.height));
+        range_param("features.margin_px", f.margin_px, 0.0..=side / 2.0)?;
+        range_param("features.noise_px", f.noise_px, 0.0..=side)?;
+        range_param("features.dropout", f.dropout, 0.0..=1.0)?;
+    }
     Ok(timing)
 }
+
+/// Starts a world with `spawn.tag_in_view` cannot find within [`spawn::MAX_DRAWS`] draws would
+/// begin with the tag out of view after all: the first episodes of both sets must have one.
+fn check_starts_in_view(params: &Params, world: &World) -> Result<(), ParamsError> {
+    if !world.spawn.tag_in_view {
+        return Ok(());
+    }
+    let view = TagView::new(world, TagViewParams::default());
+    for set in [SpawnSet::Train, SpawnSet::Eval] {
+        for episode in 0..STARTS_CHECKED {
+            let start = spawn::start(world, &params.camera, set, params.seed, episode);
+            let camera = Camera::posed(&params.camera, start.position, start.yaw);
+            if view.visible_corners(&camera).is_none() {
+                return Err(ParamsError::invalid(
+                    "world",
+                    format!(
+                        "spawn.tag_in_view: no start of episode {episode} ({} set) shows the tag \
+                         to this camera in {} draws; widen the spawn area, narrow \
+                         yaw_offset_deg or move the obstacles",
+                        set.name(),
+                        spawn::MAX_DRAWS
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The first episodes of each set the check draws (a shipped experiment flies 40).
+const STARTS_CHECKED: u64 = 50;
 
 /// What the PyFlyt engine cannot do is an error, not a param quietly ignored; and its
 /// interpreter must be there.
@@ -109,6 +153,12 @@ fn check_pyflyt(params: &Params, world: &World) -> Result<(), ParamsError> {
                 "no interpreter at {}: make the environment with `scripts/setup --with pyflyt`",
                 engine.python.display()
             ),
+        ));
+    }
+    if !params.render {
+        return Err(ParamsError::invalid(
+            "render",
+            "applies to the builtin engine only: PyFlyt's camera process always draws".into(),
         ));
     }
     if params.process_noise_m_s.is_some() {
@@ -259,5 +309,40 @@ mod tests {
             let error = check(&p).unwrap_err();
             assert_eq!(error.path(), field, "{error}");
         }
+        for (field, bad) in [
+            ("margin_px", json!(1e9)),
+            ("noise_px", json!(-0.1)),
+            ("dropout", json!(1.5)),
+        ] {
+            let error = check(&params(json!({ "features": { field: bad } }))).unwrap_err();
+            assert_eq!(error.path(), format!("features.{field}"), "{bad}: {error}");
+        }
+    }
+
+    /// A world whose starts cannot show the tag (turned 80–90° away) is refused at `check`,
+    /// naming the rule and what to change; the shipped pillar world passes.
+    #[test]
+    fn a_tag_in_view_world_that_cannot_show_the_tag_is_refused() {
+        let worlds = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/worlds"));
+        let pillar = json!({ "world": "goto-tag-pillar.yaml" });
+        let config = configure(hitl_sdk::parse_params(&pillar).unwrap(), worlds).unwrap();
+        assert!(config.world.spawn.tag_in_view);
+        let text = std::fs::read_to_string(worlds.join("goto-tag-pillar.yaml"))
+            .unwrap()
+            .replace("yaw_offset_deg: [0, 22]", "yaw_offset_deg: [80, 90]");
+        let dir = std::env::temp_dir().join(format!("hitl-sim-tag-in-view-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("away.yaml"), text).unwrap();
+        let away = json!({ "world": "away.yaml" });
+        let error = configure(hitl_sdk::parse_params(&away).unwrap(), &dir)
+            .err()
+            .unwrap();
+        assert_eq!(error.path(), "world");
+        let message = error.to_string();
+        assert!(
+            message.contains("spawn.tag_in_view") && message.contains("yaw_offset_deg"),
+            "{message}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -76,6 +76,11 @@ pub struct SpawnRegion {
     /// Absent: no offset.
     #[serde(default)]
     pub yaw_offset_deg: Option<[f64; 2]>,
+    /// Keep only starts from which the camera sees the tag (every corner 4 px inside the
+    /// frame, no part behind an obstacle): a start is drawn again from the same seeded stream
+    /// until it shows the tag. Default false.
+    #[serde(default)]
+    pub tag_in_view: bool,
 }
 
 /// Gusts (`gusts:`, see `gusts.rs`): a seeded random wind pushing the vehicle over the ground.
@@ -381,6 +386,16 @@ pub(crate) const HARD: &str = concat!(
 #[cfg(test)]
 pub(crate) fn hard_world() -> World {
     World::load(Path::new(HARD)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The pillar world (`configs/worlds/goto-tag-pillar.yaml`), for unit tests.
+#[cfg(test)]
+pub(crate) fn pillar_world() -> World {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/worlds/goto-tag-pillar.yaml"
+    );
+    World::load(Path::new(path)).unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[cfg(test)]

@@ -78,6 +78,7 @@ fn wiring(flow: &str, port: u16) -> Wiring {
             output("pose", "Pose"),
             output("target", "Pose"),
             output("obstacle", "Pose"),
+            output("features", "Features"),
         ]),
         params: json!({
             "world": world,

@@ -159,6 +159,7 @@ fn settings(process_noise_m_s: f64) -> Settings {
         seed: 7,
         light_variation: 0.25,
         process_noise_m_s,
+        camera: hitl_pinhole::CameraParams::default(),
     }
 }
 
