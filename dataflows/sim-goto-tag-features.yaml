@@ -2,8 +2,8 @@
 # and the task read the tag as the sim's camera model sees it (`sim/features`: the corners
 # projected through the same pinhole camera, kept where the AprilTag detector would find the
 # tag, with its corner noise; docs/sim-goto-tag.md, "Without pixels"). The same policy file and
-# the same arbiter as dataflows/sim-goto-tag.yaml; a fraction of the CPU, for experiments that
-# need no pixels.
+# the same arbiter as dataflows/sim-goto-tag.yaml; 0.41× its CPU (docs/benchmarks.md), for
+# experiments that need no pixels.
 #   hitl-flow up dataflows/sim-goto-tag-features.yaml --episodes 20
 name: sim-goto-tag-features
 operators:
