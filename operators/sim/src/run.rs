@@ -104,10 +104,12 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         target_out: node.output_for(TARGET)?,
         obstacle_out: node.output_for(OBSTACLE)?,
         features_out: node.output_for(FEATURES)?,
-        tag_view: params.features.map(|f| TagView::new(&world, f)),
-        // Its own stream: the camera's noise and the physics draw theirs apart.
-        tag_rng: ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(2)),
-        frames: 0,
+        tag: params.features.map(|f| TagFeatures {
+            view: TagView::new(&world, f),
+            // Its own stream: the camera's noise and the physics draw theirs apart.
+            rng: ChaCha8Rng::seed_from_u64(params.seed.wrapping_add(2)),
+            frames: 0,
+        }),
         params,
         timing,
         shutter,
@@ -150,6 +152,14 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
     landed.and(camera)
 }
 
+/// The tag as the camera model sees it, and what `features` needs besides.
+struct TagFeatures {
+    view: TagView,
+    rng: ChaCha8Rng,
+    /// Camera frames so far, rendered or skipped (the `source_seq` of `features`).
+    frames: u64,
+}
+
 /// The vehicle and what it publishes.
 struct Sim {
     name: String,
@@ -164,11 +174,8 @@ struct Sim {
     target_out: Output<Pose>,
     obstacle_out: Output<Pose>,
     features_out: Output<Features>,
-    /// The tag as the camera model sees it, for `features` (`None`: not asked for).
-    tag_view: Option<TagView>,
-    tag_rng: ChaCha8Rng,
-    /// Camera frames so far, rendered or skipped (the `source_seq` of `features`).
-    frames: u64,
+    /// What `features` are made from (`None`: not asked for).
+    tag: Option<TagFeatures>,
     /// When the last physics step ran (the stamp of what is published about it).
     stepped_ns: u64,
     last_hold: Hold,
@@ -221,13 +228,13 @@ impl Sim {
 
     /// The tag's features at this frame's instant, whether or not the camera renders it.
     fn publish_features(&mut self, view: &camera_loop::View) -> Result<(), NodeError> {
-        let Some(tag_view) = &self.tag_view else {
+        let Some(tag) = &mut self.tag else {
             return Ok(());
         };
         let camera = Camera::posed(&self.params.camera, view.position, view.yaw);
         let header = stamped(view.stamp_ns);
-        let features = tag_view.features(&camera, &mut self.tag_rng, header, self.frames);
-        self.frames += 1;
+        let features = tag.view.features(&camera, &mut tag.rng, header, tag.frames);
+        tag.frames += 1;
         self.features_out.send(features)?;
         Ok(())
     }

@@ -106,18 +106,20 @@ pub fn start(
         return first;
     }
     let view = TagView::new(world, TagViewParams::default());
-    let seen = |s: &Start| {
-        let posed = Camera::posed(camera, s.position, s.yaw);
-        view.visible_corners(&posed).is_some()
-    };
     let mut start = first;
     for _ in 1..MAX_DRAWS {
-        if seen(&start) {
+        if shows_tag(&view, camera, &start) {
             break;
         }
         start = draw(world, &options, &mut rng);
     }
     start
+}
+
+/// Whether `camera` at `start` sees the tag by `view`'s rule (the one `tag_in_view` keeps).
+pub fn shows_tag(view: &TagView, camera: &CameraParams, start: &Start) -> bool {
+    let posed = Camera::posed(camera, start.position, start.yaw);
+    view.visible_corners(&posed).is_some()
 }
 
 /// One draw: a cell of the set, a point inside it, the heading to the tag with jitter and the
@@ -233,8 +235,7 @@ mod tests {
             let view = TagView::new(&w, TagViewParams::default());
             for set in [SpawnSet::Train, SpawnSet::Eval] {
                 let s = start(&w, &cam(), set, seed, episode);
-                let camera = Camera::posed(&cam(), s.position, s.yaw);
-                prop_assert!(view.visible_corners(&camera).is_some(), "{set:?} start {s:?}");
+                prop_assert!(shows_tag(&view, &cam(), &s), "{set:?} start {s:?}");
                 let cell = cell_of(&w, s.position.xy());
                 prop_assert!(cell.is_some_and(|c| set_of_cell(c) == set), "{s:?} in {cell:?}");
                 prop_assert_eq!(crate::collision::collision(&w, &s.position, false), None);

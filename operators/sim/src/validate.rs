@@ -8,8 +8,6 @@ use std::{path::Path, time::Duration};
 
 use hitl_sdk::{range_param, rate_param, seconds_param, ParamsError, Rate};
 
-use hitl_pinhole::Camera;
-
 use crate::{
     spawn::{self, SpawnSet},
     watchdog::Watchdog,
@@ -119,8 +117,7 @@ fn check_starts_in_view(params: &Params, world: &World) -> Result<(), ParamsErro
     for set in [SpawnSet::Train, SpawnSet::Eval] {
         for episode in 0..STARTS_CHECKED {
             let start = spawn::start(world, &params.camera, set, params.seed, episode);
-            let camera = Camera::posed(&params.camera, start.position, start.yaw);
-            if view.visible_corners(&camera).is_none() {
+            if !spawn::shows_tag(&view, &params.camera, &start) {
                 return Err(ParamsError::invalid(
                     "world",
                     format!(
