@@ -4,8 +4,14 @@
 # tag, with its corner noise; docs/sim-goto-tag.md, "Without pixels"). The same policy file and
 # the same arbiter as dataflows/sim-goto-tag.yaml; 0.41× its CPU (docs/benchmarks.md), for
 # experiments that need no pixels.
+# It runs on the sim's clock (`clock: sim`, docs/flow-time.md): fixed 20 ms steps, each begun once
+# every operator has handled the last, as fast as the machine goes; `--var clock=wall` flies the
+# same flow in real time.
 #   hitl-flow up dataflows/sim-goto-tag-features.yaml --episodes 20
 name: sim-goto-tag-features
+vars:
+  clock: sim
+clock: ${clock}
 operators:
   sim:
     op: sim

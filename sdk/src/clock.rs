@@ -1,8 +1,28 @@
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-/// Wall-clock time in nanoseconds since the Unix epoch (CLOCK_REALTIME): the unit of every
-/// `stamp_ns`, comparable across machines whose clocks are synchronised.
+/// Flow time in nanoseconds since the Unix epoch: the unit of every `stamp_ns`. In a
+/// `clock: wall` flow (the default) the wall clock (CLOCK_REALTIME), comparable across machines
+/// whose clocks are synchronised; in a `clock: sim` flow the simulator's time (see
+/// `flow_time`), the same in every operator.
 pub fn now_ns() -> u64 {
+    match crate::flow_time::get() {
+        Some(flow) => flow.now_ns(),
+        None => wall_ns(),
+    }
+}
+
+/// The monotonic instant of flow time now: `Instant::now()` in wall time, the simulator's time
+/// in a `clock: sim` flow. What every deadline, age and timeout of the flow counts from.
+pub fn now() -> Instant {
+    match crate::flow_time::get() {
+        Some(flow) => flow.instant_of(flow.now_ns()),
+        None => Instant::now(),
+    }
+}
+
+/// The wall clock in nanoseconds since the Unix epoch, whatever the flow's clock: for what is
+/// about the machine, not the flow (when a file was written, how long a computation took).
+pub fn wall_ns() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))

@@ -5,6 +5,11 @@ use crate::{wiring::WiringError, ParamsError};
 pub enum NodeError {
     #[error(transparent)]
     Wiring(#[from] WiringError),
+    #[error(
+        "HITL_CLOCK is not a valid clock document ({0}); it is written by `hitl-flow up` for \
+         a `clock: sim` flow (copy it from `hitl-flow up --print-env FILE`)"
+    )]
+    ClockWiring(serde_json::Error),
     #[error("params: {0}")]
     Params(#[from] ParamsError),
     #[error("zenoh: {0}")]

@@ -50,6 +50,7 @@ use zenoh::{
 };
 
 use crate::{
+    flow_time::{Activity, LoopActivity, ReceiveCount},
     keys, now_ns,
     queue::EveryQueue,
     request::Request,
@@ -77,10 +78,11 @@ struct Arrival<T> {
 }
 
 impl<T> Arrival<T> {
+    /// Stamped with flow time (the wall's unless the flow runs on `clock: sim`).
     fn now(item: T) -> Self {
         Arrival {
             item,
-            received: Instant::now(),
+            received: crate::now(),
             received_ns: now_ns(),
         }
     }
@@ -123,6 +125,9 @@ struct Shared<E> {
     space: Condvar,
     /// Set when the loop is gone: senders stop waiting for room that will never come.
     closed: AtomicBool,
+    /// What the flow clock's barrier needs to know of this loop (`clock: sim` only); locked
+    /// inside `slots`, so an arrival and its count are one step for a reader.
+    activity: Option<Mutex<Activity>>,
 }
 
 impl<E> Shared<E> {
@@ -132,11 +137,27 @@ impl<E> Shared<E> {
 
     /// Runs `fill` on slot `index` under the lock and wakes the loop.
     fn fill(&self, index: usize, fill: impl FnOnce(&mut Slot<E>)) {
+        self.fill_counted(index, None, fill);
+    }
+
+    /// [`Self::fill`] for a message on data key `counted`, which the flow clock counts.
+    fn fill_counted(&self, index: usize, counted: Option<&str>, fill: impl FnOnce(&mut Slot<E>)) {
         let mut slots = self.lock();
         if let Some(slot) = slots.get_mut(index) {
             fill(slot);
         }
+        if let Some(activity) = &self.activity {
+            lock(activity).arrived(counted);
+        }
         self.wake_loop(slots);
+    }
+
+    /// The loop looked at flow time `now_ns` and found nothing to do (called under the lock);
+    /// whether it just went idle.
+    fn checked(&self, now_ns: u64) -> bool {
+        self.activity
+            .as_ref()
+            .is_some_and(|activity| lock(activity).checked(now_ns))
     }
 
     /// Releases the lock after a slot filled and wakes the loop if it waits.
@@ -166,6 +187,27 @@ impl<E> Shared<E> {
         };
         self.loop_waits.store(false, Ordering::Relaxed);
         slots
+    }
+}
+
+fn lock(activity: &Mutex<Activity>) -> MutexGuard<'_, Activity> {
+    activity.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl<E: Send> LoopActivity for Shared<E> {
+    fn report(&self, t_ns: u64) -> (bool, std::collections::BTreeMap<String, u64>) {
+        let _slots = self.lock();
+        match &self.activity {
+            Some(activity) => {
+                let activity = lock(activity);
+                (activity.idle_at(t_ns), activity.received().clone())
+            }
+            None => (true, Default::default()),
+        }
+    }
+
+    fn wake(&self) {
+        Wake::wake(self);
     }
 }
 
@@ -280,9 +322,14 @@ impl<E: Send + 'static> Events<E> {
             loop_waits: AtomicBool::new(false),
             space: Condvar::new(),
             closed: Default::default(),
+            activity: crate::flow_time::get().map(|_| Mutex::default()),
         });
         let waker: Arc<dyn Wake> = shared.clone();
         shutdown.register(Arc::downgrade(&waker));
+        if let Some(flow) = crate::flow_time::get() {
+            let activity: Arc<dyn LoopActivity> = shared.clone();
+            flow.register(Arc::downgrade(&activity));
+        }
         Events {
             session,
             wiring,
@@ -348,6 +395,7 @@ impl<E: Send + 'static> Events<E> {
         };
         let slot = self.add_slot(slot);
         let shared = Arc::clone(&self.shared);
+        let counted = crate::flow_time::get().map(|flow| ReceiveCount::new(&wiring.key, flow));
         // No peer may still be sending blindly when the subscriber appears (see `settle`).
         self.settle.peers(&self.session)?;
         let subscriber = self
@@ -360,8 +408,10 @@ impl<E: Send + 'static> Events<E> {
                         .ok()
                         .map(|m| *m.header())
                 });
+                let key = sample.key_expr().as_str().to_owned();
+                let counted = counted.as_ref().and_then(|c| c.key(&key));
                 let arrival = Arrival::now(sample);
-                shared.fill(slot, |s| match s {
+                shared.fill_counted(slot, counted, |s| match s {
                     Slot::Latest(latest) => *latest = Some(arrival),
                     Slot::Every(queue) => {
                         let now = arrival.received;
@@ -372,6 +422,9 @@ impl<E: Send + 'static> Events<E> {
             })
             .wait()?;
         self.subscribers.push(subscriber);
+        if let Some(flow) = crate::flow_time::get() {
+            flow.subscribed(name);
+        }
         self.sources.push(Source::Input {
             slot,
             name: name.into(),
@@ -396,7 +449,7 @@ impl<E: Send + 'static> Events<E> {
         }
         self.sources.push(Source::Timer {
             period,
-            next: Instant::now() + period,
+            next: crate::now() + period,
             make: Box::new(make),
         });
         Ok(self)
@@ -531,7 +584,7 @@ impl<E: Send + 'static> Events<E> {
         loop {
             let (index, arrival) = {
                 let mut slots = self.shared.lock();
-                first_ready(&mut self.sources, &mut slots, Instant::now(), true)?
+                first_ready(&mut self.sources, &mut slots, crate::now(), true)?
             };
             if matches!(arrival, Taken::Value(_)) {
                 self.shared.space.notify_all();
@@ -547,7 +600,11 @@ impl<E: Send + 'static> Events<E> {
         !self.shutdown.is_requested()
     }
 
+    /// Waits for the first ready source until `deadline` (wall time). Timers and input holds
+    /// are due in flow time: in wall time the loop sleeps until the earliest; in a `clock: sim`
+    /// flow the clock's every move wakes it instead.
     fn wait(&mut self, deadline: Option<Instant>) -> Waited<E> {
+        let flow = crate::flow_time::get();
         loop {
             let (index, arrival) = {
                 let mut slots = self.shared.lock();
@@ -555,14 +612,32 @@ impl<E: Send + 'static> Events<E> {
                     if self.shutdown.is_requested() {
                         return Waited::Shutdown;
                     }
-                    let now = Instant::now();
+                    let flow_ns = flow.map(|f| f.now_ns());
+                    let now = match (flow, flow_ns) {
+                        (Some(f), Some(ns)) => f.instant_of(ns),
+                        _ => Instant::now(),
+                    };
                     if let Some(found) = first_ready(&mut self.sources, &mut slots, now, false) {
                         break found;
                     }
-                    let wake_at = next_deadline(&self.sources, &slots, deadline);
+                    let wall = Instant::now();
+                    let wake_at = match (flow, flow_ns) {
+                        (Some(flow), Some(ns)) => {
+                            if self.shared.checked(ns) {
+                                // Told outside the lock (the answer reads every loop's), then
+                                // a fresh look: something may have come meanwhile.
+                                drop(slots);
+                                flow.went_idle();
+                                slots = self.shared.lock();
+                                continue;
+                            }
+                            deadline
+                        }
+                        _ => next_deadline(&self.sources, &slots, deadline),
+                    };
                     match wake_at {
-                        Some(at) if at <= now => return Waited::Timeout,
-                        Some(at) => slots = self.shared.wait_ready(slots, Some(at - now)),
+                        Some(at) if at <= wall => return Waited::Timeout,
+                        Some(at) => slots = self.shared.wait_ready(slots, Some(at - wall)),
                         None => slots = self.shared.wait_ready(slots, None),
                     }
                 }
@@ -612,7 +687,7 @@ impl<E: Send + 'static> Events<E> {
                     }
                 }
             }
-            (Source::Timer { make, .. }, Taken::Timer) => (make(), Instant::now(), now_ns()),
+            (Source::Timer { make, .. }, Taken::Timer) => (make(), crate::now(), now_ns()),
             (
                 Source::Control {
                     verb, key, make, ..

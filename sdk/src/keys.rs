@@ -47,6 +47,18 @@ pub fn clock(flow: &str, operator: &str) -> String {
     format!("{ROOT}/{flow}/@clock/{operator}")
 }
 
+/// `hitl/<flow>/@time`: the flow's time in a `clock: sim` flow, put by the simulator at each
+/// step (8 bytes, little-endian ns since the Unix epoch; see `flow_time`).
+pub fn flow_time(flow: &str) -> String {
+    format!("{ROOT}/{flow}/@time")
+}
+
+/// `hitl/<flow>/@step/<operator>`: answered by the SDK of every operator of a `clock: sim` flow
+/// with a JSON [`crate::flow_time::StepReport`], for the lock-step barrier.
+pub fn step(flow: &str, operator: &str) -> String {
+    format!("{ROOT}/{flow}/@step/{operator}")
+}
+
 /// Every operator's clock of every flow (for access rules).
 pub const ALL_CLOCKS: &str = "hitl/*/@clock/*";
 

@@ -96,6 +96,9 @@ pub trait Operator {
     /// `check` then holds the declarations to [`Operator::check_outputs`].
     const ANY_OUTPUTS: bool = false;
 
+    /// How the kind takes part in a `clock: sim` flow (see [`ClockRole`]).
+    const CLOCK: ClockRole = ClockRole::WallOnly;
+
     /// Params that name a file which travels with the operator when it runs on another
     /// machine (a policy's `model`): `up` reads it where the flow file is and sends it to the
     /// agent over Zenoh, so that machine needs no copy. Other files params name resolve there.
@@ -133,6 +136,20 @@ pub trait Operator {
     ) -> Result<(), OutputsError> {
         Ok(())
     }
+}
+
+/// How a kind takes part in a `clock: sim` flow, where the simulator's time is every
+/// operator's (see `flow_time`). `hitl-flow check` refuses a kind that cannot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClockRole {
+    /// Needs the wall clock — a device, a human at the controls, a recording played at its
+    /// pace — so it cannot run in flow time.
+    WallOnly,
+    /// Runs on flow time: its timers, ages and stamps are the SDK's, which answers the
+    /// barrier for it.
+    Follows,
+    /// Advances flow time (the vehicle simulator): exactly one per `clock: sim` flow.
+    Master,
 }
 
 /// Why an [`Operator::ANY_OUTPUTS`] kind cannot publish what the YAML declares.
@@ -173,6 +190,8 @@ pub struct BuiltinKind {
     pub any_inputs: bool,
     /// See [`Operator::ANY_OUTPUTS`].
     pub any_outputs: bool,
+    /// See [`Operator::CLOCK`].
+    pub clock: ClockRole,
     /// See [`Operator::SHIPPED_FILES`].
     pub shipped_files: &'static [&'static str],
     /// Runs the operator in this process (the `hitl-flow op KIND` entry point).
@@ -199,6 +218,7 @@ pub fn builtin<O: Operator>() -> BuiltinKind {
         any_inputs: O::ANY_INPUTS,
         any_outputs: O::ANY_OUTPUTS,
         shipped_files: O::SHIPPED_FILES,
+        clock: O::CLOCK,
     }
 }
 

@@ -28,6 +28,8 @@ pub struct Node {
     _ports: Queryable<()>,
     params: crate::live_params::SharedParams,
     _params: Queryable<()>,
+    /// Follows the flow's time and answers the barrier (`clock: sim` flows only).
+    _flow_time: Option<crate::flow_time::Participant>,
 }
 
 impl Node {
@@ -41,6 +43,7 @@ impl Node {
     /// Joins a flow with an explicit wiring (tests, embedding).
     pub fn from_wiring(wiring: Wiring) -> Result<Self, NodeError> {
         super::memory::tune_allocator();
+        crate::flow_time::check_env().map_err(NodeError::ClockWiring)?;
         let shutdown = Shutdown::on_signals()?;
         let config = zenoh_config::to_config(&wiring.zenoh)?;
         let session = zenoh::open(config).wait()?;
@@ -70,7 +73,19 @@ impl Node {
             .declare_queryable(params_key.clone())
             .callback(move |query| crate::live_params::answer_get(&query, &params_key, &answered))
             .wait()?;
+        let flow_time = crate::flow_time::get()
+            .map(|flow| {
+                crate::flow_time::Participant::join(
+                    &session,
+                    &wiring.flow,
+                    &wiring.operator,
+                    wiring.inputs.keys().cloned().collect(),
+                    flow,
+                )
+            })
+            .transpose()?;
         Ok(Node {
+            _flow_time: flow_time,
             params,
             _params: params_queryable,
             wiring,
@@ -199,6 +214,11 @@ impl Node {
     /// Requests shutdown from inside the operator (e.g. a finite source that is done).
     pub fn stop(&self) {
         self.shutdown.trigger();
+    }
+
+    /// The shutdown flag itself, for the SDK's own waits.
+    pub(crate) fn shutdown_flag(&self) -> Arc<Shutdown> {
+        Arc::clone(&self.shutdown)
     }
 
     /// The Zenoh session, for what the SDK does not cover (queryables, raw keys).

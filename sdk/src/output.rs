@@ -202,6 +202,9 @@ impl<M: Message> Output<M> {
                 writer.finish()
             }
         };
+        if let Some(flow) = crate::flow_time::get() {
+            flow.sent.sending(self.publisher.key_expr().as_str());
+        }
         self.publisher.put(payload).wait()?;
         self.next_seq += 1;
         Ok(Sent {

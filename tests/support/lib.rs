@@ -125,6 +125,47 @@ pub fn send_signal(pid: u32, signal: libc::c_int) {
     }
 }
 
+/// Stops one thread of another process for `duration`, as a debugger's breakpoint does, while
+/// the process's other threads (its Zenoh session among them) run on. `tid` is a thread id; a
+/// process's main thread has its pid. Panics if the thread cannot be traced.
+pub fn freeze_thread(tid: u32, duration: std::time::Duration) {
+    let tid = libc::pid_t::try_from(tid).unwrap();
+    #[expect(
+        unsafe_code,
+        reason = "ptrace(2) and waitpid(2) on a thread id, with no memory handed over but a status word"
+    )]
+    // SAFETY: see reason above; `status` outlives the call that writes it.
+    unsafe {
+        let null = std::ptr::null_mut::<libc::c_void>();
+        assert_eq!(
+            libc::ptrace(libc::PTRACE_SEIZE, tid, null, null),
+            0,
+            "seize {tid}"
+        );
+        assert_eq!(
+            libc::ptrace(libc::PTRACE_INTERRUPT, tid, null, null),
+            0,
+            "interrupt {tid}"
+        );
+        let mut status = 0;
+        assert_eq!(
+            libc::waitpid(tid, &mut status, libc::__WALL),
+            tid,
+            "wait for {tid}"
+        );
+        assert!(
+            libc::WIFSTOPPED(status),
+            "thread {tid} did not stop: {status:#x}"
+        );
+        std::thread::sleep(duration);
+        assert_eq!(
+            libc::ptrace(libc::PTRACE_DETACH, tid, null, null),
+            0,
+            "detach {tid}"
+        );
+    }
+}
+
 /// True while a process with this pid exists (and is not a zombie).
 pub fn is_alive(pid: u32) -> bool {
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {

@@ -46,6 +46,12 @@ fn print_kind(kind: &hitl_sdk::BuiltinKind) {
         "    outputs: {}",
         hitl_sdk::PortSpec::describe(&(kind.outputs)())
     );
+    let clock = match kind.clock {
+        hitl_sdk::ClockRole::WallOnly => "wall only (refused in a `clock: sim` flow)",
+        hitl_sdk::ClockRole::Follows => "wall or flow time (`clock: sim`)",
+        hitl_sdk::ClockRole::Master => "wall, or advances flow time (`clock: sim`)",
+    };
+    println!("    clock:   {clock}");
     let schema = (kind.params_schema)();
     let params = schema["properties"]
         .as_object()

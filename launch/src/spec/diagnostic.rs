@@ -26,6 +26,8 @@ pub enum Code {
     BadOverride,
     /// A `${name}` in the flow names no variable of its `vars:`, or one without a value.
     UnknownVariable,
+    /// `clock: sim` with what cannot run on flow time (no simulator, a device, a program).
+    ClockUnsupported,
 }
 
 impl Code {
@@ -49,6 +51,7 @@ impl Code {
             Code::BadAgentName => "DF015",
             Code::BadOverride => "DF016",
             Code::UnknownVariable => "DF017",
+            Code::ClockUnsupported => "DF018",
         }
     }
 }

@@ -18,12 +18,26 @@ struct DataflowFile {
     /// Variables: NAME: DEFAULT (empty: `--var NAME=VALUE` must give it). A value `${NAME}`
     /// anywhere below takes the variable's value; `--var` changes it from the command line.
     vars: Option<BTreeMap<String, serde_json::Value>>,
+    /// Whose time the flow runs on: `wall` (the default) or `sim`, the simulator's, in fixed
+    /// steps each begun once every operator has handled the last (docs/flow-time.md).
+    clock: Option<ClockFile>,
     /// Machines operators may be placed on; absent means everything runs here.
     machines: Option<BTreeMap<String, Option<MachineFile>>>,
     /// Operators by id.
     operators: BTreeMap<String, OperatorFile>,
     /// Zenoh configuration merged over the default peer configuration of every operator.
     zenoh: Option<serde_json::Value>,
+}
+
+#[allow(
+    dead_code,
+    reason = "describes the file for schemars; never constructed"
+)]
+#[derive(JsonSchema)]
+#[schemars(rename_all = "snake_case")]
+enum ClockFile {
+    Wall,
+    Sim,
 }
 
 #[allow(

@@ -5,6 +5,7 @@
 //! file:line:column and a hint where one is known.
 
 mod apply;
+mod clock;
 mod diagnostic;
 mod expand;
 mod file_schema;
@@ -24,7 +25,7 @@ pub use expand::ALL_OUTPUTS;
 pub use file_schema::dataflow_json_schema;
 pub use graph::{to_dot, to_mermaid};
 pub use model::{
-    Dataflow, Exec, InputSpec, MachineSpec, OperatorSpec, OutputDecl, Restart, RestartPolicy,
+    Clock, Dataflow, Exec, InputSpec, MachineSpec, OperatorSpec, OutputDecl, Restart, RestartPolicy,
 };
 pub use overrides::{yaml_value, Origin, Overrides};
 pub use parse::{OPERATOR_KEYS, TOP_KEYS};

@@ -15,6 +15,8 @@ pub struct Dataflow {
     pub operators: Vec<OperatorSpec>,
     /// The `zenoh:` section, merged over the default operator configuration.
     pub zenoh: Option<serde_json::Value>,
+    /// `clock:`: whose time the flow runs on, and where the file says so.
+    pub clock: (Clock, Loc),
     /// What the command line changed (`--set policy.model=x.onnx`, in order): kept with every
     /// recording and shown by `up --print-env`.
     pub overrides: Vec<String>,
@@ -32,6 +34,17 @@ impl Dataflow {
             _ => PathBuf::from("."),
         }
     }
+}
+
+/// Whose time a flow runs on (`clock:`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Clock {
+    /// The wall clock (the default): what a vehicle and a human need.
+    #[default]
+    Wall,
+    /// The simulator's: fixed steps, each begun once every operator has handled the last
+    /// (lock-step), as fast as the machine goes; for headless experiments.
+    Sim,
 }
 
 #[derive(Debug, Clone)]

@@ -136,7 +136,15 @@ pub fn plan(
                 .unwrap_or_else(|| kind_of(op).is_some_and(|k| k.control_path)),
         }
     });
-    dependency_order(dataflow, planned.collect())
+    let mut planned: Vec<PlannedOperator> = planned.collect();
+    if let Some(clock) = super::clock::wiring(dataflow, kinds, &planned, hitl_sdk::wall_ns()) {
+        let clock = serde_json::to_string(&clock).unwrap_or_default();
+        for op in &mut planned {
+            op.env
+                .insert(hitl_sdk::flow_time::ENV_VAR.into(), clock.clone());
+        }
+    }
+    dependency_order(dataflow, planned)
 }
 
 fn dependency_order(

@@ -87,6 +87,7 @@ pub(crate) fn validate(dataflow: &Dataflow, kinds: &[BuiltinKind]) -> Vec<Diagno
             check_source(dataflow, op, input, kinds, &mut errors);
         }
     }
+    super::clock::check(dataflow, kinds, &mut errors);
     errors
 }
 

@@ -50,6 +50,7 @@ impl CDetector {
         // SAFETY: `image` is a valid image_u8 over a live buffer of at least width×height bytes;
         // the detections are destroyed exactly once.
         unsafe {
+            // wall clock: how long the C library takes, not flow time
             let start = Instant::now();
             let detections = apriltag_sys::apriltag_detector_detect(self.td, &mut image);
             let elapsed = start.elapsed();

@@ -14,6 +14,7 @@ const DETECTIONS: Out<TagDetections> = Out::new("detections");
 const FEATURES: Out<Features> = Out::new("features");
 
 impl Operator for AprilTag {
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Follows;
     const KIND: &'static str = "apriltag";
     const SUMMARY: &'static str =
         "AprilTag detections and the tag feature vector from camera images";

@@ -55,6 +55,7 @@ enum Event {
 }
 
 impl Operator for Arbiter {
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Follows;
     const KIND: &'static str = "arbiter";
     const SUMMARY: &'static str =
         "the safety core: decides who drives the vehicle (human, policy, failsafe, e-stop) and runs the episodes";

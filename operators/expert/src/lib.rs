@@ -143,6 +143,7 @@ enum Event {
 }
 
 impl Operator for Expert {
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Follows;
     const KIND: &'static str = "expert";
     const SUMMARY: &'static str =
         "scripted human pilot: flies demonstrations and supervises rollouts from ground truth, with delay, quantised sticks, noise";

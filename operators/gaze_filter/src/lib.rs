@@ -36,6 +36,7 @@ enum Event {
 }
 
 impl Operator for GazeFilter {
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Follows;
     const KIND: &'static str = "gaze_filter";
     const SUMMARY: &'static str =
         "labels gaze samples as fixation, saccade or invalid (I-VT velocity threshold)";
@@ -61,14 +62,18 @@ impl Operator for GazeFilter {
         let mut out = node.output_for(GAZE)?;
         let quiet_after = Duration::from_nanos(config.settings.delay_ns()).max(QUIET_CHECK);
         let mut filter = Filter::new(config);
-        let mut last_arrival = std::time::Instant::now();
+        let mut last_arrival = hitl_sdk::now();
         while let Some(event) = events.next() {
             let labelled = match event.value {
                 Event::Raw(gaze) => {
-                    last_arrival = std::time::Instant::now();
+                    last_arrival = event.received;
                     filter.push(gaze)
                 }
-                Event::Quiet if last_arrival.elapsed() >= quiet_after => filter.flush(),
+                Event::Quiet
+                    if event.received.saturating_duration_since(last_arrival) >= quiet_after =>
+                {
+                    filter.flush()
+                }
                 Event::Quiet => Vec::new(),
             };
             for message in labelled {

@@ -71,6 +71,7 @@ const INFO: Out<PolicyInfo> = Out::new("info");
 const MODEL: Out<ModelFile> = Out::new("model");
 
 impl Operator for Policy {
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Follows;
     const KIND: &'static str = "policy";
     // The model is trained on the ground station; a policy on the drone gets it from there.
     const SHIPPED_FILES: &'static [&'static str] = &["model"];

@@ -121,6 +121,7 @@ impl Model {
 
     /// One inference, timed.
     pub fn infer_timed(&mut self, input: &[f32]) -> (Result<Vec<f32>, ModelError>, u32) {
+        // wall clock: how long inference takes, not flow time
         let started = Instant::now();
         let out = self.infer(input);
         let us = u32::try_from(started.elapsed().as_micros()).unwrap_or(u32::MAX);

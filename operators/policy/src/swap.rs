@@ -127,11 +127,13 @@ impl Loader {
     /// at shutdown are dropped unanswered (their askers' waits end empty).
     pub fn run(self, deliver: impl Fn(Verdict)) {
         let mut watcher = self.watch.clone().map(Watcher::new);
+        // wall clock: the models directory is scanned on the machine's time
         let mut next_scan = Instant::now();
         while self.running.is_running() {
             let offer = if watcher.is_some() {
                 match self
                     .offers
+                    // wall clock: the models directory is scanned on the machine's time
                     .recv_timeout(next_scan.saturating_duration_since(Instant::now()))
                 {
                     Ok(offer) => Some(offer),
@@ -150,6 +152,7 @@ impl Loader {
             if let Some(offer) = offer {
                 deliver(judge(&self.contract, offer));
             }
+            // wall clock: the models directory is scanned on the machine's time
             if let Some(w) = watcher.as_mut().filter(|_| Instant::now() >= next_scan) {
                 next_scan = Instant::now() + SCAN_PERIOD;
                 w.scan(|path, bytes| {

@@ -54,6 +54,7 @@ const SAVED: Out<EpisodeEvent> = Out::new("saved");
 pub struct Recorder;
 
 impl Operator for Recorder {
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Follows;
     const KIND: &'static str = "recorder";
     const SUMMARY: &'static str =
         "writes every message it is given to MCAP files per episode, with a run manifest";

@@ -149,6 +149,7 @@ fn run(
     let mut closed = Vec::new();
     // The model each policy flies now (by topic), attached to every file from its take-over on.
     let mut flying: BTreeMap<String, (String, Blob)> = BTreeMap::new();
+    // wall clock: flushing to disk paces on the machine's time
     let mut deadline = Instant::now() + settings.flush_every;
     loop {
         let wait = deadline.saturating_duration_since(Instant::now());
@@ -211,10 +212,12 @@ fn run(
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break,
         }
+        // wall clock: flushing to disk paces on the machine's time
         if Instant::now() >= deadline {
             for file in &mut open {
                 file.flush(report);
             }
+            // wall clock: flushing to disk paces on the machine's time
             deadline = Instant::now() + settings.flush_every;
         }
     }

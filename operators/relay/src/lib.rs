@@ -33,6 +33,7 @@ const TICKS: In<Tick> = In::every("tick");
 const RELAYED: Out<Tick> = Out::new("tick");
 
 impl Operator for Relay {
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Follows;
     const KIND: &'static str = "relay";
     const SUMMARY: &'static str = "forwards every tick it receives (example middle hop)";
     type Params = Params;

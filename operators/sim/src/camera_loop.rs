@@ -36,18 +36,45 @@ pub(crate) struct View {
 /// for. Dropping it ends the camera thread.
 pub(crate) struct Shutter {
     views: SyncSender<View>,
+    /// In flow time (`clock: sim`): the camera's word that a frame went out, and how many it
+    /// still owes. Every frame is rendered, and a step ends only once they are out.
+    lockstep: Option<(Receiver<()>, u64)>,
     pub taken: u64,
     pub skipped: u64,
 }
 
 impl Shutter {
-    /// Hands `view` to the camera if it is waiting for one; else the frame is skipped. False
-    /// once the camera thread has ended (it failed: its error is reported when it is joined).
+    /// Hands `view` to the camera if it is waiting for one; else the frame is skipped (in flow
+    /// time it waits for the camera instead: time stands still meanwhile). False once the
+    /// camera thread has ended (it failed: its error is reported when it is joined).
     pub(crate) fn expose(&mut self, view: View) -> bool {
+        if let Some((_, owed)) = &mut self.lockstep {
+            if self.views.send(view).is_err() {
+                return false;
+            }
+            *owed += 1;
+            self.taken += 1;
+            return true;
+        }
         match self.views.try_send(view) {
             Ok(()) => self.taken += 1,
             Err(TrySendError::Full(_)) => self.skipped += 1,
             Err(TrySendError::Disconnected(_)) => return false,
+        }
+        true
+    }
+
+    /// In flow time: waits until every exposed frame has been published. False once the
+    /// camera thread has ended.
+    pub(crate) fn developed(&mut self) -> bool {
+        let Some((done, owed)) = &mut self.lockstep else {
+            return true;
+        };
+        while *owed > 0 {
+            if done.recv().is_err() {
+                return false;
+            }
+            *owed -= 1;
         }
         true
     }
@@ -69,9 +96,18 @@ pub(crate) fn spawn(
     world: &World,
     painter: Painter,
     image_out: hitl_sdk::Output<Image>,
+    lockstep: bool,
 ) -> Result<(Shutter, CameraThread), NodeError> {
     // A rendezvous: a view is handed over only to a camera waiting for one.
     let (views, exposed) = std::sync::mpsc::sync_channel(0);
+    let (published, done) = if lockstep {
+        // The loop takes these at every sync, 20 ms of flow time apart: at most 20 frames at
+        // the fastest camera (1 kHz), so the camera never waits on this bound.
+        let (published, done) = std::sync::mpsc::sync_channel(64);
+        (Some(published), Some((done, 0)))
+    } else {
+        (None, None)
+    };
     let corners = world.tag_corners();
     let camera_params = params.camera;
     let image_params = params.image_params();
@@ -95,11 +131,12 @@ pub(crate) fn spawn(
             rng,
             frames_failed: false,
         };
-        render.serve(&exposed, image_out)
+        render.serve(&exposed, image_out, published)
     });
     let camera = camera.map_err(|e| NodeError::operator(SimError::CameraThread(e)))?;
     let shutter = Shutter {
         views,
+        lockstep: done,
         taken: 0,
         skipped: 0,
     };
@@ -123,6 +160,7 @@ impl Render {
         mut self,
         exposed: &Receiver<View>,
         mut image_out: hitl_sdk::Output<Image>,
+        published: Option<SyncSender<()>>,
     ) -> Result<(), NodeError> {
         let mut pixels = Vec::new();
         while let Ok(v) = exposed.recv() {
@@ -149,6 +187,10 @@ impl Render {
                 // Begun by the SDK at the exposure's stamp; the sim's hop is the rendering.
                 chain: Default::default(),
             })?;
+            if let Some(published) = &published {
+                // The loop waits for it only in flow time; gone means the sim is stopping.
+                let _ = published.send(());
+            }
         }
         Ok(())
     }

@@ -172,6 +172,8 @@ const OBSTACLE: Out<Pose> = Out::new("obstacle");
 const FEATURES: Out<Features> = Out::new("features");
 
 impl Operator for Sim {
+    /// Advances flow time in a `clock: sim` flow: its steps are the flow's time.
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Master;
     const KIND: &'static str = "sim";
     const SUMMARY: &'static str =
         "simulated quadrotor: velocity commands in; camera, IMU, state and ground truth out";

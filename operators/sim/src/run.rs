@@ -3,14 +3,19 @@
 //! a thread of its own (`camera_loop`) the views this loop hands it, so rendering never delays
 //! physics. At shutdown an airborne vehicle lands
 //! before the operator exits.
+//!
+//! In a `clock: sim` flow the sim is the flow's clock: instead of waiting for its timers it
+//! moves time on itself, one physics period at a time, and every [`SYNC_STEP`] publishes the time
+//! and waits until the whole flow has handled it (`hitl_sdk::flow_time`).
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use hitl_pinhole::Camera;
 use hitl_schemas::{EpisodeEvent, Features, Imu, Pose, VehicleCommand, VehicleState};
 use hitl_sdk::{
     control::{EstopReply, EstopRequest, RESET_IS_ITS_OWN_VERB},
-    keys, now_ns, Events, FreshInput, Node, NodeError, Output, Rejects, Request,
+    flow_time::Master,
+    keys, now_ns, Event as Arrived, Events, FreshInput, Node, NodeError, Output, Rejects, Request,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -25,6 +30,10 @@ use crate::{
     Engine, Params, Scene, SimError, TagView, COMMAND, EPISODE, FEATURES, IMAGE, IMU, OBSTACLE,
     POSE, STATE, TARGET,
 };
+
+/// In flow time, how much time passes between two barriers: the arbiter's control period, so
+/// each of its ticks sees the vehicle's latest state, and every substep in between is physics.
+pub const SYNC_STEP: Duration = Duration::from_millis(20);
 
 /// Everything the operator's loop waits for, in priority order.
 enum Event {
@@ -74,14 +83,20 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
             (Dynamics::Pyflyt(Box::new(physics)), Painter::Pyflyt(camera))
         }
     };
-    let now = Instant::now();
+    let mut master = Master::of(&node)?;
+    let now = hitl_sdk::now();
     let flight =
         Flight::new(world.clone(), settings, now, dynamics).map_err(NodeError::operator)?;
     let stepped_ns = now_ns();
     // `render: false`: frames are instants for `features` only, and no image is drawn.
     let (shutter, camera) = if params.render {
-        let (shutter, camera) =
-            camera_loop::spawn(&params, &world, painter, node.output_for(IMAGE)?)?;
+        let (shutter, camera) = camera_loop::spawn(
+            &params,
+            &world,
+            painter,
+            node.output_for(IMAGE)?,
+            master.is_some(),
+        )?;
         (Some(shutter), Some(camera))
     } else {
         (None, None)
@@ -120,10 +135,17 @@ pub fn run(node: Node, config: Config) -> Result<(), NodeError> {
         acted: (0, 0),
     };
 
-    let served = sim.serve(&mut events);
+    let served = match master.as_mut() {
+        Some(master) => {
+            let served = sim.serve_lockstep(&mut events, master);
+            tracing::info!("flow time: {}", master.pace());
+            served
+        }
+        None => sim.serve(&mut events),
+    };
     // Undeclares the inputs and the verb: nothing more is obeyed while the vehicle lands.
     drop(events);
-    let landed = served.and_then(|()| sim.land_on_stop());
+    let landed = served.and_then(|()| sim.land_on_stop(master.as_ref()));
     if let Some(summary) = sim.rejects.summary() {
         tracing::warn!("{summary}");
     }
@@ -188,8 +210,54 @@ struct Sim {
 }
 
 impl Sim {
+    /// In wall time: each event as it comes, timers included.
     fn serve(&mut self, events: &mut Events<Event>) -> Result<(), NodeError> {
         while let Some(event) = events.next() {
+            if !self.handle(event)? {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// In flow time: everything due now, then time moves on by a physics period, and every
+    /// [`SYNC_STEP`] the flow catches up (the frames out, every operator done with them).
+    fn serve_lockstep(
+        &mut self,
+        events: &mut Events<Event>,
+        master: &mut Master,
+    ) -> Result<(), NodeError> {
+        let period = self.timing.physics_period;
+        // The first sync is the start: every operator there and waiting.
+        let mut since_sync = SYNC_STEP;
+        loop {
+            while let Some(event) = events.try_next() {
+                if !self.handle(event)? {
+                    return Ok(());
+                }
+            }
+            if !events.is_running() {
+                return Ok(());
+            }
+            if since_sync < SYNC_STEP {
+                master.advance(period);
+                since_sync += period;
+                continue;
+            }
+            if self.shutter.as_mut().is_some_and(|s| !s.developed()) {
+                tracing::warn!("the camera has stopped: landing, then stopping the sim");
+                return Ok(());
+            }
+            if !master.sync()? {
+                return Ok(());
+            }
+            since_sync = Duration::ZERO;
+        }
+    }
+
+    /// One event; false when the sim must stop (its camera is gone).
+    fn handle(&mut self, event: Arrived<Event>) -> Result<bool, NodeError> {
+        {
             match event.value {
                 Event::Command(command) => {
                     let fresh = self
@@ -214,16 +282,16 @@ impl Sim {
                     if self.shutter.as_mut().is_some_and(|s| !s.expose(view)) {
                         // Its error comes when it is joined; the vehicle lands first.
                         tracing::warn!("the camera has stopped: landing, then stopping the sim");
-                        return Ok(());
+                        return Ok(false);
                     }
                 }
                 Event::Imu => {
                     self.imu_out.send(self.flight.imu(self.stepped_ns))?;
                 }
-                Event::State => self.publish_state(Instant::now())?,
+                Event::State => self.publish_state(hitl_sdk::now())?,
             }
         }
-        Ok(())
+        Ok(true)
     }
 
     /// The tag's features at this frame's instant, whether or not the camera renders it.
@@ -249,7 +317,7 @@ impl Sim {
                 self.acted = (command.header.stamp_ns, now_ns());
                 if self.flight.source() != source {
                     // With its pose, as always: receivers pair the two by stamp.
-                    self.publish_state(Instant::now())?;
+                    self.publish_state(hitl_sdk::now())?;
                 }
             }
             Accepted::NonFinite { component } => self.rejects.reject(
@@ -378,7 +446,7 @@ impl Sim {
     }
 
     fn step(&mut self) -> Result<(), NodeError> {
-        let now = Instant::now();
+        let now = hitl_sdk::now();
         self.log_watchdog(now);
         self.flight.step(now).map_err(NodeError::operator)?;
         self.stepped();
@@ -410,8 +478,9 @@ impl Sim {
     }
 
     /// Shutdown with the vehicle in the air: land it, stepping physics at `physics_hz` and
-    /// publishing state and pose, until it is down or `stop_land_timeout_s` has passed.
-    fn land_on_stop(&mut self) -> Result<(), NodeError> {
+    /// publishing state and pose, until it is down or `stop_land_timeout_s` has passed. In flow
+    /// time the sim moves the clock on itself (the flow is stopping: no barrier).
+    fn land_on_stop(&mut self, master: Option<&Master>) -> Result<(), NodeError> {
         if !self.flight.airborne() {
             return Ok(());
         }
@@ -422,22 +491,30 @@ impl Sim {
             timeout.as_secs_f64()
         );
         let mut rate = validate::rate("physics_hz", self.params.physics_hz)?;
-        let started = Instant::now();
+        let started = hitl_sdk::now();
         let mut next_state = started;
         loop {
-            rate.sleep();
-            let now = Instant::now();
+            match master {
+                Some(master) => master.advance(self.timing.physics_period),
+                None => {
+                    rate.sleep();
+                }
+            }
+            let now = hitl_sdk::now();
             self.flight.land_step(now).map_err(NodeError::operator)?;
             self.stepped();
             let down = !self.flight.airborne();
             if down || now >= next_state {
                 next_state += self.timing.state_period;
+                if let Some(master) = master {
+                    master.announce()?;
+                }
                 self.publish_state(now)?;
             }
             if down {
                 tracing::info!(
                     "landed after {:.1} s; stopping",
-                    started.elapsed().as_secs_f64()
+                    now.saturating_duration_since(started).as_secs_f64()
                 );
                 return Ok(());
             }

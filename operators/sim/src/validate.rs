@@ -215,6 +215,7 @@ fn check_camera(params: &Params) -> Result<(), ParamsError> {
 
 /// A loop timer at a rate [`check`] accepted (an error naming the field, should it not have).
 pub(crate) fn rate(field: &str, hz: f64) -> Result<Rate, ParamsError> {
+    // wall clock: the landing at shutdown in wall time (flow time steps itself)
     Rate::new(hz)
         .ok_or_else(|| ParamsError::invalid(field, format!("must be a positive rate, got {hz}")))
 }

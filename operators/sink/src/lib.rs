@@ -59,6 +59,7 @@ pub struct Config {
 const TICKS: In<Tick> = In::every("tick").gapless();
 
 impl Operator for Sink {
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Follows;
     const KIND: &'static str = "sink";
     const SUMMARY: &'static str = "checks that every tick arrives, in order (example checking end)";
     type Params = Params;
@@ -87,6 +88,7 @@ impl Operator for Sink {
         } = config;
         let mut input = node.input_for(TICKS)?;
         let mut tally = Tally::default();
+        // wall clock: a progress line for the person watching
         let mut last_report = Instant::now();
         while let Some(tick) = input.recv()? {
             if let Some(gap) = tally.record(&tick) {
@@ -98,6 +100,7 @@ impl Operator for Sink {
             }
             if last_report.elapsed() >= report_every {
                 tracing::info!("received {} ticks, {} gaps", tally.received, tally.gaps);
+                // wall clock: a progress line for the person watching
                 last_report = Instant::now();
             }
             if params.expect.is_some_and(|expect| tally.received >= expect) {

@@ -63,6 +63,7 @@ enum Event {
 }
 
 impl Operator for Task {
+    const CLOCK: hitl_sdk::ClockRole = hitl_sdk::ClockRole::Follows;
     const KIND: &'static str = "task";
     const SUMMARY: &'static str =
         "judges go-to-tag episodes the arbiter starts: success on tag area, failure on collision, timeout, lost tag";

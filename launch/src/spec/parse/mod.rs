@@ -20,7 +20,7 @@ mod values;
 use values::{is_null, self_string};
 
 /// Fields allowed at the top of a dataflow file.
-pub const TOP_KEYS: &[&str] = &["name", "vars", "machines", "operators", "zenoh"];
+pub const TOP_KEYS: &[&str] = &["name", "vars", "clock", "machines", "operators", "zenoh"];
 /// Fields allowed in an operator.
 pub const OPERATOR_KEYS: &[&str] = &[
     "op",
@@ -166,7 +166,12 @@ impl Parser {
             self.mapping(node, "`zenoh:`")?;
             Some(to_json(node, "", &mut BTreeMap::new()))
         });
+        let clock = top
+            .get_node("clock")
+            .map(|node| (self.clock(node), node_loc(node)))
+            .unwrap_or_default();
         Some(Dataflow {
+            clock,
             name,
             path: path.to_path_buf(),
             machines,
@@ -174,6 +179,24 @@ impl Parser {
             zenoh,
             overrides: Vec::new(),
         })
+    }
+
+    fn clock(&mut self, node: &Node) -> Clock {
+        match self.string(node, "`clock:`").as_deref() {
+            Some("wall") | None => Clock::Wall,
+            Some("sim") => Clock::Sim,
+            Some(other) => {
+                self.error(
+                    Diagnostic::new(
+                        Code::InvalidValue,
+                        node_loc(node),
+                        format!("`clock: {other}` is no clock"),
+                    )
+                    .hint("`clock: wall` (the default) or `clock: sim` (the simulator's time, lock-step)"),
+                );
+                Clock::Wall
+            }
+        }
     }
 
     fn machines(&mut self, node: &Node) -> Vec<MachineSpec> {
