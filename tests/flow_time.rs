@@ -80,7 +80,9 @@ fn the_same_flow_and_seeds_give_the_same_episodes_twice_in_flow_time() {
         let output = up.output();
         assert!(status.success(), "{output}");
         assert!(failsafes(&up).is_empty(), "{:#?}", up.seen);
-        let ended = episodes(&up);
+        // `--episodes` stops the flow once it has counted them; in flow time the next episode
+        // may have begun by then (the stop aborts it): the first EPISODES are compared.
+        let ended: Vec<_> = episodes(&up).into_iter().take(EPISODES as usize).collect();
         assert_eq!(ended.len() as u64, EPISODES, "{:#?}", up.seen);
         runs.push(ended);
     }
@@ -109,7 +111,7 @@ fn freeze_the_policy_mid_episode(clock: &str) -> UpEvents {
 fn a_policy_stalled_for_two_seconds_trips_no_failsafe_in_flow_time() {
     let up = freeze_the_policy_mid_episode("sim");
     assert!(failsafes(&up).is_empty(), "{:#?}", up.seen);
-    let ended = episodes(&up);
+    let ended: Vec<_> = episodes(&up).into_iter().take(2).collect();
     assert_eq!(ended.len(), 2, "{:#?}", up.seen);
     assert!(ended.iter().all(|e| e.1 != "aborted"), "{ended:?}");
 }

@@ -620,7 +620,13 @@ impl<E: Send + 'static> Events<E> {
                     if let Some(found) = first_ready(&mut self.sources, &mut slots, now, false) {
                         break found;
                     }
-                    let wall = Instant::now();
+                    // In wall time the instant the sources were looked at: a timer that came
+                    // due since is served by the next look, never taken for the caller's timeout.
+                    let wall = if flow_ns.is_some() {
+                        Instant::now()
+                    } else {
+                        now
+                    };
                     let wake_at = match (flow, flow_ns) {
                         (Some(flow), Some(ns)) => {
                             if self.shared.checked(ns) {

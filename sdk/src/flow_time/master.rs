@@ -206,6 +206,7 @@ impl Master {
         let started = Instant::now();
         let mut next_report = started + HELD_REPORT_AFTER;
         let mut unbalanced_since: Option<Instant> = None;
+        let mut used_pushed: Option<Vec<StepReport>> = None;
         loop {
             if self.shutdown.is_requested() {
                 return Ok(false);
@@ -213,9 +214,16 @@ impl Master {
             let expected = self.expected();
             // What the operators said when they went idle counts as the first of two waves:
             // each said it before this question, so the four-counter rule holds.
-            if let Some(pushed) = self.wait_pushed(t_ns, &expected) {
-                self.waves.begin();
-                self.waves.observe(t_ns, &expected, pushed);
+            // Used once: pushes that did not confirm are not used again, so that waves asked
+            // one after the other are compared with each other (one operator whose threads send
+            // without a push would hold the step forever otherwise).
+            match self.wait_pushed(t_ns, &expected) {
+                Some(pushed) if used_pushed.as_ref() != Some(&pushed) => {
+                    used_pushed = Some(pushed.clone());
+                    self.waves.begin();
+                    self.waves.observe(t_ns, &expected, pushed);
+                }
+                _ => {}
             }
             let wave = self.wave()?;
             self.waves_asked += 1;
