@@ -408,8 +408,14 @@ impl<E: Send + 'static> Events<E> {
                         .ok()
                         .map(|m| *m.header())
                 });
-                let key = sample.key_expr().as_str().to_owned();
-                let counted = counted.as_ref().and_then(|c| c.key(&key));
+                // Only a flow on the sim's clock counts arrivals: no copy of the key otherwise.
+                let key = counted
+                    .as_ref()
+                    .map(|_| sample.key_expr().as_str().to_owned());
+                let counted = counted
+                    .as_ref()
+                    .zip(key.as_deref())
+                    .and_then(|(c, key)| c.key(key));
                 let arrival = Arrival::now(sample);
                 shared.fill_counted(slot, counted, |s| match s {
                     Slot::Latest(latest) => *latest = Some(arrival),

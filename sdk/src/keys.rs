@@ -11,6 +11,17 @@ pub fn data(flow: &str, operator: &str, output: &str) -> String {
     format!("{ROOT}/{flow}/{operator}/{output}")
 }
 
+/// Whether what is put on key `a` reaches a subscriber on `b` (or the other way round): Zenoh's
+/// own rule — `**` matches every data key, never a verbatim `@` chunk. Two strings that are not
+/// key expressions match only when equal.
+pub fn intersects(a: &str, b: &str) -> bool {
+    use zenoh::key_expr::KeyExpr;
+    match (KeyExpr::try_from(a), KeyExpr::try_from(b)) {
+        (Ok(a), Ok(b)) => a.intersects(&b),
+        _ => a == b,
+    }
+}
+
 /// `hitl/<flow>/@alive/<operator>`: the operator's liveliness token.
 pub fn alive(flow: &str, operator: &str) -> String {
     format!("{ROOT}/{flow}/@alive/{operator}")

@@ -3,8 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use hitl_sdk::{flow_time::ClockWiring, BuiltinKind, ClockRole};
-use zenoh::key_expr::KeyExpr;
+use hitl_sdk::{flow_time::ClockWiring, keys::intersects, BuiltinKind, ClockRole};
 
 use super::{model::*, plan::PlannedOperator, validate::kind_of, Code, Diagnostic};
 
@@ -106,25 +105,15 @@ pub(crate) fn wiring(
     })
 }
 
-/// Whether a subscriber on `input` receives what is put on `output` (Zenoh's own rule: `**`
-/// matches every data key, never a verbatim `@` chunk).
-fn intersects(output: &str, input: &str) -> bool {
-    match (KeyExpr::try_from(output), KeyExpr::try_from(input)) {
-        (Ok(output), Ok(input)) => output.intersects(&input),
-        _ => output == input,
-    }
-}
-
 #[cfg(test)]
 mod tests {
+    use hitl_sdk::keys::intersects;
+
     #[test]
     fn a_recorder_on_everything_counts_once_per_data_key() {
-        assert!(super::intersects("hitl/f/sim/state", "hitl/f/**"));
-        assert!(super::intersects("hitl/f/sim/state", "hitl/f/sim/state"));
-        assert!(!super::intersects("hitl/f/sim/state", "hitl/f/sim/pose"));
-        assert!(!super::intersects(
-            &hitl_sdk::keys::flow_time("f"),
-            "hitl/f/**"
-        ));
+        assert!(intersects("hitl/f/sim/state", "hitl/f/**"));
+        assert!(intersects("hitl/f/sim/state", "hitl/f/sim/state"));
+        assert!(!intersects("hitl/f/sim/state", "hitl/f/sim/pose"));
+        assert!(!intersects(&hitl_sdk::keys::flow_time("f"), "hitl/f/**"));
     }
 }

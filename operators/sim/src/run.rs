@@ -257,39 +257,37 @@ impl Sim {
 
     /// One event; false when the sim must stop (its camera is gone).
     fn handle(&mut self, event: Arrived<Event>) -> Result<bool, NodeError> {
-        {
-            match event.value {
-                Event::Command(command) => {
-                    let fresh = self
-                        .fresh
-                        .as_mut()
-                        .is_some_and(|f| f.admit(&command.header, event.received_ns));
-                    // A stale or repeated command is as if it never came: the watchdog ages.
-                    if fresh {
-                        self.command(&command, event.received)?;
-                    }
+        match event.value {
+            Event::Command(command) => {
+                let fresh = self
+                    .fresh
+                    .as_mut()
+                    .is_some_and(|f| f.admit(&command.header, event.received_ns));
+                // A stale or repeated command is as if it never came: the watchdog ages.
+                if fresh {
+                    self.command(&command, event.received)?;
                 }
-                Event::Estop(request) => self.estop(request)?,
-                Event::Reset(request) => self.reset(request),
-                Event::Episode(e) => self.episode(&e, event.received)?,
-                Event::Physics => self.step()?,
-                Event::Frame => {
-                    // The frame's instant is a physics step of its own: the camera renders
-                    // the vehicle as it is now, not as of the last 200 Hz step.
-                    self.step()?;
-                    let view = self.flight.view(self.stepped_ns);
-                    self.publish_features(&view)?;
-                    if self.shutter.as_mut().is_some_and(|s| !s.expose(view)) {
-                        // Its error comes when it is joined; the vehicle lands first.
-                        tracing::warn!("the camera has stopped: landing, then stopping the sim");
-                        return Ok(false);
-                    }
-                }
-                Event::Imu => {
-                    self.imu_out.send(self.flight.imu(self.stepped_ns))?;
-                }
-                Event::State => self.publish_state(hitl_sdk::now())?,
             }
+            Event::Estop(request) => self.estop(request)?,
+            Event::Reset(request) => self.reset(request),
+            Event::Episode(e) => self.episode(&e, event.received)?,
+            Event::Physics => self.step()?,
+            Event::Frame => {
+                // The frame's instant is a physics step of its own: the camera renders
+                // the vehicle as it is now, not as of the last 200 Hz step.
+                self.step()?;
+                let view = self.flight.view(self.stepped_ns);
+                self.publish_features(&view)?;
+                if self.shutter.as_mut().is_some_and(|s| !s.expose(view)) {
+                    // Its error comes when it is joined; the vehicle lands first.
+                    tracing::warn!("the camera has stopped: landing, then stopping the sim");
+                    return Ok(false);
+                }
+            }
+            Event::Imu => {
+                self.imu_out.send(self.flight.imu(self.stepped_ns))?;
+            }
+            Event::State => self.publish_state(hitl_sdk::now())?,
         }
         Ok(true)
     }

@@ -3,8 +3,9 @@
 
 use std::{collections::BTreeMap, time::Duration};
 
+use hitl_sdk::keys::intersects;
 use hitl_sdk::ports::Ports;
-use zenoh::{key_expr::KeyExpr, Session, Wait};
+use zenoh::{Session, Wait};
 
 /// How long the operators have to answer: they answer from Zenoh's thread, so a live one does so
 /// in milliseconds; this bounds only a dead or unreachable one.
@@ -86,13 +87,6 @@ pub fn topics(ports: &BTreeMap<String, Ports>) -> Vec<Topic> {
             topic
         })
         .collect()
-}
-
-fn intersects(a: &str, b: &str) -> bool {
-    match (KeyExpr::try_from(a), KeyExpr::try_from(b)) {
-        (Ok(a), Ok(b)) => a.intersects(&b),
-        _ => a == b,
-    }
 }
 
 #[cfg(test)]
