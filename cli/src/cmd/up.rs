@@ -334,6 +334,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         false => None,
     };
+    // Listen before announcing: whoever waits for `flow_started` may press Ctrl-C at once.
+    let interrupts = {
+        let _runtime = runtime.enter();
+        up::Interrupts::listen()
+    };
     logs.event(&FlowEvent::FlowStarted {
         flow: dataflow.name.clone(),
         operators: operators.iter().map(|op| op.id.clone()).collect(),
@@ -347,7 +352,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     };
     let end = runtime.block_on(up::run_placed(
-        operators, &remotes, &options, &logs, stop_when,
+        operators, &remotes, &options, &logs, interrupts, stop_when,
     ));
     drop(view);
     drop(remotes);

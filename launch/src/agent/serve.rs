@@ -161,6 +161,8 @@ async fn serve_on(
         allowed: options.allowed.clone(),
         log_root: options.log_root.clone(),
     };
+    // Listen before saying so: a caller that waits for this line may stop the agent at once.
+    let mut interrupts = crate::supervise::Interrupts::listen();
     me.launcher(&format!(
         "agent '{name}' (protocol {PROTOCOL}, hitl-flow {VERSION}) on 127.0.0.1:{}{}{}; operators \
          run in {}, logs in {}; it runs {}",
@@ -173,12 +175,9 @@ async fn serve_on(
     ));
     let mut flows: BTreeMap<String, Running> = BTreeMap::new();
     let (ended_tx, mut ended) = mpsc::channel::<String>(16);
-    let mut sigterm =
-        tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
     loop {
         tokio::select! {
-            _ = tokio::signal::ctrl_c() => break,
-            _ = async { match sigterm.as_mut() { Some(s) => { s.recv().await; } None => std::future::pending().await } } => break,
+            () = interrupts.recv() => break,
             Ok(query) = info_q.recv_async() => {
                 let info = info(&options, &kinds, &flows);
                 answer_json(&query, &info).await;

@@ -3,6 +3,7 @@
 //! computer) supervise with this one module.
 
 pub mod events;
+mod interrupt;
 mod log_files;
 mod logs;
 mod process;
@@ -10,6 +11,7 @@ mod restart;
 mod supervisor;
 
 pub use events::{Events, FlowEvent};
+pub use interrupt::Interrupts;
 pub use log_files::{default_root as default_log_root, LogFiles, LOG_DIR_VAR};
 pub use logs::{Logs, LAUNCHER};
 pub use restart::{decide, Decision};

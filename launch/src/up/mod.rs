@@ -11,6 +11,7 @@ use std::time::Duration;
 
 use tokio::sync::{mpsc, watch};
 
+pub use crate::supervise::Interrupts;
 pub use follow::{follow_flow, reports_episodes, summary_of, WatchError};
 pub use router::{host_router, host_router_with};
 
@@ -55,23 +56,17 @@ impl FlowEnd {
 /// stops what is still running, in order. Must run on a current-thread runtime: children get a
 /// parent-death signal tied to the thread that started them, and that thread must live as long
 /// as the flow.
-pub async fn run(
-    operators: Vec<PlannedOperator>,
-    options: &UpOptions,
-    logs: &Logs,
-    stop_when: impl std::future::Future<Output = String>,
-) -> FlowEnd {
-    run_placed(operators, &Remotes::new(), options, logs, stop_when).await
-}
-
-/// [`run`], with the operators `remotes` names run by their machine's agent (already started
-/// there by [`crate::remote::Remote::start`]): each is followed and stopped in the flow's order like a local
-/// one, its restarts left to the agent's supervisor.
+///
+/// The operators `remotes` names are run by their machine's agent (already started there by
+/// [`crate::remote::Remote::start`]): each is followed and stopped in the flow's order like a
+/// local one, its restarts left to the agent's supervisor. `interrupts` is listened to from
+/// before the caller announced the flow, so Ctrl-C right after `flow_started` stops it in order.
 pub async fn run_placed(
     operators: Vec<PlannedOperator>,
     remotes: &Remotes,
     options: &UpOptions,
     logs: &Logs,
+    mut interrupts: Interrupts,
     stop_when: impl std::future::Future<Output = String>,
 ) -> FlowEnd {
     let (events_tx, mut events) = mpsc::channel::<Event>(64);
@@ -114,12 +109,9 @@ pub async fn run_placed(
     };
     tokio::pin!(timeout);
     tokio::pin!(stop_when);
-    let mut sigterm =
-        tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
     let mut end = loop {
         tokio::select! {
-            _ = tokio::signal::ctrl_c() => break FlowEnd::Interrupted,
-            _ = async { match sigterm.as_mut() { Some(s) => { s.recv().await; } None => std::future::pending().await } } => break FlowEnd::Interrupted,
+            () = interrupts.recv() => break FlowEnd::Interrupted,
             () = &mut timeout => break FlowEnd::TimedOut,
             reason = &mut stop_when => break FlowEnd::Reached(reason),
             event = events.recv() => {
