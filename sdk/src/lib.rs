@@ -68,8 +68,8 @@ pub use logging::{init_logging, Throttle};
 pub use node::{Node, RunningFlag};
 pub use output::{Barrier, Cause, Output, Sent};
 pub use params::{
-    consumer_wait_param, parse_params, range_param, rate_param, seconds_param, ParamsError,
-    DEFAULT_CONSUMER_WAIT, DEFAULT_CONSUMER_WAIT_S,
+    consumer_wait_param, parse_params, range_param, rate_param, seconds_param, timeout_param,
+    ParamsError, DEFAULT_CONSUMER_WAIT, DEFAULT_CONSUMER_WAIT_S,
 };
 pub use port::{In, Optional, Out, Required};
 pub use priority::{is_real_time, leave_real_time};

@@ -90,6 +90,18 @@ pub fn seconds_param(
         })
 }
 
+/// A timeout or deadline param in seconds: at least 1 ms (shorter than any loop of a flow can
+/// notice) and under a day — what every vehicle driver's and device's `*_timeout_s` and
+/// `*_max_age_s` takes.
+pub fn timeout_param(field: &str, seconds: f64) -> Result<std::time::Duration, ParamsError> {
+    use std::time::Duration;
+    seconds_param(
+        field,
+        seconds,
+        Duration::from_millis(1)..Duration::from_secs(86_400),
+    )
+}
+
 /// A number param within `range` (NaN never is), returned as given.
 pub fn range_param(
     field: &str,

@@ -4,7 +4,7 @@
 
 use std::{net::IpAddr, path::Path, time::Duration};
 
-use hitl_sdk::{range_param, rate_param, seconds_param, ParamsError};
+use hitl_sdk::{range_param, rate_param, timeout_param, ParamsError};
 
 use crate::Params;
 
@@ -55,11 +55,11 @@ pub(crate) fn configure(mut params: Params, base: &Path) -> Result<Config, Param
 
 fn check(p: &Params) -> Result<Timing, ParamsError> {
     let timing = Timing {
-        command_timeout: seconds("command_timeout_s", p.command_timeout_s)?,
-        land_timeout: seconds("land_timeout_s", p.land_timeout_s)?,
-        command_max_age: seconds("command_max_age_s", p.command_max_age_s)?,
+        command_timeout: timeout_param("command_timeout_s", p.command_timeout_s)?,
+        land_timeout: timeout_param("land_timeout_s", p.land_timeout_s)?,
+        command_max_age: timeout_param("command_max_age_s", p.command_max_age_s)?,
         tick_period: rate_param("tick_hz", p.tick_hz, MAX_TICK_HZ)?,
-        connect_timeout: seconds("connect_timeout_s", p.connect_timeout_s)?,
+        connect_timeout: timeout_param("connect_timeout_s", p.connect_timeout_s)?,
     };
     if timing.land_timeout <= timing.command_timeout {
         return Err(ParamsError::invalid(
@@ -106,14 +106,6 @@ fn check(p: &Params) -> Result<Timing, ParamsError> {
 }
 
 /// A params duration in seconds: positive, under a day.
-fn seconds(field: &str, secs: f64) -> Result<Duration, ParamsError> {
-    seconds_param(
-        field,
-        secs,
-        Duration::from_millis(1)..Duration::from_secs(86_400),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]

@@ -7,7 +7,7 @@ use std::{
     time::Duration,
 };
 
-use hitl_sdk::{consumer_wait_param, rate_param, seconds_param, ParamsError};
+use hitl_sdk::{consumer_wait_param, rate_param, timeout_param, ParamsError};
 
 use crate::{frames, source::Source, Encoding, Params};
 
@@ -90,7 +90,7 @@ pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsErr
             "applies to rtsp:// and file: sources only (V4L2 and image files have no timeout)"
                 .into(),
         )),
-        value => seconds(field, value.unwrap_or(default)),
+        value => timeout_param(field, value.unwrap_or(default)),
     };
     let open_timeout = timeout(
         "open_timeout_s",
@@ -137,14 +137,6 @@ fn side(field: &str, value: u32) -> Result<(), ParamsError> {
 }
 
 /// A timeout in seconds: at least a millisecond, under a day.
-fn seconds(field: &str, secs: f64) -> Result<Duration, ParamsError> {
-    seconds_param(
-        field,
-        secs,
-        Duration::from_millis(1)..Duration::from_secs(86_400),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use hitl_sdk::parse_params;

@@ -4,7 +4,7 @@
 
 use std::{path::Path, time::Duration};
 
-use hitl_sdk::{range_param, rate_param, seconds_param, ParamsError};
+use hitl_sdk::{range_param, rate_param, timeout_param, ParamsError};
 
 use crate::{url::Url, Params};
 
@@ -56,12 +56,12 @@ pub(crate) fn configure(params: Params, base: &Path) -> Result<Config, ParamsErr
 
 fn check(p: &Params) -> Result<Timing, ParamsError> {
     let timing = Timing {
-        command_timeout: seconds("command_timeout_s", p.command_timeout_s)?,
-        land_timeout: seconds("land_timeout_s", p.land_timeout_s)?,
-        command_max_age: seconds("command_max_age_s", p.command_max_age_s)?,
+        command_timeout: timeout_param("command_timeout_s", p.command_timeout_s)?,
+        land_timeout: timeout_param("land_timeout_s", p.land_timeout_s)?,
+        command_max_age: timeout_param("command_max_age_s", p.command_max_age_s)?,
         setpoint_period: rate_param("setpoint_hz", p.setpoint_hz, MAX_SETPOINT_HZ)?,
-        connect_timeout: seconds("connect_timeout_s", p.connect_timeout_s)?,
-        heartbeat_timeout: seconds("heartbeat_timeout_s", p.heartbeat_timeout_s)?,
+        connect_timeout: timeout_param("connect_timeout_s", p.connect_timeout_s)?,
+        heartbeat_timeout: timeout_param("heartbeat_timeout_s", p.heartbeat_timeout_s)?,
     };
     // The rate asked of the autopilot: checked here, sent as an interval in `run`.
     rate_param("imu_hz", p.imu_hz, MAX_IMU_HZ)?;
@@ -90,14 +90,6 @@ fn check(p: &Params) -> Result<Timing, ParamsError> {
 }
 
 /// A params duration in seconds: positive, under a day.
-fn seconds(field: &str, secs: f64) -> Result<Duration, ParamsError> {
-    seconds_param(
-        field,
-        secs,
-        Duration::from_millis(1)..Duration::from_secs(86_400),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, reason = "tests: a panic is a failure")]

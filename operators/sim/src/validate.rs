@@ -6,7 +6,7 @@
 
 use std::{path::Path, time::Duration};
 
-use hitl_sdk::{range_param, rate_param, seconds_param, ParamsError, Rate};
+use hitl_sdk::{range_param, rate_param, timeout_param, ParamsError, Rate};
 
 use crate::{
     spawn::{self, SpawnSet},
@@ -66,11 +66,11 @@ pub(crate) fn configure(mut params: Params, base: &Path) -> Result<Config, Param
 fn check(params: &Params) -> Result<Timing, ParamsError> {
     let timing = Timing {
         watchdog: Watchdog {
-            command_timeout: seconds("command_timeout_s", params.command_timeout_s)?,
-            land_timeout: seconds("land_timeout_s", params.land_timeout_s)?,
+            command_timeout: timeout_param("command_timeout_s", params.command_timeout_s)?,
+            land_timeout: timeout_param("land_timeout_s", params.land_timeout_s)?,
         },
-        stop_land_timeout: seconds("stop_land_timeout_s", params.stop_land_timeout_s)?,
-        command_max_age: seconds("command_max_age_s", params.command_max_age_s)?,
+        stop_land_timeout: timeout_param("stop_land_timeout_s", params.stop_land_timeout_s)?,
+        command_max_age: timeout_param("command_max_age_s", params.command_max_age_s)?,
         physics_period: rate_param("physics_hz", params.physics_hz, MAX_RATE_HZ)?,
         imu_period: rate_param("imu_hz", params.imu_hz, MAX_RATE_HZ)?,
         state_period: rate_param("state_hz", params.state_hz, MAX_RATE_HZ)?,
@@ -221,14 +221,6 @@ pub(crate) fn rate(field: &str, hz: f64) -> Result<Rate, ParamsError> {
 }
 
 /// A params duration in seconds: positive, under a day.
-fn seconds(field: &str, secs: f64) -> Result<Duration, ParamsError> {
-    seconds_param(
-        field,
-        secs,
-        Duration::from_nanos(1)..Duration::from_secs(86_400),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use serde_json::json;
