@@ -13,6 +13,7 @@
 
 mod activity;
 mod barrier;
+mod busy;
 mod counts;
 mod master;
 mod participant;
@@ -20,7 +21,7 @@ mod participant;
 use std::{
     collections::BTreeMap,
     sync::{
-        atomic::{AtomicU64, Ordering},
+        atomic::{AtomicU64, AtomicUsize, Ordering},
         Arc, Mutex, OnceLock, Weak,
     },
     time::{Duration, Instant},
@@ -30,6 +31,7 @@ use serde::{Deserialize, Serialize};
 
 pub(crate) use activity::{Activity, LoopActivity};
 pub use barrier::{StepReport, Verdict, Waves};
+pub use busy::{busy, Busy};
 pub(crate) use counts::ReceiveCount;
 pub use master::{Master, Pace};
 pub(crate) use participant::Participant;
@@ -72,6 +74,8 @@ pub(crate) struct FlowTime {
     subscribed: Mutex<std::collections::BTreeSet<String>>,
     /// Tells the master this process has gone idle (set once the node has joined).
     pusher: OnceLock<participant::Pusher>,
+    /// Live [`Busy`]s: work on the operator's own threads whose result its loop will send.
+    busy: AtomicUsize,
 }
 
 static FLOW: OnceLock<Option<Arc<FlowTime>>> = OnceLock::new();
@@ -113,6 +117,7 @@ impl FlowTime {
             loops: Mutex::new(Vec::new()),
             subscribed: Mutex::default(),
             pusher: OnceLock::new(),
+            busy: AtomicUsize::new(0),
             wiring,
         }
     }

@@ -261,7 +261,11 @@ impl Shell {
                         body: arrival.body,
                     }
                 }
-                Step::Close { file, ack } => Command::Close { file, ack },
+                Step::Close { file, ack } => Command::Close {
+                    file,
+                    ack,
+                    busy: hitl_sdk::flow_time::busy(),
+                },
                 Step::Manifest => Command::Manifest(manifest_json(self.ledger.manifest())),
             };
             self.commands
@@ -307,7 +311,11 @@ fn finish(
     for step in ledger.finish(undecodable) {
         if let Step::Close { file, ack } = step {
             commands
-                .send(Command::Close { file, ack })
+                .send(Command::Close {
+                    file,
+                    ack,
+                    busy: hitl_sdk::flow_time::busy(),
+                })
                 .map_err(|_| NodeError::operator(RecorderError::WriterGone))?;
         }
     }

@@ -62,6 +62,9 @@ pub enum Command {
     Close {
         file: String,
         ack: Option<u64>,
+        /// In flow time, the flow waits while the file is closed: the writer drops this only
+        /// after reporting the close, whose acknowledgement the loop then sends.
+        busy: hitl_sdk::flow_time::Busy,
     },
     /// Replace `manifest.json` (written beside, then renamed: never half a manifest).
     Manifest(Vec<u8>),
@@ -183,7 +186,7 @@ fn run(
                     file.write(&topic, log_time, publish_time, &body, report);
                 }
             }
-            Ok(Command::Close { file, ack }) => {
+            Ok(Command::Close { file, ack, busy }) => {
                 if ack.is_some() {
                     // An acknowledgement lets the arbiter take off again: first make sure the
                     // disk still takes what follows (the file opened at the episode's end). If it
@@ -198,6 +201,7 @@ fn run(
                     report(Report::Closed(done.clone()));
                     closed.push(done);
                 }
+                drop(busy);
             }
             Ok(Command::Manifest(json)) => {
                 let path = settings.dir.join("manifest.json");

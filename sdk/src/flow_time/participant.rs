@@ -103,7 +103,8 @@ fn answer(flow: &FlowTime, operator: &str, wired: &[String]) -> Vec<u8> {
 pub(crate) fn report(flow: &FlowTime, operator: &str, count_loops_idle: bool) -> StepReport {
     let t_ns = flow.now_ns();
     let sent = flow.sent.snapshot();
-    let mut idle = true;
+    // Work on the operator's own threads counts as not idle (see `busy`).
+    let mut idle = !flow.is_busy();
     let mut received = std::collections::BTreeMap::new();
     for activity in flow.loops() {
         let (loop_idle, counts) = activity.report(t_ns);

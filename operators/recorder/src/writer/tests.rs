@@ -104,6 +104,7 @@ fn messages_images_metadata_and_attachments_read_back() {
         Command::Close {
             file: "a.mcap".into(),
             ack: Some(3),
+            busy: hitl_sdk::flow_time::busy(),
         },
         open("b.mcap"),
         tick(2),
@@ -161,6 +162,7 @@ fn a_file_that_cannot_be_created_is_reported_and_never_acknowledged() {
             Command::Close {
                 file: "a.mcap".into(),
                 ack: Some(1),
+                busy: hitl_sdk::flow_time::busy(),
             },
         ],
     );
@@ -212,6 +214,7 @@ fn a_model_that_takes_over_is_attached_to_its_file_and_every_later_one() {
     let close = |file: &str| Command::Close {
         file: file.into(),
         ack: None,
+        busy: hitl_sdk::flow_time::busy(),
     };
     let commands = vec![
         open("a.mcap"),
