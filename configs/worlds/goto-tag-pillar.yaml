@@ -1,14 +1,17 @@
 # The pillar room for the experiments (docs/sim-goto-tag.md, "The pillar world"): the hard
-# world's pillar, boxes and gusts, but every start shows the tag — a start is drawn again from
+# world's room and gusts with a wider pillar, but every start shows the tag — a start is drawn again from
 # the same seeded stream until the camera model sees all four corners 4 px inside the frame and
 # no part of the tag behind the pillar (`tag_in_view`), as the thesis only flew starts "within the
 # initial field of view" (§5.2.3). Starts turn up to 22° away from the tag, so it starts
 # anywhere across the image, and from behind the pillar's shadow no start is drawn at all: what
 # decides an episode is how the policy flies round the pillar, not whether it saw the tag.
+# Tuned on the expert and on ten demonstrations alone (docs/sim-goto-tag.md has the table:
+# the expert 95 %, ten demonstrations 49-57 %), to be frozen before any intervention arm flies:
+# once frozen, a change voids every measured figure of the experiments.
 # Units: metres, degrees. World frame: x towards the tag wall, y to the left, z up.
 arena:
   x_m: [-1.0, 7.0]
-  y_m: [-3.0, 3.0]
+  y_m: [-3.5, 3.5]        # wider than the hard world's: a detour round the pillar has room
   z_m: [0.0, 3.0]
 target:
   family: tag36h11
@@ -17,9 +20,9 @@ target:
   position_m: [7.0, 0.0, 1.2]
   facing_deg: 180
 obstacles:
-  - { min_m: [3.0, -0.35, 0.0], max_m: [3.5, 0.35, 3.0] }    # the pillar, floor to ceiling, on the tag's axis
-  - { min_m: [4.8, 2.2, 0.0], max_m: [5.4, 3.0, 2.2] }     # boxes along the side walls
-  - { min_m: [4.8, -3.0, 0.0], max_m: [5.4, -2.2, 2.2] }
+  # The pillar, floor to ceiling, on the tag's axis: 1.3 m wide, 0.4 m from the start area.
+  # No boxes by the walls (the hard world's): they caught the expert's detours, not the policy.
+  - { min_m: [2.9, -0.65, 0.0], max_m: [3.6, 0.65, 3.0] }
 spawn:
   x_m: [0.5, 2.5]
   y_m: [-2.2, 2.2]
