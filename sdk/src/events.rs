@@ -571,6 +571,18 @@ impl<E: Send + 'static> Events<E> {
         self.next_timeout(Duration::ZERO)
     }
 
+    /// The next of this loop's own timers that is due now, leaving every arrival for a later
+    /// call: what a flow-time master takes between the substeps of one step, so that the other
+    /// operators' messages are all handled at the step's boundary, however fast they came.
+    pub fn try_next_timer(&mut self) -> Option<Event<E>> {
+        let now = crate::now();
+        let index = self.sources.iter_mut().position(|source| match source {
+            Source::Timer { period, next, .. } => fire(period, next, now),
+            _ => false,
+        })?;
+        self.make_event(index, Taken::Timer)
+    }
+
     /// Messages of every input that arrived but could not be decoded.
     pub fn decode_errors(&self) -> u64 {
         self.sources
@@ -748,16 +760,7 @@ fn first_ready<E>(
 ) -> Option<(usize, Taken<E>)> {
     for (index, source) in sources.iter_mut().enumerate() {
         let taken = match source {
-            Source::Timer { period, next, .. } => {
-                if *next > now {
-                    continue;
-                }
-                *next += *period;
-                if *next <= now {
-                    *next = now + *period; // skip what a late loop missed
-                }
-                Some(Taken::Timer)
-            }
+            Source::Timer { period, next, .. } => fire(period, next, now).then_some(Taken::Timer),
             Source::Input { slot, .. }
             | Source::Control { slot, .. }
             | Source::Liveliness { slot, .. }
@@ -777,6 +780,18 @@ fn first_ready<E>(
         }
     }
     None
+}
+
+/// Whether a timer of `period` due at `next` fires at `now`; if so, its next deadline.
+fn fire(period: &Duration, next: &mut Instant, now: Instant) -> bool {
+    if *next > now {
+        return false;
+    }
+    *next += *period;
+    if *next <= now {
+        *next = now + *period; // skip what a late loop missed
+    }
+    true
 }
 
 /// The earliest of the timers' deadlines, the ends of inputs' holds and the caller's.

@@ -230,12 +230,22 @@ impl Sim {
         let period = self.timing.physics_period;
         // The first sync is the start: every operator there and waiting.
         let mut since_sync = SYNC_STEP;
+        // At a step's boundary (the start, and each sync's rest) the sim takes everything that
+        // came; between its substeps only its own timers, so an operator's answer to a
+        // substep's output is handled at the next boundary whatever the machine's speed.
+        let mut at_boundary = true;
         loop {
-            while let Some(event) = events.try_next() {
+            loop {
+                let next = match at_boundary {
+                    true => events.try_next(),
+                    false => events.try_next_timer(),
+                };
+                let Some(event) = next else { break };
                 if !self.handle(event)? {
                     return Ok(());
                 }
             }
+            at_boundary = false;
             if !events.is_running() {
                 return Ok(());
             }
@@ -252,6 +262,7 @@ impl Sim {
                 return Ok(());
             }
             since_sync = Duration::ZERO;
+            at_boundary = true;
         }
     }
 

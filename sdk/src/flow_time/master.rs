@@ -85,6 +85,9 @@ pub struct Master {
     began: Option<Instant>,
     steps: u64,
     waves_asked: u64,
+    /// The time last announced, and what this operator had sent when the flow last rested.
+    announced_ns: Option<u64>,
+    sent_at_rest: Option<BTreeMap<String, u64>>,
 }
 
 impl Master {
@@ -153,6 +156,8 @@ impl Master {
             began: None,
             steps: 0,
             waves_asked: 0,
+            announced_ns: None,
+            sent_at_rest: None,
         }))
     }
 
@@ -197,11 +202,32 @@ impl Master {
 
     /// Publishes the time and waits until every operator has handled everything up to it and
     /// nothing is on the way. `false` once shutdown was requested meanwhile.
+    ///
+    /// In two phases. What this operator sent since the last rest (its substeps' outputs) first
+    /// settles at the time last announced: every receiver handles it, and whatever that makes
+    /// them send arrives, before any clock moves. Only then is the new time announced and its
+    /// timers settle. Otherwise a receiver handled a substep's output at its old time or, when
+    /// the announcement overtook it (it travels at a higher priority), at the new one, and two
+    /// runs of the same flow parted by a step.
     pub fn sync(&mut self) -> Result<bool, NodeError> {
-        let t_ns = self.flow.now_ns();
         self.began.get_or_insert_with(Instant::now);
         self.steps += 1;
+        let sent = self.flow.sent.snapshot();
+        if let Some(announced) = self.announced_ns {
+            if self.sent_at_rest.as_ref() != Some(&sent) && !self.settle(announced)? {
+                return Ok(false);
+            }
+        }
+        let t_ns = self.flow.now_ns();
         self.announce()?;
+        self.announced_ns = Some(t_ns);
+        let rested = self.settle(t_ns)?;
+        self.sent_at_rest = Some(self.flow.sent.snapshot());
+        Ok(rested)
+    }
+
+    /// Waits until every operator is idle at `t_ns` and nothing is on the way.
+    fn settle(&mut self, t_ns: u64) -> Result<bool, NodeError> {
         self.waves.begin();
         let started = Instant::now();
         let mut next_report = started + HELD_REPORT_AFTER;
